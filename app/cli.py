@@ -1,0 +1,51 @@
+"""The `fissure` command. Each subcommand lives in its own module exposing `register(subparsers)`,
+which adds its parser and sets `handler`; heavy imports (taichi) happen inside handlers so that
+`fissure check` and `--help` stay fast."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from app.errors import RunFailed, UserError
+
+COMMAND_MODULES = (
+    # "app.cmd_run",  # run, render
+    # "app.cmd_scene",  # check, scenes
+    # "app.cmd_ldem",  # ldem tension|sweep
+)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse prints usage plus the error; we print one line, like every other bad input."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        raise UserError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="fissure", description="Physically based fracture for computer graphics.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.handler(args) or 0)
+    except UserError as err:
+        print(f"fissure: error: {err}", file=sys.stderr)
+        return err.exit_status
+    except RunFailed as err:
+        print(f"fissure: run failed: {err}", file=sys.stderr)
+        return err.exit_status
+    except KeyboardInterrupt:
+        print("fissure: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

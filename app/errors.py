@@ -1,0 +1,15 @@
+"""User-facing errors: each becomes one line on stderr and exit status 2."""
+
+
+class UserError(Exception):
+    """Bad input from the user (file, scene key, CLI flag). The message is one line that names
+    the thing and what was expected; the CLI prints it without a traceback and exits with 2."""
+
+    exit_status = 2
+
+
+class RunFailed(Exception):
+    """The simulation stopped (numerical blow-up, interruption); the message says where and when.
+    Exit status 1: the input was fine, the run was not."""
+
+    exit_status = 1

@@ -1,0 +1,82 @@
+"""The only place that calls ti.init: backend choice, threads, precision, offline kernel cache."""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from app.errors import UserError
+
+ARCHES = ("cpu", "gpu", "auto")
+PRECISIONS = ("f32", "f64")
+
+
+@dataclass(frozen=True)
+class Runtime:
+    arch: str  # the backend that actually runs: "x64", "cuda", "vulkan", ...
+    requested: str
+    threads: int | None
+    precision: str
+    cache_dir: str
+
+
+_current: Runtime | None = None
+
+
+def kernel_cache_dir() -> Path:
+    """Stable folder for Taichi's offline cache: $FISSURE_CACHE_DIR, else ~/.cache/fissure/taichi."""
+    root = os.environ.get("FISSURE_CACHE_DIR")
+    path = Path(root) if root else Path.home() / ".cache" / "fissure" / "taichi"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def check_settings(arch: str, threads: int | None, precision: str) -> None:
+    if arch not in ARCHES:
+        raise UserError(f"--arch {arch}: expected one of {', '.join(ARCHES)}")
+    if precision not in PRECISIONS:
+        raise UserError(f"--precision {precision}: expected one of {', '.join(PRECISIONS)}")
+    if threads is not None and threads < 1:
+        raise UserError(f"--threads {threads}: expected a positive integer")
+
+
+def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = "f32") -> Runtime:
+    """Initialise Taichi once per process. `auto` takes CUDA or Vulkan when present, else the CPU;
+    `gpu` insists on one. A second call with the same settings is a no-op; with other settings it
+    is an error, because kernels and fields are already bound to the first."""
+    global _current
+    check_settings(arch, threads, precision)
+    if _current is not None:
+        if (_current.requested, _current.threads, _current.precision) != (arch, threads, precision):
+            raise RuntimeError(f"Taichi already initialised as {_current}; cannot re-init as {arch}/{precision}")
+        return _current
+
+    import taichi as ti
+
+    cache = kernel_cache_dir()
+    kwargs = dict(
+        default_fp=ti.f64 if precision == "f64" else ti.f32,
+        default_ip=ti.i32,
+        offline_cache=True,
+        offline_cache_file_path=str(cache),
+        random_seed=0,
+        # fast-math lets LLVM reassociate sums; that breaks bit-identical results between builds
+        fast_math=False,
+        log_level=ti.ERROR,
+    )
+    if threads is not None:
+        kwargs["cpu_max_num_threads"] = threads
+    if arch == "cpu":
+        ti.init(arch=ti.cpu, **kwargs)
+    else:
+        try:
+            ti.init(arch=[ti.cuda, ti.vulkan], enable_fallback=(arch == "auto"), **kwargs)
+        except RuntimeError:
+            raise UserError("--arch gpu: no CUDA or Vulkan device on this machine (use --arch cpu or auto)") from None
+    chosen = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
+    _current = Runtime(arch=chosen, requested=arch, threads=threads, precision=precision, cache_dir=str(cache))
+    return _current
+
+
+def current() -> Runtime | None:
+    return _current

@@ -1,0 +1,19 @@
+"""One Taichi init per test session (CPU, f64 for the validation tests), kernel cache in a stable
+folder. CLI tests run `fissure` as a subprocess, so they get their own init."""
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def taichi_runtime():
+    from app.runtime import init_taichi
+
+    return init_taichi(arch="cpu", threads=None, precision="f64")
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return ROOT
