@@ -20,7 +20,8 @@ class OneLineParser(argparse.ArgumentParser):
     """argparse prints usage plus the error; we print one line, like every other bad input."""
 
     def error(self, message):  # noqa: D401 - argparse API
-        raise UserError(f"{self.prog}: {message}")
+        where = self.prog.removeprefix("fissure").strip()
+        raise UserError(f"{where}: {message}" if where else message)
 
 
 def build_parser() -> argparse.ArgumentParser:
