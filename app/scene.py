@@ -1,0 +1,305 @@
+"""Scene files: TOML -> validated, frozen SceneSpec. Every problem is one UserError line,
+`<file>: <key path> = <value>: <what was expected>`; unknown tables and keys are errors with a
+did-you-mean. The dataclasses (with each key's rule) are in app/scene_specs.py, the rules in
+app/scene_rules.py; this module walks the file's tables and checks what spans several keys."""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import MISSING
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from app.errors import UserError
+from app.paths import scenes_dir
+from app.scene_rules import Invalid, format_value, suggest
+from app.scene_specs import (
+    MESH_SUFFIXES, CameraSpec, ConstraintSpec, FractureSpec, GroundSpec, LightSpec, MaterialSpec,
+    ObjectSpec, PresetSpec, RenderSpec, SceneSpec, SolverSpec, file_keys, parse_res,
+)
+
+__all__ = [
+    "CameraSpec", "ConstraintSpec", "FractureSpec", "GroundSpec", "LightSpec", "MaterialSpec",
+    "ObjectSpec", "PresetSpec", "RenderSpec", "SceneSpec", "SolverSpec",
+    "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path",
+]
+
+# Optional tables read field by field; their dataclasses need nothing but their own keys.
+PLAIN_TABLES = {
+    "ground": GroundSpec, "solver": SolverSpec, "fracture": FractureSpec,
+    "camera": CameraSpec, "light": LightSpec, "render": RenderSpec,
+}
+TOP_LEVEL = ("scene", "materials", "objects", "constraints", *PLAIN_TABLES, "presets")
+_ABSENT = object()
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _join(path: str, key) -> str:
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    key = key if _BARE_KEY.fullmatch(key) else format_value(key)
+    return f"{path}.{key}" if path else key
+
+
+def _is_table_like(value) -> bool:
+    return isinstance(value, dict) or (isinstance(value, list) and bool(value)
+                                       and all(isinstance(v, dict) for v in value))
+
+
+class Reader:
+    """Reads one file's tables; knows the file's label so every message starts with it."""
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def fail(self, path: str, problem: str, value=_ABSENT):
+        shown = "" if value is _ABSENT else f" = {format_value(value)}"
+        raise UserError(f"{self.label}: {path}{shown}: {problem}")
+
+    def check(self, rule, value, path: str):
+        try:
+            return rule.check(value)
+        except Invalid as bad:
+            if bad.index is not None:
+                self.fail(_join(path, bad.index), bad.problem, bad.value)
+            self.fail(path, bad.problem, value)
+
+    def reject_unknown(self, table: dict, path: str, allowed, aliases=None) -> None:
+        for name, value in table.items():
+            if name not in allowed:
+                kind = "table" if _is_table_like(value) else "key"
+                hint = suggest(name, allowed, aliases)
+                self.fail(_join(path, name), f"unknown {kind} ({hint})",
+                          _ABSENT if kind == "table" else value)
+
+    def table(self, parent: dict, name: str, path: str) -> dict:
+        value = parent.get(name, {})
+        if not isinstance(value, dict):
+            self.fail(path, "expected a table", value)
+        return value
+
+    def fields(self, cls, table: dict, path: str, **defaults) -> dict:
+        """The values of `cls`'s file keys from `table`: checked, or defaulted when absent."""
+        keys = file_keys(cls)
+        self.reject_unknown(table, path, keys, {n: f.metadata["aliases"] for n, f in keys.items()})
+        values = {}
+        for name, f in keys.items():
+            rule = f.metadata["rule"]
+            if name in table:
+                values[name] = self.check(rule, table[name], _join(path, name))
+            elif name in defaults:
+                values[name] = defaults[name]
+            elif f.default is MISSING:
+                self.fail(_join(path, name), f"missing (expected {rule.describe()})")
+            else:
+                values[name] = f.default
+        return values
+
+    def only_for(self, table: dict, keys, path: str, whom: str) -> None:
+        for name in keys:
+            if name in table:
+                self.fail(_join(path, name), f"only for {whom}", table[name])
+
+    def named_tables(self, raw: dict, name: str, required: bool) -> dict[str, dict]:
+        """[name.KEY] tables, in file order."""
+        value = raw.get(name, {})
+        if not isinstance(value, dict):
+            self.fail(name, f"expected a table of [{name}.NAME] tables", value)
+        if required and not value:
+            self.fail(name, f"missing (expected at least one [{name}.NAME] table)")
+        for key, table in value.items():
+            if not isinstance(table, dict):
+                self.fail(_join(name, key), f"expected a table ([{name}.{key}])", table)
+        return value
+
+    def table_array(self, raw: dict, name: str, required: bool) -> list[dict]:
+        """[[name]] tables, in file order."""
+        value = raw.get(name, [])
+        if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
+            self.fail(name, f"expected an array of tables ([[{name}]])", value)
+        if required and not value:
+            self.fail(name, f"missing (expected at least one [[{name}]] table)")
+        return value
+
+    def unique_names(self, specs, path: str) -> None:
+        seen = {}
+        for i, spec in enumerate(specs):
+            if spec.name in seen:
+                self.fail(_join(_join(path, i), "name"),
+                          f"duplicate name ({_join(path, seen[spec.name])} has it too)", spec.name)
+            seen[spec.name] = i
+
+
+def _materials(r: Reader, raw: dict) -> dict[str, MaterialSpec]:
+    return {name: MaterialSpec(name=name, **r.fields(MaterialSpec, table, _join("materials", name)))
+            for name, table in r.named_tables(raw, "materials", required=True).items()}
+
+
+def _object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> ObjectSpec:
+    path = _join("objects", i)
+    values = r.fields(ObjectSpec, table, path, name=f"object{i}")
+    if values["material"] not in materials:
+        r.fail(_join(path, "material"), f"no such material ({suggest(values['material'], materials, have='have')})",
+               values["material"])
+    if values["mesh"]:
+        if "shape" in table:
+            r.fail(_join(path, "mesh"), f"not with {_join(path, 'shape')} (give exactly one of shape / mesh)",
+                   values["mesh"])
+        r.only_for(table, ("size", "cell_size", "jitter"), path, "generated shapes (this object has a mesh)")
+        values.update(shape="", mesh=_mesh_file(r, values["mesh"], _join(path, "mesh"), base_dir))
+    else:
+        r.only_for(table, ("scale",), path, f"mesh objects (this one is shape = {format_value(values['shape'])})")
+        values["mesh"] = None
+    return ObjectSpec(**values)
+
+
+def _mesh_file(r: Reader, text: str, path: str, base_dir: Path) -> Path:
+    file = (base_dir / text).resolve()
+    if file.suffix.lower() not in MESH_SUFFIXES:
+        r.fail(path, f"expected a {', '.join(MESH_SUFFIXES)} tet mesh file", text)
+    if not file.is_file():
+        r.fail(path, f"no such file ({file})", text)
+    return file
+
+
+def _constraint(r: Reader, table: dict, i: int) -> ConstraintSpec:
+    path = _join("constraints", i)
+    values = r.fields(ConstraintSpec, table, path, name=f"constraint{i}")
+    lo, hi = values["region_min"], values["region_max"]
+    if not all(a < b for a, b in zip(lo, hi)):
+        r.fail(_join(path, "region_max"),
+               f"must be > {_join(path, 'region_min')} = {format_value(lo)} in every component", hi)
+    if values["type"] == "fixed":
+        r.only_for(table, ("velocity", "until"), path, 'type = "kinematic" (this constraint is "fixed")')
+    return ConstraintSpec(**values)
+
+
+def _check_camera(r: Reader, camera: CameraSpec) -> None:
+    view = [t - p for t, p in zip(camera.target, camera.position)]
+    if not any(view):
+        r.fail("camera.target", "must differ from camera.position", camera.target)
+    cross = (camera.up[1] * view[2] - camera.up[2] * view[1],
+             camera.up[2] * view[0] - camera.up[0] * view[2],
+             camera.up[0] * view[1] - camera.up[1] * view[0])
+    if math.hypot(*cross) <= 1e-9 * math.hypot(*camera.up) * math.hypot(*view):
+        r.fail("camera.up", f"must not be parallel to camera.target - camera.position = {format_value(view)}",
+               camera.up)
+
+
+def _check_substeps(r: Reader, fps: float, dt: float) -> None:
+    """dt must split a frame into whole substeps (substeps_per_frame = 1/(fps*dt))."""
+    ratio = 1.0 / (fps * dt)
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        r.fail("scene.dt", f"must divide the frame time 1/scene.fps = {format_value(1.0 / fps)} s "
+               f"into a whole number of substeps (1/(scene.fps*scene.dt) = {ratio:.6g})", dt)
+
+
+def _default_preset(r: Reader, scene_table: dict, chosen: str, presets: dict) -> str:
+    path = "scene.default_preset"
+    if "default_preset" not in scene_table:
+        if presets and "quick" not in presets:
+            r.fail(path, f"missing (expected one of the presets: {', '.join(presets)})")
+        return "quick" if presets else ""
+    if not presets and chosen:
+        r.fail(path, 'no such preset (the file has no [presets.*] tables; expected "")', chosen)
+    if presets and chosen not in presets:
+        r.fail(path, f"no such preset ({suggest(chosen, presets, have='have')})", chosen)
+    return chosen
+
+
+def _top_level_hints() -> dict[str, tuple[str, ...]]:
+    """A [scene] key written at the top (`frames = 24`) is answered with `scene.frames`."""
+    hints: dict[str, list[str]] = {}
+    for section, cls in {"scene": SceneSpec, **PLAIN_TABLES}.items():
+        for name in file_keys(cls):
+            hints.setdefault(f"{section}.{name}", []).append(name)
+    return {target: tuple(names) for target, names in hints.items()}
+
+
+def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
+    """Validate a parsed TOML document. `label` prefixes messages; `source` is the file."""
+    r = Reader(label)
+    r.reject_unknown(raw, "", TOP_LEVEL, _top_level_hints())
+    scene_table = r.table(raw, "scene", "scene")
+    scene = r.fields(SceneSpec, scene_table, "scene", name=source.stem)
+    _check_substeps(r, scene["fps"], scene["dt"])
+    materials = _materials(r, raw)
+    objects = tuple(_object(r, t, i, materials, source.parent)
+                    for i, t in enumerate(r.table_array(raw, "objects", required=True)))
+    r.unique_names(objects, "objects")
+    constraints = tuple(_constraint(r, t, i)
+                        for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
+    r.unique_names(constraints, "constraints")
+    plain = {name: cls(**r.fields(cls, r.table(raw, name, name), name)) for name, cls in PLAIN_TABLES.items()}
+    _check_camera(r, plain["camera"])
+    presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, _join("presets", name)))
+               for name, t in r.named_tables(raw, "presets", required=False).items()}
+    scene["default_preset"] = _default_preset(r, scene_table, scene["default_preset"], presets)
+    return SceneSpec(source=source, materials=materials, objects=objects, constraints=constraints,
+                     presets=presets, **scene, **plain)
+
+
+def _builtin_paths() -> dict[str, Path]:
+    return {p.stem: p for p in sorted(scenes_dir().glob("*.toml"))}
+
+
+def _locate(arg) -> tuple[Path, str]:
+    """(file, label for messages): an existing file, else a built-in scene by name."""
+    text = str(arg)
+    path = Path(text).expanduser()
+    builtins = _builtin_paths()
+    bare_name = Path(text).name == text and not text.endswith(".toml")
+    if path.is_file():
+        return path, text
+    if bare_name and text in builtins:
+        return builtins[text], f"{text}.toml"
+    if path.is_dir():
+        raise UserError(f"{text}: is a folder (expected a .toml scene file)")
+    if bare_name:
+        raise UserError(f"{text}: no such scene file or built-in scene "
+                        f"({suggest(text, builtins, have='built-in scenes')})")
+    raise UserError(f"{text}: no such scene file (built-in scenes: {', '.join(builtins) or 'none'})")
+
+
+def resolve_scene_path(arg) -> Path:
+    """The scene file `arg` names: a path to a .toml, or a built-in scene name ("slab")."""
+    return _locate(arg)[0].resolve()
+
+
+def _read_toml(path: Path, label: str) -> dict:
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as err:
+        raise UserError(f"{label}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{label}: not a UTF-8 text file (expected a TOML scene file)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        reason = str(err)
+        where = re.fullmatch(r"(.*) \((at line \d+, column \d+|at end of document)\)", reason, flags=re.S)
+        reason = f" {where[2]}: {where[1]}" if where else f": {reason}"
+        raise UserError(f"{label}: invalid TOML{reason}".replace("\n", " ")) from None
+
+
+def load_scene(arg) -> SceneSpec:
+    """`arg`: a built-in scene name ("slab") or a path to a .toml file."""
+    path, label = _locate(arg)
+    return build_scene(_read_toml(path, label), label, path.resolve())
+
+
+def builtin_scenes() -> list[tuple[str, str, Path]]:
+    """(name, description, file) of assets/scenes/*.toml. The description is read without
+    validating the whole file, so one broken scene does not hide the others."""
+    found = []
+    for name, path in _builtin_paths().items():
+        try:
+            description = tomllib.loads(path.read_text("utf-8")).get("scene", {}).get("description", "")
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, AttributeError):
+            description = f"(unreadable: see `fissure check {name}`)"
+        found.append((name, description if isinstance(description, str) else "", path))
+    return found

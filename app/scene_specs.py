@@ -1,0 +1,255 @@
+"""Frozen dataclasses for a scene file. Each field read from the file carries its rule (and the
+misspellings it answers to) in its metadata; app/scene.py reads every table through these, so a
+key's type, range, default and name live in one place. Vectors are tuples."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import MISSING, dataclass, field
+from pathlib import Path
+
+from app.errors import UserError
+from app.scene_rules import Boolean, Choice, Integer, Invalid, Real, Text, Vector, format_value, suggest
+
+MATERIAL_MODELS = ("stable_neohookean",)
+SHAPES = ("box",)
+CONSTRAINT_TYPES = ("fixed", "kinematic")
+MESH_SUFFIXES = (".msh", ".vtu", ".vtk")
+
+Vec3 = tuple[float, float, float]
+
+# Rules shared by the file, the presets and the CLI overrides ("validated with the same rules").
+FRAMES = Integer(ge=1)
+RES = Vector(2, Integer(ge=16))
+SUPERSAMPLE = Integer(ge=1, le=4)
+CELL_SIZE = Real(gt=0)
+SEED = Integer(ge=0)
+_POSITIVE = Real(gt=0)
+_VEC3 = Vector(3, Real())
+_RGB = Vector(3, Real(ge=0, le=1))
+
+
+def key(default=MISSING, rule=None, aliases: tuple[str, ...] = ()):
+    """A field read from the scene file: `rule` checks it, `aliases` feed the did-you-mean."""
+    return field(default=default, metadata={"rule": rule, "aliases": aliases})
+
+
+def file_keys(cls) -> dict[str, dataclasses.Field]:
+    """The fields of `cls` that are keys in its TOML table, in declaration order."""
+    return {f.name: f for f in dataclasses.fields(cls) if f.metadata.get("rule") is not None}
+
+
+@dataclass(frozen=True, kw_only=True)
+class MaterialSpec:
+    """[materials.NAME]: isotropic hyperelastic solid; edge strengths = strength * Weibull factor."""
+
+    name: str
+    model: str = key("stable_neohookean", Choice(MATERIAL_MODELS), ("energy", "type"))
+    E: float = key(rule=_POSITIVE, aliases=("Y", "young", "youngs", "youngs_modulus", "young_modulus"))
+    nu: float = key(rule=Real(gt=-1, lt=0.5), aliases=("poisson", "poisson_ratio", "poissons_ratio"))
+    density: float = key(rule=_POSITIVE, aliases=("rho", "mass_density"))
+    strength: float = key(rule=_POSITIVE, aliases=("tensile_strength", "sigma_c", "sigma_max"))
+    weibull_shape: float = key(8.0, _POSITIVE, ("weibull_modulus", "weibull_m", "m"))
+    strength_correlation_length: float = key(0.0, Real(ge=0), ("correlation_length", "lc"))
+    color: Vec3 = key((0.75, 0.72, 0.68), _RGB, ("colour",))
+    interior_color: Vec3 = key((0.85, 0.45, 0.35), _RGB, ("interior_colour", "crack_color"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ObjectSpec:
+    """[[objects]]: a generated box (`mesh is None`) or a tet mesh file moved to `center`."""
+
+    name: str = key("", Text(nonempty=True))
+    material: str = key(rule=Text(nonempty=True))
+    shape: str = key("box", Choice(SHAPES))  # "" for a mesh object
+    size: Vec3 = key((1.0, 1.0, 1.0), Vector(3, _POSITIVE), ("extent", "dimensions"))
+    center: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("centre", "position", "translation", "offset"))
+    cell_size: float = key(0.05, CELL_SIZE, ("h", "spacing", "resolution"))
+    jitter: float = key(0.15, Real(ge=0, lt=0.3))
+    mesh: Path | None = key(None, Text(), ("file", "path", "mesh_file"))  # absolute once loaded
+    scale: float = key(1.0, _POSITIVE)
+    initial_velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("velocity", "v0"))
+
+    @property
+    def generated(self) -> bool:
+        """Meshed by our tetrahedraliser (so `cell_size`/`jitter` apply), not read from a file."""
+        return self.mesh is None
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConstraintSpec:
+    """[[constraints]]: the nodes whose rest position lies in [region_min, region_max] are held
+    fixed, or moved at `velocity` until time `until` (then released)."""
+
+    name: str = key("", Text(nonempty=True))
+    type: str = key(rule=Choice(CONSTRAINT_TYPES), aliases=("kind",))
+    region_min: Vec3 = key(rule=_VEC3, aliases=("min", "box_min", "lower"))
+    region_max: Vec3 = key(rule=_VEC3, aliases=("max", "box_max", "upper"))
+    velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("speed", "v"))
+    until: float = key(math.inf, Real(gt=0, allow_inf=True), ("release", "release_time", "t_release"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class GroundSpec:
+    enabled: bool = key(True, Boolean())
+    height: float = key(0.0, Real(), ("y", "level"))
+    stiffness: float = key(1.0, _POSITIVE, ("penalty",))
+    friction: float = key(0.5, Real(ge=0), ("mu",))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SolverSpec:
+    newton_max_iters: int = key(8, Integer(ge=1), ("newton_iters", "max_newton_iters"))
+    newton_tol: float = key(1e-3, _POSITIVE, ("newton_tolerance",))
+    cg_max_iters: int = key(500, Integer(ge=1), ("cg_iters", "max_cg_iters"))
+    cg_tol: float = key(1e-4, Real(gt=0, lt=1), ("cg_tolerance",))
+    cg_check_every: int = key(8, Integer(ge=1))
+    line_search: bool = key(True, Boolean())
+
+
+@dataclass(frozen=True, kw_only=True)
+class FractureSpec:
+    enabled: bool = key(True, Boolean())
+    max_break_fraction: float = key(1.0, Real(gt=0, le=1))
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraSpec:
+    position: Vec3 = key((0.0, 1.0, 3.0), _VEC3, ("eye", "pos", "origin"))
+    target: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("look_at", "lookat", "center", "centre"))
+    up: Vec3 = key((0.0, 1.0, 0.0), Vector(3, Real(), nonzero=True))
+    fov: float = key(40.0, Real(gt=1, lt=179), ("fovy", "field_of_view"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class LightSpec:
+    direction: Vec3 = key((-0.4, 1.0, 0.6), Vector(3, Real(), nonzero=True), ("dir",))
+    intensity: float = key(1.0, Real(ge=0), ("strength",))
+    ambient: float = key(0.25, Real(ge=0, le=1))
+
+
+@dataclass(frozen=True, kw_only=True)
+class RenderSpec:
+    res: tuple[int, int] = key((160, 120), RES, ("resolution", "size"))
+    supersample: int = key(2, SUPERSAMPLE, ("ssaa", "samples", "antialias"))
+    background_top: Vec3 = key((0.62, 0.70, 0.80), _RGB)
+    background_bottom: Vec3 = key((0.92, 0.93, 0.95), _RGB)
+    ground_color: Vec3 = key((0.55, 0.55, 0.52), _RGB, ("ground_colour", "floor_color"))
+    shadow_map: int = key(1024, Integer(ge=64, le=8192), ("shadow_res", "shadow_map_size"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class PresetSpec:
+    """[presets.NAME]: overrides; None = leave the file's value."""
+
+    name: str
+    frames: int | None = key(None, FRAMES)
+    res: tuple[int, int] | None = key(None, RES, ("resolution",))
+    cell_size: float | None = key(None, CELL_SIZE, ("h", "spacing"))
+    supersample: int | None = key(None, SUPERSAMPLE, ("ssaa",))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneSpec:
+    """A whole validated scene. The [scene] table's keys are the fields with rules."""
+
+    name: str = key("", Text(nonempty=True))
+    description: str = key("", Text())
+    source: Path
+    seed: int = key(0, SEED, ("random_seed", "rng_seed"))
+    fps: float = key(25.0, _POSITIVE, ("frame_rate", "framerate"))
+    frames: int = key(24, FRAMES, ("n_frames", "num_frames", "frame_count"))
+    dt: float = key(5e-3, _POSITIVE, ("timestep", "time_step"))
+    gravity: Vec3 = key((0.0, -9.81, 0.0), _VEC3, ("g",))
+    default_preset: str = key("", Text(), ("preset",))
+    materials: dict[str, MaterialSpec] = field(hash=False)
+    objects: tuple[ObjectSpec, ...]
+    constraints: tuple[ConstraintSpec, ...]
+    ground: GroundSpec
+    solver: SolverSpec
+    fracture: FractureSpec
+    camera: CameraSpec
+    light: LightSpec
+    render: RenderSpec
+    presets: dict[str, PresetSpec] = field(hash=False)
+    preset: str = ""  # the preset applied by with_overrides ("" = none)
+
+    @property
+    def substeps_per_frame(self) -> int:
+        """Whole number of dt per frame; the loader has checked 1/(fps*dt) is an integer."""
+        return round(1.0 / (self.fps * self.dt))
+
+    def with_overrides(self, preset: str | None = None, frames=None, res=None, seed=None) -> "SceneSpec":
+        """File < preset < CLI. `preset` None -> default_preset ("" = none). `res` may be a
+        (W, H) pair or a "WxH" string. Meant for a spec fresh from load_scene."""
+        name = self.default_preset if preset is None else preset
+        spec = self._apply_preset(name) if name else self
+        render = spec.render
+        if res is not None:
+            render = dataclasses.replace(render, res=_cli_value("--res", res, RES))
+        return dataclasses.replace(
+            spec,
+            frames=spec.frames if frames is None else _cli_value("--frames", frames, FRAMES),
+            seed=spec.seed if seed is None else _cli_value("--seed", seed, SEED),
+            render=render,
+        )
+
+    def _apply_preset(self, name: str) -> "SceneSpec":
+        if name not in self.presets:
+            have = suggest(name, self.presets, have="have") if self.presets else "it has none"
+            raise UserError(f"--preset {name}: no such preset in {self.source.name} ({have})")
+        p = self.presets[name]
+        objects = tuple(
+            dataclasses.replace(o, cell_size=p.cell_size) if p.cell_size is not None and o.generated else o
+            for o in self.objects
+        )
+        render = dataclasses.replace(
+            self.render,
+            res=self.render.res if p.res is None else p.res,
+            supersample=self.render.supersample if p.supersample is None else p.supersample,
+        )
+        frames = self.frames if p.frames is None else p.frames
+        return dataclasses.replace(self, frames=frames, objects=objects, render=render, preset=name)
+
+    def to_dict(self) -> dict:
+        """Plain JSON data (summary.json): vectors as lists, paths as strings, an infinite
+        `until` as null; adds `substeps_per_frame`."""
+        out = _plain(self)
+        out["substeps_per_frame"] = self.substeps_per_frame
+        return out
+
+
+def parse_res(text: str) -> tuple[int, int]:
+    """`--res 640x480` -> (640, 480), checked by the rule of render.res."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    if not match:
+        raise UserError(f"--res {text}: expected WxH, e.g. 640x480")
+    return _cli_value("--res", (int(match[1]), int(match[2])), RES)
+
+
+def _cli_value(flag: str, value, rule):
+    """A command-line override checked by the same rule as the file key it replaces."""
+    if rule is RES and isinstance(value, str):
+        return parse_res(value)
+    try:
+        return rule.check(value)
+    except Invalid:
+        if rule is RES:
+            shown = "x".join(map(format_value, value)) if isinstance(value, (tuple, list)) else format_value(value)
+            raise UserError(f"--res {shown}: expected WxH with W, H {rule.item.bounds()}, e.g. 640x480") from None
+        raise UserError(f"{flag} {format_value(value)}: expected {rule.describe()}") from None
+
+
+def _plain(value):
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
