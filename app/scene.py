@@ -33,7 +33,12 @@ PLAIN_TABLES = {
     "ground": GroundSpec, "solver": SolverSpec, "fracture": FractureSpec,
     "camera": CameraSpec, "light": LightSpec, "render": RenderSpec,
 }
-TOP_LEVEL = ("scene", "materials", "objects", "constraints", *PLAIN_TABLES, "presets")
+# Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
+SECTIONS = {
+    "scene": SceneSpec, "materials.NAME": MaterialSpec, "[objects]": ObjectSpec,
+    "[constraints]": ConstraintSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
+}
+TOP_LEVEL = tuple(name.strip("[]").split(".")[0] for name in SECTIONS)
 _ABSENT = object()
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 

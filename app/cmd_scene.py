@@ -1,0 +1,64 @@
+"""`fissure check FILE_OR_NAME [--preset P]` and `fissure scenes`."""
+from __future__ import annotations
+
+
+def register(subparsers) -> None:
+    check = subparsers.add_parser("check", help="validate a scene file and print a short summary",
+                                  description="Validate a scene file (or built-in scene) and summarise it.")
+    check.add_argument("scene", metavar="FILE_OR_NAME", help="a .toml scene file or a built-in scene name")
+    check.add_argument("--preset", default=None,
+                       help="apply this [presets.NAME] table (default: the scene's default_preset)")
+    check.set_defaults(handler=run_check)
+    scenes = subparsers.add_parser("scenes", help="list the built-in scenes",
+                                   description="List the built-in scenes (assets/scenes/*.toml).")
+    scenes.set_defaults(handler=run_scenes)
+
+
+def _vec(values) -> str:
+    from app.scene_rules import format_value
+
+    return "(" + ", ".join(format_value(v) for v in values) + ")"
+
+
+def summary_lines(spec) -> list[str]:
+    """A few lines a TD can check a scene against before running it."""
+    from app.scene_rules import format_value as f
+
+    lines = [f"scene        {spec.name}: {spec.description}" if spec.description else f"scene        {spec.name}",
+             f"file         {spec.source}",
+             f"preset       {spec.preset or '(none)'}" + (f" (presets: {', '.join(spec.presets)})" if spec.presets else ""),
+             f"time         {spec.frames} frames at {f(spec.fps)} fps = {f(spec.frames / spec.fps)} s; "
+             f"dt = {f(spec.dt)} s, {spec.substeps_per_frame} substeps per frame; seed {spec.seed}"]
+    for m in spec.materials.values():
+        lines.append(f"material     {m.name}: {m.model}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
+                     f"kg/m^3, strength = {f(m.strength)} Pa (Weibull shape {f(m.weibull_shape)})")
+    for o in spec.objects:
+        made = (f"box {' x '.join(map(f, o.size))} m, cell {f(o.cell_size)} m" if o.generated
+                else f"mesh {o.mesh}, scale {f(o.scale)}")
+        lines.append(f"object       {o.name}: {made}, at {_vec(o.center)}, material {o.material}")
+    for c in spec.constraints:
+        until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
+        motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s, {until}"
+        lines.append(f"constraint   {c.name}: {c.type}, region {_vec(c.region_min)} .. {_vec(c.region_max)}{motion}")
+    r = spec.render
+    lines.append(f"render       {r.res[0]}x{r.res[1]}, supersample {r.supersample}, shadow map {r.shadow_map}")
+    return lines
+
+
+def run_check(args) -> int:
+    from app.scene import load_scene
+
+    spec = load_scene(args.scene).with_overrides(preset=args.preset)
+    print("\n".join(summary_lines(spec)))
+    print(f"ok: {args.scene} is a valid scene")
+    return 0
+
+
+def run_scenes(args) -> int:
+    from app.scene import builtin_scenes
+
+    found = builtin_scenes()
+    width = max((len(name) for name, _, _ in found), default=0)
+    for name, description, _ in found:
+        print(f"{name:<{width}}  {description}".rstrip())
+    return 0
