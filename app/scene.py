@@ -81,10 +81,11 @@ class Reader:
                 self.fail(_join(path, name), f"unknown {kind} ({hint})",
                           _ABSENT if kind == "table" else value)
 
-    def table(self, parent: dict, name: str, path: str) -> dict:
-        value = parent.get(name, {})
+    def table(self, raw: dict, name: str) -> dict:
+        """An optional top-level [name] table ({} when absent)."""
+        value = raw.get(name, {})
         if not isinstance(value, dict):
-            self.fail(path, "expected a table", value)
+            self.fail(name, "expected a table", value)
         return value
 
     def fields(self, cls, table: dict, path: str, **defaults) -> dict:
@@ -229,7 +230,7 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     """Validate a parsed TOML document. `label` prefixes messages; `source` is the file."""
     r = Reader(label)
     r.reject_unknown(raw, "", TOP_LEVEL, _top_level_hints())
-    scene_table = r.table(raw, "scene", "scene")
+    scene_table = r.table(raw, "scene")
     scene = r.fields(SceneSpec, scene_table, "scene", name=source.stem)
     _check_substeps(r, scene["fps"], scene["dt"])
     materials = _materials(r, raw)
@@ -239,7 +240,7 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     constraints = tuple(_constraint(r, t, i)
                         for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
     r.unique_names(constraints, "constraints")
-    plain = {name: cls(**r.fields(cls, r.table(raw, name, name), name)) for name, cls in PLAIN_TABLES.items()}
+    plain = {name: cls(**r.fields(cls, r.table(raw, name), name)) for name, cls in PLAIN_TABLES.items()}
     _check_camera(r, plain["camera"])
     presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, _join("presets", name)))
                for name, t in r.named_tables(raw, "presets", required=False).items()}

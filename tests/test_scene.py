@@ -306,3 +306,11 @@ def test_docs_example_is_a_valid_scene(tmp_path):
     doc, shipped = load_scene(str(tmp_path / "example.toml")), load_scene("slab")
     assert doc.materials == shipped.materials and doc.constraints == shipped.constraints
     assert doc.with_overrides(preset="full").objects == shipped.with_overrides(preset="full").objects
+
+
+def test_aliases_never_shadow_a_key():
+    """A synonym that is itself a key of the same table would make a typo's suggestion wrong."""
+    for section, cls in SECTIONS.items():
+        keys = file_keys(cls)
+        for name, f in keys.items():
+            assert not set(f.metadata["aliases"]) & set(keys), f"[{section}] {name}"
