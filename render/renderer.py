@@ -1,0 +1,186 @@
+"""From a FragmentFrame to an sRGB image: host preparation (normals, albedo, views; numpy, in a fixed
+order), shadow map, camera raster, shading, resolve. Device buffers live in a Renderer and are
+reused across frames; the kernels take ndarrays, so nothing recompiles when sizes change."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from render import normals, raster, shade
+from render.camera import Camera, Light, View, camera_view, light_view, shadow_fit_points
+from render.fragfile import FragmentFrame, read_fragments
+from render.imageio import write_png
+from render.style import Style, face_albedo
+
+SHADOW_BIAS_TEXELS = 1.5  # depth bias, in shadow-map texels
+SHADOW_OFFSET_TEXELS = 1.0  # lookup point pushed along the normal, in texels
+FADE_START, FADE_END = 3.0, 8.0  # ground fades into the background between these many scene sizes
+
+
+@dataclass
+class Prepared:
+    """Host-side arrays the kernels read (f32/i32, C-contiguous; at least one row each so that
+    empty frames still make valid kernel arguments)."""
+
+    points: np.ndarray
+    faces: np.ndarray
+    albedo: np.ndarray
+    flat: np.ndarray
+    n_faces: int
+    lo: np.ndarray  # scene bounds
+    hi: np.ndarray
+
+    @property
+    def size(self) -> float:
+        """Diagonal of the scene bounds (1 for an empty frame): the length scale of the frame."""
+        return max(float(np.linalg.norm(self.hi - self.lo)), 1e-3) if self.n_faces else 1.0
+
+
+def prepare(frame: FragmentFrame, style: Style) -> Prepared:
+    k = len(frame.faces)
+    if k == 0:
+        one = np.zeros((1, 3), np.float32)
+        return Prepared(one, np.zeros((1, 3), np.int32), one, np.zeros(1, np.int32), 0, np.zeros(3), np.zeros(3))
+    first = frame.faces[:, 0]  # a triangle's vertices share fragment and crack flag (format rule)
+    crack_face = frame.crack[first]
+    return Prepared(
+        points=frame.positions, faces=frame.faces, albedo=face_albedo(frame.fragment[first], crack_face, style),
+        flat=crack_face.astype(np.int32), n_faces=k,
+        lo=frame.positions.min(axis=0).astype(float), hi=frame.positions.max(axis=0).astype(float))
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+class Renderer:
+    """Keeps the key buffers, the shadow map and the linear image between frames."""
+
+    def __init__(self):
+        self._buffers: dict[str, ti.Ndarray] = {}
+
+    def _buffer(self, name, shape, dtype, grow_rows=False) -> ti.Ndarray:
+        """A device buffer of `shape`; with grow_rows, any buffer with at least shape[0] rows does
+        (capacity doubles), because the kernels only index the rows they are given."""
+        have = self._buffers.get(name)
+        if have is not None and (tuple(have.shape) == tuple(shape)
+                                 or (grow_rows and have.shape[0] >= shape[0] and have.shape[1:] == shape[1:])):
+            return have
+        if grow_rows:
+            shape = (max(shape[0], 2 * (have.shape[0] if have is not None else 0)),) + tuple(shape[1:])
+        self._buffers[name] = ti.ndarray(dtype, shape)
+        return self._buffers[name]
+
+    def render(self, frame: FragmentFrame, camera: Camera, light: Light, style: Style, res=(640, 480),
+               timings: dict | None = None) -> np.ndarray:
+        """uint8 [H, W, 3] sRGB. `timings`, if given, receives ms per phase (host, shadow, raster,
+        shade); it adds a device sync between phases."""
+        width, height = _check_res(res)
+        clock = _Clock(timings)
+        prep = prepare(frame, style)
+        ss = int(style.supersample)
+        cam = camera_view(camera, width * ss, height * ss)
+        sun = light_view(light, shadow_fit_points(prep.lo, prep.hi, style.ground_height, light, style.ground),
+                         style.shadow_map)
+        clock.lap("host")
+        rows = max(len(prep.points), 1)
+        screen = self._buffer("screen", (rows, 3), ti.f32, grow_rows=True)
+        vertex_normals = self._vertex_normals(prep, rows)
+        shadow_keys = self._buffer("shadow_keys", (style.shadow_map, style.shadow_map), ti.i64)
+        self._rasterise(prep, sun, screen, shadow_keys)
+        clock.lap("shadow")
+        keys = self._buffer("keys", (height * ss, width * ss), ti.i64)
+        self._rasterise(prep, cam, screen, keys)
+        clock.lap("raster")
+        image = self._buffer("image", (height * ss, width * ss, 3), ti.f32)
+        shade.shade(keys, shadow_keys, prep.points, vertex_normals, prep.faces, prep.albedo, prep.flat, image,
+                    _view_arg(cam), _lights_arg(light, camera, prep, style), _shadow_arg(sun, prep.n_faces > 0),
+                    _scene_arg(prep, style))
+        rgb = np.empty((height, width, 3), np.uint8)
+        shade.resolve(image, rgb, shade.SRGB_THRESHOLDS, ss)
+        clock.lap("shade")
+        return rgb
+
+    def _vertex_normals(self, prep: Prepared, rows: int):
+        sums = self._buffer("normal_sums", (rows, 3), ti.i64, grow_rows=True)
+        result = self._buffer("normals", (rows, 3), ti.f32, grow_rows=True)
+        if prep.n_faces:
+            raster.fill_i64(sums, 0)
+            normals.accumulate(prep.points, prep.faces, sums, float(2.0 ** normals.FIXED_POINT_BITS / prep.size ** 2))
+            normals.finish(sums, result, len(prep.points))
+        return result
+
+    @staticmethod
+    def _rasterise(prep: Prepared, view: View, screen, keys) -> None:
+        raster.fill_i64(keys, raster.EMPTY_KEY)
+        if prep.n_faces:
+            raster.project(prep.points, screen, _view_arg(view))
+            raster.rasterise(screen, prep.faces, keys, int(view.perspective))
+
+
+class _Clock:
+    def __init__(self, timings):
+        self.timings = timings
+        self.last = time.perf_counter()
+
+    def lap(self, name):
+        if self.timings is None:
+            return
+        ti.sync()
+        now = time.perf_counter()
+        self.timings[name] = 1e3 * (now - self.last)
+        self.last = now
+
+
+def _check_res(res) -> tuple[int, int]:
+    width, height = (int(v) for v in res)
+    if width < 1 or height < 1 or (width, height) != tuple(res):
+        raise ValueError(f"res = {res}: expected (width, height), positive integers")
+    return width, height
+
+
+def _view_arg(view: View):
+    return raster.ViewArg(**view.as_struct())
+
+
+def _lights_arg(light: Light, camera: Camera, prep: Prepared, style: Style):
+    centre = (prep.lo + prep.hi) / 2
+    # the fill comes from the camera's side and a little above, so faces the key misses still read
+    fill_dir = _unit(_unit(np.subtract(camera.position, centre)) + np.array([0.0, 0.5, 0.0]))
+    return shade.LightsArg(key_dir=_unit(light.direction), key=light.intensity, fill_dir=fill_dir,
+                           fill=light.fill * light.intensity, ambient=light.ambient, specular=style.specular,
+                           shininess=style.shininess)
+
+
+def _shadow_arg(sun: View, enabled: bool):
+    texel = 1.0 / sun.scale
+    return shade.ShadowArg(view=_view_arg(sun), bias=SHADOW_BIAS_TEXELS * texel, offset=SHADOW_OFFSET_TEXELS * texel,
+                           enabled=int(enabled))
+
+
+def _scene_arg(prep: Prepared, style: Style):
+    centre = (prep.lo + prep.hi) / 2
+    return shade.SceneArg(ground=int(style.ground), ground_height=style.ground_height,
+                          ground_albedo=style.ground_color, centre=centre, fade_start=FADE_START * prep.size,
+                          fade_end=FADE_END * prep.size, sky_top=style.background_top,
+                          sky_bottom=style.background_bottom)
+
+
+_shared: Renderer | None = None
+
+
+def render_frame(frame: FragmentFrame, camera: Camera, light: Light, style: Style, res=(640, 480)) -> np.ndarray:
+    """uint8 [H, W, 3] sRGB image of every fragment in `frame` (device buffers shared per process)."""
+    global _shared
+    if _shared is None:
+        _shared = Renderer()
+    return _shared.render(frame, camera, light, style, res)
+
+
+def render_file(ply_path, png_path, camera: Camera, light: Light, style: Style, res=(640, 480)) -> None:
+    """Render one fragment file to a PNG (written atomically). FrameFileError for a bad PLY."""
+    write_png(png_path, render_frame(read_fragments(ply_path), camera, light, style, res))

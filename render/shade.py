@@ -1,0 +1,199 @@
+"""The shading pass: one thread per (supersampled) pixel reads the winning triangle from the key
+buffer, recovers the hit point exactly (ray-triangle intersection), and lights it: key light with a
+3x3 PCF shadow-map lookup, unshadowed fill, ambient, Blinn-Phong highlight. Pixels without a
+triangle show the analytic ground plane (shadowed too) or the background gradient. Then a resolve
+pass box-filters the samples in linear space and encodes sRGB.
+
+As in raster.py: ti.f32 everywhere, every float literal wrapped, so the image does not depend on
+Taichi's default_fp."""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from render.raster import EMPTY_KEY, ViewArg, key_depth, key_triangle, to_screen, to_view, vec3
+
+LightsArg = ti.types.struct(
+    key_dir=vec3, key=ti.f32, fill_dir=vec3, fill=ti.f32, ambient=ti.f32, specular=ti.f32, shininess=ti.f32)
+ShadowArg = ti.types.struct(view=ViewArg, bias=ti.f32, offset=ti.f32, enabled=ti.i32)
+SceneArg = ti.types.struct(
+    ground=ti.i32, ground_height=ti.f32, ground_albedo=vec3, centre=vec3, fade_start=ti.f32, fade_end=ti.f32,
+    sky_top=vec3, sky_bottom=vec3)
+
+CREASE_COS = math.cos(math.radians(35.0))  # vertex normal further than this from the face: a crease
+DEGENERATE = 1e-12
+F32Arr2 = ti.types.ndarray(dtype=ti.f32, ndim=2)
+
+
+@ti.func
+def f32(x):
+    return ti.cast(x, ti.f32)
+
+
+@ti.func
+def unit(v):
+    """v / |v| in v's own precision (Vector.normalized() comes back in the default float type)."""
+    return v / ti.sqrt(ti.max(v.dot(v), f32(1e-30)))
+
+
+@ti.func
+def camera_ray(cam, x, y):
+    """Direction through pixel sample (x, y), scaled so its component along the view axis is 1:
+    the ray parameter is then the view depth, the same quantity the key buffer holds."""
+    return cam.forward + ((x - cam.cx) / cam.scale) * cam.right - ((y - cam.cy) / cam.scale) * cam.up
+
+
+@ti.func
+def lit_fraction(shadow, shadow_keys: ti.template(), p, normal):
+    """Share of the 3x3 shadow-map texels around p that see p (texels off the map see it). The
+    lookup point is pushed about a texel along the normal and the depth gets a bias, against acne."""
+    lit = f32(1.0)
+    if shadow.enabled:
+        q = p + shadow.offset * normal
+        s = to_screen(shadow.view, q)
+        depth = to_view(shadow.view, q).z - shadow.bias
+        x0 = ti.cast(ti.floor(s.x), ti.i32)
+        y0 = ti.cast(ti.floor(s.y), ti.i32)
+        seen = f32(0.0)
+        for dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2))):
+            x, y = x0 + dx, y0 + dy
+            visible = f32(1.0)
+            if 0 <= x < shadow_keys.shape[1] and 0 <= y < shadow_keys.shape[0]:
+                key = shadow_keys[y, x]
+                if key != ti.i64(EMPTY_KEY) and key_depth(key) < depth:
+                    visible = f32(0.0)
+            seen += visible
+        lit = seen / f32(9.0)
+    return lit
+
+
+@ti.func
+def direct_light(lights, normal, view_dir, lit, albedo, specular):
+    """Lambert key (shadowed) + Lambert fill + ambient, plus a Blinn-Phong highlight from the key."""
+    n_key = ti.max(normal.dot(lights.key_dir), f32(0.0))
+    n_fill = ti.max(normal.dot(lights.fill_dir), f32(0.0))
+    colour = albedo * (lights.ambient + lights.key * lit * n_key + lights.fill * n_fill)
+    if n_key > f32(0.0) and specular > f32(0.0):
+        half = unit(lights.key_dir - view_dir)
+        colour += specular * lights.key * lit * ti.pow(ti.max(normal.dot(half), f32(0.0)), lights.shininess)
+    return colour
+
+
+@ti.func
+def sky(scene, y_frac):
+    return scene.sky_top + (scene.sky_bottom - scene.sky_top) * y_frac
+
+
+@ti.func
+def corner_normal(normals: ti.template(), v, face_normal):
+    """The smooth vertex normal unless the surface folds sharply there (a box edge): then flat."""
+    n = vec3(normals[v, 0], normals[v, 1], normals[v, 2])
+    if n.dot(face_normal) < f32(CREASE_COS):
+        n = face_normal
+    return n
+
+
+@ti.func
+def surface_colour(t, origin, ray, points: ti.template(), normals: ti.template(), faces: ti.template(),
+                   albedo: ti.template(), flat: ti.template(), lights, shadow, shadow_keys: ti.template(),
+                   depth):
+    ia, ib, ic = faces[t, 0], faces[t, 1], faces[t, 2]
+    a = vec3(points[ia, 0], points[ia, 1], points[ia, 2])
+    b = vec3(points[ib, 0], points[ib, 1], points[ib, 2])
+    c = vec3(points[ic, 0], points[ic, 1], points[ic, 2])
+    e1, e2 = b - a, c - a
+    face_normal = unit(e1.cross(e2))
+    # Moller-Trumbore: exact hit point and barycentrics of the winning triangle
+    pvec = ray.cross(e2)
+    det = e1.dot(pvec)
+    hit = origin + depth * ray
+    wb, wc = f32(1.0) / f32(3.0), f32(1.0) / f32(3.0)
+    if ti.abs(det) > f32(DEGENERATE):
+        inv = f32(1.0) / det
+        tvec = origin - a
+        wb = ti.min(ti.max(tvec.dot(pvec) * inv, f32(0.0)), f32(1.0))
+        qvec = tvec.cross(e1)
+        wc = ti.min(ti.max(ray.dot(qvec) * inv, f32(0.0)), f32(1.0) - wb)
+        hit = a + wb * e1 + wc * e2
+    view_dir = unit(ray)
+    if face_normal.dot(view_dir) > f32(0.0):
+        face_normal = -face_normal  # seen from behind (open fragment): light the side we see
+    normal = face_normal
+    if flat[t] == 0:
+        wa = f32(1.0) - wb - wc
+        normal = unit(wa * corner_normal(normals, ia, face_normal) + wb * corner_normal(normals, ib, face_normal)
+                      + wc * corner_normal(normals, ic, face_normal))
+    lit = lit_fraction(shadow, shadow_keys, hit, face_normal)
+    colour = vec3(albedo[t, 0], albedo[t, 1], albedo[t, 2])
+    return direct_light(lights, normal, view_dir, lit, colour, lights.specular)
+
+
+@ti.func
+def ground_colour(scene, lights, shadow, shadow_keys: ti.template(), hit, sky_colour):
+    """Diffuse plane, shadowed, fading into the background far from the scene (no hard horizon)."""
+    up = vec3(0.0, 1.0, 0.0)
+    lit = lit_fraction(shadow, shadow_keys, hit, up)
+    colour = direct_light(lights, up, up, lit, scene.ground_albedo, f32(0.0))
+    dx, dz = hit.x - scene.centre.x, hit.z - scene.centre.z
+    dist = ti.sqrt(dx * dx + dz * dz)
+    fade = ti.min(ti.max((dist - scene.fade_start) / (scene.fade_end - scene.fade_start), f32(0.0)), f32(1.0))
+    fade = fade * fade * (f32(3.0) - f32(2.0) * fade)
+    return colour + (sky_colour - colour) * fade
+
+
+@ti.kernel
+def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.ndarray(dtype=ti.i64, ndim=2),
+          points: F32Arr2, normals: F32Arr2, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), albedo: F32Arr2,
+          flat: ti.types.ndarray(dtype=ti.i32, ndim=1), image: ti.types.ndarray(dtype=ti.f32, ndim=3),
+          cam: ViewArg, lights: LightsArg, shadow: ShadowArg, scene: SceneArg):
+    height = keys.shape[0]
+    for y, x in keys:
+        ray = camera_ray(cam, f32(x) + f32(0.5), f32(y) + f32(0.5))
+        colour = sky(scene, (f32(y) + f32(0.5)) / f32(height))
+        key = keys[y, x]
+        depth = f32(3.0e38)
+        if key != ti.i64(EMPTY_KEY):
+            depth = key_depth(key)
+        on_ground = False
+        if scene.ground and ray.y < f32(0.0) and cam.origin.y > scene.ground_height:
+            t_ground = (scene.ground_height - cam.origin.y) / ray.y
+            if t_ground < depth:
+                on_ground = True
+                colour = ground_colour(scene, lights, shadow, shadow_keys, cam.origin + t_ground * ray, colour)
+        if key != ti.i64(EMPTY_KEY) and not on_ground:
+            colour = surface_colour(key_triangle(key), cam.origin, ray, points, normals, faces, albedo, flat,
+                                    lights, shadow, shadow_keys, depth)
+        for ch in ti.static(range(3)):
+            image[y, x, ch] = colour[ch]
+
+
+def srgb_thresholds() -> np.ndarray:
+    """f32[256]: entry v is the linear value from which the 8-bit sRGB code is at least v (entry 0
+    is -1). Encoding by search in this table is exact rounding of the sRGB curve, without a pow
+    per channel."""
+    code = (np.arange(256) - 0.5) / 255.0
+    linear = np.where(code <= 0.04045, code / 12.92, ((code + 0.055) / 1.055) ** 2.4)
+    linear[0] = -1.0
+    return linear.astype(np.float32)
+
+
+SRGB_THRESHOLDS = srgb_thresholds()
+
+
+@ti.kernel
+def resolve(image: ti.types.ndarray(dtype=ti.f32, ndim=3), rgb: ti.types.ndarray(dtype=ti.u8, ndim=3),
+            thresholds: ti.types.ndarray(dtype=ti.f32, ndim=1), samples: ti.i32):
+    """Box filter of samples x samples linear values per pixel, then the 8-bit sRGB code."""
+    for y, x in ti.ndrange(rgb.shape[0], rgb.shape[1]):
+        total = vec3(0.0, 0.0, 0.0)
+        for sy, sx in ti.ndrange(samples, samples):
+            ys, xs = y * samples + sy, x * samples + sx
+            total += vec3(image[ys, xs, 0], image[ys, xs, 1], image[ys, xs, 2])
+        linear = total / f32(samples * samples)
+        for ch in ti.static(range(3)):
+            code = 0
+            # branch-free binary search; code + step never passes 255 (the steps sum to 255)
+            for step in ti.static([128, 64, 32, 16, 8, 4, 2, 1]):
+                code += ti.select(thresholds[code + step] <= linear[ch], step, 0)
+            rgb[y, x, ch] = ti.cast(code, ti.u8)

@@ -1,0 +1,55 @@
+"""Look of a frame: colours (linear RGB in [0, 1]), ground, background, sampling; and the
+deterministic per-fragment tint that tells pieces apart."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GOLDEN = 0.6180339887498949  # hue step between consecutive fragment ids: neighbours in id differ most
+PLASTIC = 0.7548776662466927  # a second irrational step, so brightness does not follow hue
+
+
+@dataclass(frozen=True)
+class Style:
+    surface_color: tuple = (0.62, 0.60, 0.56)
+    interior_color: tuple = (0.80, 0.42, 0.20)
+    ground_color: tuple = (0.45, 0.46, 0.48)
+    ground_height: float = 0.0
+    background_top: tuple = (0.30, 0.42, 0.60)
+    background_bottom: tuple = (0.80, 0.82, 0.85)
+    supersample: int = 2  # s x s samples per pixel, box-filtered in linear space
+    shadow_map: int = 1024  # texels per side
+    ground: bool = True
+    specular: float = 0.15
+    shininess: float = 40.0
+
+    def __post_init__(self):
+        for name in ("surface_color", "interior_color", "ground_color", "background_top", "background_bottom"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != (3,) or not np.all((value >= 0) & (value <= 1)):
+                raise ValueError(f"Style.{name} = {getattr(self, name)}: expected 3 linear RGB values in [0, 1]")
+        if int(self.supersample) != self.supersample or not 1 <= self.supersample <= 4:
+            raise ValueError(f"Style.supersample = {self.supersample}: expected 1, 2, 3 or 4")
+        if int(self.shadow_map) != self.shadow_map or not 16 <= self.shadow_map <= 8192:
+            raise ValueError(f"Style.shadow_map = {self.shadow_map}: expected an integer in [16, 8192]")
+
+
+def fragment_tint(ids: np.ndarray, hue_strength: float, brightness: float) -> np.ndarray:
+    """f32[n,3] multiplicative tint per fragment id: a hue from a cosine palette stepped by the
+    golden ratio (mean 1 over the channels, each within 1 +- hue_strength) times a brightness
+    factor within 1 +- brightness. Depends on the id only, so a fragment keeps its look."""
+    ids = np.asarray(ids, dtype=np.float64)
+    hue = np.mod(ids * GOLDEN, 1.0)
+    palette = 0.5 + 0.5 * np.cos(2 * np.pi * (hue[:, None] + np.array([0.0, 1 / 3, 2 / 3])))
+    shade = 1 + brightness * (2 * np.mod(ids * PLASTIC + 0.5, 1.0) - 1)
+    return ((1 + hue_strength * (2 * palette - 1)) * shade[:, None]).astype(np.float32)
+
+
+def face_albedo(fragment_of_face: np.ndarray, crack_face: np.ndarray, style: Style) -> np.ndarray:
+    """f32[k,3] linear albedo per triangle: surface or interior colour, tinted by fragment."""
+    ids = np.arange(int(fragment_of_face.max()) + 1 if len(fragment_of_face) else 0)
+    table = np.stack([np.asarray(style.surface_color, np.float32) * fragment_tint(ids, 0.18, 0.15),
+                      np.asarray(style.interior_color, np.float32) * fragment_tint(ids, 0.06, 0.05)], axis=1)
+    table = np.clip(table, 0.0, 1.0).astype(np.float32)
+    return table[fragment_of_face, np.minimum(crack_face, 1)]
