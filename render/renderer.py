@@ -1,6 +1,7 @@
-"""From a FragmentFrame to an sRGB image: host preparation (normals, albedo, views; numpy, in a fixed
-order), shadow map, camera raster, shading, resolve. Device buffers live in a Renderer and are
-reused across frames; the kernels take ndarrays, so nothing recompiles when sizes change."""
+"""From a FragmentFrame to an sRGB image: host preparation (albedo, bounds, views; numpy), vertex
+normals, shadow map, camera raster, shading (supersample filter and sRGB encoding fused in). Device
+buffers live in a Renderer and are reused across frames; the kernels take ndarrays, so nothing
+recompiles when sizes change."""
 from __future__ import annotations
 
 import time
@@ -58,7 +59,7 @@ def _unit(v) -> np.ndarray:
 
 
 class Renderer:
-    """Keeps the key buffers, the shadow map and the linear image between frames."""
+    """Keeps the device buffers (key buffers, shadow map, projected vertices, normals) between frames."""
 
     def __init__(self):
         self._buffers: dict[str, ti.Ndarray] = {}
@@ -96,12 +97,10 @@ class Renderer:
         keys = self._buffer("keys", (height * ss, width * ss), ti.i64)
         self._rasterise(prep, cam, screen, keys)
         clock.lap("raster")
-        image = self._buffer("image", (height * ss, width * ss, 3), ti.f32)
-        shade.shade(keys, shadow_keys, prep.points, vertex_normals, prep.faces, prep.albedo, prep.flat, image,
-                    _view_arg(cam), _lights_arg(light, camera, prep, style), _shadow_arg(sun, prep.n_faces > 0),
-                    _scene_arg(prep, style))
         rgb = np.empty((height, width, 3), np.uint8)
-        shade.resolve(image, rgb, shade.SRGB_THRESHOLDS, ss)
+        shade.shade(keys, shadow_keys, prep.points, vertex_normals, prep.faces, prep.albedo, prep.flat,
+                    shade.SRGB_THRESHOLDS, rgb, ss, _view_arg(cam), _lights_arg(light, camera, prep, style),
+                    _shadow_arg(sun, prep.n_faces > 0), _scene_arg(prep, style))
         clock.lap("shade")
         return rgb
 

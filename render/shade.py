@@ -1,8 +1,9 @@
 """The shading pass: one thread per (supersampled) pixel reads the winning triangle from the key
 buffer, recovers the hit point exactly (ray-triangle intersection), and lights it: key light with a
-3x3 PCF shadow-map lookup, unshadowed fill, ambient, Blinn-Phong highlight. Pixels without a
-triangle show the analytic ground plane (shadowed too) or the background gradient. Then a resolve
-pass box-filters the samples in linear space and encodes sRGB.
+3x3 PCF shadow-map lookup, unshadowed fill, ambient, Blinn-Phong highlight. Samples without a
+triangle show the analytic ground plane (shadowed too) or the background gradient. Each thread
+owns one output pixel and box-filters its supersamples in linear space before encoding sRGB, so
+no linear image is stored.
 
 As in raster.py: ti.f32 everywhere, every float literal wrapped, so the image does not depend on
 Taichi's default_fp."""
@@ -142,30 +143,28 @@ def ground_colour(scene, lights, shadow, shadow_keys: ti.template(), hit, sky_co
     return colour + (sky_colour - colour) * fade
 
 
-@ti.kernel
-def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.ndarray(dtype=ti.i64, ndim=2),
-          points: F32Arr2, normals: F32Arr2, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), albedo: F32Arr2,
-          flat: ti.types.ndarray(dtype=ti.i32, ndim=1), image: ti.types.ndarray(dtype=ti.f32, ndim=3),
-          cam: ViewArg, lights: LightsArg, shadow: ShadowArg, scene: SceneArg):
-    height = keys.shape[0]
-    for y, x in keys:
-        ray = camera_ray(cam, f32(x) + f32(0.5), f32(y) + f32(0.5))
-        colour = sky(scene, (f32(y) + f32(0.5)) / f32(height))
-        key = keys[y, x]
-        depth = f32(3.0e38)
-        if key != ti.i64(EMPTY_KEY):
-            depth = key_depth(key)
-        on_ground = False
-        if scene.ground and ray.y < f32(0.0) and cam.origin.y > scene.ground_height:
-            t_ground = (scene.ground_height - cam.origin.y) / ray.y
-            if t_ground < depth:
-                on_ground = True
-                colour = ground_colour(scene, lights, shadow, shadow_keys, cam.origin + t_ground * ray, colour)
-        if key != ti.i64(EMPTY_KEY) and not on_ground:
-            colour = surface_colour(key_triangle(key), cam.origin, ray, points, normals, faces, albedo, flat,
-                                    lights, shadow, shadow_keys, depth)
-        for ch in ti.static(range(3)):
-            image[y, x, ch] = colour[ch]
+@ti.func
+def sample_colour(keys: ti.template(), shadow_keys: ti.template(), points: ti.template(), normals: ti.template(),
+                  faces: ti.template(), albedo: ti.template(), flat: ti.template(), cam, lights, shadow, scene,
+                  y, x):
+    """Linear colour of key-buffer sample (y, x): the triangle that won it, the ground if that is
+    nearer, else the background."""
+    ray = camera_ray(cam, f32(x) + f32(0.5), f32(y) + f32(0.5))
+    colour = sky(scene, (f32(y) + f32(0.5)) / f32(keys.shape[0]))
+    key = keys[y, x]
+    depth = f32(3.0e38)
+    if key != ti.i64(EMPTY_KEY):
+        depth = key_depth(key)
+    on_ground = False
+    if scene.ground and ray.y < f32(0.0) and cam.origin.y > scene.ground_height:
+        t_ground = (scene.ground_height - cam.origin.y) / ray.y
+        if t_ground < depth:
+            on_ground = True
+            colour = ground_colour(scene, lights, shadow, shadow_keys, cam.origin + t_ground * ray, colour)
+    if key != ti.i64(EMPTY_KEY) and not on_ground:
+        colour = surface_colour(key_triangle(key), cam.origin, ray, points, normals, faces, albedo, flat,
+                                lights, shadow, shadow_keys, depth)
+    return colour
 
 
 def srgb_thresholds() -> np.ndarray:
@@ -182,14 +181,18 @@ SRGB_THRESHOLDS = srgb_thresholds()
 
 
 @ti.kernel
-def resolve(image: ti.types.ndarray(dtype=ti.f32, ndim=3), rgb: ti.types.ndarray(dtype=ti.u8, ndim=3),
-            thresholds: ti.types.ndarray(dtype=ti.f32, ndim=1), samples: ti.i32):
-    """Box filter of samples x samples linear values per pixel, then the 8-bit sRGB code."""
+def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.ndarray(dtype=ti.i64, ndim=2),
+          points: F32Arr2, normals: F32Arr2, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), albedo: F32Arr2,
+          flat: ti.types.ndarray(dtype=ti.i32, ndim=1), thresholds: ti.types.ndarray(dtype=ti.f32, ndim=1),
+          rgb: ti.types.ndarray(dtype=ti.u8, ndim=3), samples: ti.i32,
+          cam: ViewArg, lights: LightsArg, shadow: ShadowArg, scene: SceneArg):
+    """One thread per output pixel: shade its samples x samples key-buffer samples, box-filter them
+    in linear space, write the 8-bit sRGB code."""
     for y, x in ti.ndrange(rgb.shape[0], rgb.shape[1]):
         total = vec3(0.0, 0.0, 0.0)
         for sy, sx in ti.ndrange(samples, samples):
-            ys, xs = y * samples + sy, x * samples + sx
-            total += vec3(image[ys, xs, 0], image[ys, xs, 1], image[ys, xs, 2])
+            total += sample_colour(keys, shadow_keys, points, normals, faces, albedo, flat, cam, lights, shadow,
+                                   scene, y * samples + sy, x * samples + sx)
         linear = total / f32(samples * samples)
         for ch in ti.static(range(3)):
             code = 0
