@@ -99,7 +99,7 @@ class Renderer:
         clock.lap("raster")
         rgb = np.empty((height, width, 3), np.uint8)
         shade.shade(keys, shadow_keys, prep.points, vertex_normals, prep.faces, prep.albedo, prep.flat,
-                    shade.SRGB_THRESHOLDS, rgb, ss, _view_arg(cam), _lights_arg(light, camera, prep, style),
+                    shade.SRGB_THRESHOLDS, shade.SRGB_START, rgb, ss, _view_arg(cam), _lights_arg(light, camera, prep, style),
                     _shadow_arg(sun, prep.n_faces > 0), _scene_arg(prep, style))
         clock.lap("shade")
         return rgb

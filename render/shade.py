@@ -167,24 +167,37 @@ def sample_colour(keys: ti.template(), shadow_keys: ti.template(), points: ti.te
     return colour
 
 
-def srgb_thresholds() -> np.ndarray:
-    """f32[256]: entry v is the linear value from which the 8-bit sRGB code is at least v (entry 0
-    is -1). Encoding by search in this table is exact rounding of the sRGB curve, without a pow
-    per channel."""
-    code = (np.arange(256) - 0.5) / 255.0
-    linear = np.where(code <= 0.04045, code / 12.92, ((code + 0.055) / 1.055) ** 2.4)
-    linear[0] = -1.0
-    return linear.astype(np.float32)
+SRGB_BINS = 4096  # the sRGB curve climbs at most 255 * 12.92 codes per unit: under one code per bin
 
 
-SRGB_THRESHOLDS = srgb_thresholds()
+def srgb_tables() -> tuple[np.ndarray, np.ndarray]:
+    """(thresholds f32[257], start i32[SRGB_BINS]). thresholds[v] is the linear value from which
+    the 8-bit sRGB code is at least v (thresholds[0] = -1, thresholds[256] = 2); start[b] is the
+    code at the low end of bin b of [0, 1]. The code of c in bin b is start[b] or start[b] + 1:
+    exact rounding of the sRGB curve with two table reads instead of a pow per channel."""
+    code = (np.arange(257) - 0.5) / 255.0
+    thresholds = np.where(code <= 0.04045, code / 12.92, ((code + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    thresholds[0], thresholds[256] = -1.0, 2.0
+    bin_low = (np.arange(SRGB_BINS) / SRGB_BINS).astype(np.float32)
+    start = (np.searchsorted(thresholds, bin_low, side="right") - 1).astype(np.int32)
+    return thresholds, start
+
+
+SRGB_THRESHOLDS, SRGB_START = srgb_tables()
+
+
+@ti.func
+def srgb_code(linear, thresholds: ti.template(), start: ti.template()):
+    c = ti.min(ti.max(linear, f32(0.0)), f32(1.0))
+    code = start[ti.min(ti.cast(c * f32(SRGB_BINS), ti.i32), SRGB_BINS - 1)]
+    return code + ti.select(thresholds[code + 1] <= c, 1, 0)
 
 
 @ti.kernel
 def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.ndarray(dtype=ti.i64, ndim=2),
           points: F32Arr2, normals: F32Arr2, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), albedo: F32Arr2,
           flat: ti.types.ndarray(dtype=ti.i32, ndim=1), thresholds: ti.types.ndarray(dtype=ti.f32, ndim=1),
-          rgb: ti.types.ndarray(dtype=ti.u8, ndim=3), samples: ti.i32,
+          start: ti.types.ndarray(dtype=ti.i32, ndim=1), rgb: ti.types.ndarray(dtype=ti.u8, ndim=3), samples: ti.i32,
           cam: ViewArg, lights: LightsArg, shadow: ShadowArg, scene: SceneArg):
     """One thread per output pixel: shade its samples x samples key-buffer samples, box-filter them
     in linear space, write the 8-bit sRGB code."""
@@ -195,8 +208,4 @@ def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.nd
                                    scene, y * samples + sy, x * samples + sx)
         linear = total / f32(samples * samples)
         for ch in ti.static(range(3)):
-            code = 0
-            # branch-free binary search; code + step never passes 255 (the steps sum to 255)
-            for step in ti.static([128, 64, 32, 16, 8, 4, 2, 1]):
-                code += ti.select(thresholds[code + step] <= linear[ch], step, 0)
-            rgb[y, x, ch] = ti.cast(code, ti.u8)
+            rgb[y, x, ch] = ti.cast(srgb_code(linear[ch], thresholds, start), ti.u8)
