@@ -6,7 +6,10 @@ map (orthographic along the light).
 
 Everything is ti.f32 on purpose: tests run Taichi with f64 defaults and images must not depend on
 that. Under default_fp=f64 a bare float literal is f64 and drags f32 arithmetic up to f64 with it,
-so every literal in these kernels is wrapped in ti.f32(...). Kernels take ndarrays, so a new frame size or triangle count never recompiles them."""
+so every literal in these kernels is wrapped in ti.f32(...). Kernels take ndarrays, so a new frame
+size or triangle count never recompiles them.
+
+Near plane: a triangle with any vertex closer than Camera.near is dropped, not clipped."""
 
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 

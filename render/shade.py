@@ -1,9 +1,8 @@
-"""The shading pass: one thread per (supersampled) pixel reads the winning triangle from the key
-buffer, recovers the hit point exactly (ray-triangle intersection), and lights it: key light with a
-3x3 PCF shadow-map lookup, unshadowed fill, ambient, Blinn-Phong highlight. Samples without a
-triangle show the analytic ground plane (shadowed too) or the background gradient. Each thread
-owns one output pixel and box-filters its supersamples in linear space before encoding sRGB, so
-no linear image is stored.
+"""The shading pass: each key-buffer sample reads the triangle that won it, recovers the hit point
+exactly (ray-triangle intersection) and lights it: key light with a 3x3 PCF shadow-map lookup,
+unshadowed fill, ambient, Blinn-Phong highlight. Samples without a triangle show the analytic
+ground plane (shadowed too) or the background gradient. Each thread owns one output pixel and
+box-filters its supersamples in linear space before encoding sRGB, so no linear image is stored.
 
 As in raster.py: ti.f32 everywhere, every float literal wrapped, so the image does not depend on
 Taichi's default_fp."""
@@ -87,9 +86,10 @@ def sky(scene, y_frac):
 
 
 @ti.func
-def corner_normal(normals: ti.template(), v, face_normal):
-    """The smooth vertex normal unless the surface folds sharply there (a box edge): then flat."""
-    n = vec3(normals[v, 0], normals[v, 1], normals[v, 2])
+def corner_normal(normals: ti.template(), v, face_normal, side):
+    """The smooth vertex normal (times side = -1 seen from behind) unless the surface folds sharply
+    there (a box edge): then the face normal."""
+    n = side * vec3(normals[v, 0], normals[v, 1], normals[v, 2])
     if n.dot(face_normal) < f32(CREASE_COS):
         n = face_normal
     return n
@@ -118,13 +118,16 @@ def surface_colour(t, origin, ray, points: ti.template(), normals: ti.template()
         wc = ti.min(ti.max(ray.dot(qvec) * inv, f32(0.0)), f32(1.0) - wb)
         hit = a + wb * e1 + wc * e2
     view_dir = unit(ray)
+    side = f32(1.0)
     if face_normal.dot(view_dir) > f32(0.0):
-        face_normal = -face_normal  # seen from behind (open fragment): light the side we see
+        side = f32(-1.0)  # seen from behind (open fragment): light the side we see
+        face_normal = -face_normal
     normal = face_normal
     if flat[t] == 0:
         wa = f32(1.0) - wb - wc
-        normal = unit(wa * corner_normal(normals, ia, face_normal) + wb * corner_normal(normals, ib, face_normal)
-                      + wc * corner_normal(normals, ic, face_normal))
+        normal = unit(wa * corner_normal(normals, ia, face_normal, side)
+                      + wb * corner_normal(normals, ib, face_normal, side)
+                      + wc * corner_normal(normals, ic, face_normal, side))
     lit = lit_fraction(shadow, shadow_keys, hit, face_normal)
     colour = vec3(albedo[t, 0], albedo[t, 1], albedo[t, 2])
     return direct_light(lights, normal, view_dir, lit, colour, lights.specular)

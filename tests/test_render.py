@@ -155,3 +155,16 @@ def test_render_file_writes_png_and_names_bad_input(tmp_path, pieces):
     with pytest.raises(FrameFileError, match="0000.ply: truncated"):
         render_file(ply, tmp_path / "frames" / "0001.png", CAMERA, Light(), Style(), (80, 60))
     assert not (tmp_path / "frames" / "0001.png").exists()
+
+
+def test_new_sizes_do_not_recompile_kernels(pieces):
+    """Kernels take ndarrays: other triangle counts, resolutions and sampling reuse one compiled
+    instance each (CI starts with a cold kernel cache; every instance costs compile time)."""
+    from render import normals, raster, shade
+
+    render_frame(pieces, CAMERA, Light(), Style(), (64, 48))
+    render_frame(merge(pieces, box((2, 0, 2), (2.5, 0.5, 2.5), fragment=3)), CAMERA, Light(),
+                 Style(supersample=3, shadow_map=128), (50, 70))
+    for kernel in (raster.project, raster.fill_i64, raster.rasterise, normals.accumulate, normals.finish,
+                   shade.shade):
+        assert len(kernel._primal.compiled_kernels) == 1, kernel.__name__
