@@ -1,5 +1,5 @@
 """The shading pass: each key-buffer sample reads the triangle that won it, recovers the hit point
-exactly (ray-triangle intersection) and lights it: key light with a 3x3 PCF shadow-map lookup,
+exactly (ray-triangle intersection) and lights it: key light with a bilinear 2x2 PCF shadow lookup,
 unshadowed fill, ambient, Blinn-Phong highlight. Samples without a triangle show the analytic
 ground plane (shadowed too) or the background gradient. Each thread owns one output pixel and
 box-filters its supersamples in linear space before encoding sRGB, so no linear image is stored.
@@ -45,26 +45,32 @@ def camera_ray(cam, x, y):
 
 
 @ti.func
+def texel_sees(shadow_keys: ti.template(), x, y, depth):
+    visible = f32(1.0)
+    if 0 <= x < shadow_keys.shape[1] and 0 <= y < shadow_keys.shape[0]:
+        key = shadow_keys[y, x]
+        if key != ti.i64(EMPTY_KEY) and key_depth(key) < depth:
+            visible = f32(0.0)
+    return visible
+
+
+@ti.func
 def lit_fraction(shadow, shadow_keys: ti.template(), p, normal):
-    """Share of the 3x3 shadow-map texels around p that see p (texels off the map see it). The
-    lookup point is pushed about a texel along the normal and the depth gets a bias, against acne."""
+    """How much of the key light reaches p: the 2x2 shadow-map texels around it, each 1 if it sees
+    p (or lies off the map), bilinearly weighted (PCF). The lookup point is pushed about a texel
+    along the normal and the depth gets a bias, against acne."""
     lit = f32(1.0)
     if shadow.enabled:
         q = p + shadow.offset * normal
         s = to_screen(shadow.view, q)
         depth = to_view(shadow.view, q).z - shadow.bias
-        x0 = ti.cast(ti.floor(s.x), ti.i32)
-        y0 = ti.cast(ti.floor(s.y), ti.i32)
-        seen = f32(0.0)
-        for dy, dx in ti.static(ti.ndrange((-1, 2), (-1, 2))):
-            x, y = x0 + dx, y0 + dy
-            visible = f32(1.0)
-            if 0 <= x < shadow_keys.shape[1] and 0 <= y < shadow_keys.shape[0]:
-                key = shadow_keys[y, x]
-                if key != ti.i64(EMPTY_KEY) and key_depth(key) < depth:
-                    visible = f32(0.0)
-            seen += visible
-        lit = seen / f32(9.0)
+        gx, gy = s.x - f32(0.5), s.y - f32(0.5)  # texel centres at integer + 0.5
+        x0, y0 = ti.cast(ti.floor(gx), ti.i32), ti.cast(ti.floor(gy), ti.i32)
+        fx, fy = gx - ti.floor(gx), gy - ti.floor(gy)
+        top = (f32(1.0) - fx) * texel_sees(shadow_keys, x0, y0, depth) + fx * texel_sees(shadow_keys, x0 + 1, y0, depth)
+        bottom = ((f32(1.0) - fx) * texel_sees(shadow_keys, x0, y0 + 1, depth)
+                  + fx * texel_sees(shadow_keys, x0 + 1, y0 + 1, depth))
+        lit = (f32(1.0) - fy) * top + fy * bottom
     return lit
 
 
