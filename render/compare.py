@@ -74,8 +74,9 @@ def compare_images(test_rgb: np.ndarray, ref_rgb: np.ndarray) -> Comparison:
     failures = []
     if frac_bad > MAX_BAD_FRACTION:
         rows, cols = np.nonzero(bad)
-        failures.append(f"{100 * frac_bad:.3g}% of pixels differ by > {PIXEL_TOLERANCE} (limit {100 * MAX_BAD_FRACTION:g}%)"
-                        f" in x {cols.min()}..{cols.max()}, y {rows.min()}..{rows.max()}")
+        failures.append(f"{100 * frac_bad:.3g}% of pixels differ by > {PIXEL_TOLERANCE} "
+                        f"(limit {100 * MAX_BAD_FRACTION:g}%) in x {cols.min()}..{cols.max()}, "
+                        f"y {rows.min()}..{rows.max()}")
     if psnr < MIN_PSNR_DB:
         failures.append(f"PSNR {psnr:.1f} dB < {MIN_PSNR_DB:g} dB")
     if ssim_min < MIN_SSIM:

@@ -17,7 +17,8 @@ def encode_png(rgb: np.ndarray) -> bytes:
     rgb = np.asarray(rgb)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f"write_png: image of dtype {rgb.dtype} and shape {rgb.shape}, expected uint8 [H, W, 3]")
-    ok, data = cv2.imencode(".png", np.ascontiguousarray(rgb[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+    ok, data = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
     if not ok:
         raise ValueError(f"write_png: OpenCV could not encode an image of shape {rgb.shape}")
     return data.tobytes()

@@ -99,8 +99,9 @@ class Renderer:
         clock.lap("raster")
         rgb = np.empty((height, width, 3), np.uint8)
         shade.shade(keys, shadow_keys, prep.points, vertex_normals, prep.faces, prep.albedo, prep.flat,
-                    shade.SRGB_THRESHOLDS, shade.SRGB_START, rgb, ss, _view_arg(cam), _lights_arg(light, camera, prep, style),
-                    _shadow_arg(sun, prep.n_faces > 0), _scene_arg(prep, style))
+                    shade.SRGB_THRESHOLDS, shade.SRGB_START, rgb, ss, _view_arg(cam),
+                    _lights_arg(light, camera, prep, style), _shadow_arg(sun, prep.n_faces > 0),
+                    _scene_arg(prep, style))
         clock.lap("shade")
         return rgb
 
@@ -109,7 +110,9 @@ class Renderer:
         result = self._buffer("normals", (rows, 3), ti.f32, grow_rows=True)
         if prep.n_faces:
             raster.fill_i64(sums, 0)
-            normals.accumulate(prep.points, prep.faces, sums, float(2.0 ** normals.FIXED_POINT_BITS / prep.size ** 2))
+            # no face's cross product exceeds the squared scene diagonal: that maps to 2**FIXED_POINT_BITS
+            scale = 2.0 ** normals.FIXED_POINT_BITS / prep.size ** 2
+            normals.accumulate(prep.points, prep.faces, sums, scale)
             normals.finish(sums, result, len(prep.points))
         return result
 

@@ -67,7 +67,8 @@ def lit_fraction(shadow, shadow_keys: ti.template(), p, normal):
         gx, gy = s.x - f32(0.5), s.y - f32(0.5)  # texel centres at integer + 0.5
         x0, y0 = ti.cast(ti.floor(gx), ti.i32), ti.cast(ti.floor(gy), ti.i32)
         fx, fy = gx - ti.floor(gx), gy - ti.floor(gy)
-        top = (f32(1.0) - fx) * texel_sees(shadow_keys, x0, y0, depth) + fx * texel_sees(shadow_keys, x0 + 1, y0, depth)
+        top = ((f32(1.0) - fx) * texel_sees(shadow_keys, x0, y0, depth)
+               + fx * texel_sees(shadow_keys, x0 + 1, y0, depth))
         bottom = ((f32(1.0) - fx) * texel_sees(shadow_keys, x0, y0 + 1, depth)
                   + fx * texel_sees(shadow_keys, x0 + 1, y0 + 1, depth))
         lit = (f32(1.0) - fy) * top + fy * bottom
