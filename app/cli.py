@@ -10,7 +10,7 @@ import sys
 from app.errors import RunFailed, UserError
 
 COMMAND_MODULES = (
-    # "app.cmd_run",  # run, render
+    "app.cmd_run",  # run, render
     "app.cmd_scene",  # check, scenes
     # "app.cmd_ldem",  # ldem tension|sweep
 )

@@ -1,0 +1,62 @@
+"""Scene spec -> simulation inputs: the merged tet mesh, materials, constraints, solver settings."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.errors import UserError
+from sim.errors import MeshError
+from sim.integrate import SolverSettings
+from sim.material import Material
+from sim.mesh import TetMesh, box_bcc, load_tet_mesh, merge
+from sim.world import Constraint, FractureSettings
+
+
+@dataclass
+class SimInputs:
+    mesh: TetMesh
+    materials: list[Material]
+    constraints: list[Constraint]
+    solver: SolverSettings
+    fracture: FractureSettings
+    initial_velocity: np.ndarray
+
+
+def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
+    """All objects of the scene as one mesh (material id = the material's position in the file),
+    plus each node's initial velocity."""
+    material_ids = {name: i for i, name in enumerate(spec.materials)}
+    parts, velocities = [], []
+    for i, obj in enumerate(spec.objects):
+        mid = material_ids[obj.material]
+        try:
+            if obj.generated:
+                part = box_bcc(obj.size, obj.center, obj.cell_size, obj.jitter, seed=spec.seed + 1009 * i, material=mid)
+            else:
+                part = load_tet_mesh(obj.mesh, scale=obj.scale, translate=obj.center, material=mid)
+        except MeshError as err:
+            raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
+        parts.append(part)
+        velocities.append(np.tile(np.asarray(obj.initial_velocity, dtype=np.float64), (part.n_vertices, 1)))
+    return merge(parts), np.concatenate(velocities)
+
+
+def build_inputs(spec) -> SimInputs:
+    mesh, v0 = build_mesh(spec)
+    materials = [Material(E=m.E, nu=m.nu, density=m.density, strength=m.strength, weibull_shape=m.weibull_shape,
+                          strength_correlation_length=m.strength_correlation_length) for m in spec.materials.values()]
+    constraints = []
+    for i, c in enumerate(spec.constraints):
+        inside = np.all((mesh.X >= c.region_min) & (mesh.X <= c.region_max), axis=1)
+        if not inside.any():
+            raise UserError(f"{spec.source.name}: constraints[{i}] ({c.name}): region {list(c.region_min)} .. "
+                            f"{list(c.region_max)} contains no mesh node")
+        constraints.append(Constraint(c.type, tuple(c.region_min), tuple(c.region_max), tuple(c.velocity), float(c.until)))
+    s, g = spec.solver, spec.ground
+    solver = SolverSettings(dt=spec.dt, gravity=tuple(spec.gravity), newton_max_iters=s.newton_max_iters,
+                            newton_tol=s.newton_tol, cg_max_iters=s.cg_max_iters, cg_tol=s.cg_tol,
+                            cg_check_every=s.cg_check_every, line_search=s.line_search, ground=g.enabled,
+                            ground_height=g.height, ground_stiffness=g.stiffness, friction=g.friction)
+    fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction)
+    return SimInputs(mesh, materials, constraints, solver, fracture, v0)

@@ -1,0 +1,86 @@
+"""`fissure run SCENE ...` (simulate and render) and `fissure render DIR` (re-render from files)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _runtime_flags(parser) -> None:
+    parser.add_argument("--arch", default="cpu", help="cpu (default), gpu (CUDA/Vulkan, error if none) or auto")
+    parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    parser.add_argument("--precision", default="f32", help="f32 (default) or f64")
+
+
+def register(subparsers) -> None:
+    run = subparsers.add_parser("run", help="simulate a scene and render its frames",
+                                description="Simulate a scene; write fragments/NNNN.ply, frames/NNNN.png and "
+                                            "summary.json into the output folder.")
+    run.add_argument("scene", metavar="SCENE", help="a built-in scene name (see `fissure scenes`) or a .toml file")
+    run.add_argument("--out", default=None, help="output folder (default: out/SCENE)")
+    run.add_argument("--frames", type=int, default=None, help="number of frames (overrides the scene and preset)")
+    run.add_argument("--res", default=None, help="image size WxH, e.g. 640x480 (overrides the scene and preset)")
+    run.add_argument("--seed", type=int, default=None, help="random seed (overrides the scene)")
+    run.add_argument("--preset", default=None, help="quick or full (default: the scene's default_preset)")
+    run.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _runtime_flags(run)
+    run.set_defaults(handler=run_command)
+
+    render = subparsers.add_parser("render", help="re-render the frames of a run from its fragment files",
+                                   description="Render DIR/fragments/*.ply into DIR/frames/*.png again, with the "
+                                               "camera and look recorded in DIR/render.json.")
+    render.add_argument("dir", metavar="DIR", help="output folder of an earlier `fissure run`")
+    render.add_argument("--res", default=None, help="image size WxH (default: the run's)")
+    render.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _runtime_flags(render)
+    render.set_defaults(handler=render_command)
+
+
+def run_command(args) -> int:
+    from app.runtime import check_settings, init_taichi
+    from app.scene import load_scene, parse_res
+
+    spec = load_scene(args.scene)
+    res = parse_res(args.res) if args.res is not None else None
+    spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed)
+    check_settings(args.arch, args.threads, args.precision)
+    out = Path(args.out) if args.out else Path("out") / spec.name
+    runtime = init_taichi(args.arch, args.threads, args.precision)
+    from app.pipeline import run_scene
+
+    summary = run_scene(spec, out, runtime, quiet=args.quiet)
+    if not args.quiet:
+        import sys
+
+        print(f"{spec.name}: {summary['frames_written']} frames, {summary['fragments']} fragments, "
+              f"{summary['broken_edges']} broken edges, {summary['wall_s']:.1f} s -> {out}", file=sys.stderr)
+    return 0
+
+
+def render_command(args) -> int:
+    from app import look
+    from app.errors import UserError
+    from app.progress import Progress
+    from app.runtime import check_settings, init_taichi
+    from app.scene import parse_res
+
+    run_dir = Path(args.dir)
+    if not run_dir.is_dir():
+        raise UserError(f"{run_dir}: no such folder")
+    camera, light, style, res = look.load(run_dir)
+    if args.res is not None:
+        res = parse_res(args.res)
+    plys = sorted((run_dir / "fragments").glob("[0-9][0-9][0-9][0-9].ply"))
+    if not plys:
+        raise UserError(f"{run_dir / 'fragments'}: no fragment files (NNNN.ply) to render")
+    check_settings(args.arch, args.threads, args.precision)
+    init_taichi(args.arch, args.threads, args.precision)
+    from render.errors import RenderFileError
+    from render.renderer import render_file
+
+    progress = Progress(len(plys), f"render {run_dir.name}", args.quiet)
+    for i, ply in enumerate(plys):
+        try:
+            render_file(ply, run_dir / "frames" / f"{ply.stem}.png", camera, light, style, res)
+        except RenderFileError as err:
+            raise UserError(str(err)) from None
+        progress.update(i + 1)
+    return 0

@@ -1,0 +1,104 @@
+"""One run: scene -> world -> per-frame fragment files -> PNG frames -> summary.json.
+
+Frame k is the state at time k / fps (frame 0 is the rest state). Every output file is written
+under a temporary name and renamed, so an interrupted run leaves only complete files, and the
+summary says how far it got."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from app import look
+from app.atomic import write_json
+from app.build import build_inputs
+from app.errors import RunFailed
+from app.export import fragment_frame
+from app.progress import Progress
+
+FRAME_PNG = "frames/{:04d}.png"
+FRAGMENT_PLY = "fragments/{:04d}.ply"
+
+
+def clear_outputs(out: Path) -> None:
+    """Remove frames and fragment files of an earlier run into the same folder."""
+    for pattern in ("frames/[0-9][0-9][0-9][0-9].png", "fragments/[0-9][0-9][0-9][0-9].ply", "summary.json"):
+        for old in out.glob(pattern):
+            old.unlink()
+
+
+def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
+    from render.fragfile import write_fragments
+    from render.imageio import write_png
+    from render.renderer import render_frame
+    from sim.errors import BlowUp
+    from sim.world import World
+
+    started = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    clear_outputs(out)
+    inputs = build_inputs(spec)
+    world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
+                  seed=spec.seed, initial_velocity=inputs.initial_velocity)
+    camera, light, style, res = look.render_settings(spec)
+    look.save(out, camera, light, style, res)
+    summary = _summary_head(spec, runtime, world)
+    progress = Progress(spec.frames, f"{spec.name}", quiet)
+    sim_s = render_s = 0.0
+    frame = 0
+    try:
+        for frame in range(spec.frames):
+            t0 = time.perf_counter()
+            if frame > 0:
+                for _ in range(spec.substeps_per_frame):
+                    world.step()
+            state = world.frame_state()
+            t1 = time.perf_counter()
+            frag = fragment_frame(state, frame)
+            write_fragments(out / FRAGMENT_PLY.format(frame), frag)
+            write_png(out / FRAME_PNG.format(frame), render_frame(frag, camera, light, style, res))
+            t2 = time.perf_counter()
+            sim_s += t1 - t0
+            render_s += t2 - t1
+            summary["per_frame"].append({"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
+                                         "broken_edges": state.broken_edges, "nodes": world.n_nodes,
+                                         "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)})
+            progress.update(frame + 1, f"fragments {state.n_fragments} broken {state.broken_edges}")
+        summary["status"] = "complete"
+    except BlowUp as err:
+        summary["status"] = "failed"
+        _finish(summary, world, started, sim_s, render_s, out)
+        raise RunFailed(f"{err}; frames 0..{frame - 1} are in {out}") from None
+    except KeyboardInterrupt:
+        summary["status"] = "interrupted"
+        _finish(summary, world, started, sim_s, render_s, out)
+        progress.message(f"interrupted during frame {frame} (t = {world.time:.3f} s); frames 0..{frame - 1} are in {out}")
+        raise
+    _finish(summary, world, started, sim_s, render_s, out)
+    return summary
+
+
+def _summary_head(spec, runtime, world) -> dict:
+    import taichi as ti
+
+    return {
+        "scene": spec.name, "preset": spec.preset, "seed": spec.seed, "arch": runtime.arch,
+        "precision": runtime.precision, "threads": runtime.threads, "taichi": ".".join(map(str, ti.__version__)),
+        "n_vertices": world.mesh.n_vertices, "n_tets": world.mesh.n_tets, "n_edges": world.graph.n_edges,
+        "frames": spec.frames, "fps": spec.fps, "dt": spec.dt, "substeps_per_frame": spec.substeps_per_frame,
+        "status": "running", "per_frame": [],
+    }
+
+
+def _finish(summary, world, started, sim_s, render_s, out: Path) -> None:
+    done = len(summary["per_frame"])
+    wall = time.perf_counter() - started
+    summary.update({
+        "frames_written": done, "broken_edges": world.broken_edges,
+        "fragments": summary["per_frame"][-1]["fragments"] if done else 1, "n_nodes_final": world.n_nodes,
+        "steps": world.step_index, "newton_iters": world.solver.total_newton_iters, "cg_iters": world.solver.total_cg_iters,
+        "wall_s": round(wall, 3), "sim_s": round(sim_s, 3), "render_s": round(render_s, 3),
+        "s_per_frame": round(wall / max(done, 1), 4),
+    })
+    # per_frame last, so the headline numbers are at the top of the file
+    summary["per_frame"] = summary.pop("per_frame")
+    write_json(out / "summary.json", summary)

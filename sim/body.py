@@ -1,0 +1,136 @@
+"""Device state of a tet body: nodes (positions, velocities, lumped masses, boundary conditions),
+tets (current vertex ids, rest shape, Lame parameters, degradation) and the node->tet CSR used to
+gather per-tet vectors into nodes.
+
+Capacities are preallocated: nodes for node splitting (at most 4 nodes per tet), tets and CSR
+entries for the largest mesh the buffers will hold. The active counts are runtime values, so one
+set of buffers (and one compiled kernel each) serves any mesh that fits (see sim.pool). The
+node->tet CSR always has exactly 4 entries per tet: a split changes only offsets and node count."""
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from sim.graph import csr_from_pairs
+
+FREE, FIXED, KINEMATIC = 0, 1, 2
+
+
+@ti.data_oriented
+class Body:
+    def __init__(self, tet_capacity: int, node_capacity: int):
+        self.tet_capacity = int(tet_capacity)
+        self.node_capacity = int(node_capacity)
+        self.n_tets = 0
+        self.n_nodes = 0
+        nc, m = self.node_capacity, self.tet_capacity
+        self.x = ti.Vector.field(3, float, nc)  # positions
+        self.x_prev = ti.Vector.field(3, float, nc)  # positions at the start of the step
+        self.v = ti.Vector.field(3, float, nc)
+        self.rest = ti.Vector.field(3, float, nc)  # rest positions (copied on split)
+        self.mass = ti.field(float, nc)
+        self.bc = ti.field(ti.i32, nc)  # FREE / FIXED / KINEMATIC
+        self.bc_velocity = ti.Vector.field(3, float, nc)
+        self.bc_until = ti.field(float, nc)  # kinematic nodes are released after this time
+        self.tets = ti.Vector.field(4, ti.i32, m)
+        self.Binv = ti.Matrix.field(3, 3, float, m)  # Dm^-1
+        self.rest_volume = ti.field(float, m)
+        self.mu = ti.field(float, m)
+        self.lam = ti.field(float, m)
+        self.degradation = ti.field(float, m)  # f_e of seed 000 eq. 18, in [0, 1]
+        self.node_offsets = ti.field(ti.i32, nc + 1)
+        self.node_slots = ti.field(ti.i32, 4 * m)  # slot = tet * 4 + local vertex
+
+    # -- host <-> device ----------------------------------------------------------------------
+    def upload_mesh(self, X: np.ndarray, T: np.ndarray, mu: np.ndarray, lam: np.ndarray, density: np.ndarray):
+        """Rest state of a fresh mesh: positions = rest, zero velocity, lumped masses rho V / 4."""
+        n = len(X)
+        if n > self.node_capacity or len(T) > self.tet_capacity:
+            raise ValueError("mesh does not fit the body's capacity")
+        X = np.asarray(X, dtype=np.float64)
+        T = np.asarray(T, dtype=np.int32)
+        self.n_tets = len(T)
+        Dm = np.stack([X[T[:, 1]] - X[T[:, 0]], X[T[:, 2]] - X[T[:, 0]], X[T[:, 3]] - X[T[:, 0]]], axis=2)
+        vol = np.linalg.det(Dm) / 6.0
+        self.n_nodes = n
+        self._set_nodes(self.x, X)
+        self._set_nodes(self.x_prev, X)
+        self._set_nodes(self.rest, X)
+        self._set_nodes(self.v, np.zeros_like(X))
+        self._set_tets(self.Binv, np.linalg.inv(Dm))
+        self._set_tets(self.rest_volume, vol)
+        self._set_tets(self.mu, mu)
+        self._set_tets(self.lam, lam)
+        self._set_tets(self.degradation, np.ones(len(T)))
+        self.set_topology(T, n)
+        self.set_masses(lumped_masses(T, vol * np.asarray(density), n))
+        self.set_bc(np.zeros(n, np.int32), np.zeros((n, 3)), np.full(n, np.inf))
+
+    @staticmethod
+    def _fill(field, values, dtype=np.float64):
+        """Copy values into the leading rows of a capacity-sized field (rest zero)."""
+        values = np.asarray(values, dtype=dtype)
+        buf = np.zeros(field.shape + values.shape[1:], dtype=dtype)
+        buf[: len(values)] = values
+        field.from_numpy(buf)
+
+    def _set_nodes(self, field, values: np.ndarray):
+        self._fill(field, values)
+
+    def _set_node_scalars(self, field, values: np.ndarray, dtype):
+        self._fill(field, values, dtype)
+
+    def _set_tets(self, field, values: np.ndarray):
+        self._fill(field, values, np.int32 if field.dtype == ti.i32 else np.float64)
+
+    def set_topology(self, T: np.ndarray, n_nodes: int):
+        """Current tet vertex ids and the node->tet CSR (after a mesh load or a node split)."""
+        self.n_nodes = int(n_nodes)
+        T = np.asarray(T, dtype=np.int32)
+        self._fill(self.tets, T, np.int32)
+        csr = csr_from_pairs(T.reshape(-1), np.arange(4 * len(T), dtype=np.int32), self.n_nodes)
+        offsets = np.full(self.node_capacity + 1, csr.offsets[-1], dtype=np.int32)
+        offsets[: len(csr.offsets)] = csr.offsets
+        self.node_offsets.from_numpy(offsets)
+        self._fill(self.node_slots, csr.items, np.int32)
+
+    def set_masses(self, mass: np.ndarray):
+        self._set_node_scalars(self.mass, mass, np.float64)
+
+    def set_bc(self, kind: np.ndarray, velocity: np.ndarray, until: np.ndarray):
+        self._set_node_scalars(self.bc, kind, np.int32)
+        self._set_nodes(self.bc_velocity, velocity)
+        self._set_node_scalars(self.bc_until, until, np.float64)
+
+    def nodes_numpy(self) -> dict:
+        n = self.n_nodes
+        return {
+            "x": self.x.to_numpy()[:n].astype(np.float64),
+            "v": self.v.to_numpy()[:n].astype(np.float64),
+            "rest": self.rest.to_numpy()[:n].astype(np.float64),
+            "mass": self.mass.to_numpy()[:n].astype(np.float64),
+            "bc": self.bc.to_numpy()[:n],
+            "bc_velocity": self.bc_velocity.to_numpy()[:n].astype(np.float64),
+            "bc_until": self.bc_until.to_numpy()[:n].astype(np.float64),
+        }
+
+    def set_nodes_numpy(self, nodes: dict):
+        """Inverse of nodes_numpy (after a node split changed the node count)."""
+        self.n_nodes = len(nodes["x"])
+        self._set_nodes(self.x, nodes["x"])
+        self._set_nodes(self.x_prev, nodes["x"])
+        self._set_nodes(self.v, nodes["v"])
+        self._set_nodes(self.rest, nodes["rest"])
+        self.set_masses(nodes["mass"])
+        self.set_bc(nodes["bc"], nodes["bc_velocity"], nodes["bc_until"])
+
+    def tets_numpy(self) -> np.ndarray:
+        return self.tets.to_numpy()[: self.n_tets]
+
+    def degradation_numpy(self) -> np.ndarray:
+        return self.degradation.to_numpy()[: self.n_tets].astype(np.float64)
+
+
+def lumped_masses(T: np.ndarray, tet_mass: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Each tet gives a quarter of its mass to each of its vertices (summed in a fixed order)."""
+    return np.bincount(np.asarray(T).reshape(-1), weights=np.repeat(tet_mass / 4.0, 4), minlength=n_nodes)

@@ -1,0 +1,50 @@
+"""Reusable device buffers. Kernels of a @ti.data_oriented object are compiled for that object's
+fields, so every new World would recompile them (seconds each on the CPU). Worlds instead lease a
+bundle of buffers big enough for their mesh; a bundle whose World is gone is reused, so a process
+that builds many small worlds (a test session, a parameter sweep) compiles each kernel once.
+Capacities are rounded up to powers of two to make reuse likely."""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+from sim.body import Body
+from sim.fracture import EdgeFracture
+from sim.integrate import ImplicitEuler
+
+
+@dataclass
+class DeviceBundle:
+    body: Body
+    solver: ImplicitEuler
+    fracture: EdgeFracture
+    edge_capacity: int
+    owner: weakref.ref | None = None
+
+    def fits(self, n_tets: int, n_edges: int) -> bool:
+        return n_tets <= self.body.tet_capacity and n_edges <= self.edge_capacity
+
+    def free(self) -> bool:
+        return self.owner is None or self.owner() is None
+
+
+_bundles: list[DeviceBundle] = []
+
+
+def _round_up(n: int, floor: int = 256) -> int:
+    return max(floor, 1 << (max(int(n), 1) - 1).bit_length())
+
+
+def lease(owner, n_tets: int, n_edges: int) -> DeviceBundle:
+    """A free bundle that holds n_tets tets (and their up-to-4 n_tets split nodes) and n_edges
+    edges, allocating one if none fits. It stays leased while `owner` is alive."""
+    for bundle in _bundles:
+        if bundle.free() and bundle.fits(n_tets, n_edges):
+            bundle.owner = weakref.ref(owner)
+            return bundle
+    m = _round_up(n_tets)
+    k = _round_up(n_edges)
+    body = Body(m, 4 * m)
+    bundle = DeviceBundle(body, ImplicitEuler(body), EdgeFracture(body, k), k, weakref.ref(owner))
+    _bundles.append(bundle)
+    return bundle

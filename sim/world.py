@@ -1,0 +1,171 @@
+"""A fracturing tet world: the small user API over body, integrator, edge fracture and topology.
+
+    world = World(mesh, materials, constraints, settings, seed=...)
+    world.step()             # one implicit step + fracture pass + node splitting
+    world.frame_state()      # positions, surface, fragments (numpy) for export"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim import pool, topology
+from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
+from sim.graph import EdgeGraph
+from sim.integrate import SolverSettings
+from sim.material import Material, per_tet
+from sim.mesh import TetMesh
+from sim.random_field import weibull_field
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """Nodes whose rest position lies in [region_min, region_max] are fixed, or move with
+    `velocity` until time `until` (then released)."""
+
+    kind: str  # "fixed" | "kinematic"
+    region_min: tuple
+    region_max: tuple
+    velocity: tuple = (0.0, 0.0, 0.0)
+    until: float = float("inf")
+
+
+@dataclass(frozen=True)
+class FractureSettings:
+    enabled: bool = True
+    max_break_fraction: float = 1.0
+
+
+@dataclass
+class FrameState:
+    """What an exporter needs of one instant (all numpy, current node numbering)."""
+
+    time: float
+    positions: np.ndarray  # [n, 3]
+    rest: np.ndarray  # [n, 3]
+    velocities: np.ndarray  # [n, 3]
+    masses: np.ndarray  # [n]
+    triangles: np.ndarray  # [K, 3] node ids
+    crack: np.ndarray  # [K] bool
+    triangle_fragment: np.ndarray  # [K]
+    tet_fragment: np.ndarray  # [m]
+    n_fragments: int
+    broken_edges: int
+
+
+def edge_strengths(mesh: TetMesh, graph: EdgeGraph, materials: list[Material], seed: int) -> np.ndarray:
+    """s_k = s0(material) * Weibull factor of mean 1 (seeded, correlated over the material's
+    length); an edge between materials takes the weakest."""
+    mids = 0.5 * (mesh.X[graph.edges[:, 0]] + mesh.X[graph.edges[:, 1]])
+    strength = np.full(graph.n_edges, np.inf)
+    slots = graph.edge_tets.items
+    edge_of_slot = np.repeat(np.arange(graph.n_edges), np.diff(graph.edge_tets.offsets))
+    tet_mat = mesh.tet_material[slots // 6]
+    for mid, mat in enumerate(materials):
+        edges = np.unique(edge_of_slot[tet_mat == mid])
+        if edges.size == 0:
+            continue
+        factor = weibull_field(mids[edges], 1.0, shape=mat.weibull_shape,
+                               corr_length=mat.strength_correlation_length, seed=seed + 7919 * mid)
+        strength[edges] = np.minimum(strength[edges], mat.strength * factor)
+    return strength
+
+
+def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
+    """Per-node bc kind, prescribed velocity and release time (later constraints win)."""
+    n = len(X)
+    kind = np.full(n, FREE, np.int32)
+    vel = np.zeros((n, 3))
+    until = np.full(n, np.inf)
+    for c in constraints:
+        inside = np.all((X >= np.asarray(c.region_min)) & (X <= np.asarray(c.region_max)), axis=1)
+        kind[inside] = FIXED if c.kind == "fixed" else KINEMATIC
+        vel[inside] = c.velocity if c.kind == "kinematic" else 0.0
+        until[inside] = c.until if c.kind == "kinematic" else np.inf
+    return kind, vel, until
+
+
+class World:
+    def __init__(self, mesh: TetMesh, materials: list[Material], constraints: list[Constraint],
+                 settings: SolverSettings, fracture: FractureSettings = FractureSettings(), seed: int = 0,
+                 initial_velocity: np.ndarray | None = None):
+        self.mesh = mesh
+        self.settings = settings
+        self.fracture_settings = fracture
+        self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
+        arrays = per_tet(materials, mesh.tet_material)
+        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges)
+        self.body = self.device.body
+        self.body.upload_mesh(mesh.X, mesh.T, arrays["mu"], arrays["lam"], arrays["density"])
+        self.tet_mass = arrays["density"] * mesh.volumes()
+        kind, vel, until = constrained_nodes(mesh.X, constraints)
+        self.body.set_bc(kind, vel, until)
+        if initial_velocity is not None:
+            v = np.where((kind == FREE)[:, None], initial_velocity, 0.0)
+            self.body._set_nodes(self.body.v, v)
+        lengths = np.linalg.norm(mesh.X[self.graph.edges[:, 1]] - mesh.X[self.graph.edges[:, 0]], axis=1)
+        self.mean_edge_length = float(lengths.mean())
+        self.solver = self.device.solver
+        self.solver.configure(settings, self.mean_edge_length)
+        self.fracture = self.device.fracture
+        self.fracture.load(self.graph, edge_strengths(mesh, self.graph, materials, seed))
+        self.links = topology.CornerLinks.build(mesh.T, self.graph)
+        self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
+        self.time = 0.0
+        self.step_index = 0
+        self.broken_edges = 0
+        self.splits = 0
+
+    def close(self) -> None:
+        """Give the device buffers back to the pool (also happens when the World is collected)."""
+        self.device.owner = None
+
+    @property
+    def n_nodes(self) -> int:
+        return self.body.n_nodes
+
+    def step(self):
+        stats = self.solver.step(self.time, self.step_index)
+        self.time += self.settings.dt
+        self.step_index += 1
+        if self.fracture_settings.enabled:
+            new = self.fracture.update()
+            if new:
+                self.broken_edges += new
+                self._separate_faces()
+        return stats
+
+    def _separate_faces(self):
+        sep = topology.separated_faces(self.graph, self.fracture.broken_mask())
+        newly = sep & ~self.face_separated
+        self.face_separated = sep
+        if not newly.any():
+            return
+        ref_vertices = np.unique(self.graph.faces[newly])
+        T_cur = self.body.tets_numpy()
+        T_new, parent = topology.split_nodes(T_cur, self.body.n_nodes, self.mesh.T, self.graph.node_tets,
+                                             self.links, sep, ref_vertices)
+        if parent.size == 0:
+            return
+        nodes = self.body.nodes_numpy()
+        for key in ("x", "v", "rest", "bc", "bc_velocity", "bc_until"):
+            nodes[key] = np.concatenate([nodes[key], nodes[key][parent]])
+        n_new = len(nodes["x"])
+        if n_new > self.body.node_capacity:
+            raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet
+        self.body.set_topology(T_new, n_new)
+        nodes["mass"] = lumped_masses(T_new, self.tet_mass, n_new)
+        self.body.set_nodes_numpy(nodes)
+        self.splits += 1
+
+    def frame_state(self) -> FrameState:
+        nodes = self.body.nodes_numpy()
+        T_cur = self.body.tets_numpy()
+        tet_frag = topology.fragments(self.graph, self.face_separated)
+        surf = topology.surface(self.graph, T_cur, self.face_separated)
+        return FrameState(
+            time=self.time, positions=nodes["x"], rest=nodes["rest"], velocities=nodes["v"], masses=nodes["mass"],
+            triangles=surf.triangles, crack=surf.crack, triangle_fragment=tet_frag[surf.tet], tet_fragment=tet_frag,
+            n_fragments=int(tet_frag.max()) + 1 if len(tet_frag) else 0, broken_edges=self.broken_edges,
+        )
+
