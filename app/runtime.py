@@ -1,6 +1,8 @@
 """The only place that calls ti.init: backend choice, threads, precision, offline kernel cache."""
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,13 +68,14 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
     )
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
-    if arch == "cpu":
-        ti.init(arch=ti.cpu, **kwargs)
-    else:
-        try:
-            ti.init(arch=[ti.cuda, ti.vulkan], enable_fallback=(arch == "auto"), **kwargs)
-        except RuntimeError:
-            raise UserError("--arch gpu: no CUDA or Vulkan device on this machine (use --arch cpu or auto)") from None
+    with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints "Starting on arch=..." to stdout
+        if arch == "cpu":
+            ti.init(arch=ti.cpu, **kwargs)
+        else:
+            try:
+                ti.init(arch=[ti.cuda, ti.vulkan], enable_fallback=(arch == "auto"), **kwargs)
+            except RuntimeError:
+                raise UserError("--arch gpu: no CUDA or Vulkan device on this machine (use --arch cpu or auto)") from None
     chosen = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
     _current = Runtime(arch=chosen, requested=arch, threads=threads, precision=precision, cache_dir=str(cache))
     return _current

@@ -102,6 +102,12 @@ class Body:
         self._set_nodes(self.bc_velocity, velocity)
         self._set_node_scalars(self.bc_until, until, np.float64)
 
+    def set_positions(self, x: np.ndarray):
+        self._set_nodes(self.x, x)
+
+    def set_velocities(self, v: np.ndarray):
+        self._set_nodes(self.v, v)
+
     def nodes_numpy(self) -> dict:
         n = self.n_nodes
         return {

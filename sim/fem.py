@@ -124,9 +124,10 @@ def sym3_project_psd(A):
 
 
 @ti.func
-def snh_hessian_frame(F, mu, lam, project: ti.template()):
+def snh_hessian_frame(F, mu, lam, project):
     """Principal-frame Hessian of the stable neo-Hookean energy: returns U, V, the 3x3 scaling
-    block A and, per pair (PAIRS order), the 2x2 block [[a, b], [b, a]] as vectors pa, pb."""
+    block A and, per pair (PAIRS order), the 2x2 block [[a, b], [b, a]] as vectors pa, pb.
+    `project` (runtime) clamps its eigenvalues at zero (projected Newton)."""
     U, S, V = ti.svd(F)
     s = vec3(S[0, 0], S[1, 1], S[2, 2])
     J = s[0] * s[1] * s[2]
@@ -142,12 +143,12 @@ def snh_hessian_frame(F, mu, lam, project: ti.template()):
         A[j, i] += g * s[k]
         l_flip = mu - g * s[k]  # eigenvalue of mode (1, 1)/sqrt2
         l_twist = mu + g * s[k]  # eigenvalue of mode (1, -1)/sqrt2
-        if ti.static(project):
+        if project:
             l_flip = ti.max(l_flip, 0.0)
             l_twist = ti.max(l_twist, 0.0)
         pa[p] = 0.5 * (l_flip + l_twist)
         pb[p] = 0.5 * (l_flip - l_twist)
-    if ti.static(project):
+    if project:
         A = sym3_project_psd(A)
     return U, V, A, pa, pb
 

@@ -25,7 +25,7 @@ mat3 = ti.math.mat3
 # indices into the scalar field
 RZ, RZ0, ALPHA, BETA, PAP, ENERGY, MAXDX, MAXV, GRADDX, BADNODE = range(10)
 # indices into the parameter field
-DT, GX, GY, GZ, GROUND_H, GROUND_K, FRICTION, GROUND_ON, TIME = range(9)
+DT, GX, GY, GZ, GROUND_H, GROUND_K, FRICTION, GROUND_ON, TIME, PROJECT = range(10)
 PAIR_OF = {(0, 1): 0, (1, 0): 0, (0, 2): 1, (2, 0): 1, (1, 2): 2, (2, 1): 2}
 
 
@@ -87,7 +87,7 @@ class ImplicitEuler:
         g = settings.gravity
         for i, v in ((DT, settings.dt), (GX, g[0]), (GY, g[1]), (GZ, g[2]), (GROUND_H, settings.ground_height),
                      (GROUND_K, settings.ground_stiffness), (FRICTION, settings.friction),
-                     (GROUND_ON, 1.0 if settings.ground else 0.0), (TIME, 0.0)):
+                     (GROUND_ON, 1.0 if settings.ground else 0.0), (TIME, 0.0), (PROJECT, 1.0)):
             self.params[i] = v
         self.stats = StepStats()
         self.total_cg_iters = 0
@@ -159,7 +159,7 @@ class ImplicitEuler:
             F = self.tet_F(t, self.body.x)
             mu, lam, w = self.body.mu[t], self.body.lam[t], self.tet_weight(t)
             P = fem.snh_pk1(F, mu, lam)
-            U, V, A, pa, pb = fem.snh_hessian_frame(F, mu, lam, True)
+            U, V, A, pa, pb = fem.snh_hessian_frame(F, mu, lam, self.params[PROJECT] > 0)
             self.hU[t], self.hV[t], self.hA[t], self.hpa[t], self.hpb[t] = U, V, A, pa, pb
             b = fem.shape_gradients(self.body.Binv[t])
             for a in ti.static(range(4)):
@@ -304,6 +304,18 @@ class ImplicitEuler:
         return e
 
     @ti.kernel
+    def elastic_energy(self, m: ti.i32) -> float:
+        """sum_t f_t V_t Psi(F_t) (diagnostics and energy tests)."""
+        nbt = (m + BLOCK - 1) // BLOCK
+        for blk in range(nbt):
+            lo, hi = block_bounds(blk, m)
+            acc = 0.0
+            for t in range(lo, hi):
+                acc += self.tet_weight(t) * fem.snh_energy(self.tet_F(t, self.body.x), self.body.mu[t], self.body.lam[t])
+            self.partial[blk] = acc
+        return serial_sum(self.partial, nbt)
+
+    @ti.kernel
     def begin_line_search(self, n: ti.i32) -> float:
         """Remember x; return grad . dx (negative for a descent direction)."""
         nb = (n + BLOCK - 1) // BLOCK
@@ -416,6 +428,9 @@ class ImplicitEuler:
                 return max_dx
             alpha *= 0.5
         return max_dx
+
+    def _set_vector(self, field, values: np.ndarray) -> None:
+        self.body._set_nodes(field, values)
 
     def vector_to_numpy(self, field) -> np.ndarray:
         return field.to_numpy()[: self.body.n_nodes].astype(np.float64)

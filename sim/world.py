@@ -102,7 +102,7 @@ class World:
         self.body.set_bc(kind, vel, until)
         if initial_velocity is not None:
             v = np.where((kind == FREE)[:, None], initial_velocity, 0.0)
-            self.body._set_nodes(self.body.v, v)
+            self.body.set_velocities(v)
         lengths = np.linalg.norm(mesh.X[self.graph.edges[:, 1]] - mesh.X[self.graph.edges[:, 0]], axis=1)
         self.mean_edge_length = float(lengths.mean())
         self.solver = self.device.solver

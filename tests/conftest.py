@@ -4,6 +4,8 @@ from pathlib import Path
 
 import pytest
 
+import app  # noqa: F401  (quiets Taichi's import banner before any test module imports taichi)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

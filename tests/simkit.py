@@ -1,0 +1,54 @@
+"""Small worlds for the physics tests (import as `from simkit import ...`)."""
+import contextlib
+
+import numpy as np
+
+from sim.integrate import SolverSettings
+from sim.material import Material
+from sim.mesh import box_bcc
+from sim.world import Constraint, FractureSettings, World
+
+RUBBER = Material(E=1e6, nu=0.45, density=1e3, strength=1e9, weibull_shape=8.0)
+
+
+@contextlib.contextmanager
+def world(size=(0.4, 0.1, 0.1), cell=0.05, material=RUBBER, constraints=(), seed=0, jitter=0.15,
+          fracture=False, **settings):
+    """A box world; closed afterwards so the next test reuses its device buffers."""
+    mesh = box_bcc(size, (0.0, 0.0, 0.0), cell, jitter, seed=seed)
+    defaults = dict(gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-8, newton_tol=1e-8, cg_max_iters=2000)
+    defaults.update(settings)
+    w = World(mesh, [material], list(constraints), SolverSettings(**defaults), FractureSettings(enabled=fracture),
+              seed=seed)
+    try:
+        yield w
+    finally:
+        w.close()
+
+
+def end_region(size, side, width=1e-6):
+    """Constraint region of the nodes on the -x (side=-1) or +x (side=+1) end face."""
+    half = np.asarray(size) / 2
+    lo = [-1.0, -1.0, -1.0]
+    hi = [1.0, 1.0, 1.0]
+    if side < 0:
+        hi[0] = -half[0] + width
+    else:
+        lo[0] = half[0] - width
+    return tuple(lo), tuple(hi)
+
+
+def fixed_end(size, side=-1, width=1e-6):
+    return Constraint("fixed", *end_region(size, side, width))
+
+
+def pulled_end(size, velocity, side=1, width=1e-6):
+    return Constraint("kinematic", *end_region(size, side, width), velocity=tuple(velocity))
+
+
+def snh_cauchy(F, mu, lam):
+    """Reference stable neo-Hookean Cauchy stress in numpy (sim.fem's formula)."""
+    J = np.linalg.det(F)
+    cof = J * np.linalg.inv(F).T
+    P = mu * F + ((lam + mu) * (J - 1) - mu) * cof
+    return P @ F.T / J

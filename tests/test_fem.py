@@ -1,0 +1,118 @@
+"""Element level: the stable neo-Hookean energy, its stress and its projected Hessian, checked by
+finite differences, against linear elasticity, and for positive semi-definiteness."""
+import numpy as np
+import pytest
+import taichi as ti
+
+from sim import fem
+from sim.material import lame
+
+MU, LAM = lame(1e6, 0.45)
+mat3 = ti.math.mat3
+
+
+@ti.kernel
+def _energy_and_stress(F: ti.types.ndarray(dtype=mat3, ndim=1), psi: ti.types.ndarray(ndim=1),
+                       P: ti.types.ndarray(dtype=mat3, ndim=1), mu: float, lam: float):
+    for i in F:
+        psi[i] = fem.snh_energy(F[i], mu, lam)
+        P[i] = fem.snh_pk1(F[i], mu, lam)
+
+
+@ti.kernel
+def _hessian_apply(F: ti.types.ndarray(dtype=mat3, ndim=1), dF: ti.types.ndarray(dtype=mat3, ndim=1),
+                   dP: ti.types.ndarray(dtype=mat3, ndim=1), mu: float, lam: float, project: ti.i32):
+    for i in F:
+        U, V, A, pa, pb = fem.snh_hessian_frame(F[i], mu, lam, project != 0)
+        dP[i] = fem.apply_hessian_frame(U, V, A, pa, pb, dF[i])
+
+
+@ti.kernel
+def _project(A: ti.types.ndarray(dtype=mat3, ndim=1), out: ti.types.ndarray(dtype=mat3, ndim=1)):
+    for i in A:
+        out[i] = fem.sym3_project_psd(A[i])
+
+
+def energy_and_stress(F):
+    F = np.ascontiguousarray(F, dtype=np.float64)
+    psi, P = np.zeros(len(F)), np.zeros_like(F)
+    _energy_and_stress(F, psi, P, MU, LAM)
+    return psi, P
+
+
+def hessian_apply(F, dF, project=False):
+    F = np.ascontiguousarray(F, dtype=np.float64)
+    dF = np.ascontiguousarray(np.broadcast_to(dF, F.shape), dtype=np.float64)
+    out = np.zeros_like(F)
+    _hessian_apply(F, dF, out, MU, LAM, int(project))
+    return out
+
+
+def random_F(n, seed, scale=0.4, inverted=0):
+    rng = np.random.default_rng(seed)
+    F = np.eye(3) + scale * rng.normal(size=(n, 3, 3))
+    F[:inverted, :, 0] *= -1
+    return F
+
+
+def test_stress_is_the_energy_gradient():
+    F = random_F(40, 0, inverted=10)
+    dF = np.random.default_rng(1).normal(size=F.shape)
+    h = 1e-6
+    psi_p, _ = energy_and_stress(F + h * dF)
+    psi_m, _ = energy_and_stress(F - h * dF)
+    _, P = energy_and_stress(F)
+    fd = (psi_p - psi_m) / (2 * h)
+    assert np.allclose(np.einsum("nij,nij->n", P, dF), fd, rtol=1e-6, atol=1e-6 * MU)
+
+
+def test_hessian_is_the_stress_derivative():
+    F = random_F(40, 2, inverted=10)
+    dF = np.random.default_rng(3).normal(size=F.shape)
+    h = 1e-6
+    fd = (energy_and_stress(F + h * dF)[1] - energy_and_stress(F - h * dF)[1]) / (2 * h)
+    assert np.allclose(hessian_apply(F, dF), fd, rtol=1e-5, atol=1e-5 * (MU + LAM))
+
+
+def test_rest_linearisation_is_linear_elasticity_with_the_given_lame_parameters():
+    dF = np.random.default_rng(4).normal(size=(5, 3, 3))
+    expected = MU * (dF + dF.transpose(0, 2, 1)) + LAM * np.trace(dF, axis1=1, axis2=2)[:, None, None] * np.eye(3)
+    got = hessian_apply(np.tile(np.eye(3), (5, 1, 1)), dF, project=True)
+    assert np.allclose(got, expected, rtol=1e-10, atol=1e-6)
+    psi, P = energy_and_stress(np.eye(3)[None])
+    assert abs(psi[0]) < 1e-6 and np.abs(P).max() < 1e-6
+
+
+def _hessian_matrix(F, project):
+    basis = np.eye(9).reshape(9, 3, 3)
+    cols = [hessian_apply(F, basis[k], project) for k in range(9)]
+    return np.stack([c.reshape(len(F), 9) for c in cols], axis=2)  # [n, 9, 9]
+
+
+def test_projected_hessian_is_psd_and_exact_where_the_hessian_already_is():
+    F = random_F(60, 5, scale=0.9, inverted=20)
+    H = _hessian_matrix(F, project=False)
+    Hp = _hessian_matrix(F, project=True)
+    assert np.allclose(H, H.transpose(0, 2, 1), atol=1e-6 * MU)
+    eig_raw = np.linalg.eigvalsh(H)
+    eig = np.linalg.eigvalsh(Hp)
+    assert (eig_raw.min(axis=1) < 0).sum() >= 10  # the test covers indefinite cases
+    assert eig.min() > -1e-9 * np.abs(eig).max()
+    # projection = eigenvalue clamp of the exact Hessian
+    w, Q = np.linalg.eigh(H)
+    clamped = np.einsum("nij,nj,nkj->nik", Q, np.maximum(w, 0), Q)
+    assert np.allclose(Hp, clamped, atol=1e-7 * np.abs(H).max())
+
+
+def test_sym3_projection_matches_eigen_clamp_including_repeated_eigenvalues():
+    rng = np.random.default_rng(6)
+    Q = np.linalg.qr(rng.normal(size=(50, 3, 3)))[0]
+    w = rng.normal(size=(50, 3))
+    w[:10, 1] = w[:10, 0]  # repeated
+    w[10:15] = [-1.0, -1.0, 2.0]
+    w[15:20] = [-2.0, 3.0, 3.0]
+    A = np.einsum("nij,nj,nkj->nik", Q, w, Q)
+    out = np.zeros_like(A)
+    _project(A, out)
+    expected = np.einsum("nij,nj,nkj->nik", Q, np.maximum(w, 0), Q)
+    assert np.allclose(out, expected, atol=1e-9)

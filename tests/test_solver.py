@@ -1,0 +1,136 @@
+"""The implicit solver on small meshes: gradient and Hessian of the incremental potential by finite
+differences, the patch test, stiff stability at dt = 5e-3, momentum conservation."""
+import numpy as np
+import pytest
+
+from sim.body import FREE
+from sim.integrate import PROJECT
+from sim.graph import LOCAL_EDGES
+from sim.material import Material
+from simkit import RUBBER, fixed_end, snh_cauchy, world
+
+
+def _free_direction(w, seed):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(w.n_nodes, 3))
+    d[w.body.nodes_numpy()["bc"] != FREE] = 0
+    return d
+
+
+def _deform(w, seed, scale):
+    n = w.n_nodes
+    s = w.solver
+    s.params[8] = 0.0
+    s.predict(n)  # sets x~ (gravity included) and moves the free nodes there
+    x = w.body.nodes_numpy()["x"] + scale * w.mean_edge_length * _free_direction(w, seed)
+    w.body.set_positions(x)
+    return x
+
+
+def _energy_grad(w, x):
+    w.body.set_positions(x)
+    n, m = w.n_nodes, w.body.n_tets
+    e = w.solver.energy(n, m)
+    w.solver.assemble(n, m)
+    return e, w.solver.vector_to_numpy(w.solver.grad)
+
+
+def test_gradient_of_incremental_potential_with_gravity_and_ground():
+    size = (0.4, 0.1, 0.1)
+    with world(size, constraints=[fixed_end(size)], gravity=(0.0, -9.81, 0.0), ground=True, ground_height=0.01) as w:
+        x = _deform(w, 1, 0.05)
+        assert (x[:, 1] < 0.01).sum() > 10  # some nodes are in ground contact
+        d = _free_direction(w, 2)
+        h = 1e-7
+        e_p, _ = _energy_grad(w, x + h * d)
+        e_m, _ = _energy_grad(w, x - h * d)
+        _, g = _energy_grad(w, x)
+        fd = (e_p - e_m) / (2 * h)
+        assert abs(fd) > 1.0
+        assert np.sum(g * d) == pytest.approx(fd, rel=1e-6)
+
+
+def test_hessian_product_is_the_gradient_derivative():
+    size = (0.4, 0.1, 0.1)
+    with world(size, constraints=[fixed_end(size)]) as w:
+        x = _deform(w, 3, 0.02)
+        w.solver.params[PROJECT] = 0.0  # the exact Hessian (projection clamps near-zero twist modes)
+        d = _free_direction(w, 4)
+        h = 1e-6
+        _, g_p = _energy_grad(w, x + h * d)
+        _, g_m = _energy_grad(w, x - h * d)
+        _, _ = _energy_grad(w, x)  # assemble at x: Hessian frame data for the product
+        w.solver._set_vector(w.solver.p, d)
+        w.solver.apply_hessian(w.n_nodes, w.body.n_tets, w.solver.p, w.solver.Ap)
+        Hd = w.solver.vector_to_numpy(w.solver.Ap)
+        fd = (g_p - g_m) / (2 * h)
+        assert np.abs(Hd - fd).max() < 1e-6 * np.abs(fd).max()
+
+
+def test_patch_test_uniform_stretch_gives_the_analytic_stress_everywhere():
+    size = (0.3, 0.2, 0.2)
+    F = np.array([[1.03, 0.01, 0.0], [0.0, 0.99, 0.02], [0.0, 0.0, 1.01]])
+    soft = Material(E=1e6, nu=0.3, density=1e-3, strength=1e9)  # negligible inertia: a static solve
+    with world(size, cell=0.05, material=soft, jitter=0.2) as w:
+        X = w.mesh.X
+        half = np.asarray(size) / 2
+        on_surface = np.any(np.abs(np.abs(X) - half) < 1e-9, axis=1)
+        nodes = w.body.nodes_numpy()
+        bc = np.where(on_surface, 1, 0).astype(np.int32)
+        w.body.set_bc(bc, np.zeros_like(X), np.full(len(X), np.inf))
+        w.body.set_positions(np.where(on_surface[:, None], X @ F.T, X))
+        for _ in range(2):
+            w.step()
+        x = w.body.nodes_numpy()["x"]
+        assert (~on_surface).sum() > 20
+        assert np.abs(x - X @ F.T).max() < 1e-9
+        w.fracture.compute_stress(w.body.n_tets, w.fracture.n_edges)
+        slot_stress = w.fracture.slot_stress.to_numpy()[: 6 * w.body.n_tets].reshape(-1, 6)
+        sigma = snh_cauchy(F, *soft.lame)
+        T = w.mesh.T
+        d = x[T[:, LOCAL_EDGES[:, 1]]] - x[T[:, LOCAL_EDGES[:, 0]]]
+        n = d / np.linalg.norm(d, axis=2, keepdims=True)
+        expected = np.einsum("tei,ij,tej->te", n, sigma, n)
+        assert np.abs(sigma).max() > 1e4
+        assert np.allclose(slot_stress, expected, rtol=1e-8, atol=1e-6 * np.abs(sigma).max())
+        del nodes
+
+
+def test_stiff_cantilever_is_stable_at_dt_5ms():
+    size = (0.4, 0.1, 0.1)
+    steel_like = Material(E=1e10, nu=0.3, density=1e3, strength=1e12)
+    with world(size, material=steel_like, constraints=[fixed_end(size)], gravity=(0.0, -9.81, 0.0),
+               cg_tol=1e-6, newton_tol=1e-6, dt=5e-3) as w:
+        mass = w.body.nodes_numpy()["mass"]
+        y0 = w.body.nodes_numpy()["x"][:, 1]
+        energies = []
+        for _ in range(100):
+            w.step()
+            nodes = w.body.nodes_numpy()
+            kinetic = 0.5 * np.sum(mass * np.sum(nodes["v"] ** 2, axis=1))
+            potential = np.sum(mass * 9.81 * (nodes["x"][:, 1] - y0))
+            energies.append(kinetic + potential + w.solver.elastic_energy(w.body.n_tets))
+        nodes = w.body.nodes_numpy()
+        assert np.all(np.isfinite(nodes["x"]))
+        assert np.abs(nodes["v"]).max() < 1e-2
+        # backward Euler only dissipates: total energy never rises above its start (0)
+        assert max(energies) <= 1e-9
+        # the tip sags by about the static cantilever deflection q L^4 / (8 E I)
+        q = 1e3 * 9.81 * 0.1 * 0.1
+        static = q * 0.4**4 / (8 * 1e10 * 0.1**4 / 12)
+        tip = nodes["x"][w.mesh.X[:, 0] > 0.19, 1] - y0[w.mesh.X[:, 0] > 0.19]
+        assert -tip.mean() == pytest.approx(static, rel=0.3)
+
+
+def test_free_body_conserves_momentum():
+    with world((0.3, 0.1, 0.1), cg_tol=1e-10, newton_tol=1e-10) as w:
+        X = w.mesh.X
+        v0 = np.cross([0.0, 0.0, 2.0], X) + [0.5, -0.2, 0.1] + 0.3 * X[:, [1, 2, 0]]
+        w.body.set_velocities(v0)
+        mass = w.body.nodes_numpy()["mass"]
+        p0 = mass @ v0
+        for _ in range(10):
+            w.step()
+        v = w.body.nodes_numpy()["v"]
+        assert np.abs(v - v0).max() > 1e-3  # it deforms
+        assert np.allclose(mass @ v, p0, atol=1e-9 * np.abs(p0).max())
