@@ -134,16 +134,16 @@ def step_parallel(u: ti.types.ndarray(ndim=1), v: ti.types.ndarray(ndim=1), own_
                   force: ti.types.ndarray(ndim=1), in_ptr: ti.types.ndarray(ndim=1),
                   in_bar: ti.types.ndarray(ndim=1), mass: ti.types.ndarray(ndim=1),
                   node_c: ti.types.ndarray(ndim=1), bc: ti.types.ndarray(ndim=1), reac: ti.types.ndarray(ndim=1),
-                  acc: ti.types.ndarray(ndim=1), t0: ti.f64, dt: ti.f64, damping: ti.f64, rate: ti.f64,
+                  acc: ti.types.ndarray(ndim=1), step0: ti.i32, dt: ti.f64, damping: ti.f64, rate: ti.f64,
                   t_ramp: ti.f64, lam0: ti.f64, nsteps: ti.i32):
-    """Up to STEPS_PER_LAUNCH time steps from t0, every loop parallel. The steps are unrolled so
+    """Up to STEPS_PER_LAUNCH time steps from step step0 of the loading segment, every loop parallel. The steps are unrolled so
     each loop stays top-level (only those run in parallel); steps past nsteps get empty ranges.
     One launch per STEPS_PER_LAUNCH steps keeps Python's per-launch cost off small lattices."""
     for s in ti.static(range(STEPS_PER_LAUNCH)):
         n_active = u.shape[0] if s < nsteps else 0
         for i in range(n_active):
             own_bar_forces(i, u, own_ptr, bar_j, bar_s, tab, force)
-        lam, lam_dot, dt_, damping_ = step_scalars(t0 + s * dt, dt, damping, rate, t_ramp, lam0)
+        lam, lam_dot, dt_, damping_ = step_scalars((step0 + s) * dt, dt, damping, rate, t_ramp, lam0)
         for i in range(n_active):
             node_update(i, force, own_ptr, in_ptr, in_bar, u, v, mass, node_c, bc, reac, acc, dt_, damping_, lam,
                         lam_dot)
@@ -155,13 +155,13 @@ def step_serial(u: ti.types.ndarray(ndim=1), v: ti.types.ndarray(ndim=1), own_pt
                 force: ti.types.ndarray(ndim=1), in_ptr: ti.types.ndarray(ndim=1),
                 in_bar: ti.types.ndarray(ndim=1), mass: ti.types.ndarray(ndim=1),
                 node_c: ti.types.ndarray(ndim=1), bc: ti.types.ndarray(ndim=1), reac: ti.types.ndarray(ndim=1),
-                acc: ti.types.ndarray(ndim=1), t0: ti.f64, dt: ti.f64, damping: ti.f64, rate: ti.f64,
+                acc: ti.types.ndarray(ndim=1), step0: ti.i32, dt: ti.f64, damping: ti.f64, rate: ti.f64,
                 t_ramp: ti.f64, lam0: ti.f64, nsteps: ti.i32):
     """nsteps time steps in one launch on one thread, for small lattices where a launch per step
     costs more than the step itself. Same per-element arithmetic as step_parallel."""
     ti.loop_config(serialize=True)
     for s in range(nsteps):
-        t = t0 + s * dt
+        t = (step0 + s) * dt  # the same rounding as step_parallel
         for i in range(u.shape[0]):
             own_bar_forces(i, u, own_ptr, bar_j, bar_s, tab, force)
         lam, lam_dot, dt_, damping_ = step_scalars(t, dt, damping, rate, t_ramp, lam0)

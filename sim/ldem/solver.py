@@ -60,8 +60,8 @@ class LdemSolver:
         if not (load.dt > 0 and load.damping >= 0 and np.isfinite(load.rate) and load.t_ramp >= 0):
             raise SimInputError(f"loading {load}: expected dt > 0, damping >= 0, finite rate, t_ramp >= 0")
         self.lat, self.load = lat, load
-        threads = ti.lang.impl.current_cfg().cpu_max_num_threads
-        self.serial = nb <= serial_max_bars or (threads == 1 and ti.lang.impl.current_cfg().arch == ti.x64)
+        # by size only, never by thread count, so --workers cannot change a result
+        self.serial = nb <= serial_max_bars
         fp = real_dtype()
         self.fp = fp
         npfp = np.float32 if fp == ti.f32 else np.float64
@@ -161,14 +161,14 @@ class LdemSolver:
         done = 0
         while done < nsteps:
             chunk = min(nsteps - done, FLUSH_STEPS - self._since_flush)
-            t0 = (self.steps + done - self._seg_step) * ld.dt
+            step0 = self.steps + done - self._seg_step
             scal = (ld.dt, ld.damping, self._seg_rate, self._seg_ramp, self._seg_lam0)
             if self.serial:
-                kernels.step_serial(*args, t0, *scal, int(chunk))
+                kernels.step_serial(*args, step0, *scal, int(chunk))
             else:
                 for s in range(0, chunk, kernels.STEPS_PER_LAUNCH):
                     sub = min(kernels.STEPS_PER_LAUNCH, chunk - s)
-                    kernels.step_parallel(*args, t0 + s * ld.dt, *scal, sub)
+                    kernels.step_parallel(*args, step0 + s, *scal, sub)
             done += chunk
             self._since_flush += chunk
             if self._since_flush >= FLUSH_STEPS:
