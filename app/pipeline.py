@@ -34,12 +34,12 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
     from sim.world import World
 
     started = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
-    clear_outputs(out)
-    inputs = build_inputs(spec)
+    inputs = build_inputs(spec)  # bad meshes and constraints fail here, before anything is written
+    camera, light, style, res = look.render_settings(spec)
     world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
                   seed=spec.seed, initial_velocity=inputs.initial_velocity)
-    camera, light, style, res = look.render_settings(spec)
+    out.mkdir(parents=True, exist_ok=True)
+    clear_outputs(out)
     look.save(out, camera, light, style, res)
     summary = _summary_head(spec, runtime, world)
     progress = Progress(spec.frames, f"{spec.name}", quiet)

@@ -112,14 +112,32 @@ class EdgeFracture:
                     f = 0.0
                 self.body.degradation[t] = ti.min(self.body.degradation[t], f)
 
-    def update(self) -> int:
-        """One fracture pass after a converged step; returns the number of new breaks."""
+    def update(self, max_break_fraction: float = 1.0) -> int:
+        """One fracture pass after a converged step; returns the number of new breaks. With
+        max_break_fraction < 1 only that share of the overloaded edges (at least one) breaks,
+        the most overloaded (stress / strength) first; the rest get another chance next step,
+        after the stress has redistributed."""
         m = self.body.n_tets
         self.compute_stress(m, self.n_edges)
-        new = self.break_overloaded(self.n_edges)
+        if max_break_fraction >= 1.0:
+            new = int(self.break_overloaded(self.n_edges))
+        else:
+            new = self._break_most_overloaded(max_break_fraction)
         if new:
             self.degrade(m)
-        return int(new)
+        return new
+
+    def _break_most_overloaded(self, fraction: float) -> int:
+        state = self.state.to_numpy()
+        head = state[: self.n_edges]
+        head[head == JUST_BROKEN] = BROKEN
+        ratio = self.edge_stress() / self.strength.to_numpy()[: self.n_edges]
+        over = np.flatnonzero((head == INTACT) & (ratio > 1.0))
+        keep = min(over.size, max(1, int(np.ceil(fraction * over.size))))
+        # stable sort: ties go to the lower edge id, deterministically
+        head[over[np.argsort(-ratio[over], kind="stable")[:keep]]] = JUST_BROKEN
+        self.state.from_numpy(state)
+        return keep
 
     def broken_mask(self) -> np.ndarray:
         return self.state.to_numpy()[: self.n_edges] != INTACT

@@ -129,7 +129,7 @@ class World:
         self.time += self.settings.dt
         self.step_index += 1
         if self.fracture_settings.enabled:
-            new = self.fracture.update()
+            new = self.fracture.update(self.fracture_settings.max_break_fraction)
             if new:
                 self.broken_edges += new
                 self._separate_faces()

@@ -1,0 +1,114 @@
+"""`fissure run` and `fissure render` end to end on a small bar: outputs, determinism, re-render,
+and bad input (exit 2, one line, no traceback, nothing written)."""
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, run_fissure
+
+TINY = ROOT / "tests" / "data" / "tiny.toml"
+SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "frames", "dt", "substeps_per_frame",
+                "broken_edges", "fragments", "wall_s", "s_per_frame", "per_frame"}
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    """Two runs with the scene's seed and one with another seed."""
+    base = tmp_path_factory.mktemp("runs")
+    outs = {}
+    for name, extra in (("a", []), ("b", []), ("other", ["--seed", "11"])):
+        outs[name] = base / name
+        done = run_fissure("run", TINY, "--out", outs[name], "--quiet", *extra)
+        assert done.returncode == 0, done.stderr
+        assert done.stderr == "" and done.stdout == ""
+    return outs
+
+
+def test_run_writes_frames_fragments_and_summary(tiny_runs):
+    out = tiny_runs["a"]
+    assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png", "0002.png"]
+    assert sorted(p.name for p in (out / "fragments").iterdir()) == ["0000.ply", "0001.ply", "0002.ply"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= summary.keys()
+    assert summary["status"] == "complete" and summary["frames"] == 3 and summary["substeps_per_frame"] == 8
+    assert [f["frame"] for f in summary["per_frame"]] == [0, 1, 2]
+    assert summary["per_frame"][-1]["broken_edges"] == summary["broken_edges"] > 0
+    assert summary["fragments"] >= 2  # the bar breaks in three frames
+    from render.fragfile import read_fragments
+
+    last = read_fragments(out / "fragments" / "0002.ply")
+    assert last.n_fragments == summary["fragments"] and last.crack.any()
+    assert not list(out.rglob(".*part*")), "temporary files left behind"
+
+
+def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tiny_runs):
+    a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]
+    for sub in ("fragments/0002.ply", "frames/0002.png", "fragments/0000.ply"):
+        assert (a / sub).read_bytes() == (b / sub).read_bytes(), sub
+    assert (a / "fragments/0002.ply").read_bytes() != (other / "fragments/0002.ply").read_bytes()
+
+
+def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_path):
+    run_dir = tmp_path / "copy"
+    shutil.copytree(tiny_runs["a"], run_dir)
+    for png in (run_dir / "frames").iterdir():
+        png.unlink()
+    done = run_fissure("render", run_dir, "--quiet")
+    assert done.returncode == 0, done.stderr
+    for name in ("0000.png", "0002.png"):
+        assert (run_dir / "frames" / name).read_bytes() == (tiny_runs["a"] / "frames" / name).read_bytes()
+    done = run_fissure("render", run_dir, "--res", "32x24", "--quiet")
+    assert done.returncode == 0, done.stderr
+    from render.imageio import read_png
+
+    assert read_png(run_dir / "frames" / "0001.png").shape == (24, 32, 3)
+
+
+def _bad_scene(tmp_path, text):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    return path
+
+
+def _degenerate_mesh_scene(tmp_path):
+    import meshio
+
+    X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0]], dtype=float) * 0.1
+    meshio.write(tmp_path / "flat.vtu", meshio.Mesh(X, [("tetra", np.array([[0, 1, 2, 3], [0, 1, 2, 4]]))]))
+    text = TINY.read_text().replace('size = [0.4, 0.1, 0.1]\ncenter = [0.0, 0.2, 0.0]\ncell_size = 0.05',
+                                    'mesh = "flat.vtu"')
+    return _bad_scene(tmp_path, text)
+
+
+@pytest.mark.parametrize("make, expect", [
+    (lambda p: _bad_scene(p, "[scene\nfps = 2"), "invalid TOML"),
+    (lambda p: _bad_scene(p, TINY.read_text().replace("E = 1e6", "E = 1e6\nyoungs = 3")), "unknown key"),
+    (lambda p: _bad_scene(p, TINY.read_text().replace("nu = 0.3", "nu = 0.5")), "nu = 0.5: must be in (-1, 0.5)"),
+    (lambda p: p / "missing.toml", "no such scene file"),
+    (_degenerate_mesh_scene, "(near-)zero volume"),
+    (lambda p: _bad_scene(p, TINY.read_text().replace("region_max = [-0.19, 0.3, 0.1]", "region_max = [-0.29, 0.3, 0.1]")),
+     "contains no mesh node"),
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, make, expect):
+    scene = make(tmp_path)
+    out = tmp_path / "out"
+    done = run_fissure("run", scene, "--out", out)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and expect in lines[0], done.stderr
+    assert "Traceback" not in done.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--res", "64by48"], "--res 64by48: expected WxH"),
+    (["--frames", "0"], "frames"),
+    (["--arch", "tpu"], "--arch tpu"),
+    (["--bogus"], "unrecognized arguments"),
+])
+def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
+    done = run_fissure("run", TINY, "--out", tmp_path / "out", *args)
+    assert done.returncode == 2 and expect in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()

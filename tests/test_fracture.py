@@ -1,0 +1,164 @@
+"""Edge fracture and crack topology: where a bar breaks, degradation (seed 000 eq. 18), face
+separation, node splitting (no mass, momentum or tet lost), fragments and crack surfaces."""
+import numpy as np
+import pytest
+
+from sim import topology
+from sim.integrate import SolverSettings
+from sim.material import Material
+from sim.mesh import validate_tets
+from sim.world import FractureSettings, World
+from simkit import fixed_end, pulled_end, world
+
+GLASSY = Material(E=1e6, nu=0.3, density=1e3, strength=1e9, weibull_shape=8.0)
+
+
+def _midpoints(w):
+    return 0.5 * (w.mesh.X[w.graph.edges[:, 0]] + w.mesh.X[w.graph.edges[:, 1]])
+
+
+def test_bar_in_tension_breaks_first_where_it_is_weakest():
+    size = (0.4, 0.1, 0.1)
+    cons = [fixed_end(size), pulled_end(size, (0.2, 0.0, 0.0))]
+    with world(size, material=GLASSY, constraints=cons, fracture=True, cg_tol=1e-6, newton_tol=1e-6) as w:
+        mid = _midpoints(w)
+        weak = np.abs(mid[:, 0] - 0.06) < 0.03
+        strength = np.where(weak, 2.5e4, 5e4)
+        w.fracture.load(w.graph, strength)
+        for _ in range(60):
+            w.step()
+            if w.broken_edges:
+                break
+        broken = w.fracture.broken_mask()
+        assert broken.any(), "the bar never broke"
+        assert np.all(weak[broken]), f"first breaks outside the weak band at x = {mid[broken & ~weak, 0]}"
+        stress = w.fracture.edge_stress()
+        assert np.all(stress[broken] > strength[broken]) and np.all(stress[~broken] <= strength[~broken])
+        for _ in range(100):  # keep pulling until the bar is in two big pieces
+            w.step()
+            sizes = np.bincount(w.frame_state().tet_fragment)
+            if len(sizes) > 1 and np.sort(sizes)[-2] > 0.2 * w.mesh.n_tets:
+                break
+        state = w.frame_state()
+        sizes = np.bincount(state.tet_fragment)
+        big = np.argsort(sizes)[-2:]
+        assert sizes[big[0]] > 0.2 * w.mesh.n_tets, "the bar did not come apart"
+        centroid_x = w.mesh.X[w.mesh.T].mean(axis=1)[:, 0]
+        left, right = (big if centroid_x[state.tet_fragment == big[0]].mean() < 0 else big[::-1])
+        crack_x = w.mesh.X[w.graph.faces[w.face_separated]].mean(axis=1)[:, 0]
+        assert np.all(np.abs(crack_x - 0.06) < 0.06), "the crack is not in the weak band"
+        assert centroid_x[state.tet_fragment == left].max() < 0.12
+        assert centroid_x[state.tet_fragment == right].min() > 0.0
+
+
+def test_degradation_is_the_intact_share_of_edge_stress_and_never_grows():
+    size = (0.2, 0.1, 0.1)
+    with world(size, material=GLASSY, fracture=True) as w:
+        F = np.diag([1.05, 0.98, 1.02]) + 0.01
+        w.body.set_positions(w.mesh.X @ F.T)
+        m = w.body.n_tets
+        w.fracture.compute_stress(m, w.fracture.n_edges)
+        slot = w.fracture.slot_stress.to_numpy()[: 6 * m].reshape(m, 6)
+        rng = np.random.default_rng(0)
+        first = rng.random(w.graph.n_edges) < 0.15
+        w.fracture.set_broken(first)
+        w.fracture.degrade(m)
+        f1 = w.body.degradation_numpy()
+        broken = first[w.graph.tet_edges]
+        expected = np.where(broken.any(axis=1), np.sum(np.abs(slot) * ~broken, axis=1) / np.sum(np.abs(slot), axis=1), 1.0)
+        assert np.allclose(f1, expected, rtol=1e-12)
+        assert (f1 < 1).sum() > 10 and f1.min() >= 0
+        # unload the mesh: the intact share of a (different) stress state must not raise f back
+        w.body.set_positions(w.mesh.X @ np.diag([0.99, 1.06, 1.0]).T)
+        w.fracture.compute_stress(m, w.fracture.n_edges)
+        more = first | (rng.random(w.graph.n_edges) < 0.05)
+        w.fracture.break_overloaded(w.fracture.n_edges)  # retires the first batch to BROKEN
+        w.fracture.set_broken(more)
+        w.fracture.degrade(m)
+        f2 = w.body.degradation_numpy()
+        assert np.all(f2 <= f1 + 1e-15)
+
+
+def _two_tet_world():
+    X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float) * 0.1
+    mesh = validate_tets(X, np.array([[0, 1, 2, 3], [1, 2, 3, 4]]), "two tets")
+    return World(mesh, [GLASSY], [], SolverSettings(gravity=(0, 0, 0), ground=False), FractureSettings(True), seed=0)
+
+
+def test_two_tets_split_along_their_shared_face():
+    w = _two_tet_world()
+    try:
+        mass0 = w.body.nodes_numpy()["mass"].sum()
+        shared = np.flatnonzero(w.graph.face_tets[:, 1] >= 0)[0]
+        cut = np.zeros(w.graph.n_edges, bool)
+        cut[w.graph.face_edges[shared]] = True
+        w.fracture.set_broken(cut)
+        w._separate_faces()
+        nodes = w.body.nodes_numpy()
+        assert w.n_nodes == 8
+        state = w.frame_state()
+        assert state.n_fragments == 2
+        assert nodes["mass"].sum() == pytest.approx(mass0, rel=1e-14)
+        T = w.body.tets_numpy()
+        assert len(set(T[0]) & set(T[1])) == 0
+        assert np.allclose(nodes["rest"][T], w.mesh.X[w.mesh.T])
+        assert len(state.triangles) == 8 and state.crack.sum() == 2
+    finally:
+        w.close()
+
+
+def test_splitting_keeps_mass_momentum_and_every_tet():
+    size = (0.3, 0.2, 0.2)
+    with world(size, material=GLASSY, fracture=True, seed=4) as w:
+        rng = np.random.default_rng(1)
+        w.body.set_velocities(rng.normal(size=(w.n_nodes, 3)))
+        before = w.body.nodes_numpy()
+        p0 = before["mass"] @ before["v"]
+        w.fracture.set_broken(rng.random(w.graph.n_edges) < 0.45)
+        w._separate_faces()
+        after = w.body.nodes_numpy()
+        T = w.body.tets_numpy()
+        assert w.face_separated.sum() > 50 and w.n_nodes > len(w.mesh.X)
+        assert after["mass"].sum() == pytest.approx(before["mass"].sum(), rel=1e-13)
+        assert np.allclose(after["mass"] @ after["v"], p0, rtol=1e-12, atol=1e-12)
+        assert T.shape == w.mesh.T.shape and np.all(np.sort(T, axis=1)[:, 1:] != np.sort(T, axis=1)[:, :-1])
+        assert np.array_equal(after["rest"][T], w.mesh.X[w.mesh.T])
+        assert np.array_equal(np.unique(T), np.arange(w.n_nodes))  # every node is used
+        frag = w.frame_state().tet_fragment
+        # a node belongs to one fragment, and glued faces never cross fragments
+        node_frag = np.full(w.n_nodes, -1)
+        node_frag[T.reshape(-1)] = np.repeat(frag, 4)
+        assert np.array_equal(node_frag[T], np.repeat(frag[:, None], 4, axis=1))
+        glued = (w.graph.face_tets[:, 1] >= 0) & ~w.face_separated
+        assert np.array_equal(frag[w.graph.face_tets[glued, 0]], frag[w.graph.face_tets[glued, 1]])
+        # the corners around every vertex really are split by separated faces only
+        faces_sep = w.face_separated
+        t0, t1 = w.graph.face_tets[glued, 0], w.graph.face_tets[glued, 1]
+        for f, a, b in zip(np.flatnonzero(glued)[:200], t0[:200], t1[:200]):
+            for v in w.graph.faces[f]:
+                la, lb = list(w.mesh.T[a]).index(v), list(w.mesh.T[b]).index(v)
+                assert T[a, la] == T[b, lb]
+        assert not faces_sep[w.graph.face_tets[:, 1] < 0].any()
+
+
+def test_surface_has_outer_faces_and_both_sides_of_every_crack():
+    size = (0.3, 0.1, 0.1)
+    with world(size, material=GLASSY, fracture=True) as w:
+        X = w.mesh.X
+        layer = np.abs(X[:, 0]) < 0.03
+        cut = layer[w.graph.edges[:, 0]] | layer[w.graph.edges[:, 1]]
+        w.fracture.set_broken(cut)
+        w._separate_faces()
+        state = w.frame_state()
+        sizes = np.sort(np.bincount(state.tet_fragment))[::-1]
+        assert state.n_fragments >= 2 and sizes[1] > 0.25 * w.mesh.n_tets  # two big halves (+ debris)
+        outer = (w.graph.face_tets[:, 1] < 0).sum()
+        assert (~state.crack).sum() == outer
+        assert state.crack.sum() == 2 * w.face_separated.sum()
+        # every triangle is oriented away from its own tet's interior
+        pos = state.positions
+        tri = pos[state.triangles]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        surf = topology.surface(w.graph, w.body.tets_numpy(), w.face_separated)
+        centre = pos[w.body.tets_numpy()[surf.tet]].mean(axis=1)
+        assert np.all(np.einsum("ki,ki->k", n, tri[:, 0] - centre) > 0)
