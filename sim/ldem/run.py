@@ -56,7 +56,8 @@ class RunRecord:
     stop_reason: str = ""
     samples: dict = field(default_factory=dict)  # name -> 1-D array over samples
     kappa: np.ndarray | None = None
-    damage: np.ndarray | None = None
+    damage: np.ndarray | None = None  # 1 - secant / initial stiffness
+    dissipated: np.ndarray | None = None  # share of each bar's fracture energy spent
     displacement: np.ndarray | None = None
 
 
@@ -134,5 +135,6 @@ def run_specimen(rig: Rig, Gf: np.ndarray, settings: RunSettings | None = None, 
     rec.samples = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items()}
     rec.kappa = solver.kappa()
     rec.damage = solver.damage()
+    rec.dissipated = solver.dissipated_fraction()
     rec.displacement = solver.displacement()
     return rec

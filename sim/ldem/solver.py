@@ -227,6 +227,16 @@ class LdemSolver:
         soft = np.clip((eps_r - kappa) / (eps_r - self.eps_p), 0.0, 1.0) * self.eps_p / np.maximum(kappa, 1e-300)
         return np.where(kappa <= self.eps_p, 0.0, np.where(kappa >= eps_r, 1.0, 1.0 - soft))
 
+    def dissipated_fraction(self) -> np.ndarray:
+        """Per bar: the share of its fracture energy G_f A* already dissipated (0 intact, 1 broken);
+        the same integral of the bilinear law as kernels.damage_dissipated."""
+        kappa, ep = self.kappa(), self.eps_p
+        er = self.k_r[self.lat.bar_type] * ep
+        k = np.clip(kappa, ep, er)
+        span = er - ep
+        work = 0.5 * ep * ep + ep * (span * span - (er - k) ** 2) / (2 * span)
+        return np.clip((work - 0.5 * ep * (er - k) / span * k) / (0.5 * ep * er), 0.0, 1.0)
+
     def displacement(self) -> np.ndarray:
         return self.u.to_numpy().astype(np.float64)
 

@@ -1,0 +1,192 @@
+"""`fissure ldem ...`: single LDEM specimens (tension, bending, compression) and size sweeps
+(seed 001 Sec. 5-6). Heavy imports happen inside the handlers."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+from app.errors import RunFailed, UserError
+
+TESTS = ("tension", "bending", "compression")
+BEAMS = ("small", "medium", "large")
+
+
+def _positive(kind=float):
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected a positive number") from None
+        if not value > 0 or (kind is float and not math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected a positive number")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def _nonneg(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0")
+    return value
+
+
+def _common(p) -> None:
+    p.add_argument("--lc", type=_nonneg, default=1.5, metavar="MM",
+                   help="correlation length of the G_f field [mm] (below the 5 mm module: independent bars; default 1.5)")
+    p.add_argument("--seed", type=int, default=1, help="random-field seed (a sweep uses seed + k for field k)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--bc", choices=("constrained", "free"), default="constrained",
+                   help="compression platens: hold x, z of the loaded faces or leave them free")
+    p.add_argument("--rate", type=_positive(), default=None, metavar="PER_S",
+                   help="nominal strain rate [1/s] (tension 0.1 as seed 001; bending 0.1 at the fibre; compression 1)")
+    p.add_argument("--damping", type=_nonneg, default=None, metavar="D_F", help="mass-proportional damping D_f [1/s]")
+    p.add_argument("--dt-safety", type=_positive(), default=None, metavar="F", help="time step / critical step (default 0.9)")
+    p.add_argument("--boundary-area", choices=("full", "continuum"), default="full",
+                   help="face bars with their eq. 10 area (full, default) or halved/quartered (continuum)")
+    p.add_argument("--mass-rule", choices=("paper", "volume", "bars"), default="paper", help="lumped-mass rule")
+    p.add_argument("--field-method", choices=("auto", "independent", "fft", "spectral"), default="auto",
+                   help="random-field generator (auto: independent below the module size, else fft)")
+    p.add_argument("--arch", choices=("cpu", "gpu", "auto"), default="cpu")
+    p.add_argument("--threads", type=_positive(int), default=None, help="CPU threads (default: all)")
+    p.add_argument("--precision", choices=("f32", "f64"), default="f32")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def register(subparsers) -> None:
+    ldem = subparsers.add_parser("ldem", help="lattice discrete element method: rock size-effect tests (seed 001)",
+                                 description="LDEM tests of seed 001: one specimen, or a size sweep with fractal exponents.")
+    sub = ldem.add_subparsers(dest="ldem_command", metavar="TEST", parser_class=type(ldem))
+    sub.required = True
+    for test in TESTS:
+        p = sub.add_parser(test, help=f"one {test} specimen: curve, summary.json, picture of damaged bars")
+        size_help = "beam: small, medium or large (seed 001 Table 4)" if test == "bending" else "specimen side b [mm]"
+        p.add_argument("--size", required=True, help=size_help)
+        _common(p)
+        p.set_defaults(handler=_single, test=test)
+    p = sub.add_parser("sweep", help="a size sweep: table, exponents, plots")
+    p.add_argument("sweep_test", choices=TESTS, metavar="TEST", help="tension, bending or compression")
+    p.add_argument("--sizes", nargs="+", default=None, help="sizes (mm; beams: small medium large); default: seed 001's")
+    p.add_argument("--fields", type=_positive(int), default=4, help="random fields per size (default 4)")
+    p.add_argument("--workers", type=_positive(int), default=1, help="specimens in parallel processes")
+    _common(p)
+    p.set_defaults(handler=_sweep)
+
+
+def _size(test: str, text: str) -> str:
+    if test == "bending":
+        if text not in BEAMS:
+            raise UserError(f"--size {text}: expected one of {', '.join(BEAMS)}")
+        return text
+    try:
+        mm = float(text)
+    except ValueError:
+        raise UserError(f"--size {text}: expected a side in mm") from None
+    if not (mm > 0 and math.isfinite(mm)) or abs(mm / 5.0 - round(mm / 5.0)) > 1e-9:
+        raise UserError(f"--size {text}: expected a positive multiple of the 5 mm module")
+    if mm / 5.0 > 600:
+        raise UserError(f"--size {text}: more than 600 modules per side is beyond this machine")
+    return f"{mm:g}"
+
+
+def _spec(args, test: str, size: str, seed: int):
+    from app.ldem_study import SpecimenSpec
+
+    if args.dt_safety is not None and args.dt_safety > 1:
+        raise UserError(f"--dt-safety {args.dt_safety}: expected a fraction of the critical step, <= 1")
+    return SpecimenSpec(test=test, size=size, lc_mm=args.lc, seed=seed, platens=args.bc,
+                        boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
+                        strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety)
+
+
+def _check_out(path: str) -> None:
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UserError(f"--out {path}: exists and is not a folder")
+
+
+def _init(args):
+    from app.runtime import init_taichi
+
+    return init_taichi(args.arch, args.threads, args.precision)
+
+
+def _single(args) -> int:
+    from app.ldem_study import run_one, write_single
+    from sim.errors import BlowUp, SimInputError
+
+    size = _size(args.test, args.size)
+    spec = _spec(args, args.test, size, args.seed)
+    _check_out(args.out)
+    _init(args)
+    last = [0.0]
+
+    def progress(state):
+        now = time.perf_counter()
+        if not args.quiet and now - last[0] > 2.0:
+            last[0] = now
+            print(f"ldem {args.test} {size}: step {state['steps']}, strain {state['nominal'] * 1e6:.0f} um/m, "
+                  f"stress {state['stress'] / 1e6:.2f} MPa (peak {state['peak_stress'] / 1e6:.2f})", file=sys.stderr)
+
+    try:
+        result = run_one(spec, progress, keep_state=True)
+    except SimInputError as err:
+        raise UserError(str(err)) from None
+    except BlowUp as err:
+        raise RunFailed(str(err)) from None
+    write_single(args.out, result)
+    s = result["summary"]
+    kin = "phi" if args.test == "bending" else "eps"
+    print(f"{args.test} {size}: sigma_u {s['sigma_u_MPa']:.3f} MPa, {kin}_u {s['eps_u'] * 1e6:.0f} um/m, "
+          f"{kin}_c {(s['eps_c'] or math.nan) * 1e6:.0f} um/m, E_K {s['EK_peak']:.3g}, E_S {s['ES_peak']:.4g}, "
+          f"U_D {s['UD_peak']:.4g} N m/m^2; {s['steps']} steps in {s['wall_s']:.1f} s -> {args.out}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from app.ldem_study import run_sweep, summarise, sweep_specs, sweep_table_text, write_sweep
+    from app.progress import Progress
+    from sim.errors import BlowUp, SimInputError
+    from sim.ldem.rigs import COMPRESSION_SIZES_MM, TENSION_SIZES_MM
+
+    test = args.sweep_test
+    defaults = {"tension": TENSION_SIZES_MM, "bending": BEAMS, "compression": COMPRESSION_SIZES_MM}[test]
+    sizes = [_size(test, str(s)) for s in (args.sizes or defaults)]
+    if len(set(sizes)) < 2:
+        raise UserError(f"--sizes {' '.join(args.sizes or [])}: a sweep needs at least two different sizes")
+    _check_out(args.out)
+    base = _spec(args, test, sizes[0], args.seed)
+    specs = sweep_specs(base, sizes, args.fields)
+    cores = os.cpu_count() or 1
+    workers = min(args.workers, len(specs))
+    threads = args.threads if args.threads else (max(1, cores // workers) if workers > 1 else None)
+    if workers == 1:
+        _init(args)
+    bar = Progress(len(specs), f"ldem sweep {test}", args.quiet)
+    start = time.perf_counter()
+    try:
+        results = run_sweep(specs, workers, (args.arch, threads, args.precision),
+                            lambda done, s: bar.update(done, f"b={s['size']} seed={s['seed']} "
+                                                             f"sigma_u={s['sigma_u_MPa']:.2f} MPa {s['wall_s']:.0f}s"))
+    except SimInputError as err:
+        raise UserError(str(err)) from None
+    except BlowUp as err:
+        raise RunFailed(str(err)) from None
+    wall = time.perf_counter() - start
+    summary = summarise(results, test)
+    config = dict(test=test, sizes=sizes, fields=args.fields, lc_mm=args.lc, seed=args.seed,
+                  seeds=[s.seed for s in specs[: args.fields]], platens=args.bc if test == "compression" else None,
+                  workers=workers, threads_per_worker=threads, precision=args.precision, arch=args.arch,
+                  boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
+                  strain_rate=results[0]["summary"]["strain_rate"], damping=results[0]["summary"]["damping"],
+                  dt_safety=results[0]["summary"]["dt_safety"])
+    write_sweep(args.out, config, results, summary, wall)
+    print(sweep_table_text(summary, test))
+    print(f"{len(specs)} specimens in {wall:.1f} s ({workers} worker{'s' if workers > 1 else ''}) -> {args.out}")
+    return 0
