@@ -112,6 +112,7 @@ class SolverSpec:
 class FractureSpec:
     enabled: bool = key(True, Boolean())
     max_break_fraction: float = key(1.0, Real(gt=0, le=1))
+    fail_below: float = key(0.05, Real(ge=0, lt=1), ("failure_degradation", "f_fail"))
 
 
 @dataclass(frozen=True, kw_only=True)

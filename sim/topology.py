@@ -45,9 +45,17 @@ class CornerLinks:
         return cls(neighbour, face_of)
 
 
-def separated_faces(graph: EdgeGraph, broken: np.ndarray) -> np.ndarray:
-    """Internal faces whose three edges are all broken."""
+def separated_faces(graph: EdgeGraph, broken: np.ndarray, tet_failed: np.ndarray | None = None) -> np.ndarray:
+    """Internal faces whose three edges are all broken, or that touch a failed tet.
+
+    A failed tet (degradation down to the failure level) carries no load but may keep an edge or
+    two that nothing stretches any more - typically edges parallel to a mode-I crack. Without this
+    rule such tets would glue mechanically separated pieces together forever; with it they come
+    loose as debris and the crack completes."""
     sep = np.all(broken[graph.face_edges], axis=1)
+    if tet_failed is not None:
+        ft = graph.face_tets
+        sep |= tet_failed[ft[:, 0]] | (tet_failed[np.maximum(ft[:, 1], 0)] & (ft[:, 1] >= 0))
     return sep & (graph.face_tets[:, 1] >= 0)
 
 

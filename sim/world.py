@@ -34,6 +34,7 @@ class Constraint:
 class FractureSettings:
     enabled: bool = True
     max_break_fraction: float = 1.0
+    fail_below: float = 0.05  # a tet whose degradation f_e falls to this has failed (see topology)
 
 
 @dataclass
@@ -136,7 +137,8 @@ class World:
         return stats
 
     def _separate_faces(self):
-        sep = topology.separated_faces(self.graph, self.fracture.broken_mask())
+        failed = self.body.degradation_numpy() <= self.fracture_settings.fail_below
+        sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), failed)
         newly = sep & ~self.face_separated
         self.face_separated = sep
         if not newly.any():

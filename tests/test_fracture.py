@@ -162,3 +162,20 @@ def test_surface_has_outer_faces_and_both_sides_of_every_crack():
         surf = topology.surface(w.graph, w.body.tets_numpy(), w.face_separated)
         centre = pos[w.body.tets_numpy()[surf.tet]].mean(axis=1)
         assert np.all(np.einsum("ki,ki->k", n, tri[:, 0] - centre) > 0)
+
+
+def test_a_failed_tet_comes_loose_as_debris():
+    size = (0.3, 0.1, 0.1)
+    with world(size, material=GLASSY, fracture=True) as w:
+        m = w.body.n_tets
+        inner = np.flatnonzero((w.graph.face_tets[w.graph.tet_faces].min(axis=2) >= 0).all(axis=1))
+        t = int(inner[0])  # a tet with no boundary face
+        f = np.ones(m)
+        f[t] = 0.04  # degraded below fail_below = 0.05, but every edge still intact
+        w.body._fill(w.body.degradation, f)
+        assert not topology.separated_faces(w.graph, w.fracture.broken_mask()).any()
+        w._separate_faces()
+        state = w.frame_state()
+        assert state.n_fragments == 2 and np.bincount(state.tet_fragment).min() == 1
+        assert state.tet_fragment[t] != state.tet_fragment[(t + 1) % m]
+        assert state.crack.sum() == 8  # its four faces, seen from both sides

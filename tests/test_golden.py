@@ -1,0 +1,49 @@
+"""Golden images: the quick slab's first frames against stored PNGs (rule of DESIGN.md via
+render.compare.check_golden), and proof that the comparison fails on a real change."""
+import shutil
+import sys
+
+import pytest
+
+from helpers import ROOT, run_fissure
+
+GOLDEN = ROOT / "assets" / "golden" / "slab_quick"
+sys.path.insert(0, str(ROOT / "assets" / "golden"))
+from make_golden import ARGS, FRAMES  # noqa: E402  (the test runs exactly what made the goldens)
+
+
+@pytest.fixture(scope="module")
+def slab_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("golden") / "slab"
+    done = run_fissure(*ARGS, "--out", out)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_quick_slab_frames_match_the_goldens(slab_run, tmp_path):
+    from render.compare import check_golden
+
+    names = sorted(p.name for p in (slab_run / "frames").glob("*.png"))
+    assert names == [f"{i:04d}.png" for i in range(FRAMES)]
+    for name in names:
+        result = check_golden(slab_run / "frames" / name, GOLDEN, name, tmp_path)
+        assert result.passed, result.reason
+
+
+def test_comparison_fails_when_a_material_parameter_changes(slab_run, tmp_path):
+    from render.compare import compare_images
+    from render.imageio import read_png
+
+    scene = tmp_path / "slab_stiffer.toml"
+    text = (ROOT / "assets" / "scenes" / "slab.toml").read_text()
+    assert "E = 1e8" in text
+    scene.write_text(text.replace("E = 1e8", "E = 1.5e8"))
+    out = tmp_path / "perturbed"
+    args = [a if a != "slab" else str(scene) for a in ARGS]
+    done = run_fissure(*args, "--out", out)
+    assert done.returncode == 0, done.stderr
+    last = f"{FRAMES - 1:04d}.png"
+    changed = compare_images(read_png(out / "frames" / last), read_png(slab_run / "frames" / last))
+    assert not changed.passed and not changed.identical, changed
+    same_start = compare_images(read_png(out / "frames" / "0000.png"), read_png(slab_run / "frames" / "0000.png"))
+    assert same_start.identical  # the rest state does not depend on E: the rule is not just noisy
