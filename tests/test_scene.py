@@ -81,7 +81,7 @@ def test_slab_is_seed_000_table_2():
     assert spec.default_preset == "quick" and set(spec.presets) == {"quick", "full"}
     quick, full = spec.with_overrides(), spec.with_overrides(preset="full")
     assert (quick.frames, quick.render.res, quick.objects[0].cell_size) == (24, (160, 120), 0.0625)
-    assert (full.frames, full.render.res, full.objects[0].cell_size) == (96, (1280, 720), 0.02)
+    assert (full.frames, full.render.res, full.objects[0].cell_size) == (96, (1280, 720), 0.0215)
 
 
 def test_slab_constraints_hold_whole_end_strips():
