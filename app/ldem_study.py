@@ -55,6 +55,8 @@ def _settings(spec: SpecimenSpec):
         kw["dt"] = spec.dt
     if spec.test == "compression":
         kw["post_peak_factor"] = 4.0  # a crushed cube may keep a residual load; stop at 4 eps_u
+    if spec.test == "bending":
+        kw["post_peak_factor"] = 3.0  # the exponents need the peak only; the tail is long and costly
     return RunSettings(**kw)
 
 
