@@ -45,6 +45,8 @@ def _common(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--bc", choices=("constrained", "free"), default="constrained",
                    help="compression platens: hold x, z of the loaded faces or leave them free")
+    p.add_argument("--top-x", choices=("free", "held"), default="free",
+                   help="tension: x of the pulled face free (default) or held like the fixed face")
     p.add_argument("--rate", type=_positive(), default=None, metavar="PER_S",
                    help="nominal strain rate [1/s] (tension 0.1 as seed 001; bending 0.1 at the fibre; compression 1)")
     p.add_argument("--damping", type=_nonneg, default=None, metavar="D_F", help="mass-proportional damping D_f [1/s]")
@@ -103,7 +105,7 @@ def _spec(args, test: str, size: str, seed: int):
         raise UserError(f"--dt-safety {args.dt_safety}: expected a fraction of the critical step, <= 1")
     return SpecimenSpec(test=test, size=size, lc_mm=args.lc, seed=seed, platens=args.bc,
                         boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
-                        strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety)
+                        strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety, top_x=args.top_x)
 
 
 def _check_out(path: str) -> None:
@@ -184,7 +186,7 @@ def _sweep(args) -> int:
                   seeds=[s.seed for s in specs[: args.fields]], platens=args.bc if test == "compression" else None,
                   workers=workers, threads_per_worker=threads, precision=args.precision, arch=args.arch,
                   boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
-                  strain_rate=results[0]["summary"]["strain_rate"], damping=results[0]["summary"]["damping"],
+                  top_x=args.top_x if test == "tension" else None, strain_rate=results[0]["summary"]["strain_rate"], damping=results[0]["summary"]["damping"],
                   dt_safety=results[0]["summary"]["dt_safety"])
     write_sweep(args.out, config, results, summary, wall)
     print(sweep_table_text(summary, test))

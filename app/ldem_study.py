@@ -41,6 +41,7 @@ class SpecimenSpec:
     damping: float | None = None
     dt_safety: float | None = None
     dt: float | None = None
+    top_x: str = "free"
 
 
 def _settings(spec: SpecimenSpec):
@@ -65,7 +66,7 @@ def build_rig(spec: SpecimenSpec):
 
     size = spec.size if spec.test == "bending" else float(spec.size)
     return make_rig(spec.test, size, platens=spec.platens, boundary_area=spec.boundary_area,
-                    mass_rule=spec.mass_rule, strain_rate=spec.strain_rate)
+                    mass_rule=spec.mass_rule, strain_rate=spec.strain_rate, top_x=spec.top_x)
 
 
 def run_one(spec: SpecimenSpec, progress=None, keep_state: bool = False) -> dict:
@@ -98,12 +99,14 @@ def run_one(spec: SpecimenSpec, progress=None, keep_state: bool = False) -> dict
         stop_reason=rec.stop_reason, strain_rate=rig.strain_rate, t_ramp=rig.t_ramp,
         damping=settings.damping, dt_safety=settings.dt_safety, boundary_area=spec.boundary_area,
         mass_rule=spec.mass_rule, field_method=spec.field_method,
+        top_x=spec.top_x if rig.test == "tension" else None,
         precision="f64" if ti.lang.impl.get_runtime().default_fp == ti.f64 else "f32",
         arch=rt.arch if rt else None, threads=rt.threads if rt else None,
         units="SI; stresses MPa; energies N m/m^2 per cross-section b t at the peak",
     )
-    out = dict(summary=summary, curve={k: rec.samples[k] for k in
-                                       ("t", "nominal", "stress", "load", "EK", "ES", "UD", "W_ext", "W_damp")})
+    curve = {k: rec.samples[k] for k in ("t", "nominal", "stress", "load", "EK", "ES", "UD", "W_ext", "W_damp")}
+    curve["disp"] = rec.samples["nominal"] * rig.gauge  # the driven displacement delta [m]
+    out = dict(summary=summary, curve=curve)
     if keep_state:
         out.update(X=lat.X, bars=lat.bars, dissipated=rec.dissipated)
     return out
@@ -114,10 +117,10 @@ def curve_csv(curve: dict, max_rows: int = 4000) -> str:
     idx = np.unique(np.linspace(0, n - 1, min(n, max_rows)).round().astype(int))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["t_s", "nominal", "stress_MPa", "load_N", "EK_J", "ES_J", "UD_J", "W_ext_J", "W_damp_J"])
+    w.writerow(["t_s", "nominal", "stress_MPa", "load_N", "disp_m", "EK_J", "ES_J", "UD_J", "W_ext_J", "W_damp_J"])
     for i in idx:
-        w.writerow([f"{curve['t'][i]:.9g}", f"{curve['nominal'][i]:.9g}", f"{curve['stress'][i] / 1e6:.9g}",
-                    f"{curve['load'][i]:.9g}"] + [f"{curve[k][i]:.9g}" for k in ("EK", "ES", "UD", "W_ext", "W_damp")])
+        w.writerow([f"{curve['t'][i]:.9g}", f"{curve['nominal'][i]:.9g}", f"{curve['stress'][i] / 1e6:.9g}"]
+                   + [f"{curve[k][i]:.9g}" for k in ("load", "disp", "EK", "ES", "UD", "W_ext", "W_damp")])
     return buf.getvalue()
 
 

@@ -27,3 +27,4 @@ run mass_volume --mass-rule volume
 run mass_bars --mass-rule bars
 run rate_0.05 --rate 0.05
 run precision_f64 --precision f64
+run top_x_held --top-x held

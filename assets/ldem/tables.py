@@ -24,6 +24,7 @@ ROWS = [  # sensitivity rows: folder, what changed
     ("mass_bars", "bar halves only, no mass-deficit correction"),
     ("rate_0.05", "strain rate 0.05/s"),
     ("precision_f64", "f64 arithmetic"),
+    ("top_x_held", "pulled face clamped in x too (like the fixed face)"),
 ]
 
 

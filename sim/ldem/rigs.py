@@ -23,6 +23,7 @@ TENSION_SIZES_MM = (50, 75, 100, 150, 200, 250, 300, 400, 500, 750)
 BEAMS_MM = {"small": (200, 150, 25, 15), "medium": (400, 300, 50, 30), "large": (800, 600, 100, 60)}
 COMPRESSION_SIZES_MM = (50, 100, 200)
 PLATENS = ("constrained", "free")
+GRIPS = ("free", "held")  # x of the pulled face in tension
 # Nominal strain rates [1/s]. Tension: seed 001 Sec. 5.1. Bending: the same rate at the extreme
 # fibre. Compression: not stated; 1/s keeps the loading time > 20 fundamental periods of the 200 mm
 # cube, the margin the tension plates have at 0.1/s (docs/ldem.md shows the rate's effect).
@@ -68,9 +69,12 @@ def _ramp(length: float, mat: LdemMaterial) -> float:
 
 
 def tension(size_mm: float, material: LdemMaterial | None = None, *, boundary_area: str = "full",
-            mass_rule: str = "paper", strain_rate: float = DEFAULT_RATES["tension"]) -> Rig:
+            mass_rule: str = "paper", strain_rate: float = DEFAULT_RATES["tension"], top_x: str = "free") -> Rig:
     """Square plate b x b, one module thick (seed 001 Fig. 5a): plane strain (every z held), the
-    bottom face fixed, the top face pulled in y; its x stays free."""
+    bottom face fixed, the top face pulled in y; its x free (seed: only a displacement is applied
+    there) or, top_x="held", clamped like the bottom."""
+    if top_x not in GRIPS:
+        raise SimInputError(f"top_x = {top_x!r}: expected one of {', '.join(GRIPS)}")
     mat = material or LdemMaterial()
     n = _modules(size_mm, mat.L)
     lat = build_lattice((n, n, 1), mat, boundary_area=boundary_area, mass_rule=mass_rule)
@@ -80,6 +84,8 @@ def tension(size_mm: float, material: LdemMaterial | None = None, *, boundary_ar
     bottom, top = lat.nodes_where(1, 0), lat.nodes_where(1, 2 * n)
     free[bottom, :2] = 0.0
     free[top, 1] = 0.0
+    if top_x == "held":
+        free[top, 0] = 0.0
     drive[top, 1] = 1.0
     b = n * mat.L
     probes = {"top": _probe(top, 1, 1.0), "bottom": _probe(bottom, 1, -1.0)}
@@ -159,7 +165,8 @@ def compression(size_mm: float, platens: str = "constrained", material: LdemMate
 
 
 def make_rig(test: str, size, material: LdemMaterial | None = None, *, platens: str = "constrained",
-             boundary_area: str = "full", mass_rule: str = "paper", strain_rate: float | None = None) -> Rig:
+             boundary_area: str = "full", mass_rule: str = "paper", strain_rate: float | None = None,
+             top_x: str = "free") -> Rig:
     """The rig of `test` at `size` (mm for tension/compression, small/medium/large for bending)."""
     if test not in TESTS:
         raise SimInputError(f"test = {test!r}: expected one of {', '.join(TESTS)}")
@@ -168,7 +175,7 @@ def make_rig(test: str, size, material: LdemMaterial | None = None, *, platens: 
         raise SimInputError(f"strain rate = {rate}: expected a positive number")
     kw = dict(boundary_area=boundary_area, mass_rule=mass_rule, strain_rate=rate)
     if test == "tension":
-        return tension(float(size), material, **kw)
+        return tension(float(size), material, top_x=top_x, **kw)
     if test == "bending":
         return bending(str(size), material, **kw)
     return compression(float(size), platens, material, **kw)
