@@ -61,6 +61,7 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
             render_s += t2 - t1
             summary["per_frame"].append({"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
                                          "broken_edges": state.broken_edges, "nodes": world.n_nodes,
+                                         "largest_fragments": _largest(state.tet_fragment),
                                          "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)})
             progress.update(frame + 1, f"fragments {state.n_fragments} broken {state.broken_edges}")
         summary["status"] = "complete"
@@ -75,6 +76,13 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
         raise
     _finish(summary, world, started, sim_s, render_s, out)
     return summary
+
+
+def _largest(tet_fragment, count: int = 5) -> list[int]:
+    """Tet counts of the biggest fragments (debris shows up as a long tail of ones)."""
+    import numpy as np
+
+    return sorted(np.bincount(tet_fragment).tolist(), reverse=True)[:count]
 
 
 def _summary_head(spec, runtime, world) -> dict:

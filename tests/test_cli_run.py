@@ -112,3 +112,27 @@ def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
     done = run_fissure("run", TINY, "--out", tmp_path / "out", *args)
     assert done.returncode == 2 and expect in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(out), "--frames", "200"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while not (out / "frames" / "0002.png").exists():
+        assert proc.poll() is None and time.time() < deadline, "the run did not get going"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert "interrupted during frame" in stderr and "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["frames_written"] >= 3
+    written = sorted(p.name for p in (out / "frames").iterdir())
+    assert written == [f"{i:04d}.png" for i in range(summary["frames_written"])]
+    assert len(list((out / "fragments").iterdir())) == summary["frames_written"]
