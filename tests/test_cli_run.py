@@ -136,3 +136,26 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
     written = sorted(p.name for p in (out / "frames").iterdir())
     assert written == [f"{i:04d}.png" for i in range(summary["frames_written"])]
     assert len(list((out / "fragments").iterdir())) == summary["frames_written"]
+
+
+def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_path, monkeypatch, capsys):
+    from app.cli import main
+    from sim.errors import BlowUp
+    from sim.world import World
+
+    real_step = World.step
+
+    def failing_step(self):
+        if self.step_index >= 10:
+            raise BlowUp(f"step {self.step_index} (t = {self.time:.4f} s): node speed inf m/s exceeds 1000 m/s")
+        return real_step(self)
+
+    monkeypatch.setattr(World, "step", failing_step)
+    out = tmp_path / "out"
+    status = main(["run", str(TINY), "--out", str(out), "--precision", "f64", "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert err.startswith("fissure: run failed: step 10 (t = 0.0500 s)") and "frames 0..1" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["frames_written"] == 2
+    assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]

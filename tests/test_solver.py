@@ -134,3 +134,15 @@ def test_free_body_conserves_momentum():
         v = w.body.nodes_numpy()["v"]
         assert np.abs(v - v0).max() > 1e-3  # it deforms
         assert np.allclose(mass @ v, p0, atol=1e-9 * np.abs(p0).max())
+
+
+def test_blow_up_stops_with_the_step_and_time():
+    from sim.errors import BlowUp
+
+    with world((0.2, 0.1, 0.1)) as w:
+        w.step()
+        v = w.body.nodes_numpy()["v"]
+        v[3] = np.nan
+        w.body.set_velocities(v)
+        with pytest.raises(BlowUp, match=r"step 1 \(t = 0\.0100 s\): node speed"):
+            w.step()
