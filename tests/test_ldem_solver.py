@@ -223,6 +223,14 @@ def test_serial_and_parallel_steps_agree_bit_for_bit():
     assert out[0][2] == out[1][2]
 
 
+def test_a_step_above_critical_stops_with_where_and_when():
+    from sim.errors import BlowUp
+
+    rig = tension(50)
+    with pytest.raises(BlowUp, match=r"blow-up at step \d+ \(t = .* fastest node \d+ at"):
+        run_specimen(rig, fracture_energy_field(rig, 0.0015, 1), RunSettings(dt=1.3 * critical_dt(rig.lattice)))
+
+
 def test_bad_solver_inputs_raise():
     rig = tension(50)
     with pytest.raises(SimInputError):

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim import random_field
-from sim.errors import SimInputError
+from sim.errors import BlowUp, SimInputError
 from sim.ldem.rigs import Rig, load_of
 from sim.ldem.solver import LdemSolver, Loading
 from sim.ldem.stability import critical_dt
@@ -76,6 +76,19 @@ def _time_step(rig: Rig, settings: RunSettings) -> tuple[float, float]:
     return (settings.dt if settings.dt is not None else settings.dt_safety * crit), crit
 
 
+def _check_blow_up(solver: LdemSolver, e: dict) -> None:
+    """A passive lattice cannot hold more energy than the supports put in: if it does, the
+    integration has gone unstable. Say where (the fastest node) and when."""
+    held = e["EK"] + e["ES"]
+    if held > 2.0 * max(e["W_ext"], 0.0) + 1e-12:
+        v = np.linalg.norm(solver.velocity(), axis=1)
+        i = int(np.argmax(v))
+        x = solver.lat.X[i] * 1e3
+        raise BlowUp(f"LDEM blow-up at step {solver.steps} (t = {solver.t:.6g} s): stored energy {held:.3g} J "
+                     f"exceeds twice the external work {e['W_ext']:.3g} J; fastest node {i} at "
+                     f"({x[0]:.1f}, {x[1]:.1f}, {x[2]:.1f}) mm, |v| = {v[i]:.3g} m/s (dt = {solver.load.dt:.3g} s)")
+
+
 def run_specimen(rig: Rig, Gf: np.ndarray, settings: RunSettings | None = None, progress=None) -> RunRecord:
     """Load `rig` at its rate until the load drops under drop_fraction of its peak (or a cap).
     progress(record_so_far: dict) is called after every sample."""
@@ -103,7 +116,9 @@ def run_specimen(rig: Rig, Gf: np.ndarray, settings: RunSettings | None = None, 
         cols["nominal"].append(nominal)
         cols["load"].append(load)
         cols["stress"].append(load * rig.stress_per_force)
-        for key, value in solver.energies().items():
+        energies = solver.energies()
+        _check_blow_up(solver, energies)
+        for key, value in energies.items():
             cols[key].append(value)
         for name, value in probes.items():
             cols["probe_" + name].append(value)
