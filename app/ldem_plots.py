@@ -59,7 +59,10 @@ class Axes:
         if log:
             lo, hi = math.floor(lim[0]), math.ceil(lim[1])
             vals = [m * 10.0**e for e in range(lo, hi + 1) for m in (1, 2, 5)]
-            return [v for v in vals if lim[0] <= math.log10(v) <= lim[1]]
+            vals = [v for v in vals if lim[0] <= math.log10(v) <= lim[1]]
+            if len(vals) < 3:  # a narrow decade: plain ticks between the limits
+                vals = [v for v in _nice_ticks(10 ** lim[0], 10 ** lim[1], 4) if v > 0]
+            return vals
         return _nice_ticks(*lim)
 
     def _frame(self, title, xlabel, ylabel):
