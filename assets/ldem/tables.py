@@ -4,6 +4,7 @@
     python assets/ldem/tables.py table5 out/ldem/tension_lc1.5
     python assets/ldem/tables.py sizes DIR            # any sweep: per-size mean +- sd
     python assets/ldem/tables.py exponents DIR...     # one row of exponents per sweep
+    python assets/ldem/tables.py gates out/ldem/tension_lc1.5   # the issue's acceptance gates
 """
 import json
 import math
@@ -96,6 +97,43 @@ def exponents(*paths):
               f"{doc['sigma_u_star']:.4g} | {doc['eps_u_star'] * 1e6:.4g} | {doc['G_f_star']:.4g} | {doc['wall_s']:.0f} |")
 
 
+def _median_by_size(doc, key):
+    out = {}
+    for r in doc["runs"]:
+        if r[key] is not None:
+            out.setdefault(int(round(r["size_mm"])), []).append(r[key])
+    return {b: sorted(v)[len(v) // 2] if len(v) % 2 else 0.5 * sum(sorted(v)[len(v) // 2 - 1:len(v) // 2 + 1])
+            for b, v in out.items()}
+
+
+def gates(path):
+    doc = load(path)
+    rows = by_size(doc)
+    ds, dsum, dg = doc["d_sigma"], doc["d_sum"], doc["d_G"]
+    print(f"| gate | value | pass |\n|---|---|---|")
+    print(f"| abs(d_sigma) <= 0.05 | {ds:.4f} | {'yes' if abs(ds) <= 0.05 else 'NO'} |")
+    print(f"| d_sigma + d_eps + d_G = 1.00 +- 0.10 | {dsum:.4f} | {'yes' if abs(dsum - 1) <= 0.1 else 'NO'} |")
+    print(f"| d_G >= 0.8 | {dg:.4f} | {'yes' if dg >= 0.8 else 'NO'} |")
+    means = [rows[b]["eps_c"]["mean"] for b in sorted(rows)]
+    med = _median_by_size(doc, "eps_c")
+    meds = [med[b] for b in sorted(rows)]
+    import numpy as np
+
+    lb = np.log(sorted(rows))
+    slope_mean = np.polyfit(lb, np.log(means), 1)[0]
+    slope_med = np.polyfit(lb, np.log(meds), 1)[0]
+    mono = lambda v: all(a > b for a, b in zip(v, v[1:]))
+    print(f"| eps_c falls with size | log-log slope {slope_mean:+.3f} (means), {slope_med:+.3f} (medians); "
+          f"means monotone: {'yes' if mono(means) else 'no'}, medians monotone: {'yes' if mono(meds) else 'no'} | "
+          f"{'yes' if slope_mean < 0 and slope_med < 0 else 'NO'} (trend) |")
+    worst = max(abs(rows[b]["sigma_u_MPa"]["mean"] / 13.46 - 1) for b in rows)
+    bad = [f"{b}: {rows[b]['sigma_u_MPa']['mean'] / 13.46:.3f}" for b in sorted(rows)
+           if abs(rows[b]["sigma_u_MPa"]["mean"] / 13.46 - 1) > 0.15]
+    print(f"| mean sigma_u within 15% of 13.46 MPa at every size | worst {100 * worst:.1f}% "
+          f"{'(' + ', '.join(bad) + ')' if bad else ''} | {'yes' if not bad else 'NO'} |")
+    print("\nmedian eps_c [um/m] by size: " + ", ".join(f"{b}: {1e6 * med[b]:.0f}" for b in sorted(med)))
+
+
 if __name__ == "__main__":
     cmd, *rest = sys.argv[1:] or ["sensitivity"]
-    {"sensitivity": sensitivity, "table5": table5, "sizes": sizes, "exponents": exponents}[cmd](*rest)
+    {"sensitivity": sensitivity, "table5": table5, "sizes": sizes, "exponents": exponents, "gates": gates}[cmd](*rest)
