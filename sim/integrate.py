@@ -1,5 +1,5 @@
-"""Implicit backward Euler as minimisation of the incremental potential (Newton, matrix-free
-block-Jacobi PCG on the device, backtracking line search).
+"""Implicit backward Euler as minimisation of the incremental potential (inexact Newton,
+matrix-free PCG on the device with a two-level preconditioner, backtracking line search).
 
     E(x) = sum_i m_i/(2 dt^2) |x_i - x~_i|^2 + sum_t f_t V_t Psi(F_t) + E_ground(x),
     x~ = x_n + dt v_n + dt^2 g,   v_{n+1} = (x_{n+1} - x_n) / dt
@@ -7,7 +7,13 @@ block-Jacobi PCG on the device, backtracking line search).
 The Hessian is the mass term + the per-tet PSD-projected elastic Hessian (sim.fem) + the ground
 penalty; it is never assembled: products gather per-tet contributions per node over the CSR.
 Fixed and kinematic nodes are Dirichlet DOFs (projected out of the CG). The whole PCG iteration is
-one kernel launch; the host reads the residual only every `cg_check_every` iterations."""
+one kernel launch; the host reads the residual only every `cg_check_every` iterations.
+
+Preconditioner (sim.precond): block Jacobi plus a coarse correction on the rigid modes of node
+aggregates; the coarse matrix is lagged (refreshed every `coarse_refresh_steps` steps and on
+topology changes). Newton is inexact: solve k stops at the relative residual
+eta_k = 0.9 (|g_k| / |g_k-1|)^2 (Eisenstat & Walker 1996, choice 2, with their safeguard), capped
+at `forcing_max` and floored at `cg_tol`, with |g| measured in the M^-1 norm."""
 
 from dataclasses import dataclass
 
@@ -15,17 +21,22 @@ import numpy as np
 import taichi as ti
 
 from sim import contact, fem
+from sim.aggregates import aggregate_grid, coarse_layout, node_aggregates
 from sim.body import FIXED, FREE, KINEMATIC, Body
-from sim.errors import BlowUp
+from sim.errors import BlowUp, SimInputError
+from sim.precond import TwoLevel
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_sum
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
 # indices into the scalar field
-RZ, RZ0, ALPHA, BETA, PAP, ENERGY, MAXDX, MAXV, GRADDX, BADNODE = range(10)
+RZ, RZ0, ALPHA, BETA, PAP, ENERGY, MAXDX, MAXV, GRADDX, BADNODE, TARGET, ITERS = range(12)
 # indices into the parameter field
-DT, GX, GY, GZ, GROUND_H, GROUND_K, FRICTION, GROUND_ON, TIME, PROJECT = range(10)
+DT, GX, GY, GZ, GROUND_H, GROUND_K, FRICTION, GROUND_ON, TIME, PROJECT, COARSE, SMOOTH = range(12)
+PRECONDITIONERS = ("two_level", "block_jacobi")
+FORCINGS = ("eisenstat_walker", "fixed")
+EW_GAMMA = 0.9
 PAIR_OF = {(0, 1): 0, (1, 0): 0, (0, 2): 1, (2, 0): 1, (1, 2): 2, (2, 1): 2}
 
 
@@ -44,6 +55,19 @@ class SolverSettings:
     ground_stiffness: float = 1.0
     friction: float = 0.5
     max_speed: float = 1e3  # m/s; faster means the step blew up
+    preconditioner: str = "two_level"  # or "block_jacobi"
+    coarse_aggregates: int = 128  # about this many aggregates over the body's bounding box
+    coarse_refresh_steps: int = 1  # recompute A_c every this many steps (and on topology change)
+    forcing: str = "eisenstat_walker"  # or "fixed": every linear solve to cg_tol
+    forcing_max: float = 0.1  # relative residual of the first (loosest) Newton solve
+
+    def __post_init__(self):
+        if self.preconditioner not in PRECONDITIONERS:
+            raise SimInputError(f"preconditioner = {self.preconditioner!r}: expected one of {PRECONDITIONERS}")
+        if self.forcing not in FORCINGS:
+            raise SimInputError(f"forcing = {self.forcing!r}: expected one of {FORCINGS}")
+        if self.coarse_aggregates < 1 or self.coarse_refresh_steps < 1 or not 0 < self.forcing_max < 1:
+            raise SimInputError("coarse_aggregates, coarse_refresh_steps must be >= 1 and forcing_max in (0, 1)")
 
 
 @dataclass
@@ -51,6 +75,7 @@ class StepStats:
     newton_iters: int = 0
     cg_iters: int = 0
     converged: bool = True
+    coarse_refreshed: bool = False
 
 
 @ti.data_oriented
@@ -78,6 +103,7 @@ class ImplicitEuler:
         self.partial = ti.field(float, n_blocks(nc) + self.nbt)
         self.scalars = ti.field(float, 16)
         self.params = ti.field(float, 16)
+        self.pre = TwoLevel(m, nc)
         self.configure(settings, length_scale)
 
     def configure(self, settings: SolverSettings, length_scale: float) -> None:
@@ -87,11 +113,20 @@ class ImplicitEuler:
         g = settings.gravity
         for i, v in ((DT, settings.dt), (GX, g[0]), (GY, g[1]), (GZ, g[2]), (GROUND_H, settings.ground_height),
                      (GROUND_K, settings.ground_stiffness), (FRICTION, settings.friction),
-                     (GROUND_ON, 1.0 if settings.ground else 0.0), (TIME, 0.0), (PROJECT, 1.0)):
+                     (GROUND_ON, 1.0 if settings.ground else 0.0), (TIME, 0.0), (PROJECT, 1.0),
+                     (COARSE, 0.0), (SMOOTH, 1.0)):
             self.params[i] = v
         self.stats = StepStats()
         self.total_cg_iters = 0
         self.total_newton_iters = 0
+        self.coarse_refreshes = 0
+        self.topology_changed()
+
+    def topology_changed(self) -> None:
+        """Rebuild the aggregates before the next solve (the World calls this after node
+        splitting; a changed node count or a released kinematic node is also noticed here)."""
+        self._layout_nodes = -1
+        self._steps_since_refresh = None
 
     # -------------------------------------------------------------------------------------
     # per-element helpers
@@ -153,8 +188,8 @@ class ImplicitEuler:
 
     @ti.kernel
     def assemble(self, n: ti.i32, m: ti.i32):
-        """Gradient of E, Hessian frame data and block-Jacobi preconditioner at the current x; then
-        start PCG for H dx = -grad from dx = 0."""
+        """Gradient of E, Hessian frame data and the block-Jacobi blocks at the current x; PCG
+        state reset to dx = 0, r = -grad (start_pcg then preconditions it)."""
         for t in range(m):
             F = self.tet_F(t, self.body.x)
             mu, lam, w = self.body.mu[t], self.body.lam[t], self.tet_weight(t)
@@ -163,19 +198,10 @@ class ImplicitEuler:
             self.hU[t], self.hV[t], self.hA[t], self.hpa[t], self.hpb[t] = U, V, A, pa, pb
             b = fem.shape_gradients(self.body.Binv[t])
             for a in ti.static(range(4)):
-                self.slot_vec[4 * t + a] = w * (P @ b[a])  # seed-free: dE/dx_a = V P b_a
+                self.slot_vec[4 * t + a] = w * (P @ b[a])  # dE/dx_a = V P b_a
                 self.slot_block[4 * t + a] = w * self.vertex_block(U, V, A, pa, pb, b[a])
-        nb = (n + BLOCK - 1) // BLOCK
-        for blk in range(nb):
-            lo, hi = block_bounds(blk, n)
-            acc = 0.0
-            for i in range(lo, hi):
-                self.assemble_node(i)
-                acc += self.r[i].dot(self.z[i])
-            self.partial[blk] = acc
-        rz = serial_sum(self.partial, nb)
-        self.scalars[RZ] = rz
-        self.scalars[RZ0] = rz
+        for i in range(n):
+            self.assemble_node(i)
 
     @ti.func
     def assemble_node(self, i):
@@ -199,8 +225,8 @@ class ImplicitEuler:
         self.Pinv[i] = Pinv
         self.dx[i] = vec3(0.0)
         self.r[i] = -g
-        self.z[i] = Pinv @ (-g)
-        self.p[i] = self.z[i]
+        self.p[i] = vec3(0.0)
+        self.Ap[i] = vec3(0.0)
 
     @ti.func
     def vertex_block(self, U, V, A, pa, pb, ba):
@@ -210,18 +236,22 @@ class ImplicitEuler:
         Kh = mat3(0.0)
         for i in ti.static(range(3)):
             for l in ti.static(range(3)):
-                Kh[i, l] = A[i, l] * bh[i] * bh[l]
+                Kh[i, l] += A[i, l] * bh[i] * bh[l]
                 if ti.static(i != l):
                     Kh[i, l] += pb[PAIR_OF[(i, l)]] * bh[i] * bh[l]
                     Kh[i, i] += pa[PAIR_OF[(i, l)]] * bh[l] * bh[l]
         return U @ Kh @ U.transpose()
 
     @ti.func
-    def hessian_slots(self, vecs: ti.template(), m):
-        """slot_vec[4t + a] = (H_t vecs)_a, the per-tet Hessian product before gathering."""
+    def hessian_slots(self, u: ti.template(), w: ti.template(), beta, m):
+        """slot_vec[4t + a] = (H_t v)_a for v = u + beta w, the per-tet product before gathering."""
         for t in range(m):
             T = self.body.tets[t]
-            dF = fem.deformation_gradient(vecs[T[0]], vecs[T[1]], vecs[T[2]], vecs[T[3]], self.body.Binv[t])
+            v0 = u[T[0]] + beta * w[T[0]]
+            v1 = u[T[1]] + beta * w[T[1]]
+            v2 = u[T[2]] + beta * w[T[2]]
+            v3 = u[T[3]] + beta * w[T[3]]
+            dF = fem.deformation_gradient(v0, v1, v2, v3, self.body.Binv[t])
             dP = fem.apply_hessian_frame(self.hU[t], self.hV[t], self.hA[t], self.hpa[t], self.hpb[t], dF)
             dP *= self.tet_weight(t)
             b = fem.shape_gradients(self.body.Binv[t])
@@ -236,15 +266,57 @@ class ImplicitEuler:
             out[1] += self.ground_k(i) * vecs[i][1]
         return out
 
+    @ti.func
+    def update_and_restrict(self, G, alpha):
+        """dx += alpha p, r -= alpha Ap on the nodes of aggregate G, then coarse_r_G = Q_G^T r."""
+        pre = self.pre
+        t = vec3(0.0)
+        c = vec3(0.0)
+        for j in range(pre.agg_offsets[G], pre.agg_offsets[G + 1]):
+            i = pre.agg_nodes[j]
+            self.dx[i] += alpha * self.p[i]
+            self.r[i] -= alpha * self.Ap[i]
+            tr, ci = pre.restrict_node(i, self.r[i])
+            t += tr
+            c += ci
+        pre.store_restriction(G, t, c)
+
+    @ti.func
+    def precondition(self, G, smooth):
+        """z = smooth * D^-1 r + P A_c^-1 P^T r on the nodes of aggregate G; returns their r . z."""
+        pre = self.pre
+        yt = vec3(0.0)
+        omega = vec3(0.0)
+        if self.params[COARSE] > 0:
+            yt, omega = pre.coarse_solve(G)
+        acc = 0.0
+        for j in range(pre.agg_offsets[G], pre.agg_offsets[G + 1]):
+            i = pre.agg_nodes[j]
+            z = smooth * (self.Pinv[i] @ self.r[i]) + pre.prolong_node(i, yt, omega)
+            self.z[i] = z
+            acc += self.r[i].dot(z)
+        return acc
+
     @ti.kernel
-    def cg_iteration(self, n: ti.i32, m: ti.i32):
-        """One PCG iteration: Ap, alpha, dx/r/z update, beta, p update - all on the device."""
-        self.hessian_slots(self.p, m)
-        nb = (n + BLOCK - 1) // BLOCK
+    def cg_iteration(self, n: ti.i32, m: ti.i32, n_agg: ti.i32, first: ti.i32):
+        """One PCG iteration, all on the device: p = z + beta p (fused into the product), Ap,
+        alpha, dx/r update with the restriction P^T r, coarse solve and z = M^-1 r, beta.
+        first = 1 only preconditions the r of assemble (z0, RZ0 = r0 . z0). Once RZ is at or
+        below TARGET (or p^T A p <= 0) an iteration does nothing, so the host may check rarely."""
+        active = first == 1 or (self.scalars[RZ] > self.scalars[TARGET] and self.scalars[PAP] > 0)
+        m_run, n_run, agg_run = m, n, n_agg
+        if first == 1 or not active:
+            m_run, n_run = 0, 0
+        if not active:
+            agg_run = 0
+        beta = self.scalars[BETA]
+        self.hessian_slots(self.z, self.p, beta, m_run)
+        nb = (n_run + BLOCK - 1) // BLOCK
         for blk in range(nb):
-            lo, hi = block_bounds(blk, n)
+            lo, hi = block_bounds(blk, n_run)
             acc = 0.0
             for i in range(lo, hi):
+                self.p[i] = self.z[i] + beta * self.p[i]
                 self.Ap[i] = self.hessian_node(i, self.p)
                 acc += self.p[i].dot(self.Ap[i])
             self.partial[blk] = acc
@@ -252,30 +324,63 @@ class ImplicitEuler:
         alpha = 0.0
         if pAp > 0:
             alpha = self.scalars[RZ] / pAp
-        self.scalars[PAP] = pAp
-        self.scalars[ALPHA] = alpha
-        for blk in range(nb):
-            lo, hi = block_bounds(blk, n)
-            acc = 0.0
-            for i in range(lo, hi):
-                self.dx[i] += alpha * self.p[i]
-                self.r[i] -= alpha * self.Ap[i]
-                self.z[i] = self.Pinv[i] @ self.r[i]
-                acc += self.r[i].dot(self.z[i])
-            self.partial[blk] = acc
-        rz_new = serial_sum(self.partial, nb)
-        beta = 0.0
-        if self.scalars[RZ] > 0:
-            beta = rz_new / self.scalars[RZ]
-        self.scalars[RZ] = rz_new
-        self.scalars[BETA] = beta
-        for i in range(n):
-            self.p[i] = self.z[i] + beta * self.p[i]
+        for G in range(agg_run):
+            self.update_and_restrict(G, alpha)
+        for G in range(agg_run):
+            self.pre.agg_partial[G] = self.precondition(G, self.params[SMOOTH])
+        rz_new = serial_sum(self.pre.agg_partial, agg_run)
+        if first == 1:
+            self.scalars[RZ0] = rz_new
+            self.scalars[RZ] = rz_new
+            self.scalars[BETA] = 0.0
+            self.scalars[PAP] = 1.0
+            self.scalars[ITERS] = 0.0
+        elif active:
+            self.scalars[PAP] = pAp
+            self.scalars[BETA] = rz_new / self.scalars[RZ] if self.scalars[RZ] > 0 else 0.0
+            self.scalars[RZ] = rz_new
+            self.scalars[ITERS] += 1.0
+
+    def start_pcg(self) -> float:
+        """z0 = M^-1 r0 for the r0 = -grad of assemble; returns RZ0 = r0 . z0."""
+        self.cg_iteration(self.body.n_nodes, self.body.n_tets, self.pre.layout.n_aggregates, 1)
+        return self.scalars[RZ0]
+
+    def apply_preconditioner(self, smooth: float = 1.0) -> None:
+        """z = smooth * D^-1 r + P A_c^-1 P^T r for the r in the field (tests; smooth = 0 gives
+        the coarse correction alone)."""
+        self.params[SMOOTH] = smooth
+        self.start_pcg()
+        self.params[SMOOTH] = 1.0
+
+    @ti.kernel
+    def prolong(self, n_agg: ti.i32):
+        """z = P y for the coarse vector y in pre.coarse_y (tests)."""
+        pre = self.pre
+        for G in range(n_agg):
+            yt = vec3(pre.coarse_y[6 * G], pre.coarse_y[6 * G + 1], pre.coarse_y[6 * G + 2])
+            omega = pre.agg_W[G] @ vec3(pre.coarse_y[6 * G + 3], pre.coarse_y[6 * G + 4], pre.coarse_y[6 * G + 5])
+            for j in range(pre.agg_offsets[G], pre.agg_offsets[G + 1]):
+                i = pre.agg_nodes[j]
+                self.z[i] = pre.prolong_node(i, yt, omega)
+
+    @ti.kernel
+    def assemble_coarse(self, n_blocks: ti.i32):
+        """A_c = P^T H P, one 6x6 block per coarse block (G <= H), gathered over its tets in
+        order; diagonal blocks add the inertia and ground terms of their nodes."""
+        pre = self.pre
+        for q in range(36 * n_blocks):
+            pre.block_values[q] = 0.0
+        for blk in range(n_blocks):
+            pre.block_from_tets(blk, self)
+            G = pre.block_aggs[blk][0]
+            if G == pre.block_aggs[blk][1]:
+                pre.block_from_nodes(G, blk, self)
 
     @ti.kernel
     def apply_hessian(self, n: ti.i32, m: ti.i32, vecs: ti.template(), out: ti.template()):
         """out = H vecs (for tests and diagnostics)."""
-        self.hessian_slots(vecs, m)
+        self.hessian_slots(vecs, vecs, 0.0, m)
         for i in range(n):
             out[i] = self.hessian_node(i, vecs)
 
@@ -371,35 +476,119 @@ class ImplicitEuler:
     # -------------------------------------------------------------------------------------
     # host orchestration
 
-    def solve_linear(self, n: int) -> int:
-        """PCG on the current assembly; returns the iterations used."""
+    # -- coarse space --------------------------------------------------------------------------
+    def rebuild_layout(self) -> None:
+        """Aggregates of the current topology and boundary conditions (host, numpy)."""
+        body, s = self.body, self.settings
+        n = body.n_nodes
+        nodes = body.nodes_numpy()
+        T = body.tets_numpy()
+        free = nodes["bc"] == FREE
+        layout = None
+        if s.preconditioner == "two_level" and free.any():
+            target = s.coarse_aggregates
+            for _ in range(4):  # coarser grids until the layout fits the buffers
+                grid = aggregate_grid(nodes["rest"][free], self.length_scale, target)
+                layout = coarse_layout(node_aggregates(nodes["rest"], T, *grid), T, free)
+                if self.pre.fits(layout):
+                    break
+                target = max(1, target // 4)
+                layout = None
+        self._coarse_available = layout is not None
+        self.params[COARSE] = 0.0  # until refresh_coarse has built A_c^-1
+        if layout is None:  # block Jacobi: chunks of consecutive nodes, no coarse modes
+            layout = coarse_layout(np.arange(n) // BLOCK, T, np.zeros(n, dtype=bool))
+        self.pre.load(layout)
+        kin = nodes["bc"] == KINEMATIC
+        self._next_release = float(nodes["bc_until"][kin].min()) if kin.any() else np.inf
+        self._layout_nodes = n
+        self._steps_since_refresh = None
+
+    def refresh_coarse(self) -> None:
+        """Rigid modes at the current positions and A_c from the current assembly, inverted."""
+        self._steps_since_refresh = 0
+        if not self._coarse_available:
+            return
+        nodes = self.body.nodes_numpy()
+        # a blown-up state (NaN positions) runs on block Jacobi until finish_step reports it
+        ok = bool(np.isfinite(nodes["x"]).all())
+        if ok:
+            self.pre.set_basis(nodes["x"], nodes["bc"] == FREE)
+            self.assemble_coarse(self.pre.layout.n_blocks)
+            ok = self.pre.invert()
+        self.params[COARSE] = 1.0 if ok else 0.0
+        self.coarse_refreshes += 1
+
+    def _layout_stale(self, time: float) -> bool:
+        return self._layout_nodes != self.body.n_nodes or time >= self._next_release
+
+    # -- host orchestration ----------------------------------------------------------------------
+    def prepare_solve(self, n: int, refresh: bool) -> float:
+        """Assemble at the current x, refresh the coarse matrix if asked, precondition the
+        gradient; returns r0 . z0 (0 when there is nothing to solve)."""
+        self.assemble(n, self.body.n_tets)
+        if refresh:
+            self.refresh_coarse()
+        return self.start_pcg()
+
+    def run_pcg(self, n: int, rel_tol: float) -> int:
+        """PCG iterations until sqrt(r.z / r0.z0) <= rel_tol; returns the iterations used. The
+        device skips iterations past convergence, so the host reads the residual only every
+        cg_check_every launches."""
         s = self.settings
         m = self.body.n_tets
-        self.assemble(n, m)
+        n_agg = self.pre.layout.n_aggregates
         rz0 = self.scalars[RZ0]
         if not rz0 > 0:
             return 0
-        it = 0
-        while it < s.cg_max_iters:
-            for _ in range(min(s.cg_check_every, s.cg_max_iters - it)):
-                self.cg_iteration(n, m)
-                it += 1
-            rz = self.scalars[RZ]
-            if rz <= s.cg_tol**2 * rz0 or self.scalars[PAP] <= 0:
+        self.scalars[TARGET] = rel_tol**2 * rz0
+        launched = 0
+        while launched < s.cg_max_iters:
+            for _ in range(min(s.cg_check_every, s.cg_max_iters - launched)):
+                self.cg_iteration(n, m, n_agg, 0)
+                launched += 1
+            if self.scalars[RZ] <= self.scalars[TARGET] or self.scalars[PAP] <= 0:
                 break
-        return it
+        return int(self.scalars[ITERS])
+
+    def solve_linear(self, n: int, rel_tol: float | None = None, refresh: bool = False) -> int:
+        """One Newton system H dx = -grad at the current x (tests and diagnostics)."""
+        self.prepare_solve(n, refresh or self._steps_since_refresh is None)
+        return self.run_pcg(n, self.settings.cg_tol if rel_tol is None else rel_tol)
+
+    def forcing_term(self, k: int, rz0: float, rz0_prev: float, eta_prev: float) -> float:
+        """Relative CG tolerance of Newton solve k (module docstring)."""
+        s = self.settings
+        if s.forcing == "fixed":
+            return s.cg_tol
+        if k == 0 or not rz0_prev > 0:
+            return s.forcing_max
+        eta = EW_GAMMA * rz0 / rz0_prev  # |g|^2 ratio = (|g_k| / |g_k-1|)^2
+        if EW_GAMMA * eta_prev**2 > 0.1:
+            eta = max(eta, EW_GAMMA * eta_prev**2)
+        return min(max(eta, s.cg_tol), s.forcing_max)
 
     def step(self, time: float, step_index: int) -> StepStats:
         """Advance one backward-Euler step from `time`."""
         s = self.settings
         n = self.body.n_nodes
         self.params[TIME] = time
-        self.predict(n)
+        self.predict(n)  # releases kinematic nodes whose time is up
+        if self._layout_stale(time):
+            self.rebuild_layout()
         stats = StepStats(converged=False)
+        refresh = self._steps_since_refresh is None or self._steps_since_refresh + 1 >= s.coarse_refresh_steps
+        if not refresh:
+            self._steps_since_refresh += 1
+        stats.coarse_refreshed = refresh
         tol = s.newton_tol * self.length_scale
+        rz0_prev, eta = 0.0, s.forcing_max
         for k in range(s.newton_max_iters):
             stats.newton_iters += 1
-            stats.cg_iters += self.solve_linear(n)
+            rz0 = self.prepare_solve(n, refresh and k == 0)
+            eta = self.forcing_term(k, rz0, rz0_prev, eta)
+            rz0_prev = rz0
+            stats.cg_iters += self.run_pcg(n, eta)
             max_dx = self.line_search(n)
             if max_dx <= tol:
                 stats.converged = True

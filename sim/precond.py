@@ -1,0 +1,195 @@
+"""Device side of the two-level preconditioner for the Newton-PCG solve (layout and inverse in
+sim.aggregates):
+
+    M^-1 r = D^-1 r + P A_c^-1 P^T r,   D = 3x3 diagonal blocks of H,   A_c = P^T H P
+
+(additive two-level Schwarz: block Jacobi plus a Galerkin coarse correction on the rigid-body
+modes of node aggregates). Both terms are symmetric positive (semi)definite and D is definite,
+so M^-1 is SPD and PCG stays valid. Block Jacobi alone cannot see the slow global modes of a
+stiff body (bending of a thin slab, rigid motion of a loose fragment); the coarse space holds
+them exactly.
+
+A_c is assembled on the device per coarse block (G, H) by gathering over the tets that hold
+free nodes of both (fixed order, no atomics) and inverted per coarse component on the host; it
+is lagged (refreshed when the solver asks, e.g. once per step) since a preconditioner only has to
+stay fixed within one CG solve. All per-iteration work is ti.funcs fused into the solver's
+kernels: restriction P^T r and prolongation P y loop over each aggregate's node list."""
+
+import numpy as np
+import taichi as ti
+
+from sim import fem
+from sim.aggregates import MODES, CoarseLayout, component_matrices, invert_components, rigid_basis
+from sim.body import Body
+
+vec3 = ti.math.vec3
+mat3 = ti.math.mat3
+vec6 = ti.types.vector(6, float)
+mat6 = ti.types.matrix(6, 6, float)
+
+
+def capacities(tet_capacity: int, node_capacity: int) -> dict:
+    """Buffer sizes: aggregates and coarse blocks up to one per tet (a fully shattered body has
+    one fragment per tet), block->tet entries 4 per tet, dense inverses up to 2^22 floats."""
+    return {
+        "aggregates": int(tet_capacity),
+        "blocks": int(tet_capacity),
+        "block_tets": 4 * int(tet_capacity),
+        "inverse": int(min(max(64 * tet_capacity, 1 << 16), 1 << 22)),
+        "nodes": int(node_capacity),
+    }
+
+
+@ti.data_oriented
+class TwoLevel:
+    def __init__(self, tet_capacity: int, node_capacity: int):
+        cap = capacities(tet_capacity, node_capacity)
+        self.capacity = cap
+        self.layout: CoarseLayout | None = None
+        na, nb = cap["aggregates"], cap["blocks"]
+        self.agg_offsets = ti.field(ti.i32, na + 1)
+        self.agg_nodes = ti.field(ti.i32, cap["nodes"])
+        self.node_agg = ti.field(ti.i32, cap["nodes"])  # aggregate of each node
+        self.node_s = ti.field(float, cap["nodes"])  # 1/sqrt(n_G) (0: not a coarse DOF)
+        self.node_r = ti.Vector.field(3, float, cap["nodes"])  # x_i - c_G at the last refresh
+        self.agg_W = ti.Matrix.field(3, 3, float, na)  # scaled principal rotation axes
+        self.comp_first = ti.field(ti.i32, na)
+        self.comp_size = ti.field(ti.i32, na)
+        self.comp_base = ti.field(ti.i64, na)
+        self.block_aggs = ti.Vector.field(2, ti.i32, nb)
+        self.block_offsets = ti.field(ti.i32, nb + 1)
+        self.block_tets = ti.field(ti.i32, cap["block_tets"])
+        self.block_values = ti.field(float, MODES * MODES * nb)  # 6x6 per block, row-major
+        self.inverse = ti.field(float, cap["inverse"])
+        self.coarse_r = ti.field(float, MODES * na)  # P^T r
+        self.coarse_y = ti.field(float, MODES * na)  # A_c^-1 P^T r (tests: a coarse vector in)
+        self.agg_partial = ti.field(float, na)
+
+    # -- host -------------------------------------------------------------------------------
+    def fits(self, layout: CoarseLayout) -> bool:
+        c = self.capacity
+        return (layout.n_aggregates <= c["aggregates"] and layout.n_blocks <= c["blocks"]
+                and len(layout.block_tets) <= c["block_tets"] and layout.inverse_size <= c["inverse"])
+
+    def load(self, layout: CoarseLayout) -> None:
+        """Upload a layout (after a topology or boundary-condition change)."""
+        self.layout = layout
+        for name in ("agg_offsets", "agg_nodes", "comp_first", "comp_size", "block_aggs", "block_offsets", "block_tets"):
+            Body._fill(getattr(self, name), getattr(layout, name), np.int32)
+        Body._fill(self.node_agg, layout.node_aggregate, np.int32)
+        Body._fill(self.comp_base, layout.comp_base, np.int64)
+
+    def set_basis(self, x: np.ndarray, free: np.ndarray) -> None:
+        s, r, W = rigid_basis(x, free, self.layout)
+        Body._fill(self.node_s, s)
+        Body._fill(self.node_r, r)
+        Body._fill(self.agg_W, W)
+
+    def invert(self) -> bool:
+        """Dense inverse of every coarse component from the assembled blocks (host LAPACK);
+        False (nothing changed) if the blocks are not finite."""
+        blocks = self.block_values.to_numpy()[: MODES * MODES * self.layout.n_blocks]
+        if not np.isfinite(blocks).all():
+            return False
+        Body._fill(self.inverse, invert_components(blocks, self.layout))
+        return True
+
+    def coarse_matrix(self) -> np.ndarray:
+        """A_c as one dense matrix (tests and diagnostics; block diagonal over components)."""
+        lay = self.layout
+        flat = component_matrices(self.block_values.to_numpy()[: MODES * MODES * lay.n_blocks], lay)
+        A = np.zeros((lay.coarse_dim, lay.coarse_dim))
+        first = lay.comp_first
+        for g0 in np.flatnonzero(np.r_[True, first[1:] != first[:-1]]):
+            dim = MODES * int(lay.comp_size[g0])
+            base = int(lay.comp_base[g0])
+            A[MODES * g0 : MODES * g0 + dim, MODES * g0 : MODES * g0 + dim] = flat[base : base + dim * dim].reshape(dim, dim)
+        return A
+
+    # -- modes --------------------------------------------------------------------------------
+    @ti.func
+    def mode(self, i, G, k):
+        """Column k of Q_i (3-vector): translation s e_k for k < 3, rotation w_{k-3} x r_i."""
+        q = self.node_s[i] * vec3(float(k == 0), float(k == 1), float(k == 2))
+        if k >= 3:
+            j = k - 3
+            q = vec3(self.agg_W[G][0, j], self.agg_W[G][1, j], self.agg_W[G][2, j]).cross(self.node_r[i])
+        return q
+
+    @ti.func
+    def restrict_node(self, i, v):
+        """Q_i^T v as (translation part, cross part before W^T)."""
+        return self.node_s[i] * v, self.node_r[i].cross(v)
+
+    @ti.func
+    def store_restriction(self, G, t, c):
+        W = self.agg_W[G]
+        rot = W.transpose() @ c
+        for k in ti.static(range(3)):
+            self.coarse_r[MODES * G + k] = t[k]
+            self.coarse_r[MODES * G + 3 + k] = rot[k]
+
+    @ti.func
+    def coarse_solve(self, G):
+        """Rows of aggregate G of A_c^-1 (P^T r): translation and rotation parts (3 + 3)."""
+        g0 = self.comp_first[G]
+        dim = MODES * self.comp_size[G]
+        base = self.comp_base[G] + ti.cast(MODES * (G - g0), ti.i64) * dim
+        y = vec6(0.0)
+        for k in ti.static(range(MODES)):
+            row = base + k * dim
+            acc = 0.0
+            for j in range(dim):
+                acc += self.inverse[row + j] * self.coarse_r[MODES * g0 + j]
+            y[k] = acc
+        return vec3(y[0], y[1], y[2]), self.agg_W[G] @ vec3(y[3], y[4], y[5])
+
+    @ti.func
+    def prolong_node(self, i, yt, omega):
+        """Q_i y for y = (yt, yr), omega = W_G yr."""
+        return self.node_s[i] * yt + omega.cross(self.node_r[i])
+
+    # -- coarse matrix --------------------------------------------------------------------------
+    @ti.func
+    def mode_gradient(self, T, b: ti.template(), G, k):
+        """dF of mode k of aggregate G over one tet: sum over its vertices in G of q_a (x) b_a."""
+        dF = mat3(0.0)
+        for a in ti.static(range(4)):
+            if self.node_agg[T[a]] == G:
+                dF += self.mode(T[a], G, k).outer_product(b[a])
+        return dF
+
+    @ti.func
+    def add_to_block(self, blk, k, l, value):
+        """blocks[blk][k, l] += value (one thread owns a block: a plain, ordered update)."""
+        q = MODES * MODES * blk + MODES * k + l
+        self.block_values[q] = self.block_values[q] + value
+
+    @ti.func
+    def block_from_tets(self, blk, frames: ti.template()):
+        """sum over the block's tets of w_t <dF_G,k, C_t dF_H,l> (C_t: the projected Hessian)."""
+        G, H = self.block_aggs[blk][0], self.block_aggs[blk][1]
+        for j in range(self.block_offsets[blk], self.block_offsets[blk + 1]):
+            t = self.block_tets[j]
+            T = frames.body.tets[t]
+            b = fem.shape_gradients(frames.body.Binv[t])
+            w = frames.tet_weight(t)
+            for l in range(MODES):
+                dP = fem.apply_hessian_frame(frames.hU[t], frames.hV[t], frames.hA[t], frames.hpa[t], frames.hpb[t],
+                                             self.mode_gradient(T, b, H, l))
+                for k in range(MODES):
+                    self.add_to_block(blk, k, l, w * (self.mode_gradient(T, b, G, k) * dP).sum())
+
+    @ti.func
+    def block_from_nodes(self, G, blk, frames: ti.template()):
+        """sum over the free nodes of G of Q_i^T diag(h_i, h_i + k_i, h_i) Q_i (inertia, ground)."""
+        for j in range(self.agg_offsets[G], self.agg_offsets[G + 1]):
+            i = self.agg_nodes[j]
+            if frames.is_dof(i):
+                h = frames.inertia(i)
+                kg = frames.ground_k(i)
+                for l in range(MODES):
+                    ql = self.mode(i, G, l)
+                    for k in range(MODES):
+                        qk = self.mode(i, G, k)
+                        self.add_to_block(blk, k, l, h * qk.dot(ql) + kg * qk[1] * ql[1])
