@@ -156,7 +156,12 @@ def snh_hessian_frame(F, mu, lam, project):
 @ti.func
 def apply_hessian_frame(U, V, A, pa, pb, dF):
     """dP = H : dF for the Hessian returned by snh_hessian_frame."""
-    dFh = U.transpose() @ dF @ V
+    return U @ apply_hessian_principal(A, pa, pb, U.transpose() @ dF @ V) @ V.transpose()
+
+
+@ti.func
+def apply_hessian_principal(A, pa, pb, dFh):
+    """dP^ = H^ : dF^ in the principal frame (dF^ = U^T dF V, dP = U dP^ V^T)."""
     d = A @ vec3(dFh[0, 0], dFh[1, 1], dFh[2, 2])
     dPh = mat3(0.0)
     for i in ti.static(range(3)):
@@ -167,7 +172,7 @@ def apply_hessian_frame(U, V, A, pa, pb, dF):
         y = dFh[j, i]
         dPh[i, j] = pa[p] * x + pb[p] * y
         dPh[j, i] = pb[p] * x + pa[p] * y
-    return U @ dPh @ V.transpose()
+    return dPh
 
 
 @ti.func

@@ -92,8 +92,10 @@ class ImplicitEuler:
         self.p = ti.Vector.field(3, float, nc)
         self.Ap = ti.Vector.field(3, float, nc)
         self.Pinv = ti.Matrix.field(3, 3, float, nc)
+        # per-tet projected Hessian for the products: H_t = f_t V_t (U, V, A, pa, pb) of
+        # sim.fem, stored as U, hW = Dm^-1 V and the principal blocks scaled by f_t V_t
         self.hU = ti.Matrix.field(3, 3, float, m)
-        self.hV = ti.Matrix.field(3, 3, float, m)
+        self.hW = ti.Matrix.field(3, 3, float, m)
         self.hA = ti.Matrix.field(3, 3, float, m)
         self.hpa = ti.Vector.field(3, float, m)
         self.hpb = ti.Vector.field(3, float, m)
@@ -195,7 +197,8 @@ class ImplicitEuler:
             mu, lam, w = self.body.mu[t], self.body.lam[t], self.tet_weight(t)
             P = fem.snh_pk1(F, mu, lam)
             U, V, A, pa, pb = fem.snh_hessian_frame(F, mu, lam, self.params[PROJECT] > 0)
-            self.hU[t], self.hV[t], self.hA[t], self.hpa[t], self.hpb[t] = U, V, A, pa, pb
+            self.hU[t], self.hW[t] = U, self.body.Binv[t] @ V
+            self.hA[t], self.hpa[t], self.hpb[t] = w * A, w * pa, w * pb
             b = fem.shape_gradients(self.body.Binv[t])
             for a in ti.static(range(4)):
                 self.slot_vec[4 * t + a] = w * (P @ b[a])  # dE/dx_a = V P b_a
@@ -243,20 +246,24 @@ class ImplicitEuler:
         return U @ Kh @ U.transpose()
 
     @ti.func
-    def hessian_slots(self, u: ti.template(), w: ti.template(), beta, m):
-        """slot_vec[4t + a] = (H_t v)_a for v = u + beta w, the per-tet product before gathering."""
+    def principal_gradient(self, t, v0, v1, v2, v3):
+        """dF^ = U^T dF V of tet t for vertex displacements v_a (dF V = dDs Dm^-1 V = dDs W)."""
+        return self.hU[t].transpose() @ fem.deformation_gradient(v0, v1, v2, v3, self.hW[t])
+
+    @ti.func
+    def hessian_slots(self, vecs: ti.template(), m):
+        """slot_vec[4t + a] = (H_t v)_a, the per-tet product before gathering:
+        f_a = U dP^ W^T e_a (a = 1..3), f_0 = -(f_1 + f_2 + f_3)."""
         for t in range(m):
             T = self.body.tets[t]
-            v0 = u[T[0]] + beta * w[T[0]]
-            v1 = u[T[1]] + beta * w[T[1]]
-            v2 = u[T[2]] + beta * w[T[2]]
-            v3 = u[T[3]] + beta * w[T[3]]
-            dF = fem.deformation_gradient(v0, v1, v2, v3, self.body.Binv[t])
-            dP = fem.apply_hessian_frame(self.hU[t], self.hV[t], self.hA[t], self.hpa[t], self.hpb[t], dF)
-            dP *= self.tet_weight(t)
-            b = fem.shape_gradients(self.body.Binv[t])
-            for a in ti.static(range(4)):
-                self.slot_vec[4 * t + a] = dP @ b[a]
+            dFh = self.principal_gradient(t, vecs[T[0]], vecs[T[1]], vecs[T[2]], vecs[T[3]])
+            G = self.hU[t] @ fem.apply_hessian_principal(self.hA[t], self.hpa[t], self.hpb[t], dFh)
+            f = G @ self.hW[t].transpose()
+            f1, f2, f3 = vec3(f[0, 0], f[1, 0], f[2, 0]), vec3(f[0, 1], f[1, 1], f[2, 1]), vec3(f[0, 2], f[1, 2], f[2, 2])
+            self.slot_vec[4 * t] = -(f1 + f2 + f3)
+            self.slot_vec[4 * t + 1] = f1
+            self.slot_vec[4 * t + 2] = f2
+            self.slot_vec[4 * t + 3] = f3
 
     @ti.func
     def hessian_node(self, i, vecs: ti.template()):
@@ -274,8 +281,9 @@ class ImplicitEuler:
         c = vec3(0.0)
         for j in range(pre.agg_offsets[G], pre.agg_offsets[G + 1]):
             i = pre.agg_nodes[j]
-            self.dx[i] += alpha * self.p[i]
-            self.r[i] -= alpha * self.Ap[i]
+            # plain read-modify-write: `+=` on a field compiles to an atomic (a CAS loop on the CPU)
+            self.dx[i] = self.dx[i] + alpha * self.p[i]
+            self.r[i] = self.r[i] - alpha * self.Ap[i]
             tr, ci = pre.restrict_node(i, self.r[i])
             t += tr
             c += ci
@@ -310,13 +318,14 @@ class ImplicitEuler:
         if not active:
             agg_run = 0
         beta = self.scalars[BETA]
-        self.hessian_slots(self.z, self.p, beta, m_run)
+        for i in range(n_run):
+            self.p[i] = self.z[i] + beta * self.p[i]
+        self.hessian_slots(self.p, m_run)
         nb = (n_run + BLOCK - 1) // BLOCK
         for blk in range(nb):
             lo, hi = block_bounds(blk, n_run)
             acc = 0.0
             for i in range(lo, hi):
-                self.p[i] = self.z[i] + beta * self.p[i]
                 self.Ap[i] = self.hessian_node(i, self.p)
                 acc += self.p[i].dot(self.Ap[i])
             self.partial[blk] = acc
@@ -380,7 +389,7 @@ class ImplicitEuler:
     @ti.kernel
     def apply_hessian(self, n: ti.i32, m: ti.i32, vecs: ti.template(), out: ti.template()):
         """out = H vecs (for tests and diagnostics)."""
-        self.hessian_slots(vecs, vecs, 0.0, m)
+        self.hessian_slots(vecs, m)
         for i in range(n):
             out[i] = self.hessian_node(i, vecs)
 

@@ -151,13 +151,16 @@ class TwoLevel:
 
     # -- coarse matrix --------------------------------------------------------------------------
     @ti.func
-    def mode_gradient(self, T, b: ti.template(), G, k):
-        """dF of mode k of aggregate G over one tet: sum over its vertices in G of q_a (x) b_a."""
-        dF = mat3(0.0)
+    def mode_gradient(self, T, t, G, k, frames: ti.template()):
+        """dF^ = U^T dF V of mode k of aggregate G over tet t: dF = sum over the tet's vertices
+        in G of q_a (x) b_a, so dF V = sum q_a (x) b^_a with b^_a = V^T b_a = rows of W."""
+        W = frames.hW[t]
+        bh = [-(W[0, :] + W[1, :] + W[2, :]), W[0, :], W[1, :], W[2, :]]
+        dFV = mat3(0.0)
         for a in ti.static(range(4)):
             if self.node_agg[T[a]] == G:
-                dF += self.mode(T[a], G, k).outer_product(b[a])
-        return dF
+                dFV += self.mode(T[a], G, k).outer_product(bh[a])
+        return frames.hU[t].transpose() @ dFV
 
     @ti.func
     def add_to_block(self, blk, k, l, value):
@@ -167,18 +170,17 @@ class TwoLevel:
 
     @ti.func
     def block_from_tets(self, blk, frames: ti.template()):
-        """sum over the block's tets of w_t <dF_G,k, C_t dF_H,l> (C_t: the projected Hessian)."""
+        """sum over the block's tets of <dF_G,k, H_t dF_H,l>, in the principal frame (the
+        Frobenius product is rotation invariant); H_t carries the tet's weight already."""
         G, H = self.block_aggs[blk][0], self.block_aggs[blk][1]
         for j in range(self.block_offsets[blk], self.block_offsets[blk + 1]):
             t = self.block_tets[j]
             T = frames.body.tets[t]
-            b = fem.shape_gradients(frames.body.Binv[t])
-            w = frames.tet_weight(t)
             for l in range(MODES):
-                dP = fem.apply_hessian_frame(frames.hU[t], frames.hV[t], frames.hA[t], frames.hpa[t], frames.hpb[t],
-                                             self.mode_gradient(T, b, H, l))
+                dPh = fem.apply_hessian_principal(frames.hA[t], frames.hpa[t], frames.hpb[t],
+                                                  self.mode_gradient(T, t, H, l, frames))
                 for k in range(MODES):
-                    self.add_to_block(blk, k, l, w * (self.mode_gradient(T, b, G, k) * dP).sum())
+                    self.add_to_block(blk, k, l, (self.mode_gradient(T, t, G, k, frames) * dPh).sum())
 
     @ti.func
     def block_from_nodes(self, G, blk, frames: ti.template()):
