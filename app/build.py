@@ -59,5 +59,5 @@ def build_inputs(spec) -> SimInputs:
                             cg_check_every=s.cg_check_every, line_search=s.line_search, ground=g.enabled,
                             ground_height=g.height, ground_stiffness=g.stiffness, friction=g.friction)
     fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
-                                 fail_below=spec.fracture.fail_below)
+                                 fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch)
     return SimInputs(mesh, materials, constraints, solver, fracture, v0)

@@ -21,7 +21,7 @@ SceneArg = ti.types.struct(
     ground=ti.i32, ground_height=ti.f32, ground_albedo=vec3, centre=vec3, fade_start=ti.f32, fade_end=ti.f32,
     sky_top=vec3, sky_bottom=vec3)
 
-CREASE_COS = math.cos(math.radians(35.0))  # vertex normal further than this from the face: a crease
+CREASE_COS = math.cos(math.radians(20.0))  # vertex normal further than this from the face: a crease
 DEGENERATE = 1e-12
 F32Arr2 = ti.types.ndarray(dtype=ti.f32, ndim=2)
 

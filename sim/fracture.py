@@ -6,7 +6,14 @@
 - An intact edge breaks, permanently, when sigma_k > s_k (its strength).
 - Degradation (seed 000 eq. 18): f_e = sum_intact |sigma_k| / sum_all |sigma_k| over the tet's six
   edges, evaluated when one of its edges breaks and never allowed to grow back; held fixed within
-  a Newton solve, so forces stay conservative."""
+  a Newton solve, so forces stay conservative.
+- A tet fails when its degradation falls to `fail_below`, or when, already damaged, it is
+  stretched beyond `fail_stretch` (largest principal stretch). A failed tet's faces come loose
+  (sim.topology): without this, tets hanging on an edge nothing stretches - the edge a crack
+  runs along - would glue separated pieces together and stretch into long spikes. Once loose, a
+  failed tet is a chip of debris: the damage was in its bonds to its neighbours, not inside it, so
+  it gets its full stiffness back around its current shape (harden_debris) instead of staying four
+  unconnected nodes, and it no longer loads the edges it shares with the pieces it left."""
 import numpy as np
 import taichi as ti
 
@@ -32,7 +39,9 @@ class EdgeFracture:
         self.tet_edges = ti.Vector.field(6, ti.i32, m)
         self.edge_offsets = ti.field(ti.i32, k + 1)
         self.edge_slots = ti.field(ti.i32, 6 * m)
-        self.partial = ti.field(ti.i32, n_blocks(k))
+        self.partial = ti.field(ti.i32, n_blocks(max(k, m)))
+        self.tet_stretch = ti.field(float, m)  # largest principal stretch at the last stress pass
+        self.tet_failed = ti.field(ti.i32, m)
 
     def load(self, graph: EdgeGraph, strength: np.ndarray) -> None:
         """Edges of a fresh mesh, all intact, with their strengths."""
@@ -47,6 +56,7 @@ class EdgeFracture:
         self.edge_offsets.from_numpy(offsets)
         fill(self.edge_slots, graph.edge_tets.items, np.int32)
         self.state.fill(INTACT)
+        self.tet_failed.fill(0)
 
     @ti.kernel
     def compute_stress(self, m: ti.i32, n_edges: ti.i32):
@@ -56,10 +66,15 @@ class EdgeFracture:
             x = ti.static(self.body.x)
             F = fem.deformation_gradient(x[T[0]], x[T[1]], x[T[2]], x[T[3]], self.body.Binv[t])
             sigma = fem.cauchy_stress(F, fem.snh_pk1(F, self.body.mu[t], self.body.lam[t]))
+            _lo, _mid, hi = fem.sym3_eigenvalues(F.transpose() @ F)
+            self.tet_stretch[t] = ti.sqrt(ti.max(hi, 0.0))
             for e in ti.static(range(6)):
                 d = x[T[LOCAL_EDGES[e][1]]] - x[T[LOCAL_EDGES[e][0]]]
                 nrm = d / ti.max(d.norm(), 1e-20)
-                self.slot_stress[6 * t + e] = nrm.dot(sigma @ nrm)
+                s = nrm.dot(sigma @ nrm)
+                if self.tet_failed[t] != 0:
+                    s = -1e30  # loose debris does not load the edges of the pieces it left
+                self.slot_stress[6 * t + e] = s
         for k in range(n_edges):
             s = -1e30
             for j in range(self.edge_offsets[k], self.edge_offsets[k + 1]):
@@ -90,6 +105,8 @@ class EdgeFracture:
     def degrade(self, m: ti.i32):
         """Seed 000 eq. 18 for every tet that has a just-broken edge (monotone: min with old f)."""
         for t in range(m):
+            if self.tet_failed[t] != 0:
+                continue
             ids = self.tet_edges[t]
             touched = 0
             intact = 0.0
@@ -111,6 +128,46 @@ class EdgeFracture:
                 if n_intact == 0:
                     f = 0.0
                 self.body.degradation[t] = ti.min(self.body.degradation[t], f)
+
+    @ti.kernel
+    def mark_failures(self, m: ti.i32, fail_below: float, fail_stretch: float) -> ti.i32:
+        """Flag tets that have failed since the last call (module docstring); returns how many."""
+        nb = (m + BLOCK - 1) // BLOCK
+        for blk in range(nb):
+            lo, hi = block_bounds(blk, m)
+            count = 0
+            for t in range(lo, hi):
+                f = self.body.degradation[t]
+                if self.tet_failed[t] == 0 and (f <= fail_below or (f < 1.0 and self.tet_stretch[t] > fail_stretch)):
+                    self.tet_failed[t] = 1
+                    count += 1
+            self.partial[blk] = count
+        total = 0
+        ti.loop_config(serialize=True)
+        for blk in range(nb):
+            total += self.partial[blk]
+        return total
+
+    @ti.kernel
+    def harden_debris(self, m: ti.i32):
+        """Newly failed (and by now loose) tets: full stiffness around the current shape; crushed
+        or inverted ones (less than a fifth of their rest volume) stay limp."""
+        for t in range(m):
+            if self.tet_failed[t] == 1:
+                T = self.body.tets[t]
+                x = ti.static(self.body.x)
+                Ds = fem.deformation_gradient(x[T[0]], x[T[1]], x[T[2]], x[T[3]], ti.Matrix.identity(float, 3))
+                vol = Ds.determinant() / 6.0
+                if vol > 0.2 * self.body.rest_volume[t]:
+                    self.body.Binv[t] = Ds.inverse()
+                    self.body.rest_volume[t] = vol
+                    self.body.degradation[t] = 1.0
+                else:
+                    self.body.degradation[t] = 0.0
+                self.tet_failed[t] = 2
+
+    def failed_mask(self) -> np.ndarray:
+        return self.tet_failed.to_numpy()[: self.body.n_tets] != 0
 
     def update(self, max_break_fraction: float = 1.0) -> int:
         """One fracture pass after a converged step; returns the number of new breaks. With

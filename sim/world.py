@@ -34,7 +34,8 @@ class Constraint:
 class FractureSettings:
     enabled: bool = True
     max_break_fraction: float = 1.0
-    fail_below: float = 0.05  # a tet whose degradation f_e falls to this has failed (see topology)
+    fail_below: float = 0.05  # a tet whose degradation f_e falls to this has failed (sim.fracture)
+    fail_stretch: float = 1.5  # a damaged tet stretched further than this has failed
 
 
 @dataclass
@@ -129,16 +130,19 @@ class World:
         stats = self.solver.step(self.time, self.step_index)
         self.time += self.settings.dt
         self.step_index += 1
-        if self.fracture_settings.enabled:
-            new = self.fracture.update(self.fracture_settings.max_break_fraction)
-            if new:
-                self.broken_edges += new
+        fs = self.fracture_settings
+        if fs.enabled:
+            new = self.fracture.update(fs.max_break_fraction)
+            self.broken_edges += new
+            failed = self.fracture.mark_failures(self.body.n_tets, fs.fail_below, fs.fail_stretch)
+            if new or failed:
                 self._separate_faces()
+            if failed:
+                self.fracture.harden_debris(self.body.n_tets)
         return stats
 
     def _separate_faces(self):
-        failed = self.body.degradation_numpy() <= self.fracture_settings.fail_below
-        sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), failed)
+        sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
         newly = sep & ~self.face_separated
         self.face_separated = sep
         if not newly.any():

@@ -174,8 +174,26 @@ def test_a_failed_tet_comes_loose_as_debris():
         f[t] = 0.04  # degraded below fail_below = 0.05, but every edge still intact
         w.body._fill(w.body.degradation, f)
         assert not topology.separated_faces(w.graph, w.fracture.broken_mask()).any()
+        assert w.fracture.mark_failures(m, 0.05, 1.5) == 1
         w._separate_faces()
         state = w.frame_state()
         assert state.n_fragments == 2 and np.bincount(state.tet_fragment).min() == 1
         assert state.tet_fragment[t] != state.tet_fragment[(t + 1) % m]
         assert state.crack.sum() == 8  # its four faces, seen from both sides
+
+
+def test_a_damaged_tet_stretched_past_the_limit_fails_and_an_intact_one_does_not():
+    size = (0.2, 0.1, 0.1)
+    with world(size, material=GLASSY, fracture=True) as w:
+        m = w.body.n_tets
+        X = w.mesh.X
+        w.body.set_positions(X @ np.diag([1.7, 1.0, 1.0]).T)  # 70 % stretch everywhere
+        w.fracture.compute_stress(m, w.fracture.n_edges)
+        assert np.allclose(w.fracture.tet_stretch.to_numpy()[:m], 1.7, rtol=1e-9)
+        assert w.fracture.mark_failures(m, 0.05, 1.5) == 0  # undamaged rubber may stretch
+        f = np.ones(m)
+        f[:5] = 0.9
+        w.body._fill(w.body.degradation, f)
+        assert w.fracture.mark_failures(m, 0.05, 1.5) == 5
+        assert w.fracture.mark_failures(m, 0.05, 1.5) == 0  # each failure counts once
+        assert np.array_equal(np.flatnonzero(w.fracture.failed_mask()), np.arange(5))

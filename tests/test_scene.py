@@ -85,8 +85,8 @@ def test_slab_is_seed_000_table_2():
 
 
 def test_slab_constraints_hold_whole_end_strips():
-    """The hinge holds every rest position with x < -0.47 on the box (all y, z), the grip every
-    one with x > 0.47 and moves it; neither reaches the other end."""
+    """The hinge holds every rest position with x < -0.42 on the box (all y, z), the grip every
+    one with x > 0.42 and moves it; neither reaches the other end."""
     spec = load_scene("slab")
     (box,) = spec.objects
     lo = [c - s / 2 for c, s in zip(box.center, box.size)]
@@ -97,9 +97,9 @@ def test_slab_constraints_hold_whole_end_strips():
         for axis in (1, 2):
             assert c.region_min[axis] < lo[axis] and c.region_max[axis] > hi[axis]
         inner = c.region_max[0] if sign < 0 else c.region_min[0]
-        assert math.isclose(inner, 0.47 * sign)
+        assert math.isclose(inner, 0.42 * sign)
         assert (c.region_min[0] < lo[0]) if sign < 0 else (c.region_max[0] > hi[0])
-    assert grip.velocity == (0.3, 0.25, 0.0) and math.isinf(grip.until)
+    assert grip.velocity == (0.1, 0.2, 0.0) and math.isinf(grip.until)
     assert spec.ground.enabled and spec.ground.height == 0.0 and lo[1] > spec.ground.height
 
 
