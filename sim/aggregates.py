@@ -52,13 +52,16 @@ def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
             parent = up
 
 
-def node_aggregates(rest: np.ndarray, T: np.ndarray, origin, cube, counts) -> np.ndarray:
+def node_aggregates(rest: np.ndarray, T: np.ndarray, origin, cube, counts, strong=None) -> np.ndarray:
     """Raw aggregate label per node: grid cube of its rest position, split by connectivity
-    through tet edges inside the cube (label = lowest node id of the piece)."""
+    through the edges of `strong` tets (default all) inside the cube (label = lowest node id of
+    the piece). Leaving damaged tets out keeps pieces hanging by a crack in separate aggregates:
+    their relative rigid motion is nearly free, which one rigid aggregate cannot represent."""
     n = len(rest)
     ijk = np.clip(np.floor((rest - origin) / cube).astype(np.int64), 0, counts - 1)
     cell = (ijk[:, 0] * counts[1] + ijk[:, 1]) * counts[2] + ijk[:, 2]
-    edges = T[:, [0, 0, 0, 1, 1, 2]].reshape(-1), T[:, [1, 2, 3, 2, 3, 3]].reshape(-1)
+    Ts = T if strong is None else T[strong]
+    edges = Ts[:, [0, 0, 0, 1, 1, 2]].reshape(-1), Ts[:, [1, 2, 3, 2, 3, 3]].reshape(-1)
     inside = cell[edges[0]] == cell[edges[1]]
     return connected_labels(n, edges[0][inside], edges[1][inside])
 
@@ -90,14 +93,16 @@ class CoarseLayout:
 
 def _tet_pairs(T: np.ndarray, free_agg: np.ndarray, n_agg: int) -> np.ndarray:
     """Unique (G, H, tet) rows, G <= H, for every pair of free vertices of a tet, sorted."""
-    g = free_agg[T].astype(np.int64)
+    g = np.sort(free_agg[T].astype(np.int64), axis=1)
     m = len(T)
+    # the first occurrence of each free aggregate in a tet's sorted list: pairs of those are the
+    # tet's distinct (G, H) pairs, so (G, H, tet) keys are unique without a global unique()
+    first = (g >= 0) & np.concatenate([np.ones((m, 1), bool), g[:, 1:] != g[:, :-1]], axis=1)
     keys = []
     for a, b in LOCAL_PAIRS:
-        t = np.flatnonzero((g[:, a] >= 0) & (g[:, b] >= 0))
-        lo, hi = np.minimum(g[t, a], g[t, b]), np.maximum(g[t, a], g[t, b])
-        keys.append((lo * n_agg + hi) * m + t)
-    key = np.unique(np.concatenate(keys))
+        t = np.flatnonzero(first[:, a] & first[:, b])
+        keys.append((g[t, a] * n_agg + g[t, b]) * m + t)
+    key = np.sort(np.concatenate(keys))
     return np.stack([key // m // n_agg, key // m % n_agg, key % m], axis=1)
 
 

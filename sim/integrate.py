@@ -13,7 +13,9 @@ Preconditioner (sim.precond): block Jacobi plus a coarse correction on the rigid
 aggregates; the coarse matrix is lagged (refreshed every `coarse_refresh_steps` steps and on
 topology changes). Newton is inexact: solve k stops at the relative residual
 eta_k = 0.9 (|g_k| / |g_k-1|)^2 (Eisenstat & Walker 1996, choice 2, with their safeguard), capped
-at `forcing_max` and floored at `cg_tol`, with |g| measured in the M^-1 norm."""
+at `forcing_max` and floored at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a
+step goes below cg_tol |g_0| (its first gradient), where Newton stops as converged: the last
+iterations then cost a few CG iterations instead of a full solve."""
 
 from dataclasses import dataclass
 
@@ -58,6 +60,7 @@ class SolverSettings:
     preconditioner: str = "two_level"  # or "block_jacobi"
     coarse_aggregates: int = 128  # about this many aggregates over the body's bounding box
     coarse_refresh_steps: int = 1  # recompute A_c every this many steps (and on topology change)
+    coarse_weak_link: float = 0.25  # tets degraded below this do not join nodes into an aggregate
     forcing: str = "eisenstat_walker"  # or "fixed": every linear solve to cg_tol
     forcing_max: float = 0.1  # relative residual of the first (loosest) Newton solve
 
@@ -493,12 +496,13 @@ class ImplicitEuler:
         nodes = body.nodes_numpy()
         T = body.tets_numpy()
         free = nodes["bc"] == FREE
+        self._weak = self._weak_tets()
         layout = None
         if s.preconditioner == "two_level" and free.any():
             target = s.coarse_aggregates
             for _ in range(4):  # coarser grids until the layout fits the buffers
                 grid = aggregate_grid(nodes["rest"][free], self.length_scale, target)
-                layout = coarse_layout(node_aggregates(nodes["rest"], T, *grid), T, free)
+                layout = coarse_layout(node_aggregates(nodes["rest"], T, *grid, strong=~self._weak), T, free)
                 if self.pre.fits(layout):
                     break
                 target = max(1, target // 4)
@@ -528,8 +532,14 @@ class ImplicitEuler:
         self.params[COARSE] = 1.0 if ok else 0.0
         self.coarse_refreshes += 1
 
+    def _weak_tets(self) -> np.ndarray:
+        return self.body.degradation_numpy() < self.settings.coarse_weak_link
+
     def _layout_stale(self, time: float) -> bool:
-        return self._layout_nodes != self.body.n_nodes or time >= self._next_release
+        """Node splitting, a released kinematic node or a newly weakened tet since the last build."""
+        if self._layout_nodes != self.body.n_nodes or time >= self._next_release:
+            return True
+        return self.settings.preconditioner == "two_level" and not np.array_equal(self._weak_tets(), self._weak)
 
     # -- host orchestration ----------------------------------------------------------------------
     def prepare_solve(self, n: int, refresh: bool) -> float:
@@ -540,17 +550,17 @@ class ImplicitEuler:
             self.refresh_coarse()
         return self.start_pcg()
 
-    def run_pcg(self, n: int, rel_tol: float) -> int:
-        """PCG iterations until sqrt(r.z / r0.z0) <= rel_tol; returns the iterations used. The
-        device skips iterations past convergence, so the host reads the residual only every
-        cg_check_every launches."""
+    def run_pcg(self, n: int, rel_tol: float, floor: float = 0.0) -> int:
+        """PCG iterations until r.z <= max(rel_tol^2 r0.z0, floor); returns the iterations
+        used. The device skips iterations past convergence, so the host reads the residual only
+        every cg_check_every launches."""
         s = self.settings
         m = self.body.n_tets
         n_agg = self.pre.layout.n_aggregates
         rz0 = self.scalars[RZ0]
         if not rz0 > 0:
             return 0
-        self.scalars[TARGET] = rel_tol**2 * rz0
+        self.scalars[TARGET] = max(rel_tol**2 * rz0, floor)
         launched = 0
         while launched < s.cg_max_iters:
             for _ in range(min(s.cg_check_every, s.cg_max_iters - launched)):
@@ -591,13 +601,18 @@ class ImplicitEuler:
             self._steps_since_refresh += 1
         stats.coarse_refreshed = refresh
         tol = s.newton_tol * self.length_scale
-        rz0_prev, eta = 0.0, s.forcing_max
+        rz0_prev, eta, floor = 0.0, s.forcing_max, 0.0
         for k in range(s.newton_max_iters):
             stats.newton_iters += 1
             rz0 = self.prepare_solve(n, refresh and k == 0)
+            if k > 0 and rz0 <= floor:  # |g_k| <= cg_tol |g_0|: converged by the residual
+                stats.converged = True
+                break
             eta = self.forcing_term(k, rz0, rz0_prev, eta)
+            if k == 0 and s.forcing != "fixed":
+                floor = s.cg_tol**2 * rz0
             rz0_prev = rz0
-            stats.cg_iters += self.run_pcg(n, eta)
+            stats.cg_iters += self.run_pcg(n, eta, floor)
             max_dx = self.line_search(n)
             if max_dx <= tol:
                 stats.converged = True

@@ -24,8 +24,6 @@ from sim.body import Body
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
-vec6 = ti.types.vector(6, float)
-mat6 = ti.types.matrix(6, 6, float)
 
 
 def capacities(tet_capacity: int, node_capacity: int) -> dict:
@@ -135,7 +133,7 @@ class TwoLevel:
         g0 = self.comp_first[G]
         dim = MODES * self.comp_size[G]
         base = self.comp_base[G] + ti.cast(MODES * (G - g0), ti.i64) * dim
-        y = vec6(0.0)
+        y = ti.Vector.zero(float, MODES)  # built at compile time: a module-level type would fix f32
         for k in ti.static(range(MODES)):
             row = base + k * dim
             acc = 0.0
