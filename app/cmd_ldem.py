@@ -144,9 +144,9 @@ def _single(args) -> int:
         raise RunFailed(str(err)) from None
     write_single(args.out, result)
     s = result["summary"]
-    kin = "phi" if args.test == "bending" else "eps"
-    print(f"{args.test} {size}: sigma_u {s['sigma_u_MPa']:.3f} MPa, {kin}_u {s['eps_u'] * 1e6:.0f} um/m, "
-          f"{kin}_c {(s['eps_c'] or math.nan) * 1e6:.0f} um/m, E_K {s['EK_peak']:.3g}, E_S {s['ES_peak']:.4g}, "
+    kin, unit = ("phi", "urad") if args.test == "bending" else ("eps", "um/m")
+    print(f"{args.test} {size}: sigma_u {s['sigma_u_MPa']:.3f} MPa, {kin}_u {s['eps_u'] * 1e6:.0f} {unit}, "
+          f"{kin}_c {(s['eps_c'] or math.nan) * 1e6:.0f} {unit}, E_K {s['EK_peak']:.3g}, E_S {s['ES_peak']:.4g}, "
           f"U_D {s['UD_peak']:.4g} N m/m^2; {s['steps']} steps in {s['wall_s']:.1f} s -> {args.out}")
     return 0
 

@@ -126,7 +126,7 @@ def curve_csv(curve: dict, max_rows: int = 4000) -> str:
 
 def _curve_axis(test: str):
     if test == "bending":
-        return "rotation delta/(S/2) [1e-6]", "flexural stress 3FS/(2tb^2) [MPa]"
+        return "rotation delta/(S/2) [urad]", "flexural stress 3FS/(2tb^2) [MPa]"
     return "strain [um/m]", "stress [MPa]"
 
 
@@ -243,7 +243,8 @@ def _paper_comparison(table) -> list[dict]:
 def sweep_table_text(summary: dict, test: str) -> str:
     kin = "phi_u" if test == "bending" else "eps_u"
     kc = "phi_c" if test == "bending" else "eps_c"
-    lines = [f"{'b':>7} {'n':>2} {'sigma_u MPa':>15} {kin + ' um/m':>13} {kc + ' um/m':>14} {'E_K':>11} "
+    unit = " urad" if test == "bending" else " um/m"
+    lines = [f"{'b':>7} {'n':>2} {'sigma_u MPa':>15} {kin + unit:>13} {kc + unit:>14} {'E_K':>11} "
              f"{'E_S':>11} {'U_D':>11} {'G_f':>9}"]
     for row in summary["sizes"]:
         f = lambda k, s=1.0, p=2: f"{row[k]['mean'] * s:.{p}f}+-{row[k]['sd'] * s:.{p}f}"

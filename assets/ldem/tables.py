@@ -76,8 +76,8 @@ def table5(path):
 def sizes(path):
     doc = load(path)
     bend = doc["config"]["test"] == "bending"
-    k = "φ" if bend else "ε"
-    print(f"| b | fields | σ_u [MPa] | {k}_u [µm/m] | {k}_c [µm/m] | E_K | E_S | U_D | G_f [N m/m²] | wall [s] |")
+    k, unit = ("φ", "µrad") if bend else ("ε", "µm/m")
+    print(f"| b | fields | σ_u [MPa] | {k}_u [{unit}] | {k}_c [{unit}] | E_K | E_S | U_D | G_f [N m/m²] | wall [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in doc["sizes"]:
         print(f"| {r['size']} | {r['fields']} | {fmt(r, 'sigma_u_MPa')} | {fmt(r, 'eps_u', 1e6, 0)} | "
