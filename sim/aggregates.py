@@ -52,18 +52,30 @@ def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
             parent = up
 
 
-def node_aggregates(rest: np.ndarray, T: np.ndarray, origin, cube, counts, strong=None) -> np.ndarray:
-    """Raw aggregate label per node: grid cube of its rest position, split by connectivity
-    through the edges of `strong` tets (default all) inside the cube (label = lowest node id of
-    the piece). Leaving damaged tets out keeps pieces hanging by a crack in separate aggregates:
-    their relative rigid motion is nearly free, which one rigid aggregate cannot represent."""
+def _tet_edges(T: np.ndarray):
+    return T[:, [0, 0, 0, 1, 1, 2]].reshape(-1), T[:, [1, 2, 3, 2, 3, 3]].reshape(-1)
+
+
+def node_aggregates(rest: np.ndarray, T: np.ndarray, origin, cube, counts, strong=None,
+                    small_fragment: int = 64) -> np.ndarray:
+    """Raw aggregate label per node (label = lowest node id of the aggregate).
+
+    A fragment (connected piece of the mesh) with at most `small_fragment` nodes is one
+    aggregate: its rigid motion is exactly a coarse mode, however it straddles the grid. A larger
+    one is cut into grid cubes of the rest positions, each split by connectivity through the
+    edges of `strong` tets (default all) inside the cube: leaving damaged tets out keeps pieces
+    hanging by a crack in separate aggregates (their relative rigid motion is nearly free, which
+    one rigid aggregate cannot represent)."""
     n = len(rest)
     ijk = np.clip(np.floor((rest - origin) / cube).astype(np.int64), 0, counts - 1)
     cell = (ijk[:, 0] * counts[1] + ijk[:, 1]) * counts[2] + ijk[:, 2]
-    Ts = T if strong is None else T[strong]
-    edges = Ts[:, [0, 0, 0, 1, 1, 2]].reshape(-1), Ts[:, [1, 2, 3, 2, 3, 3]].reshape(-1)
-    inside = cell[edges[0]] == cell[edges[1]]
-    return connected_labels(n, edges[0][inside], edges[1][inside])
+    fragment = connected_labels(n, *_tet_edges(T))
+    small = np.bincount(fragment, minlength=n)[fragment] <= small_fragment
+    cell = np.where(small, -1 - fragment, cell)  # one "cube" per small fragment
+    a, b = _tet_edges(T if strong is None else T[strong])
+    inside = (cell[a] == cell[b]) & ~small[a]
+    labels = connected_labels(n, a[inside], b[inside])
+    return np.where(small, fragment, labels)
 
 
 @dataclass

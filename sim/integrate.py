@@ -15,7 +15,8 @@ topology changes). Newton is inexact: solve k stops at the relative residual
 eta_k = 0.9 (|g_k| / |g_k-1|)^2 (Eisenstat & Walker 1996, choice 2, with their safeguard), capped
 at `forcing_max` and floored at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a
 step goes below cg_tol |g_0| (its first gradient), where Newton stops as converged: the last
-iterations then cost a few CG iterations instead of a full solve."""
+iterations then cost a few CG iterations instead of a full solve. Newton also stops when |g| has
+stalled (round-off) within 10 cg_tol |g_0|, besides the usual max |dx| <= newton_tol * h."""
 
 from dataclasses import dataclass
 
@@ -39,6 +40,9 @@ DT, GX, GY, GZ, GROUND_H, GROUND_K, FRICTION, GROUND_ON, TIME, PROJECT, COARSE, 
 PRECONDITIONERS = ("two_level", "block_jacobi")
 FORCINGS = ("eisenstat_walker", "fixed")
 EW_GAMMA = 0.9
+# Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
+# terms) when |g| no longer halves while already within 10 cg_tol |g_0|
+STALL, STALL_FLOOR = 0.25, 100.0
 PAIR_OF = {(0, 1): 0, (1, 0): 0, (0, 2): 1, (2, 0): 1, (1, 2): 2, (2, 1): 2}
 
 
@@ -58,11 +62,11 @@ class SolverSettings:
     friction: float = 0.5
     max_speed: float = 1e3  # m/s; faster means the step blew up
     preconditioner: str = "two_level"  # or "block_jacobi"
-    coarse_aggregates: int = 128  # about this many aggregates over the body's bounding box
+    coarse_aggregates: int = 64  # about this many aggregates over the body's bounding box
     coarse_refresh_steps: int = 1  # recompute A_c every this many steps (and on topology change)
     coarse_weak_link: float = 0.25  # tets degraded below this do not join nodes into an aggregate
     forcing: str = "eisenstat_walker"  # or "fixed": every linear solve to cg_tol
-    forcing_max: float = 0.1  # relative residual of the first (loosest) Newton solve
+    forcing_max: float = 1e-3  # relative residual of the first (loosest) Newton solve
 
     def __post_init__(self):
         if self.preconditioner not in PRECONDITIONERS:
@@ -605,8 +609,8 @@ class ImplicitEuler:
         for k in range(s.newton_max_iters):
             stats.newton_iters += 1
             rz0 = self.prepare_solve(n, refresh and k == 0)
-            if k > 0 and rz0 <= floor:  # |g_k| <= cg_tol |g_0|: converged by the residual
-                stats.converged = True
+            if k > 0 and (rz0 <= floor or (rz0 > STALL * rz0_prev and rz0 <= STALL_FLOOR * floor)):
+                stats.converged = True  # |g_k| <= cg_tol |g_0|, or stalled at round-off near it
                 break
             eta = self.forcing_term(k, rz0, rz0_prev, eta)
             if k == 0 and s.forcing != "fixed":

@@ -149,16 +149,36 @@ class TwoLevel:
 
     # -- coarse matrix --------------------------------------------------------------------------
     @ti.func
-    def mode_gradient(self, T, t, G, k, frames: ti.template()):
-        """dF^ = U^T dF V of mode k of aggregate G over tet t: dF = sum over the tet's vertices
-        in G of q_a (x) b_a, so dF V = sum q_a (x) b^_a with b^_a = V^T b_a = rows of W."""
+    def tet_modes(self, T, t, G, frames: ti.template()):
+        """What the modes of aggregate G need over tet t, in the principal frame: with
+        b^_a = V^T b_a (rows of W), beta = sum_a s_a b^_a and R^ = U^T sum_a r_a (x) b^_a over
+        the tet's vertices in G, mode k < 3 has dF^ = U^T e_k (x) beta and rotation j has
+        dF^ = U^T [w_j]x R = det(U) [U^T w_j]x R^ (U orthogonal)."""
         W = frames.hW[t]
         bh = [-(W[0, :] + W[1, :] + W[2, :]), W[0, :], W[1, :], W[2, :]]
-        dFV = mat3(0.0)
+        beta = vec3(0.0)
+        R = mat3(0.0)
         for a in ti.static(range(4)):
-            if self.node_agg[T[a]] == G:
-                dFV += self.mode(T[a], G, k).outer_product(bh[a])
-        return frames.hU[t].transpose() @ dFV
+            i = T[a]
+            if self.node_agg[i] == G:
+                beta += self.node_s[i] * bh[a]
+                R += self.node_r[i].outer_product(bh[a])
+        Ut = frames.hU[t].transpose()
+        return beta, Ut @ R, Ut @ self.agg_W[G], Ut, Ut.determinant()
+
+    @ti.func
+    def mode_gradient(self, k, beta, Rh, Wh, Ut, sign):
+        """dF^ of mode k from tet_modes."""
+        dFh = mat3(0.0)
+        if k < 3:
+            dFh = vec3(Ut[0, k], Ut[1, k], Ut[2, k]).outer_product(beta)
+        else:
+            w = sign * vec3(Wh[0, k - 3], Wh[1, k - 3], Wh[2, k - 3])
+            for c in ti.static(range(3)):
+                col = w.cross(vec3(Rh[0, c], Rh[1, c], Rh[2, c]))
+                for r in ti.static(range(3)):
+                    dFh[r, c] = col[r]
+        return dFh
 
     @ti.func
     def add_to_block(self, blk, k, l, value):
@@ -174,11 +194,15 @@ class TwoLevel:
         for j in range(self.block_offsets[blk], self.block_offsets[blk + 1]):
             t = self.block_tets[j]
             T = frames.body.tets[t]
+            bG, RG, WG, Ut, sign = self.tet_modes(T, t, G, frames)
+            bH, RH, WH = bG, RG, WG
+            if H != G:
+                bH, RH, WH, _, _ = self.tet_modes(T, t, H, frames)
             for l in range(MODES):
                 dPh = fem.apply_hessian_principal(frames.hA[t], frames.hpa[t], frames.hpb[t],
-                                                  self.mode_gradient(T, t, H, l, frames))
+                                                  self.mode_gradient(l, bH, RH, WH, Ut, sign))
                 for k in range(MODES):
-                    self.add_to_block(blk, k, l, (self.mode_gradient(T, t, G, k, frames) * dPh).sum())
+                    self.add_to_block(blk, k, l, (self.mode_gradient(k, bG, RG, WG, Ut, sign) * dPh).sum())
 
     @ti.func
     def block_from_nodes(self, G, blk, frames: ti.template()):

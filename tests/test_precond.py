@@ -133,13 +133,18 @@ def test_aggregates_never_span_separate_pieces():
     X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [2, 0, 0], [3, 0, 0], [2, 1, 0], [2, 0, 1],
                   [1, 1, 1]], dtype=float) * 0.1
     T = np.array([[0, 1, 2, 3], [4, 5, 6, 7], [1, 2, 3, 8]])
-    labels = node_aggregates(X, T, X.min(axis=0), np.full(3, 1.0), np.ones(3, dtype=np.int64))
+    one_cube = (X.min(axis=0), np.full(3, 1.0), np.ones(3, dtype=np.int64))
+    labels = node_aggregates(X, T, *one_cube, small_fragment=0)
     assert len(np.unique(labels)) == 2
     assert len(np.unique(labels[[0, 1, 2, 3, 8]])) == 1 and labels[4] != labels[0]
     # a weak (damaged) tet does not join nodes
-    weak_split = node_aggregates(X, T, X.min(axis=0), np.full(3, 1.0), np.ones(3, dtype=np.int64),
-                                 strong=np.array([True, True, False]))
+    weak_split = node_aggregates(X, T, *one_cube, strong=np.array([True, True, False]), small_fragment=0)
     assert weak_split[8] != weak_split[0]
+    # a small fragment is one aggregate even where grid cubes or weak tets cut through it
+    tiny_cubes = (X.min(axis=0), np.full(3, 0.05), np.full(3, 7, dtype=np.int64))
+    assert len(np.unique(node_aggregates(X, T, *tiny_cubes, small_fragment=0))) > 2
+    whole = node_aggregates(X, T, *tiny_cubes, strong=np.array([True, True, False]), small_fragment=5)
+    assert np.array_equal(whole, [0, 0, 0, 0, 4, 4, 4, 4, 0])
     layout = coarse_layout(labels, T, np.ones(len(X), dtype=bool))
     assert len(np.unique(layout.comp_first)) == 2  # two coarse components, inverted separately
     assert np.array_equal(connected_labels(4, np.array([0, 2]), np.array([1, 3])), [0, 0, 2, 2])

@@ -42,7 +42,7 @@ def slab_spec(target_tets: int):
         return box_bcc(obj.size, obj.center, cell, obj.jitter, seed=spec.seed).n_tets
 
     guess = obj.cell_size * (count(obj.cell_size) / target_tets) ** (1.0 / 3.0)
-    cell = min((guess * (1.0 + 0.015 * k) for k in range(-4, 5)), key=lambda c: abs(count(c) - target_tets))
+    cell = min((guess * (1.0 + 0.005 * k) for k in range(-8, 9)), key=lambda c: abs(count(c) - target_tets))
     return dataclasses.replace(spec, objects=(dataclasses.replace(obj, cell_size=cell),) + spec.objects[1:]), cell
 
 
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tets", type=int, default=84_000)
     parser.add_argument("--frames", type=int, default=2, help="timed frames with the two-level preconditioner")
-    parser.add_argument("--baseline-frames", type=int, default=1, help="timed frames with block Jacobi (0: skip)")
+    parser.add_argument("--baseline-frames", type=int, default=2, help="timed frames with block Jacobi (0: skip)")
     parser.add_argument("--arch", default="cpu")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--precision", default="f32")
