@@ -72,16 +72,51 @@ class TwoLevel:
     def load(self, layout: CoarseLayout) -> None:
         """Upload a layout (after a topology or boundary-condition change)."""
         self.layout = layout
-        for name in ("agg_offsets", "agg_nodes", "comp_first", "comp_size", "block_aggs", "block_offsets", "block_tets"):
-            Body._fill(getattr(self, name), getattr(layout, name), np.int32)
-        Body._fill(self.node_agg, layout.node_aggregate, np.int32)
-        Body._fill(self.comp_base, layout.comp_base, np.int64)
+        self._load_layout(layout.agg_offsets, layout.agg_nodes, layout.node_aggregate, layout.comp_first,
+                          layout.comp_size, layout.comp_base, _nonempty(layout.block_aggs),
+                          layout.block_offsets, _nonempty(layout.block_tets))
 
     def set_basis(self, x: np.ndarray, free: np.ndarray) -> None:
         s, r, W = rigid_basis(x, free, self.layout)
-        Body._fill(self.node_s, s)
-        Body._fill(self.node_r, r)
-        Body._fill(self.agg_W, W)
+        self._load_basis(s, r, W)
+
+    # one upload kernel each (ndarray arguments): a field's from_numpy compiles per field, ~0.1 s
+    # apiece on a cold kernel cache
+    @ti.kernel
+    def _load_layout(self, agg_offsets: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     agg_nodes: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     node_agg: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     comp_first: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     comp_size: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     comp_base: ti.types.ndarray(dtype=ti.i64, ndim=1),
+                     block_aggs: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                     block_offsets: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     block_tets: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        for G in range(agg_offsets.shape[0]):
+            self.agg_offsets[G] = agg_offsets[G]
+        for j in range(agg_nodes.shape[0]):
+            self.agg_nodes[j] = agg_nodes[j]
+            self.node_agg[j] = node_agg[j]
+        for G in range(comp_first.shape[0]):
+            self.comp_first[G] = comp_first[G]
+            self.comp_size[G] = comp_size[G]
+            self.comp_base[G] = comp_base[G]
+        for b in range(block_aggs.shape[0]):
+            self.block_aggs[b] = ti.Vector([block_aggs[b, 0], block_aggs[b, 1]])
+        for b in range(block_offsets.shape[0]):
+            self.block_offsets[b] = block_offsets[b]
+        for j in range(block_tets.shape[0]):
+            self.block_tets[j] = block_tets[j]
+
+    @ti.kernel
+    def _load_basis(self, s: ti.types.ndarray(dtype=ti.f64, ndim=1), r: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                    W: ti.types.ndarray(dtype=ti.f64, ndim=3)):
+        for i in range(s.shape[0]):
+            self.node_s[i] = s[i]
+            self.node_r[i] = vec3(r[i, 0], r[i, 1], r[i, 2])
+        for G in range(W.shape[0]):
+            for a, b in ti.static(ti.ndrange(3, 3)):
+                self.agg_W[G][a, b] = W[G, a, b]
 
     def invert(self) -> bool:
         """Dense inverse of every coarse component from the assembled blocks (host LAPACK);
@@ -217,3 +252,8 @@ class TwoLevel:
                     for k in range(MODES):
                         qk = self.mode(i, G, k)
                         self.add_to_block(blk, k, l, h * qk.dot(ql) + kg * qk[1] * ql[1])
+
+
+def _nonempty(a: np.ndarray) -> np.ndarray:
+    """Taichi cannot take a zero-length ndarray argument: pad with one unused row."""
+    return a if len(a) else np.zeros((1,) + a.shape[1:], dtype=a.dtype)
