@@ -53,7 +53,7 @@ class SolverSettings:
     newton_max_iters: int = 8
     newton_tol: float = 1e-3  # max |dx| below newton_tol * mean edge length -> converged
     cg_max_iters: int = 500
-    cg_tol: float = 1e-4  # relative preconditioned residual
+    cg_tol: float = 1e-4  # tightest relative (M^-1-norm) residual of a solve; Newton stops at cg_tol |g_0|
     cg_check_every: int = 8
     line_search: bool = True
     ground: bool = True
@@ -132,8 +132,9 @@ class ImplicitEuler:
         self.topology_changed()
 
     def topology_changed(self) -> None:
-        """Rebuild the aggregates before the next solve (the World calls this after node
-        splitting; a changed node count or a released kinematic node is also noticed here)."""
+        """Rebuild the aggregates before the next solve. Call after changing topology or
+        boundary conditions behind the solver's back; node splitting (a new node count), released
+        kinematic nodes and newly weakened tets are noticed at the start of every step."""
         self._layout_nodes = -1
         self._steps_since_refresh = None
 
@@ -526,11 +527,12 @@ class ImplicitEuler:
         self._steps_since_refresh = 0
         if not self._coarse_available:
             return
-        nodes = self.body.nodes_numpy()
+        n = self.body.n_nodes
+        x = self.body.x.to_numpy()[:n].astype(np.float64)
         # a blown-up state (NaN positions) runs on block Jacobi until finish_step reports it
-        ok = bool(np.isfinite(nodes["x"]).all())
+        ok = bool(np.isfinite(x).all())
         if ok:
-            self.pre.set_basis(nodes["x"], nodes["bc"] == FREE)
+            self.pre.set_basis(x, self.body.bc.to_numpy()[:n] == FREE)
             self.assemble_coarse(self.pre.layout.n_blocks)
             ok = self.pre.invert()
         self.params[COARSE] = 1.0 if ok else 0.0
