@@ -1,6 +1,6 @@
 """FEM solver benchmark on the slab scene: prints one JSON line.
 
-    python tests/benchmarks/bench_fem.py --tets 84000 [--frames 2] [--baseline-frames 1]
+    python tests/benchmarks/bench_fem.py --tets 84000 [--frames 2] [--baseline-frames 2] [--no-fracture]
 
 The slab of assets/scenes/slab.toml (material, hinge, grip, ground, dt, solver and fracture
 settings as in the file) meshed at the cell size whose tet count is closest to --tets. Fields:
@@ -9,13 +9,14 @@ settings as in the file) meshed at the cell size whose tet count is closest to -
   ms_per_cg_iter       one PCG iteration (warm; best of 5 batches of 10) on the first Newton
                        system after one step
   cg_iters_per_newton, newton_per_step
-                       over the timed frames (fracture on, as in a run)
+                       over the timed frames (fracture as in the scene unless --no-fracture)
   s_per_frame          simulation wall time per frame (substeps_per_frame implicit steps, fracture,
                        node splitting; no export or rendering), kernels already compiled
   first_step_s         the first step of the process: kernel compile (or cache load) plus one step
   coarse_dim, aggregates
   block_jacobi         the same numbers with the plain block-Jacobi preconditioner, over
                        --baseline-frames frames from the rest state (0 skips it)
+  fracture             whether fracture was on
   load_avg             1-minute load average before and after (the machine may be shared)
 """
 import argparse
@@ -109,6 +110,7 @@ def main(argv=None) -> int:
     parser.add_argument("--arch", default="cpu")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--precision", default="f32")
+    parser.add_argument("--no-fracture", action="store_true", help="elastic only (no breaks, no splitting)")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
 
@@ -119,9 +121,11 @@ def main(argv=None) -> int:
 
     spec, cell = slab_spec(args.tets)
     inputs = build_inputs(spec)
+    if args.no_fracture:
+        inputs.fracture = dataclasses.replace(inputs.fracture, enabled=False)
     result = {"tets": inputs.mesh.n_tets, "nodes": inputs.mesh.n_vertices, "cell_size": round(cell, 5),
               "arch": runtime.arch, "precision": args.precision, "threads": args.threads,
-              "substeps_per_frame": spec.substeps_per_frame}
+              "substeps_per_frame": spec.substeps_per_frame, "fracture": inputs.fracture.enabled}
     result.update(run(spec, inputs, "two_level", args.frames))
     if args.baseline_frames > 0:
         result["block_jacobi"] = run(spec, inputs, "block_jacobi", args.baseline_frames)
