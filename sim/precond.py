@@ -233,10 +233,14 @@ class TwoLevel:
             bH, RH, WH = bG, RG, WG
             if H != G:
                 bH, RH, WH, _, _ = self.tet_modes(T, t, H, frames)
-            for l in range(MODES):
+            # a translation of all four vertices does not strain the tet: beta is 0 up to
+            # round-off there, and those modes are skipped (the exact Galerkin value is 0)
+            k0 = 3 if tet_translation_free(bG, frames.hW[t]) else 0
+            l0 = 3 if tet_translation_free(bH, frames.hW[t]) else 0
+            for l in range(l0, MODES):
                 dPh = fem.apply_hessian_principal(frames.hA[t], frames.hpa[t], frames.hpb[t],
                                                   self.mode_gradient(l, bH, RH, WH, Ut, sign))
-                for k in range(MODES):
+                for k in range(k0, MODES):
                     self.add_to_block(blk, k, l, (self.mode_gradient(k, bG, RG, WG, Ut, sign) * dPh).sum())
 
     @ti.func
@@ -257,3 +261,10 @@ class TwoLevel:
 def _nonempty(a: np.ndarray) -> np.ndarray:
     """Taichi cannot take a zero-length ndarray argument: pad with one unused row."""
     return a if len(a) else np.zeros((1,) + a.shape[1:], dtype=a.dtype)
+
+
+@ti.func
+def tet_translation_free(beta, W):
+    """beta (sum of s_a b^_a over an aggregate's vertices) vanishes when all four vertices are
+    free nodes of the aggregate (sum_a b_a = 0); round-off leaves ~1e-7 of |W|."""
+    return beta.norm() <= 1e-5 * ti.sqrt((W * W).sum())
