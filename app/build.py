@@ -56,7 +56,7 @@ def build_inputs(spec) -> SimInputs:
     s, g = spec.solver, spec.ground
     solver = SolverSettings(dt=spec.dt, gravity=tuple(spec.gravity), newton_max_iters=s.newton_max_iters,
                             newton_tol=s.newton_tol, cg_max_iters=s.cg_max_iters, cg_tol=s.cg_tol,
-                            cg_check_every=s.cg_check_every, line_search=s.line_search, ground=g.enabled,
+                            cg_check_every=s.cg_check_every, line_search=s.line_search, preconditioner=s.preconditioner, ground=g.enabled,
                             ground_height=g.height, ground_stiffness=g.stiffness, friction=g.friction)
     fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
                                  fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch)

@@ -15,6 +15,7 @@ from app.scene_rules import Boolean, Choice, Integer, Invalid, Real, Text, Vecto
 MATERIAL_MODELS = ("stable_neohookean",)
 SHAPES = ("box",)
 CONSTRAINT_TYPES = ("fixed", "kinematic")
+PRECONDITIONERS = ("two_level", "block_jacobi")
 MESH_SUFFIXES = (".msh", ".vtu", ".vtk")
 
 Vec3 = tuple[float, float, float]
@@ -106,6 +107,7 @@ class SolverSpec:
     cg_tol: float = key(1e-4, Real(gt=0, lt=1), ("cg_tolerance",))
     cg_check_every: int = key(8, Integer(ge=1))
     line_search: bool = key(True, Boolean())
+    preconditioner: str = key("two_level", Choice(PRECONDITIONERS), ("precond",))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -66,33 +66,29 @@ class Body:
         self.set_masses(lumped_masses(T, vol * np.asarray(density), n))
         self.set_bc(np.zeros(n, np.int32), np.zeros((n, 3)), np.full(n, np.inf))
 
-    @staticmethod
-    def _fill(field, values, dtype=np.float64):
-        """Copy values into the leading rows of a capacity-sized field (rest zero)."""
-        values = np.asarray(values, dtype=dtype)
-        buf = np.zeros(field.shape + values.shape[1:], dtype=dtype)
-        buf[: len(values)] = values
-        field.from_numpy(buf)
-
     def _set_nodes(self, field, values: np.ndarray):
-        self._fill(field, values)
+        fill_leading(field, values)
 
     def _set_node_scalars(self, field, values: np.ndarray, dtype):
-        self._fill(field, values, dtype)
+        fill_leading(field, values, dtype)
 
     def _set_tets(self, field, values: np.ndarray):
-        self._fill(field, values, np.int32 if field.dtype == ti.i32 else np.float64)
+        fill_leading(field, values, np.int32 if field.dtype == ti.i32 else np.float64)
+
+    def set_degradation(self, f: np.ndarray):
+        """Per-tet f_e from the host (tests, restarts)."""
+        self._set_tets(self.degradation, f)
 
     def set_topology(self, T: np.ndarray, n_nodes: int):
         """Current tet vertex ids and the node->tet CSR (after a mesh load or a node split)."""
         self.n_nodes = int(n_nodes)
         T = np.asarray(T, dtype=np.int32)
-        self._fill(self.tets, T, np.int32)
+        fill_leading(self.tets, T, np.int32)
         csr = csr_from_pairs(T.reshape(-1), np.arange(4 * len(T), dtype=np.int32), self.n_nodes)
         offsets = np.full(self.node_capacity + 1, csr.offsets[-1], dtype=np.int32)
         offsets[: len(csr.offsets)] = csr.offsets
         self.node_offsets.from_numpy(offsets)
-        self._fill(self.node_slots, csr.items, np.int32)
+        fill_leading(self.node_slots, csr.items, np.int32)
 
     def set_masses(self, mass: np.ndarray):
         self._set_node_scalars(self.mass, mass, np.float64)
@@ -135,6 +131,14 @@ class Body:
 
     def degradation_numpy(self) -> np.ndarray:
         return self.degradation.to_numpy()[: self.n_tets].astype(np.float64)
+
+
+def fill_leading(field, values, dtype=np.float64) -> None:
+    """Copy values into the leading rows of a capacity-sized field (the rest zero)."""
+    values = np.asarray(values, dtype=dtype)
+    buf = np.zeros(field.shape + values.shape[1:], dtype=dtype)
+    buf[: len(values)] = values
+    field.from_numpy(buf)
 
 
 def lumped_masses(T: np.ndarray, tet_mass: np.ndarray, n_nodes: int) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 import taichi as ti
 
 from sim import fem
-from sim.body import Body
+from sim.body import Body, fill_leading
 from sim.graph import LOCAL_EDGES, EdgeGraph
 from sim.reduce import BLOCK, block_bounds, n_blocks
 
@@ -48,7 +48,7 @@ class EdgeFracture:
         if graph.n_edges > self.edge_capacity or graph.n_tets > self.body.tet_capacity:
             raise ValueError("edge graph does not fit the fracture buffers")
         self.n_edges = graph.n_edges
-        fill = self.body._fill
+        fill = fill_leading
         fill(self.strength, strength)
         fill(self.tet_edges, graph.tet_edges, np.int32)
         offsets = np.full(self.edge_capacity + 1, graph.edge_tets.offsets[-1], dtype=np.int32)

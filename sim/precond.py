@@ -20,7 +20,7 @@ import taichi as ti
 
 from sim import fem
 from sim.aggregates import MODES, CoarseLayout, component_matrices, invert_components, rigid_basis
-from sim.body import Body
+from sim.body import fill_leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -124,7 +124,7 @@ class TwoLevel:
         blocks = self.block_values.to_numpy()[: MODES * MODES * self.layout.n_blocks]
         if not np.isfinite(blocks).all():
             return False
-        Body._fill(self.inverse, invert_components(blocks, self.layout))
+        fill_leading(self.inverse, invert_components(blocks, self.layout))
         return True
 
     def coarse_matrix(self) -> np.ndarray:

@@ -172,7 +172,7 @@ def test_a_failed_tet_comes_loose_as_debris():
         t = int(inner[0])  # a tet with no boundary face
         f = np.ones(m)
         f[t] = 0.04  # degraded below fail_below = 0.05, but every edge still intact
-        w.body._fill(w.body.degradation, f)
+        w.body.set_degradation(f)
         assert not topology.separated_faces(w.graph, w.fracture.broken_mask()).any()
         assert w.fracture.mark_failures(m, 0.05, 1.5) == 1
         w._separate_faces()
@@ -193,7 +193,7 @@ def test_a_damaged_tet_stretched_past_the_limit_fails_and_an_intact_one_does_not
         assert w.fracture.mark_failures(m, 0.05, 1.5) == 0  # undamaged rubber may stretch
         f = np.ones(m)
         f[:5] = 0.9
-        w.body._fill(w.body.degradation, f)
+        w.body.set_degradation(f)
         assert w.fracture.mark_failures(m, 0.05, 1.5) == 5
         assert w.fracture.mark_failures(m, 0.05, 1.5) == 0  # each failure counts once
         assert np.array_equal(np.flatnonzero(w.fracture.failed_mask()), np.arange(5))
