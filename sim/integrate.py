@@ -43,6 +43,9 @@ EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
 # terms) when |g| no longer halves while already within 10 cg_tol |g_0|
 STALL, STALL_FLOOR = 0.25, 100.0
+MAX_STEP_SPLITS = 2  # a stuck step is retried as 2, then 4 sub-steps
+LINE_SEARCH_HALVINGS = 12
+LINE_SEARCH_STUCK, NON_FINITE = -1.0, -2.0
 PAIR_OF = {(0, 1): 0, (1, 0): 0, (0, 2): 1, (2, 0): 1, (1, 2): 2, (2, 1): 2}
 
 
@@ -83,6 +86,13 @@ class StepStats:
     cg_iters: int = 0
     converged: bool = True
     coarse_refreshed: bool = False
+    substeps: int = 1  # > 1 when a failed solve was retried with smaller steps
+
+    def add(self, other: "StepStats") -> None:
+        self.newton_iters += other.newton_iters
+        self.cg_iters += other.cg_iters
+        self.converged = self.converged and other.converged
+        self.coarse_refreshed = self.coarse_refreshed or other.coarse_refreshed
 
 
 @ti.data_oriented
@@ -468,6 +478,12 @@ class ImplicitEuler:
         return serial_max(self.partial, nb)
 
     @ti.kernel
+    def restore_start(self, n: ti.i32):
+        """Positions back to the start of the step (before retrying it in smaller steps)."""
+        for i in range(n):
+            self.body.x[i] = self.body.x_prev[i]
+
+    @ti.kernel
     def finish_step(self, n: ti.i32) -> float:
         """v = (x - x_n)/dt, ground friction; returns max speed (inf if any is not finite)."""
         dt = self.params[DT]
@@ -594,7 +610,39 @@ class ImplicitEuler:
         return min(max(eta, s.cg_tol), s.forcing_max)
 
     def step(self, time: float, step_index: int) -> StepStats:
-        """Advance one backward-Euler step from `time`."""
+        """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
+        incremental potential any more (line search found no decrease) is redone as two half
+        steps, down to a quarter of dt, before it is accepted as it is."""
+        s = self.settings
+        stats = self._advance(time, s.dt, step_index, depth=0)
+        self.params[DT] = s.dt
+        self.total_cg_iters += stats.cg_iters
+        self.total_newton_iters += stats.newton_iters
+        self.stats = stats
+        return stats
+
+    def _advance(self, time: float, dt: float, step_index: int, depth: int) -> StepStats:
+        s = self.settings
+        n = self.body.n_nodes
+        self.params[DT] = dt
+        stats, stuck = self._solve_step(time)
+        if stuck and depth < MAX_STEP_SPLITS:
+            self.restore_start(n)
+            half = 0.5 * dt
+            first = self._advance(time, half, step_index, depth + 1)
+            second = self._advance(time + half, half, step_index, depth + 1)
+            first.add(stats)
+            first.add(second)
+            first.substeps = first.substeps + second.substeps
+            return first
+        vmax = self.finish_step(n)
+        if not vmax <= s.max_speed:
+            raise BlowUp(f"step {step_index} (t = {time + dt:.4f} s): node speed {vmax:.3g} m/s exceeds {s.max_speed:g} m/s")
+        return stats
+
+    def _solve_step(self, time: float) -> tuple[StepStats, bool]:
+        """Predict and run Newton at the current params[DT]; returns the stats and whether the line
+        search got stuck (no step along the Newton direction lowered the energy)."""
         s = self.settings
         n = self.body.n_nodes
         self.params[TIME] = time
@@ -619,34 +667,41 @@ class ImplicitEuler:
                 floor = s.cg_tol**2 * rz0
             rz0_prev = rz0
             stats.cg_iters += self.run_pcg(n, eta, floor)
-            max_dx = self.line_search(n)
+            max_dx = self.line_search(n, tol)
+            if max_dx == NON_FINITE:
+                return stats, False  # nothing to retry: finish_step reports the blow-up
+            if max_dx == LINE_SEARCH_STUCK:
+                return stats, True
             if max_dx <= tol:
                 stats.converged = True
                 break
-        vmax = self.finish_step(n)
-        if not vmax <= s.max_speed:
-            raise BlowUp(f"step {step_index} (t = {time + s.dt:.4f} s): node speed {vmax:.3g} m/s exceeds {s.max_speed:g} m/s")
-        self.total_cg_iters += stats.cg_iters
-        self.total_newton_iters += stats.newton_iters
-        self.stats = stats
-        return stats
+        return stats, False
 
-    def line_search(self, n: int) -> float:
-        """Backtracking (Armijo) along dx; returns the accepted max |alpha dx|."""
+    def line_search(self, n: int, tol: float = 0.0) -> float:
+        """Backtracking (Armijo) along dx; returns the accepted max |alpha dx|. When no step size
+        lowers the energy, x goes back where it was and the result is 0 if the full step was
+        within `tol` anyway (converged to round-off), else LINE_SEARCH_STUCK (an inexact or
+        spoiled direction: accepting it would let energy in). NON_FINITE for a NaN/inf state."""
         if not self.settings.line_search:
             self.begin_line_search(n)
             return self.set_trial(n, 1.0)
         m = self.body.n_tets
         e0 = self.energy(n, m)
         slope = self.begin_line_search(n)
-        alpha = 1.0
-        for _ in range(12):
+        if not (np.isfinite(e0) and np.isfinite(slope)):
+            return NON_FINITE
+        alpha, full = 1.0, None
+        for _ in range(LINE_SEARCH_HALVINGS if slope < 0 else 1):
             max_dx = self.set_trial(n, alpha)
+            full = max_dx if full is None else full
             e = self.energy(n, m)
-            if e <= e0 + 1e-4 * alpha * slope or max_dx <= 1e-9 * self.length_scale:
+            if slope < 0 and e <= e0 + 1e-4 * alpha * slope:
                 return max_dx
+            if max_dx <= 1e-9 * self.length_scale:
+                break
             alpha *= 0.5
-        return max_dx
+        self.set_trial(n, 0.0)
+        return 0.0 if full <= tol else LINE_SEARCH_STUCK
 
     def _set_vector(self, field, values: np.ndarray) -> None:
         self.body._set_nodes(field, values)

@@ -146,3 +146,20 @@ def test_blow_up_stops_with_the_step_and_time():
         w.body.set_velocities(v)
         with pytest.raises(BlowUp, match=r"step 1 \(t = 0\.0100 s\): node speed"):
             w.step()
+
+
+def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
+    from sim.integrate import LINE_SEARCH_STUCK
+
+    size = (0.4, 0.1, 0.1)
+    with world(size, constraints=[fixed_end(size)]) as w:
+        x = _deform(w, 5, 0.02)
+        n, m = w.n_nodes, w.body.n_tets
+        e0, g = _energy_grad(w, x)
+        w.solver._set_vector(w.solver.dx, g / np.abs(g).max() * 0.05 * w.mean_edge_length)  # +gradient
+        assert w.solver.line_search(n, tol=0.0) == LINE_SEARCH_STUCK
+        assert np.array_equal(w.body.nodes_numpy()["x"], x.astype(w.body.nodes_numpy()["x"].dtype))
+        assert w.solver.energy(n, m) == e0
+        w.solver._set_vector(w.solver.dx, -g / np.abs(g).max() * 0.05 * w.mean_edge_length)
+        assert w.solver.line_search(n, tol=0.0) > 0  # downhill is accepted
+        assert w.solver.energy(n, m) < e0
