@@ -59,5 +59,6 @@ def build_inputs(spec) -> SimInputs:
                             cg_check_every=s.cg_check_every, line_search=s.line_search, preconditioner=s.preconditioner, ground=g.enabled,
                             ground_height=g.height, ground_stiffness=g.stiffness, friction=g.friction)
     fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
-                                 fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch)
+                                 fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch,
+                                 rigid_debris=spec.fracture.rigid_debris)
     return SimInputs(mesh, materials, constraints, solver, fracture, v0)

@@ -116,6 +116,7 @@ class FractureSpec:
     max_break_fraction: float = key(1.0, Real(gt=0, le=1))
     fail_below: float = key(0.05, Real(ge=0, lt=1), ("failure_degradation", "f_fail"))
     fail_stretch: float = key(1.5, Real(gt=1), ("failure_stretch", "max_stretch"))
+    rigid_debris: bool = key(True, Boolean(), ("rigid_chips",))
 
 
 @dataclass(frozen=True, kw_only=True)

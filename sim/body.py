@@ -13,7 +13,7 @@ import taichi as ti
 
 from sim.graph import csr_from_pairs
 
-FREE, FIXED, KINEMATIC = 0, 1, 2
+FREE, FIXED, KINEMATIC, RIGID = 0, 1, 2, 3  # RIGID: a chip of debris (sim.debris)
 
 
 @ti.data_oriented
@@ -29,7 +29,7 @@ class Body:
         self.v = ti.Vector.field(3, float, nc)
         self.rest = ti.Vector.field(3, float, nc)  # rest positions (copied on split)
         self.mass = ti.field(float, nc)
-        self.bc = ti.field(ti.i32, nc)  # FREE / FIXED / KINEMATIC
+        self.bc = ti.field(ti.i32, nc)  # FREE / FIXED / KINEMATIC / RIGID
         self.bc_velocity = ti.Vector.field(3, float, nc)
         self.bc_until = ti.field(float, nc)  # kinematic nodes are released after this time
         self.tets = ti.Vector.field(4, ti.i32, m)

@@ -13,7 +13,9 @@
   runs along - would glue separated pieces together and stretch into long spikes. Once loose, a
   failed tet is a chip of debris: the damage was in its bonds to its neighbours, not inside it, so
   it gets its full stiffness back around its current shape (harden_debris) instead of staying four
-  unconnected nodes, and it no longer loads the edges it shares with the pieces it left."""
+  unconnected nodes, and it no longer loads the edges it shares with the pieces it left. The
+  World then takes such chips out of the implicit solve and moves them as rigid bodies
+  (sim.debris)."""
 import numpy as np
 import taichi as ti
 

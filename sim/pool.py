@@ -9,6 +9,7 @@ import weakref
 from dataclasses import dataclass
 
 from sim.body import Body
+from sim.debris import RigidChips
 from sim.fracture import EdgeFracture
 from sim.integrate import ImplicitEuler
 
@@ -18,6 +19,7 @@ class DeviceBundle:
     body: Body
     solver: ImplicitEuler
     fracture: EdgeFracture
+    chips: RigidChips
     edge_capacity: int
     owner: weakref.ref | None = None
 
@@ -45,6 +47,6 @@ def lease(owner, n_tets: int, n_edges: int) -> DeviceBundle:
     m = _round_up(n_tets)
     k = _round_up(n_edges)
     body = Body(m, 4 * m)
-    bundle = DeviceBundle(body, ImplicitEuler(body), EdgeFracture(body, k), k, weakref.ref(owner))
+    bundle = DeviceBundle(body, ImplicitEuler(body), EdgeFracture(body, k), RigidChips(body), k, weakref.ref(owner))
     _bundles.append(bundle)
     return bundle

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import pool, topology
+from sim.debris import loose_chips
 from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
 from sim.graph import EdgeGraph
 from sim.integrate import SolverSettings
@@ -36,6 +37,7 @@ class FractureSettings:
     max_break_fraction: float = 1.0
     fail_below: float = 0.05  # a tet whose degradation f_e falls to this has failed (sim.fracture)
     fail_stretch: float = 1.5  # a damaged tet stretched further than this has failed
+    rigid_debris: bool = True  # loose failed tets fly as rigid bodies outside the solve (sim.debris)
 
 
 @dataclass
@@ -111,6 +113,9 @@ class World:
         self.solver.configure(settings, self.mean_edge_length)
         self.fracture = self.device.fracture
         self.fracture.load(self.graph, edge_strengths(mesh, self.graph, materials, seed))
+        self.chips = self.device.chips
+        self.chips.reset()
+        self.is_chip = np.zeros(mesh.n_tets, dtype=bool)
         self.links = topology.CornerLinks.build(mesh.T, self.graph)
         self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
         self.time = 0.0
@@ -128,6 +133,8 @@ class World:
 
     def step(self):
         stats = self.solver.step(self.time, self.step_index)
+        st = self.settings
+        self.chips.step(st.dt, st.gravity, st.ground, st.ground_height, st.friction)
         self.time += self.settings.dt
         self.step_index += 1
         fs = self.fracture_settings
@@ -139,7 +146,18 @@ class World:
                 self._separate_faces()
             if failed:
                 self.fracture.harden_debris(self.body.n_tets)
+                if fs.rigid_debris:
+                    self._make_chips_rigid()
         return stats
+
+    def _make_chips_rigid(self):
+        """Hardened loose tets (sim.fracture.harden_debris) become rigid chips (sim.debris)."""
+        hardened = (self.fracture.tet_failed.to_numpy()[: self.body.n_tets] == 2) & (self.body.degradation_numpy() == 1.0)
+        new = loose_chips(self.body.tets_numpy(), self.body.nodes_numpy()["bc"], np.flatnonzero(hardened & ~self.is_chip))
+        if new.size:
+            self.chips.add(new)
+            self.is_chip[new] = True
+            self.solver.topology_changed()
 
     def _separate_faces(self):
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())

@@ -1,0 +1,171 @@
+"""Loose chips of debris as rigid bodies, advanced explicitly beside the implicit solve.
+
+A failed tet that has come loose (all four faces separated, four nodes of its own; sim.fracture)
+has no more use for its elasticity: nothing can load it but its own inertia and the ground.
+Inside the implicit solve such a chip is a stiff, very light body that turns by up to half a
+radian a step when it lands, and Newton on that rotation (and on the contact set switching at
+its corners) does not converge: on the full slab, once a few thousand chips land, steps took 17
+Newton and ~6,000 CG iterations and still missed the tolerance. So a chip leaves the solve (its
+nodes become RIGID, a Dirichlet condition there) and moves as a rigid body:
+
+    v += g dt;  omega = I^-1 L;  c += v dt;  r_a = exp(omega dt) r_a      (L conserved in flight)
+
+then the ground by sequential impulses at its corners: no restitution, Coulomb friction, the
+deepest corner lifted back to the surface. Each chip is one serial loop of its own, so the
+result does not depend on the thread count."""
+import numpy as np
+import taichi as ti
+
+from sim.body import FREE, RIGID, Body
+
+vec3 = ti.math.vec3
+mat3 = ti.math.mat3
+CONTACT_SWEEPS = 32  # sequential-impulse passes over the four corners (a chip resting on a face needs ~16)
+CONTACT_BAND = 1e-3  # a corner within this share of the chip's size above the ground touches it
+
+
+@ti.func
+def rotation(w):
+    """exp([w]x), Rodrigues."""
+    theta = w.norm()
+    R = ti.Matrix.identity(float, 3)
+    if theta > 0:
+        k = w / theta
+        K = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        R += ti.sin(theta) * K + (1.0 - ti.cos(theta)) * (K @ K)
+    return R
+
+
+@ti.data_oriented
+class RigidChips:
+    def __init__(self, body: Body):
+        self.body = body
+        m = body.tet_capacity
+        self.tet = ti.field(ti.i32, m)
+        self.v = ti.Vector.field(3, float, m)  # centre-of-mass velocity
+        self.L = ti.Vector.field(3, float, m)  # angular momentum about the centre of mass
+        self.n_chips = 0
+
+    def reset(self) -> None:
+        self.n_chips = 0
+
+    # -- state ----------------------------------------------------------------------------------
+    @ti.func
+    def centre_and_inertia(self, c):
+        """Mass M, centre, corner offsets r_a and inertia tensor of chip c at the current x."""
+        T = self.body.tets[self.tet[c]]
+        M = 0.0
+        centre = vec3(0.0)
+        for a in ti.static(range(4)):
+            M += self.body.mass[T[a]]
+            centre += self.body.mass[T[a]] * self.body.x[T[a]]
+        centre /= M
+        r = ti.Matrix.zero(float, 4, 3)
+        inertia = mat3(0.0)
+        for a in ti.static(range(4)):
+            ra = self.body.x[T[a]] - centre
+            for k in ti.static(range(3)):
+                r[a, k] = ra[k]
+            inertia += self.body.mass[T[a]] * (ra.dot(ra) * ti.Matrix.identity(float, 3) - ra.outer_product(ra))
+        return M, centre, r, inertia
+
+    @ti.kernel
+    def start(self, lo: ti.i32, hi: ti.i32):
+        """Chips lo..hi-1 take their momentum from their nodes' velocities and leave the solve."""
+        for c in range(lo, hi):
+            T = self.body.tets[self.tet[c]]
+            M, centre, r, _ = self.centre_and_inertia(c)
+            p = vec3(0.0)
+            L = vec3(0.0)
+            for a in ti.static(range(4)):
+                mv = self.body.mass[T[a]] * self.body.v[T[a]]
+                p += mv
+                L += vec3(r[a, 0], r[a, 1], r[a, 2]).cross(mv)
+                self.body.bc[T[a]] = RIGID
+            self.v[c] = p / M
+            self.L[c] = L
+
+    def add(self, tets: np.ndarray) -> None:
+        """Make these loose tets rigid chips (their nodes must be theirs alone and free)."""
+        k = len(tets)
+        if k == 0:
+            return
+        lo = self.n_chips
+        buf = self.tet.to_numpy()
+        buf[lo:lo + k] = tets
+        self.tet.from_numpy(buf)
+        self.n_chips = lo + k
+        self.start(lo, lo + k)
+
+    # -- motion ---------------------------------------------------------------------------------
+    @ti.func
+    def omega(self, c, inertia):
+        return inertia.inverse() @ self.L[c]
+
+    @ti.func
+    def impulse_at(self, c, M, inertia, ra, friction, lam_n):
+        """Sequential impulse at a touching corner; returns the new accumulated normal impulse."""
+        Iinv = inertia.inverse()
+        u = self.v[c] + (Iinv @ self.L[c]).cross(ra)
+        n = vec3(0.0, 1.0, 0.0)
+        k_n = 1.0 / M + n.dot((Iinv @ ra.cross(n)).cross(ra))
+        new = ti.max(lam_n - u.dot(n) / k_n, 0.0)
+        J = (new - lam_n) * n
+        ut = vec3(u[0], 0.0, u[2])
+        speed = ut.norm()
+        if speed > 0 and new > 0:
+            t = ut / speed
+            k_t = 1.0 / M + t.dot((Iinv @ ra.cross(t)).cross(ra))
+            J -= ti.min(speed / k_t, friction * new) * t
+        self.v[c] += J / M
+        self.L[c] += ra.cross(J)
+        return new
+
+    @ti.kernel
+    def advance(self, n: ti.i32, dt: float, gx: float, gy: float, gz: float, ground: ti.i32, height: float,
+                friction: float):
+        """One explicit rigid step of chips 0..n-1, ground included; writes their nodes' x and v."""
+        for c in range(n):
+            T = self.body.tets[self.tet[c]]
+            M, centre, r, inertia = self.centre_and_inertia(c)
+            self.v[c] += dt * vec3(gx, gy, gz)
+            R = rotation(dt * self.omega(c, inertia))
+            centre += dt * self.v[c]
+            size = 0.0
+            lowest = centre[1]
+            for a in ti.static(range(4)):
+                ra = R @ vec3(r[a, 0], r[a, 1], r[a, 2])
+                for k in ti.static(range(3)):
+                    r[a, k] = ra[k]
+                size = ti.max(size, ra.norm())
+                lowest = ti.min(lowest, centre[1] + ra[1])
+            inertia = R @ inertia @ R.transpose()
+            if ground != 0 and lowest < height:
+                centre[1] += height - lowest  # the deepest corner back on the surface
+            if ground != 0 and lowest < height + CONTACT_BAND * size:
+                lam = ti.Vector([0.0, 0.0, 0.0, 0.0])
+                for _ in range(CONTACT_SWEEPS):
+                    for a in ti.static(range(4)):
+                        ra = vec3(r[a, 0], r[a, 1], r[a, 2])
+                        if centre[1] + ra[1] < height + CONTACT_BAND * size:
+                            lam[a] = self.impulse_at(c, M, inertia, ra, friction, lam[a])
+            w = self.omega(c, inertia)
+            for a in ti.static(range(4)):
+                ra = vec3(r[a, 0], r[a, 1], r[a, 2])
+                self.body.x[T[a]] = centre + ra
+                self.body.v[T[a]] = self.v[c] + w.cross(ra)
+
+    def step(self, dt: float, gravity, ground: bool, height: float, friction: float) -> None:
+        if self.n_chips == 0:
+            return
+        self.advance(self.n_chips, dt, gravity[0], gravity[1], gravity[2], int(ground), height, friction)
+
+
+def loose_chips(T: np.ndarray, bc: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """The candidate tets whose four nodes are free and used by no other tet."""
+    if candidates.size == 0:
+        return candidates
+    uses = np.bincount(T.ravel(), minlength=len(bc))
+    nodes = T[candidates]
+    alone = (uses[nodes] == 1).all(axis=1) & (bc[nodes] == FREE).all(axis=1)
+    return candidates[alone]

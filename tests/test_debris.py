@@ -1,0 +1,102 @@
+"""Rigid chips of debris (sim.debris): exact rigid motion, conserved momenta in flight, coming to
+rest on the ground without sinking or bouncing, and loose failed tets leaving the solve."""
+import numpy as np
+import pytest
+
+from sim.body import RIGID
+from sim.integrate import SolverSettings
+from sim.material import Material
+from sim.mesh import TetMesh
+from sim.world import World
+from simkit import world
+
+STONE = Material(E=1e8, nu=0.3, density=1e3, strength=1e9)
+CORNERS = np.array([[0.0, 0.0, 0.0], [0.03, 0.004, 0.0], [0.006, 0.02, 0.002], [0.004, 0.002, 0.025]])
+
+
+def _chip_world(height, ground, gravity):
+    mesh = TetMesh(CORNERS + [0.0, height, 0.0], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
+    settings = SolverSettings(gravity=gravity, ground=ground, friction=0.5)
+    return World(mesh, [STONE], [], settings)
+
+
+def _momenta(x, v, m):
+    c = m @ x / m.sum()
+    return m @ v, (m[:, None] * np.cross(x - c, v)).sum(axis=0)
+
+
+def _edge_lengths(x):
+    i, j = np.triu_indices(4, 1)
+    return np.linalg.norm(x[i] - x[j], axis=1)
+
+
+def test_a_chip_in_flight_moves_rigidly_and_keeps_its_momenta():
+    w = _chip_world(1.0, ground=False, gravity=(0.0, 0.0, 0.0))
+    try:
+        nodes = w.body.nodes_numpy()
+        x0, m = nodes["x"], nodes["mass"]
+        c0 = m @ x0 / m.sum()
+        v0 = [0.3, -0.1, 0.2] + np.cross([4.0, -7.0, 11.0], x0 - c0)  # tumbling: a general spin
+        w.body.set_velocities(v0)
+        p0, L0 = _momenta(x0, v0, m)
+        w.chips.add(np.array([0]))
+        assert (w.body.nodes_numpy()["bc"] == RIGID).all()
+        for _ in range(200):
+            w.chips.step(5e-3, (0.0, 0.0, 0.0), False, 0.0, 0.5)
+        nodes = w.body.nodes_numpy()
+        x, v = nodes["x"], nodes["v"]
+        p, L = _momenta(x, v, m)
+        assert np.allclose(_edge_lengths(x), _edge_lengths(x0), rtol=1e-12)  # exactly rigid
+        assert np.allclose(p, p0, rtol=1e-12) and np.allclose(L, L0, rtol=1e-10)
+        assert np.allclose(m @ x / m.sum(), c0 + 200 * 5e-3 * p0 / m.sum(), rtol=1e-12)
+        assert np.abs(x - x0).max() > 0.1  # it did move and turn
+    finally:
+        w.close()
+
+
+def test_a_dropped_chip_comes_to_rest_on_the_ground_without_sinking():
+    g = (0.0, -9.81, 0.0)
+    w = _chip_world(0.2, ground=True, gravity=g)
+    try:
+        w.body.set_velocities(np.tile([1.0, 0.0, 0.5], (4, 1)) + np.cross([0.0, 20.0, 5.0], CORNERS))
+        w.chips.add(np.array([0]))
+        x0 = w.body.nodes_numpy()["x"]
+        lowest, energy = [], []
+        m = w.body.nodes_numpy()["mass"]
+        for _ in range(400):  # 2 s: it falls 0.2 m in 0.2 s, then lands, slides and settles
+            w.chips.step(5e-3, g, True, 0.0, 0.5)
+            nodes = w.body.nodes_numpy()
+            lowest.append(nodes["x"][:, 1].min())
+            energy.append(0.5 * m @ (nodes["v"] ** 2).sum(axis=1) + 9.81 * m @ nodes["x"][:, 1])
+        x, v = nodes["x"], nodes["v"]
+        assert min(lowest) >= -1e-12  # never below the ground
+        assert np.allclose(_edge_lengths(x), _edge_lengths(x0), rtol=1e-12)
+        assert np.abs(v).max() < 1e-6  # at rest, with no bounce left
+        assert x[:, 1].min() == pytest.approx(0.0, abs=1e-9)
+        landed = int(np.argmax(np.array(lowest) < 1e-3))
+        assert max(energy[landed:]) <= energy[landed - 1]  # the ground never gives energy back
+        assert energy[-1] < 0.5 * energy[landed - 1]  # landing without bounce took most of it
+    finally:
+        w.close()
+
+
+def test_a_loose_failed_tet_leaves_the_solve_as_a_rigid_chip():
+    glassy = Material(E=1e6, nu=0.3, density=1e3, strength=1e9)
+    size = (0.3, 0.1, 0.1)
+    with world(size, material=glassy, fracture=True, gravity=(0.0, -9.81, 0.0)) as w:
+        m = w.body.n_tets
+        inner = np.flatnonzero((w.graph.face_tets[w.graph.tet_faces].min(axis=2) >= 0).all(axis=1))
+        t = int(inner[0])
+        f = np.ones(m)
+        f[t] = 0.04
+        w.body.set_degradation(f)
+        w.step()  # the failure pass after this step frees the tet and makes it a chip
+        T = w.body.tets_numpy()
+        bc = w.body.nodes_numpy()["bc"]
+        assert (bc[T[t]] == RIGID).all() and (bc == RIGID).sum() == 4
+        before = _edge_lengths(w.body.nodes_numpy()["x"][T[t]])
+        for _ in range(3):
+            w.step()
+        x = w.body.nodes_numpy()["x"]
+        assert np.allclose(_edge_lengths(x[T[t]]), before, rtol=1e-10)
+        assert x[T[t], 1].mean() < w.mesh.X[w.mesh.T[t], 1].mean() - 0.5 * 9.81 * 0.015**2  # it falls
