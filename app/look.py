@@ -6,7 +6,7 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from app.atomic import write_json
+from render.atomic import write_json
 from app.errors import UserError
 from render.camera import Camera, Light
 from render.style import Style

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from app import look
-from app.atomic import write_json
+from render.atomic import write_json
 from app.build import build_inputs
 from app.errors import RunFailed
 from app.export import fragment_frame

@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from app.atomic import write_json
+from render.atomic import write_json
 from render.errors import ImageFileError
 from render.imageio import read_png, write_png
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.atomic import write_bytes
+from render.atomic import write_bytes
 from render.errors import FrameFileError
 
 VERTEX_DTYPE = np.dtype(

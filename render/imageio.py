@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from app.atomic import write_bytes
+from render.atomic import write_bytes
 from render.errors import ImageFileError
 
 PNG_COMPRESSION = 3

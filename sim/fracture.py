@@ -22,7 +22,7 @@ import taichi as ti
 from sim import fem
 from sim.body import Body, fill_leading
 from sim.graph import LOCAL_EDGES, EdgeGraph
-from sim.reduce import BLOCK, block_bounds, n_blocks
+from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
 INTACT, BROKEN, JUST_BROKEN = 0, 1, 2
 
@@ -97,11 +97,7 @@ class EdgeFracture:
                     self.state[k] = JUST_BROKEN
                     count += 1
             self.partial[blk] = count
-        total = 0
-        ti.loop_config(serialize=True)
-        for blk in range(nb):
-            total += self.partial[blk]
-        return total
+        return serial_sum(self.partial, nb)
 
     @ti.kernel
     def degrade(self, m: ti.i32):
@@ -144,11 +140,7 @@ class EdgeFracture:
                     self.tet_failed[t] = 1
                     count += 1
             self.partial[blk] = count
-        total = 0
-        ti.loop_config(serialize=True)
-        for blk in range(nb):
-            total += self.partial[blk]
-        return total
+        return serial_sum(self.partial, nb)
 
     @ti.kernel
     def harden_debris(self, m: ti.i32):

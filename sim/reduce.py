@@ -19,8 +19,9 @@ def block_bounds(b, n):
 
 @ti.func
 def serial_sum(partial: ti.template(), nb):
-    """Sum partial[0:nb] in index order (serialised even when it lands at kernel top level)."""
-    s = 0.0
+    """Sum partial[0:nb] in index order (serialised even when it lands at kernel top level), in
+    the field's own type: counts in an integer field stay exact."""
+    s = ti.cast(0, partial.dtype)
     ti.loop_config(serialize=True)
     for b in range(nb):
         s += partial[b]

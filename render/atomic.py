@@ -1,4 +1,5 @@
-"""Write-then-rename, so an interrupted run never leaves a half-written output file."""
+"""Write-then-rename, so an interrupted run never leaves a half-written output file (frames,
+fragment files, summaries: render and app both write through it; render must not import app)."""
 from __future__ import annotations
 
 import json
