@@ -10,8 +10,9 @@ nodes become RIGID, a Dirichlet condition there) and moves as a rigid body:
 
     v += g dt;  omega = I^-1 L;  c += v dt;  r_a = exp(omega dt) r_a      (L conserved in flight)
 
-then the ground by sequential impulses at its corners: no restitution, Coulomb friction, the
-deepest corner lifted back to the surface. Each chip is one serial loop of its own, so the
+with the ground handled first, by speculative sequential impulses at the four corners (a corner
+may come down no faster than it reaches the surface within the step): no restitution, Coulomb
+friction, no energy put in by position corrections. Each chip is one serial loop of its own, so the
 result does not depend on the thread count."""
 import numpy as np
 import taichi as ti
@@ -21,7 +22,6 @@ from sim.body import FREE, RIGID, Body
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 CONTACT_SWEEPS = 32  # sequential-impulse passes over the four corners (a chip resting on a face needs ~16)
-CONTACT_BAND = 1e-3  # a corner within this share of the chip's size above the ground touches it
 
 
 @ti.func
@@ -103,23 +103,46 @@ class RigidChips:
         return inertia.inverse() @ self.L[c]
 
     @ti.func
-    def impulse_at(self, c, M, inertia, ra, friction, lam_n):
-        """Sequential impulse at a touching corner; returns the new accumulated normal impulse."""
-        Iinv = inertia.inverse()
+    def impulse_at(self, c, M, Iinv, ra, gap_rate, friction, lam_n, lam_t):
+        """Sequential impulse at one corner on its accumulated normal impulse lam_n >= 0 and
+        tangential impulse lam_t (|lam_t| <= friction lam_n: Coulomb). The normal condition is
+        speculative: the corner's downward speed may not exceed gap_rate = gap / dt, so it reaches
+        the ground by the end of the step at the most, and no impulse acts on a corner that
+        would not get there. Returns both impulses updated."""
         u = self.v[c] + (Iinv @ self.L[c]).cross(ra)
         n = vec3(0.0, 1.0, 0.0)
         k_n = 1.0 / M + n.dot((Iinv @ ra.cross(n)).cross(ra))
-        new = ti.max(lam_n - u.dot(n) / k_n, 0.0)
-        J = (new - lam_n) * n
+        new_n = ti.max(lam_n - (u.dot(n) + gap_rate) / k_n, 0.0)
         ut = vec3(u[0], 0.0, u[2])
         speed = ut.norm()
-        if speed > 0 and new > 0:
+        new_t = lam_t
+        if speed > 0:
             t = ut / speed
             k_t = 1.0 / M + t.dot((Iinv @ ra.cross(t)).cross(ra))
-            J -= ti.min(speed / k_t, friction * new) * t
+            new_t = lam_t - ut / k_t
+        limit = friction * new_n
+        if new_t.norm() > limit:
+            new_t *= limit / ti.max(new_t.norm(), 1e-300)
+        J = (new_n - lam_n) * n + (new_t - lam_t)
         self.v[c] += J / M
         self.L[c] += ra.cross(J)
-        return new
+        return new_n, new_t
+
+    @ti.func
+    def ground_impulses(self, c, M, centre, r, inertia, dt, height, friction):
+        """Contact impulses at the four corners before the move (speculative contact)."""
+        Iinv = inertia.inverse()
+        lam_n = ti.Vector([0.0, 0.0, 0.0, 0.0])
+        lam_t = ti.Matrix.zero(float, 4, 3)
+        for _ in range(CONTACT_SWEEPS):
+            for a in ti.static(range(4)):
+                ra = vec3(r[a, 0], r[a, 1], r[a, 2])
+                gap = ti.max(centre[1] + ra[1] - height, 0.0)
+                lt = vec3(lam_t[a, 0], lam_t[a, 1], lam_t[a, 2])
+                ln, lt2 = self.impulse_at(c, M, Iinv, ra, gap / dt, friction, lam_n[a], lt)
+                lam_n[a] = ln
+                for k in ti.static(range(3)):
+                    lam_t[a, k] = lt2[k]
 
     @ti.kernel
     def advance(self, n: ti.i32, dt: float, gx: float, gy: float, gz: float, ground: ti.i32, height: float,
@@ -129,27 +152,19 @@ class RigidChips:
             T = self.body.tets[self.tet[c]]
             M, centre, r, inertia = self.centre_and_inertia(c)
             self.v[c] += dt * vec3(gx, gy, gz)
+            if ground != 0:
+                self.ground_impulses(c, M, centre, r, inertia, dt, height, friction)
             R = rotation(dt * self.omega(c, inertia))
             centre += dt * self.v[c]
-            size = 0.0
             lowest = centre[1]
             for a in ti.static(range(4)):
                 ra = R @ vec3(r[a, 0], r[a, 1], r[a, 2])
                 for k in ti.static(range(3)):
                     r[a, k] = ra[k]
-                size = ti.max(size, ra.norm())
                 lowest = ti.min(lowest, centre[1] + ra[1])
-            inertia = R @ inertia @ R.transpose()
             if ground != 0 and lowest < height:
-                centre[1] += height - lowest  # the deepest corner back on the surface
-            if ground != 0 and lowest < height + CONTACT_BAND * size:
-                lam = ti.Vector([0.0, 0.0, 0.0, 0.0])
-                for _ in range(CONTACT_SWEEPS):
-                    for a in ti.static(range(4)):
-                        ra = vec3(r[a, 0], r[a, 1], r[a, 2])
-                        if centre[1] + ra[1] < height + CONTACT_BAND * size:
-                            lam[a] = self.impulse_at(c, M, inertia, ra, friction, lam[a])
-            w = self.omega(c, inertia)
+                centre[1] += height - lowest  # what the rotation's curvature leaves: O(|omega dt|^2 r)
+            w = self.omega(c, R @ inertia @ R.transpose())
             for a in ti.static(range(4)):
                 ra = vec3(r[a, 0], r[a, 1], r[a, 2])
                 self.body.x[T[a]] = centre + ra

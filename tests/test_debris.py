@@ -100,3 +100,25 @@ def test_a_loose_failed_tet_leaves_the_solve_as_a_rigid_chip():
         x = w.body.nodes_numpy()["x"]
         assert np.allclose(_edge_lengths(x[T[t]]), before, rtol=1e-10)
         assert x[T[t], 1].mean() < w.mesh.X[w.mesh.T[t], 1].mean() - 0.5 * 9.81 * 0.015**2  # it falls
+
+
+def test_a_chip_sliding_on_its_base_stops_where_coulomb_friction_says():
+    g, mu, v0 = 9.81, 0.5, 1.0
+    base = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.03], [0.03, 0.0, 0.0], [0.01, 0.02, 0.01]])  # positive volume
+    mesh = TetMesh(base, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
+    w = World(mesh, [STONE], [], SolverSettings(gravity=(0.0, -g, 0.0), friction=mu))
+    try:
+        w.body.set_velocities(np.tile([v0, 0.0, 0.0], (4, 1)))
+        w.chips.add(np.array([0]))
+        dt = 1e-3
+        for k in range(400):
+            w.chips.step(dt, (0.0, -g, 0.0), True, 0.0, mu)
+            if np.abs(w.body.nodes_numpy()["v"]).max() < 1e-9:
+                break
+        x = w.body.nodes_numpy()["x"]
+        slid = (x - base)[:, 0].mean()
+        assert k * dt == pytest.approx(v0 / (mu * g), rel=0.03)  # decelerates at mu g
+        assert slid == pytest.approx(v0**2 / (2 * mu * g), rel=0.03)
+        assert np.allclose(x[:, 1], base[:, 1], atol=1e-9) and np.allclose((x - base)[:, 2], 0.0, atol=1e-9)
+    finally:
+        w.close()
