@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import pool, topology
-from sim.debris import loose_chips
 from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
+from sim.debris import loose_chips
 from sim.graph import EdgeGraph
 from sim.integrate import SolverSettings
 from sim.material import Material, per_tet
@@ -135,7 +135,7 @@ class World:
         stats = self.solver.step(self.time, self.step_index)
         st = self.settings
         self.chips.step(st.dt, st.gravity, st.ground, st.ground_height, st.friction)
-        self.time += self.settings.dt
+        self.time += st.dt
         self.step_index += 1
         fs = self.fracture_settings
         if fs.enabled:
