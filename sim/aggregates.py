@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.graph import component_labels
+
 MODES = 6  # rigid-body modes per aggregate
 LOCAL_PAIRS = [(a, b) for a in range(4) for b in range(a, 4)]
 
@@ -31,25 +33,6 @@ def aggregate_grid(rest_free: np.ndarray, length_scale: float, target: int, min_
     edge = max(min_cells * length_scale, float(np.prod(extent) / max(target, 1)) ** (1.0 / 3.0))
     counts = np.maximum(1, np.rint(extent / edge)).astype(np.int64)
     return lo, extent / counts, counts
-
-
-def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Union-find over the undirected pairs (a_k, b_k): each item's label is the smallest index
-    in its connected set (roots hook to the smaller root until every pair agrees)."""
-    parent = np.arange(n, dtype=np.int64)
-    a = np.asarray(a, dtype=np.int64)
-    b = np.asarray(b, dtype=np.int64)
-    while True:
-        ra, rb = parent[a], parent[b]
-        differ = ra != rb
-        if not differ.any():
-            return parent
-        np.minimum.at(parent, np.maximum(ra, rb)[differ], np.minimum(ra, rb)[differ])
-        while True:
-            up = parent[parent]
-            if np.array_equal(up, parent):
-                break
-            parent = up
 
 
 def _tet_edges(T: np.ndarray):
@@ -69,12 +52,12 @@ def node_aggregates(rest: np.ndarray, T: np.ndarray, origin, cube, counts, stron
     n = len(rest)
     ijk = np.clip(np.floor((rest - origin) / cube).astype(np.int64), 0, counts - 1)
     cell = (ijk[:, 0] * counts[1] + ijk[:, 1]) * counts[2] + ijk[:, 2]
-    fragment = connected_labels(n, *_tet_edges(T))
+    fragment = component_labels(n, *_tet_edges(T))
     small = np.bincount(fragment, minlength=n)[fragment] <= small_fragment
     cell = np.where(small, -1 - fragment, cell)  # one "cube" per small fragment
     a, b = _tet_edges(T if strong is None else T[strong])
     inside = (cell[a] == cell[b]) & ~small[a]
-    labels = connected_labels(n, a[inside], b[inside])
+    labels = component_labels(n, a[inside], b[inside])
     return np.where(small, fragment, labels)
 
 
@@ -125,7 +108,7 @@ def coarse_layout(raw_labels: np.ndarray, T: np.ndarray, free: np.ndarray) -> Co
     n_agg = len(uniq)
     pairs = _tet_pairs(T, np.where(free, agg, -1), n_agg)
     off = pairs[pairs[:, 0] != pairs[:, 1]]
-    comp = connected_labels(n_agg, off[:, 0], off[:, 1])
+    comp = component_labels(n_agg, off[:, 0], off[:, 1])
     # renumber: components contiguous (ordered by their lowest aggregate), aggregates in order
     order = np.lexsort((np.arange(n_agg), comp))
     new_of = np.empty(n_agg, np.int64)

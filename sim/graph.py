@@ -45,6 +45,29 @@ def csr_from_pairs(rows: np.ndarray, items: np.ndarray, n_rows: int) -> CSR:
     return CSR(offsets, items[order].astype(np.int32))
 
 
+def component_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Connected components of the undirected graph on n items with edges (a_k, b_k): each item
+    gets its component's smallest index (hooking to the minimum neighbour label plus pointer
+    jumping). Used for fragments, corner groups at split vertices and preconditioner aggregates."""
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    label = np.arange(n, dtype=np.int64)
+    while True:
+        lo = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, lo)
+        np.minimum.at(new, b, lo)
+        np.minimum.at(new, label, new)  # hook roots to the smallest label seen by their members
+        while True:  # pointer jumping
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, label):
+            return label
+        label = new
+
+
 def _unique_rows(keys: np.ndarray):
     """Unique sorted rows of an int array, plus the inverse map."""
     uniq, inverse = np.unique(keys, axis=0, return_inverse=True)

@@ -592,11 +592,6 @@ class ImplicitEuler:
                 break
         return int(self.scalars[ITERS])
 
-    def solve_linear(self, n: int, rel_tol: float | None = None, refresh: bool = False) -> int:
-        """One Newton system H dx = -grad at the current x (tests and diagnostics)."""
-        self.prepare_solve(n, refresh or self._steps_since_refresh is None)
-        return self.run_pcg(n, self.settings.cg_tol if rel_tol is None else rel_tol)
-
     def forcing_term(self, k: int, rz0: float, rz0_prev: float, eta_prev: float) -> float:
         """Relative CG tolerance of Newton solve k (module docstring)."""
         s = self.settings

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.graph import OUTWARD_FACES, EdgeGraph
+from sim.graph import OUTWARD_FACES, EdgeGraph, component_labels
 
 
 @dataclass
@@ -107,27 +107,7 @@ def _corner_groups(corners: np.ndarray, links: CornerLinks, face_separated: np.n
     pos[corners] = np.arange(len(corners))
     src = np.repeat(np.arange(len(corners)), 3)[ok.reshape(-1)]
     dst = pos[nb[ok]]
-    return corners[_propagate_min(len(corners), src, dst)]
-
-
-def _propagate_min(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Connected components of an undirected graph: each vertex gets its component's smallest
-    index (hooking to the minimum neighbour label plus pointer jumping)."""
-    label = np.arange(n, dtype=np.int64)
-    while True:
-        lo = np.minimum(label[src], label[dst])
-        new = label.copy()
-        np.minimum.at(new, src, lo)
-        np.minimum.at(new, dst, lo)
-        np.minimum.at(new, label, new)  # hook roots to the smallest label seen by their members
-        while True:  # pointer jumping
-            jumped = new[new]
-            if np.array_equal(jumped, new):
-                break
-            new = jumped
-        if np.array_equal(new, label):
-            return label
-        label = new
+    return corners[component_labels(len(corners), src, dst)]
 
 
 def fragments(graph: EdgeGraph, face_separated: np.ndarray) -> np.ndarray:
@@ -135,7 +115,7 @@ def fragments(graph: EdgeGraph, face_separated: np.ndarray) -> np.ndarray:
     of their lowest tet."""
     glued = (graph.face_tets[:, 1] >= 0) & ~face_separated
     t0, t1 = graph.face_tets[glued, 0], graph.face_tets[glued, 1]
-    roots = _propagate_min(graph.n_tets, t0.astype(np.int64), t1.astype(np.int64))
+    roots = component_labels(graph.n_tets, t0, t1)
     _, ids = np.unique(roots, return_inverse=True)
     return ids.reshape(-1).astype(np.int32)
 

@@ -153,7 +153,8 @@ class World:
     def _make_chips_rigid(self):
         """Hardened loose tets (sim.fracture.harden_debris) become rigid chips (sim.debris)."""
         hardened = (self.fracture.tet_failed.to_numpy()[: self.body.n_tets] == 2) & (self.body.degradation_numpy() == 1.0)
-        new = loose_chips(self.body.tets_numpy(), self.body.nodes_numpy()["bc"], np.flatnonzero(hardened & ~self.is_chip))
+        bc = self.body.bc.to_numpy()[: self.body.n_nodes]
+        new = loose_chips(self.body.tets_numpy(), bc, np.flatnonzero(hardened & ~self.is_chip))
         if new.size:
             self.chips.add(new)
             self.is_chip[new] = True

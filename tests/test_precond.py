@@ -6,7 +6,8 @@ bit-identical run to run, and the inexact Newton solve lands where a tight solve
 import numpy as np
 import pytest
 
-from sim.aggregates import aggregate_grid, coarse_layout, connected_labels, node_aggregates
+from sim.aggregates import aggregate_grid, coarse_layout, node_aggregates
+from sim.graph import component_labels
 from sim.body import FREE
 from sim.integrate import TIME, SolverSettings
 from sim.material import Material
@@ -147,7 +148,7 @@ def test_aggregates_never_span_separate_pieces():
     assert np.array_equal(whole, [0, 0, 0, 0, 4, 4, 4, 4, 0])
     layout = coarse_layout(labels, T, np.ones(len(X), dtype=bool))
     assert len(np.unique(layout.comp_first)) == 2  # two coarse components, inverted separately
-    assert np.array_equal(connected_labels(4, np.array([0, 2]), np.array([1, 3])), [0, 0, 2, 2])
+    assert np.array_equal(component_labels(4, np.array([0, 2]), np.array([1, 3])), [0, 0, 2, 2])
 
 
 def test_aggregate_grid_targets_a_count_but_keeps_a_minimum_size():
@@ -175,7 +176,7 @@ def test_aggregates_follow_node_splitting():
         lay = w.solver.pre.layout
         assert len(lay.node_aggregate) == w.n_nodes
         T = w.body.tets_numpy()
-        pieces = connected_labels(w.n_nodes, np.repeat(T[:, 0], 3), T[:, 1:].reshape(-1))
+        pieces = component_labels(w.n_nodes, np.repeat(T[:, 0], 3), T[:, 1:].reshape(-1))
         for G in range(lay.n_aggregates):  # an aggregate lies inside one connected piece
             assert len(np.unique(pieces[lay.node_aggregate == G])) == 1
 
