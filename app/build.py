@@ -7,7 +7,7 @@ import numpy as np
 
 from app.errors import UserError
 from sim.errors import MeshError
-from sim.integrate import SolverSettings
+from sim.solver import SolverSettings
 from sim.material import Material
 from sim.mesh import TetMesh, box_bcc, load_tet_mesh, merge
 from sim.world import Constraint, FractureSettings

@@ -1,6 +1,6 @@
 """Device state of a tet body: nodes (positions, velocities, lumped masses, boundary conditions),
-tets (current vertex ids, rest shape, Lame parameters, degradation) and the node->tet CSR used to
-gather per-tet vectors into nodes.
+tets (current vertex ids, elastic rest shape, degradation) and the node->tet CSR used to gather
+per-tet vectors into nodes. Material parameters belong to the energy terms (sim.energies).
 
 Capacities are preallocated: nodes for node splitting (at most 4 nodes per tet), tets and CSR
 entries for the largest mesh the buffers will hold. The active counts are runtime values, so one
@@ -35,14 +35,12 @@ class Body:
         self.tets = ti.Vector.field(4, ti.i32, m)
         self.Binv = ti.Matrix.field(3, 3, float, m)  # Dm^-1
         self.rest_volume = ti.field(float, m)
-        self.mu = ti.field(float, m)
-        self.lam = ti.field(float, m)
-        self.degradation = ti.field(float, m)  # f_e of seed 000 eq. 18, in [0, 1]
+        self.degradation = ti.field(float, m)  # f_e of Mandal et al. 2022 suppl. eq. 18, in [0, 1]
         self.node_offsets = ti.field(ti.i32, nc + 1)
         self.node_slots = ti.field(ti.i32, 4 * m)  # slot = tet * 4 + local vertex
 
     # -- host <-> device ----------------------------------------------------------------------
-    def upload_mesh(self, X: np.ndarray, T: np.ndarray, mu: np.ndarray, lam: np.ndarray, density: np.ndarray):
+    def upload_mesh(self, X: np.ndarray, T: np.ndarray, density: np.ndarray):
         """Rest state of a fresh mesh: positions = rest, zero velocity, lumped masses rho V / 4."""
         n = len(X)
         if n > self.node_capacity or len(T) > self.tet_capacity:
@@ -59,8 +57,6 @@ class Body:
         self._set_nodes(self.v, np.zeros_like(X))
         self._set_tets(self.Binv, np.linalg.inv(Dm))
         self._set_tets(self.rest_volume, vol)
-        self._set_tets(self.mu, mu)
-        self._set_tets(self.lam, lam)
         self._set_tets(self.degradation, np.ones(len(T)))
         self.set_topology(T, n)
         self.set_masses(lumped_masses(T, vol * np.asarray(density), n))

@@ -1,32 +1,32 @@
-"""Element math for linear tets: deformation gradient, the stable neo-Hookean energy, its PK1 and
-Cauchy stress, and its PSD-projected Hessian in the principal frame.
-
-Energy (Smith et al. 2018 in the form of Kim & Eberle 2022, "Dynamic Deformables" eq. 7.x):
-    Psi(F) = mu/2 (I_C - 3) - mu (J - 1) + lam_s/2 (J - 1)^2,   lam_s = lam + mu
-lam_s = lam + mu makes the linearisation at F = I equal to linear elasticity with Lame (mu, lam).
-It has no log, so inverted tets (J < 0) have finite energy and a restoring force.
-
-Hessian: for an isotropic energy in the rotation-variant SVD F = U diag(s) V^T (U, V rotations,
-s_2 may be negative), dP = U dP^ V^T with dF^ = U^T dF V, where the diagonal of dF^ is acted on by
-the 3x3 "scaling" block A = d2psi/ds2 and each off-diagonal pair (dF^_ij, dF^_ji) by a 2x2 block
-with eigenvalues mu - s_k * g (mode (1,1)/sqrt2) and mu + s_k * g (mode (1,-1)/sqrt2), where
-g = lam_s (J - 1) - mu and k is the third index. Projection clamps the 9 eigenvalues at zero."""
+"""Element math for linear tets shared by every energy term: deformation gradient, cofactor,
+Cauchy stress from PK1, symmetric 3x3 eigenvalues and PSD projection, shape gradients. The
+constitutive laws themselves are energy terms (sim.energies)."""
 import taichi as ti
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
-# (i, j, k) for the three off-diagonal pairs; k is the index not in the pair
-PAIRS = ((0, 1, 2), (0, 2, 1), (1, 2, 0))
+
+@ti.func
+def edge_matrix(x0, x1, x2, x3):
+    """Ds = [x1-x0, x2-x0, x3-x0] (also of vertex displacements: dDs)."""
+    return mat3([[x1[0] - x0[0], x2[0] - x0[0], x3[0] - x0[0]],
+                 [x1[1] - x0[1], x2[1] - x0[1], x3[1] - x0[1]],
+                 [x1[2] - x0[2], x2[2] - x0[2], x3[2] - x0[2]]])
 
 
 @ti.func
 def deformation_gradient(x0, x1, x2, x3, Binv):
-    """F = Ds Dm^-1 with Ds = [x1-x0, x2-x0, x3-x0] (Binv = Dm^-1 of the rest tet)."""
-    Ds = mat3([[x1[0] - x0[0], x2[0] - x0[0], x3[0] - x0[0]],
-               [x1[1] - x0[1], x2[1] - x0[1], x3[1] - x0[1]],
-               [x1[2] - x0[2], x2[2] - x0[2], x3[2] - x0[2]]])
-    return Ds @ Binv
+    """F = Ds Dm^-1 (Binv = Dm^-1 of the rest tet, or of its plastic rest shape)."""
+    return edge_matrix(x0, x1, x2, x3) @ Binv
+
+
+@ti.func
+def vertex_forces(f):
+    """The four vertex vectors of a tet from the columns (vertices 1..3) of f; vertex 0 gets
+    minus their sum (translation invariance)."""
+    f1, f2, f3 = vec3(f[0, 0], f[1, 0], f[2, 0]), vec3(f[0, 1], f[1, 1], f[2, 1]), vec3(f[0, 2], f[1, 2], f[2, 2])
+    return -(f1 + f2 + f3), f1, f2, f3
 
 
 @ti.func
@@ -38,19 +38,6 @@ def cofactor(F):
     return mat3([[c0[0], c1[0], c2[0]], [c0[1], c1[1], c2[1]], [c0[2], c1[2], c2[2]]])
 
 
-@ti.func
-def snh_energy(F, mu, lam):
-    """Stable neo-Hookean energy density (module docstring)."""
-    J = F.determinant()
-    lam_s = lam + mu
-    return 0.5 * mu * ((F * F).sum() - 3.0) - mu * (J - 1.0) + 0.5 * lam_s * (J - 1.0) ** 2
-
-
-@ti.func
-def snh_pk1(F, mu, lam):
-    """P = dPsi/dF = mu F + (lam_s (J - 1) - mu) cof(F)."""
-    J = F.determinant()
-    return mu * F + ((lam + mu) * (J - 1.0) - mu) * cofactor(F)
 
 
 @ti.func
@@ -123,56 +110,7 @@ def sym3_project_psd(A):
     return out
 
 
-@ti.func
-def snh_hessian_frame(F, mu, lam, project):
-    """Principal-frame Hessian of the stable neo-Hookean energy: returns U, V, the 3x3 scaling
-    block A and, per pair (PAIRS order), the 2x2 block [[a, b], [b, a]] as vectors pa, pb.
-    `project` (runtime) clamps its eigenvalues at zero (projected Newton)."""
-    U, S, V = ti.svd(F)
-    s = vec3(S[0, 0], S[1, 1], S[2, 2])
-    J = s[0] * s[1] * s[2]
-    lam_s = lam + mu
-    g = lam_s * (J - 1.0) - mu
-    dJ = vec3(s[1] * s[2], s[0] * s[2], s[0] * s[1])
-    A = mu * ti.Matrix.identity(float, 3) + lam_s * dJ.outer_product(dJ)
-    pa = vec3(0.0)
-    pb = vec3(0.0)
-    for p in ti.static(range(3)):
-        i, j, k = PAIRS[p]
-        A[i, j] += g * s[k]
-        A[j, i] += g * s[k]
-        l_flip = mu - g * s[k]  # eigenvalue of mode (1, 1)/sqrt2
-        l_twist = mu + g * s[k]  # eigenvalue of mode (1, -1)/sqrt2
-        if project:
-            l_flip = ti.max(l_flip, 0.0)
-            l_twist = ti.max(l_twist, 0.0)
-        pa[p] = 0.5 * (l_flip + l_twist)
-        pb[p] = 0.5 * (l_flip - l_twist)
-    if project:
-        A = sym3_project_psd(A)
-    return U, V, A, pa, pb
 
-
-@ti.func
-def apply_hessian_frame(U, V, A, pa, pb, dF):
-    """dP = H : dF for the Hessian returned by snh_hessian_frame."""
-    return U @ apply_hessian_principal(A, pa, pb, U.transpose() @ dF @ V) @ V.transpose()
-
-
-@ti.func
-def apply_hessian_principal(A, pa, pb, dFh):
-    """dP^ = H^ : dF^ in the principal frame (dF^ = U^T dF V, dP = U dP^ V^T)."""
-    d = A @ vec3(dFh[0, 0], dFh[1, 1], dFh[2, 2])
-    dPh = mat3(0.0)
-    for i in ti.static(range(3)):
-        dPh[i, i] = d[i]
-    for p in ti.static(range(3)):
-        i, j, _k = PAIRS[p]
-        x = dFh[i, j]
-        y = dFh[j, i]
-        dPh[i, j] = pa[p] * x + pb[p] * y
-        dPh[j, i] = pb[p] * x + pa[p] * y
-    return dPh
 
 
 @ti.func

@@ -4,7 +4,7 @@
   the current unit direction of edge k in that tet; an edge's stress is the maximum over its
   incident tets (gathered over the edge->tet-slot CSR).
 - An intact edge breaks, permanently, when sigma_k > s_k (its strength).
-- Degradation (seed 000 eq. 18): f_e = sum_intact |sigma_k| / sum_all |sigma_k| over the tet's six
+- Degradation (Mandal et al. 2022 suppl. eq. 18): f_e = sum_intact |sigma_k| / sum_all |sigma_k| over the tet's six
   edges, evaluated when one of its edges breaks and never allowed to grow back; held fixed within
   a Newton solve, so forces stay conservative.
 - A tet fails when its degradation falls to `fail_below`, or when, already damaged, it is
@@ -29,9 +29,10 @@ INTACT, BROKEN, JUST_BROKEN = 0, 1, 2
 
 @ti.data_oriented
 class EdgeFracture:
-    def __init__(self, body: Body, edge_capacity: int):
+    def __init__(self, body: Body, law, edge_capacity: int):
         k, m = int(edge_capacity), body.tet_capacity
         self.body = body
+        self.law = law  # the tet law (sim.energies.law) whose stress loads the edges
         self.edge_capacity = k
         self.n_edges = 0
         self.strength = ti.field(float, k)
@@ -67,7 +68,7 @@ class EdgeFracture:
             T = self.body.tets[t]
             x = ti.static(self.body.x)
             F = fem.deformation_gradient(x[T[0]], x[T[1]], x[T[2]], x[T[3]], self.body.Binv[t])
-            sigma = fem.cauchy_stress(F, fem.snh_pk1(F, self.body.mu[t], self.body.lam[t]))
+            sigma = fem.cauchy_stress(F, self.law.pk1(t, F))
             _lo, _mid, hi = fem.sym3_eigenvalues(F.transpose() @ F)
             self.tet_stretch[t] = ti.sqrt(ti.max(hi, 0.0))
             for e in ti.static(range(6)):
@@ -101,7 +102,7 @@ class EdgeFracture:
 
     @ti.kernel
     def degrade(self, m: ti.i32):
-        """Seed 000 eq. 18 for every tet that has a just-broken edge (monotone: min with old f)."""
+        """Mandal et al. 2022 suppl. eq. 18 for every tet that has a just-broken edge (monotone: min with old f)."""
         for t in range(m):
             if self.tet_failed[t] != 0:
                 continue

@@ -1,4 +1,5 @@
-"""Material parameters of the tet model (isotropic for now) and their per-tet arrays."""
+"""Material parameters of the tet model and their per-tet arrays. A material picks its energy
+terms (sim.energies.law) from its parameters once, when the body is built."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,12 +24,23 @@ class Material:
     def lame(self) -> tuple[float, float]:
         return lame(self.E, self.nu)
 
+    @property
+    def terms(self) -> tuple[str, ...]:
+        """The tet energy terms of this material (sim.energies.law registry names)."""
+        return ("stable_neohookean",)
+
 
 def lame(E: float, nu: float) -> tuple[float, float]:
     """(mu, lambda) from Young's modulus and Poisson ratio."""
     mu = E / (2.0 * (1.0 + nu))
     lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
     return mu, lam
+
+
+def law_terms(materials: list[Material]) -> tuple[str, ...]:
+    """The union of the materials' terms: one compiled law serves every tet of the body (a tet of
+    a material without a term has that term's parameters at zero)."""
+    return tuple(dict.fromkeys(name for m in materials for name in m.terms))
 
 
 def per_tet(materials: list[Material], tet_material: np.ndarray) -> dict[str, np.ndarray]:

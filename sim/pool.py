@@ -1,7 +1,8 @@
 """Reusable device buffers. Kernels of a @ti.data_oriented object are compiled for that object's
 fields, so every new World would recompile them (seconds each on the CPU). Worlds instead lease a
-bundle of buffers big enough for their mesh; a bundle whose World is gone is reused, so a process
-that builds many small worlds (a test session, a parameter sweep) compiles each kernel once.
+bundle of buffers big enough for their mesh and built for their tet law (the set of tet energy
+terms compiled into the kernels); a bundle whose World is gone is reused, so a process that builds
+many small worlds (a test session, a parameter sweep) compiles each kernel once per law.
 Capacities are rounded up to powers of two to make reuse likely."""
 from __future__ import annotations
 
@@ -10,21 +11,23 @@ from dataclasses import dataclass
 
 from sim.body import Body
 from sim.debris import RigidChips
+from sim.energies.law import TetLaw, canonical
 from sim.fracture import EdgeFracture
-from sim.integrate import ImplicitEuler
+from sim.solver import ImplicitEuler
 
 
 @dataclass
 class DeviceBundle:
     body: Body
+    law: TetLaw
     solver: ImplicitEuler
     fracture: EdgeFracture
     chips: RigidChips
     edge_capacity: int
     owner: weakref.ref | None = None
 
-    def fits(self, n_tets: int, n_edges: int) -> bool:
-        return n_tets <= self.body.tet_capacity and n_edges <= self.edge_capacity
+    def fits(self, n_tets: int, n_edges: int, law: tuple[str, ...]) -> bool:
+        return n_tets <= self.body.tet_capacity and n_edges <= self.edge_capacity and self.law.names == law
 
     def free(self) -> bool:
         return self.owner is None or self.owner() is None
@@ -37,16 +40,20 @@ def _round_up(n: int, floor: int = 256) -> int:
     return max(floor, 1 << (max(int(n), 1) - 1).bit_length())
 
 
-def lease(owner, n_tets: int, n_edges: int) -> DeviceBundle:
+def lease(owner, n_tets: int, n_edges: int, law_terms) -> DeviceBundle:
     """A free bundle that holds n_tets tets (and their up-to-4 n_tets split nodes) and n_edges
-    edges, allocating one if none fits. It stays leased while `owner` is alive."""
+    edges with the tet law of `law_terms`, allocating one if none fits. It stays leased while
+    `owner` is alive."""
+    law_terms = canonical(law_terms)
     for bundle in _bundles:
-        if bundle.free() and bundle.fits(n_tets, n_edges):
+        if bundle.free() and bundle.fits(n_tets, n_edges, law_terms):
             bundle.owner = weakref.ref(owner)
             return bundle
     m = _round_up(n_tets)
     k = _round_up(n_edges)
     body = Body(m, 4 * m)
-    bundle = DeviceBundle(body, ImplicitEuler(body), EdgeFracture(body, k), RigidChips(body), k, weakref.ref(owner))
+    law = TetLaw(body, law_terms)
+    bundle = DeviceBundle(body, law, ImplicitEuler(body, law), EdgeFracture(body, law, k), RigidChips(body), k,
+                          weakref.ref(owner))
     _bundles.append(bundle)
     return bundle

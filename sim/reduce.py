@@ -35,3 +35,13 @@ def serial_max(partial: ti.template(), nb):
     for b in range(nb):
         s = ti.max(s, partial[b])
     return s
+
+
+@ti.func
+def serial_min(partial: ti.template(), nb, start):
+    """min(start, partial[0:nb])."""
+    s = start
+    ti.loop_config(serialize=True)
+    for b in range(nb):
+        s = ti.min(s, partial[b])
+    return s

@@ -13,8 +13,8 @@ from sim import pool, topology
 from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
 from sim.debris import loose_chips
 from sim.graph import EdgeGraph
-from sim.integrate import SolverSettings
-from sim.material import Material, per_tet
+from sim.material import Material, law_terms, per_tet
+from sim.solver import SolverSettings
 from sim.mesh import TetMesh
 from sim.random_field import weibull_field
 
@@ -98,9 +98,10 @@ class World:
         self.fracture_settings = fracture
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
         arrays = per_tet(materials, mesh.tet_material)
-        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges)
+        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials))
         self.body = self.device.body
-        self.body.upload_mesh(mesh.X, mesh.T, arrays["mu"], arrays["lam"], arrays["density"])
+        self.body.upload_mesh(mesh.X, mesh.T, arrays["density"])
+        self.device.law.load(arrays)
         self.tet_mass = arrays["density"] * mesh.volumes()
         kind, vel, until = constrained_nodes(mesh.X, constraints)
         self.body.set_bc(kind, vel, until)

@@ -3,7 +3,7 @@ import contextlib
 
 import numpy as np
 
-from sim.integrate import SolverSettings
+from sim.solver import SolverSettings
 from sim.material import Material
 from sim.mesh import box_bcc
 from sim.world import Constraint, FractureSettings, World

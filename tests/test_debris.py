@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sim.body import RIGID
-from sim.integrate import SolverSettings
+from sim.solver import SolverSettings
 from sim.material import Material
 from sim.mesh import TetMesh
 from sim.world import World

@@ -4,6 +4,7 @@ import numpy as np
 import taichi as ti
 
 from sim import edge_view, fem
+from sim.energies import neohookean as snh
 from sim.material import lame
 
 vec3, mat3 = ti.math.vec3, ti.math.mat3
@@ -34,7 +35,7 @@ def _tet_forces(X: ti.types.ndarray(dtype=vec3, ndim=2), x: ti.types.ndarray(dty
         Dm = fem.deformation_gradient(X[t, 0], X[t, 1], X[t, 2], X[t, 3], ti.Matrix.identity(float, 3))
         Binv = Dm.inverse()
         F = fem.deformation_gradient(x[t, 0], x[t, 1], x[t, 2], x[t, 3], Binv)
-        P = fem.snh_pk1(F, mu, lam)
+        P = snh.snh_pk1(F, mu, lam)
         P_out[t] = P
         vol = Dm.determinant() / 6.0
         b = fem.shape_gradients(Binv)

@@ -5,6 +5,7 @@ import pytest
 import taichi as ti
 
 from sim import fem
+from sim.energies import neohookean as snh
 from sim.material import lame
 
 MU, LAM = lame(1e6, 0.45)
@@ -15,16 +16,16 @@ mat3 = ti.math.mat3
 def _energy_and_stress(F: ti.types.ndarray(dtype=mat3, ndim=1), psi: ti.types.ndarray(ndim=1),
                        P: ti.types.ndarray(dtype=mat3, ndim=1), mu: float, lam: float):
     for i in F:
-        psi[i] = fem.snh_energy(F[i], mu, lam)
-        P[i] = fem.snh_pk1(F[i], mu, lam)
+        psi[i] = snh.snh_energy(F[i], mu, lam)
+        P[i] = snh.snh_pk1(F[i], mu, lam)
 
 
 @ti.kernel
 def _hessian_apply(F: ti.types.ndarray(dtype=mat3, ndim=1), dF: ti.types.ndarray(dtype=mat3, ndim=1),
                    dP: ti.types.ndarray(dtype=mat3, ndim=1), mu: float, lam: float, project: ti.i32):
     for i in F:
-        U, V, A, pa, pb = fem.snh_hessian_frame(F[i], mu, lam, project != 0)
-        dP[i] = fem.apply_hessian_frame(U, V, A, pa, pb, dF[i])
+        U, V, A, pa, pb = snh.snh_hessian_frame(F[i], mu, lam, project != 0)
+        dP[i] = snh.apply_hessian_frame(U, V, A, pa, pb, dF[i])
 
 
 @ti.kernel

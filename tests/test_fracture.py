@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sim import topology
-from sim.integrate import SolverSettings
+from sim.solver import SolverSettings
 from sim.material import Material
 from sim.mesh import validate_tets
 from sim.world import FractureSettings, World

@@ -6,10 +6,10 @@ bit-identical run to run, and the inexact Newton solve lands where a tight solve
 import numpy as np
 import pytest
 
-from sim.aggregates import aggregate_grid, coarse_layout, node_aggregates
-from sim.graph import component_labels
 from sim.body import FREE
-from sim.integrate import TIME, SolverSettings
+from sim.graph import component_labels
+from sim.solver import SolverSettings
+from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
 from sim.material import Material
 from sim.mesh import TetMesh, box_bcc, merge
 from sim.world import Constraint, FractureSettings, World
@@ -22,15 +22,14 @@ def _first_newton_system(w, seed=0, scale=0.02):
     """Predict, perturb the free nodes, assemble and refresh the coarse matrix (f64 session)."""
     s = w.solver
     n = w.n_nodes
-    s.params[TIME] = 0.0
-    s.predict(n)
+    s.begin_step(0.0)
     nodes = w.body.nodes_numpy()
     free = nodes["bc"] == FREE
     rng = np.random.default_rng(seed)
     x = nodes["x"] + np.where(free[:, None], scale * w.mean_edge_length * rng.normal(size=(n, 3)), 0.0)
     w.body.set_positions(x)
-    s.rebuild_layout()
-    s.prepare_solve(n, refresh=True)
+    s.coarse.rebuild()
+    s.prepare_solve(refresh=True)
     return free
 
 
@@ -41,26 +40,15 @@ def _random_free(w, free, rng):
 
 
 def _hessian(w, v):
-    s = w.solver
-    s._set_vector(s.p, v)
-    s.apply_hessian(w.n_nodes, w.body.n_tets, s.p, s.Ap)
-    return s.vector_to_numpy(s.Ap)
+    return w.solver.hessian_product(v)
 
 
 def _precondition(w, r, smooth=1.0):
-    s = w.solver
-    s._set_vector(s.r, r)
-    s.apply_preconditioner(smooth)
-    return s.vector_to_numpy(s.z)
+    return w.solver.precondition(r, smooth)
 
 
 def _prolong(w, y):
-    s = w.solver
-    buf = np.zeros(s.pre.coarse_y.shape[0])
-    buf[: len(y)] = y
-    s.pre.coarse_y.from_numpy(buf)
-    s.prolong(s.pre.layout.n_aggregates)
-    return s.vector_to_numpy(s.z)
+    return w.solver.prolong(y)
 
 
 def _two_fragments_world():
@@ -78,7 +66,7 @@ def test_block_jacobi_blocks_are_the_diagonal_blocks_of_the_hessian():
     with world(size, constraints=[fixed_end(size)]) as w:
         free = _first_newton_system(w, scale=0.05)
         n = w.n_nodes
-        Pinv = w.solver.Pinv.to_numpy()[:n]
+        Pinv = w.solver.system.block_inv.to_numpy()[:n]
         worst = 0.0
         for i in np.flatnonzero(free)[::4]:
             block = np.stack([_hessian(w, np.eye(3 * n)[3 * i + c].reshape(n, 3))[i] for c in range(3)], axis=1)

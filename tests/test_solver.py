@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from sim.body import FREE
-from sim.integrate import PROJECT
 from sim.graph import LOCAL_EDGES
 from sim.material import Material
 from simkit import RUBBER, fixed_end, snh_cauchy, world
@@ -18,10 +17,7 @@ def _free_direction(w, seed):
 
 
 def _deform(w, seed, scale):
-    n = w.n_nodes
-    s = w.solver
-    s.params[8] = 0.0
-    s.predict(n)  # sets x~ (gravity included) and moves the free nodes there
+    w.solver.begin_step(0.0)  # sets x~ (gravity included) and moves the free nodes there
     x = w.body.nodes_numpy()["x"] + scale * w.mean_edge_length * _free_direction(w, seed)
     w.body.set_positions(x)
     return x
@@ -29,10 +25,7 @@ def _deform(w, seed, scale):
 
 def _energy_grad(w, x):
     w.body.set_positions(x)
-    n, m = w.n_nodes, w.body.n_tets
-    e = w.solver.energy(n, m)
-    w.solver.assemble(n, m)
-    return e, w.solver.vector_to_numpy(w.solver.grad)
+    return w.solver.energy(), w.solver.gradient()
 
 
 def test_gradient_of_incremental_potential_with_gravity_and_ground():
@@ -54,15 +47,13 @@ def test_hessian_product_is_the_gradient_derivative():
     size = (0.4, 0.1, 0.1)
     with world(size, constraints=[fixed_end(size)]) as w:
         x = _deform(w, 3, 0.02)
-        w.solver.params[PROJECT] = 0.0  # the exact Hessian (projection clamps near-zero twist modes)
+        w.solver.exact_hessian()  # (projection clamps near-zero twist modes)
         d = _free_direction(w, 4)
         h = 1e-6
         _, g_p = _energy_grad(w, x + h * d)
         _, g_m = _energy_grad(w, x - h * d)
         _, _ = _energy_grad(w, x)  # assemble at x: Hessian frame data for the product
-        w.solver._set_vector(w.solver.p, d)
-        w.solver.apply_hessian(w.n_nodes, w.body.n_tets, w.solver.p, w.solver.Ap)
-        Hd = w.solver.vector_to_numpy(w.solver.Ap)
+        Hd = w.solver.hessian_product(d)
         fd = (g_p - g_m) / (2 * h)
         assert np.abs(Hd - fd).max() < 1e-6 * np.abs(fd).max()
 
@@ -109,7 +100,7 @@ def test_stiff_cantilever_is_stable_at_dt_5ms():
             nodes = w.body.nodes_numpy()
             kinetic = 0.5 * np.sum(mass * np.sum(nodes["v"] ** 2, axis=1))
             potential = np.sum(mass * 9.81 * (nodes["x"][:, 1] - y0))
-            energies.append(kinetic + potential + w.solver.elastic_energy(w.body.n_tets))
+            energies.append(kinetic + potential + w.solver.elastic_energy())
         nodes = w.body.nodes_numpy()
         assert np.all(np.isfinite(nodes["x"]))
         assert np.abs(nodes["v"]).max() < 1e-2
@@ -149,17 +140,15 @@ def test_blow_up_stops_with_the_step_and_time():
 
 
 def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
-    from sim.integrate import LINE_SEARCH_STUCK
+    from sim.solver.line_search import STUCK
 
     size = (0.4, 0.1, 0.1)
     with world(size, constraints=[fixed_end(size)]) as w:
         x = _deform(w, 5, 0.02)
-        n, m = w.n_nodes, w.body.n_tets
         e0, g = _energy_grad(w, x)
-        w.solver._set_vector(w.solver.dx, g / np.abs(g).max() * 0.05 * w.mean_edge_length)  # +gradient
-        assert w.solver.line_search(n, tol=0.0) == LINE_SEARCH_STUCK
+        step = g / np.abs(g).max() * 0.05 * w.mean_edge_length
+        assert w.solver.line_search_along(step) == STUCK  # uphill
         assert np.array_equal(w.body.nodes_numpy()["x"], x.astype(w.body.nodes_numpy()["x"].dtype))
-        assert w.solver.energy(n, m) == e0
-        w.solver._set_vector(w.solver.dx, -g / np.abs(g).max() * 0.05 * w.mean_edge_length)
-        assert w.solver.line_search(n, tol=0.0) > 0  # downhill is accepted
-        assert w.solver.energy(n, m) < e0
+        assert w.solver.energy() == e0
+        assert w.solver.line_search_along(-step) > 0  # downhill is accepted
+        assert w.solver.energy() < e0

@@ -49,20 +49,18 @@ def slab_spec(target_tets: int):
 
 def ms_per_cg_iteration(world) -> float:
     """Warm PCG iterations on the current state's first Newton system (all kept active)."""
-    from sim.integrate import PAP, RZ, TARGET
-
     s = world.solver
     n, m = world.n_nodes, world.body.n_tets
-    s.prepare_solve(n, refresh=True)
+    s.prepare_solve(refresh=True)
     n_agg = s.pre.layout.n_aggregates
+    pcg = s.pcg
     best = float("inf")
     for _ in range(5):
         start = time.perf_counter()
         for _ in range(10):
-            s.scalars[TARGET] = -1.0
-            s.scalars[PAP] = 1.0
-            s.cg_iteration(n, m, n_agg, 0)
-        _ = s.scalars[RZ]  # wait for the device
+            pcg.keep_iterating()
+            pcg.iteration(n, m, n_agg, 0)
+        _ = pcg.rz[None]  # wait for the device
         best = min(best, (time.perf_counter() - start) / 10)
     return 1e3 * best
 

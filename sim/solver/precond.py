@@ -1,5 +1,5 @@
 """Device side of the two-level preconditioner for the Newton-PCG solve (layout and inverse in
-sim.aggregates):
+sim.solver.aggregates, host policy in sim.solver.coarse):
 
     M^-1 r = D^-1 r + P A_c^-1 P^T r,   D = 3x3 diagonal blocks of H,   A_c = P^T H P
 
@@ -10,7 +10,8 @@ stiff body (bending of a thin slab, rigid motion of a loose fragment); the coars
 them exactly.
 
 A_c is assembled on the device per coarse block (G, H) by gathering over the tets that hold
-free nodes of both (fixed order, no atomics) and inverted per coarse component on the host; it
+free nodes of both (fixed order, no atomics), through the incremental potential's products only
+(sim.solver.system: any set of energy terms), and inverted per coarse component on the host; it
 is lagged (refreshed when the solver asks, e.g. once per step) since a preconditioner only has to
 stay fixed within one CG solve. All per-iteration work is ti.funcs fused into the solver's
 kernels: restriction P^T r and prolongation P y loop over each aggregate's node list."""
@@ -18,8 +19,7 @@ kernels: restriction P^T r and prolongation P y loop over each aggregate's node 
 import numpy as np
 import taichi as ti
 
-from sim import fem
-from sim.aggregates import MODES, CoarseLayout, component_matrices, invert_components, rigid_basis
+from sim.solver.aggregates import MODES, CoarseLayout, component_matrices, invert_components, rigid_basis
 from sim.body import fill_leading
 
 vec3 = ti.math.vec3
@@ -40,8 +40,9 @@ def capacities(tet_capacity: int, node_capacity: int) -> dict:
 
 @ti.data_oriented
 class TwoLevel:
-    def __init__(self, tet_capacity: int, node_capacity: int):
-        cap = capacities(tet_capacity, node_capacity)
+    def __init__(self, system):
+        self.system = system
+        cap = capacities(self.system.body.tet_capacity, self.system.body.node_capacity)
         self.capacity = cap
         self.layout: CoarseLayout | None = None
         na, nb = cap["aggregates"], cap["blocks"]
@@ -62,6 +63,7 @@ class TwoLevel:
         self.coarse_r = ti.field(float, MODES * na)  # P^T r
         self.coarse_y = ti.field(float, MODES * na)  # A_c^-1 P^T r (tests: a coarse vector in)
         self.agg_partial = ti.field(float, na)
+        self.active = ti.field(ti.i32, ())  # 1 once A_c^-1 is built for the current layout
 
     # -- host -------------------------------------------------------------------------------
     def fits(self, layout: CoarseLayout) -> bool:
@@ -182,38 +184,42 @@ class TwoLevel:
         """Q_i y for y = (yt, yr), omega = W_G yr."""
         return self.node_s[i] * yt + omega.cross(self.node_r[i])
 
+    @ti.kernel
+    def prolong(self, n_agg: ti.i32, out: ti.template()):
+        """out = P y for the coarse vector y in coarse_y (tests)."""
+        for G in range(n_agg):
+            yt = vec3(self.coarse_y[6 * G], self.coarse_y[6 * G + 1], self.coarse_y[6 * G + 2])
+            omega = self.agg_W[G] @ vec3(self.coarse_y[6 * G + 3], self.coarse_y[6 * G + 4], self.coarse_y[6 * G + 5])
+            for j in range(self.agg_offsets[G], self.agg_offsets[G + 1]):
+                i = self.agg_nodes[j]
+                out[i] = self.prolong_node(i, yt, omega)
+
     # -- coarse matrix --------------------------------------------------------------------------
-    @ti.func
-    def tet_modes(self, T, t, G, frames: ti.template()):
-        """What the modes of aggregate G need over tet t, in the principal frame: with
-        b^_a = V^T b_a (rows of W), beta = sum_a s_a b^_a and R^ = U^T sum_a r_a (x) b^_a over
-        the tet's vertices in G, mode k < 3 has dF^ = U^T e_k (x) beta and rotation j has
-        dF^ = U^T [w_j]x R = det(U) [U^T w_j]x R^ (U orthogonal)."""
-        W = frames.hW[t]
-        bh = [-(W[0, :] + W[1, :] + W[2, :]), W[0, :], W[1, :], W[2, :]]
-        beta = vec3(0.0)
-        R = mat3(0.0)
-        for a in ti.static(range(4)):
-            i = T[a]
-            if self.node_agg[i] == G:
-                beta += self.node_s[i] * bh[a]
-                R += self.node_r[i].outer_product(bh[a])
-        Ut = frames.hU[t].transpose()
-        return beta, Ut @ R, Ut @ self.agg_W[G], Ut, Ut.determinant()
+    @ti.kernel
+    def assemble(self, n_blocks: ti.i32):
+        """A_c = P^T H P, one 6x6 block per coarse block (G <= H), gathered over its tets in
+        order with the tet law's product; diagonal blocks add the node terms of their nodes."""
+        for q in range(MODES * MODES * n_blocks):
+            self.block_values[q] = 0.0
+        for blk in range(n_blocks):
+            self.block_from_tets(blk)
+            G = self.block_aggs[blk][0]
+            if G == self.block_aggs[blk][1]:
+                self.block_from_nodes(G, blk)
 
     @ti.func
-    def mode_gradient(self, k, beta, Rh, Wh, Ut, sign):
-        """dF^ of mode k from tet_modes."""
-        dFh = mat3(0.0)
-        if k < 3:
-            dFh = vec3(Ut[0, k], Ut[1, k], Ut[2, k]).outer_product(beta)
-        else:
-            w = sign * vec3(Wh[0, k - 3], Wh[1, k - 3], Wh[2, k - 3])
-            for c in ti.static(range(3)):
-                col = w.cross(vec3(Rh[0, c], Rh[1, c], Rh[2, c]))
-                for r in ti.static(range(3)):
-                    dFh[r, c] = col[r]
-        return dFh
+    def vertex_modes(self, i, G):
+        """Q_i (3 x 6: the columns of mode()) if node i belongs to aggregate G, else zero."""
+        Q = ti.Matrix.zero(float, 3, MODES)
+        if self.node_agg[i] == G:
+            r = self.node_r[i]
+            W = self.agg_W[G]
+            for k in ti.static(range(3)):
+                Q[k, k] = self.node_s[i]
+                col = vec3(W[0, k], W[1, k], W[2, k]).cross(r)
+                for c in ti.static(range(3)):
+                    Q[c, 3 + k] = col[c]
+        return Q
 
     @ti.func
     def add_to_block(self, blk, k, l, value):
@@ -222,40 +228,67 @@ class TwoLevel:
         self.block_values[q] = self.block_values[q] + value
 
     @ti.func
-    def block_from_tets(self, blk, frames: ti.template()):
-        """sum over the block's tets of <dF_G,k, H_t dF_H,l>, in the principal frame (the
-        Frobenius product is rotation invariant); H_t carries the tet's weight already."""
+    def block_from_tets(self, blk):
+        """sum over the block's tets of (Q_G)^T H_t Q_H, from H_t's product with each mode of H.
+        A translation of all four vertices of a tet does not strain it: those modes are skipped
+        (the exact Galerkin value is 0, round-off would leave ~1e-7 of the entries)."""
         G, H = self.block_aggs[blk][0], self.block_aggs[blk][1]
+        acc = ti.Matrix.zero(float, MODES, MODES)
         for j in range(self.block_offsets[blk], self.block_offsets[blk + 1]):
             t = self.block_tets[j]
-            T = frames.body.tets[t]
-            bG, RG, WG, Ut, sign = self.tet_modes(T, t, G, frames)
-            bH, RH, WH = bG, RG, WG
-            if H != G:
-                bH, RH, WH, _, _ = self.tet_modes(T, t, H, frames)
-            # a translation of all four vertices does not strain the tet: beta is 0 up to
-            # round-off there, and those modes are skipped (the exact Galerkin value is 0)
-            k0 = 3 if tet_translation_free(bG, frames.hW[t]) else 0
-            l0 = 3 if tet_translation_free(bH, frames.hW[t]) else 0
-            for l in range(l0, MODES):
-                dPh = fem.apply_hessian_principal(frames.hA[t], frames.hpa[t], frames.hpb[t],
-                                                  self.mode_gradient(l, bH, RH, WH, Ut, sign))
-                for k in range(k0, MODES):
-                    self.add_to_block(blk, k, l, (self.mode_gradient(k, bG, RG, WG, Ut, sign) * dPh).sum())
+            T = self.system.body.tets[t]
+            k0 = 3 if self.holds_tet(T, G) else 0
+            l0 = 3 if self.holds_tet(T, H) else 0
+            H0, H1, H2, H3 = (self.vertex_modes(T[0], H), self.vertex_modes(T[1], H), self.vertex_modes(T[2], H),
+                              self.vertex_modes(T[3], H))
+            for l in ti.static(range(MODES)):
+                if l >= l0:
+                    f0, f1, f2, f3 = self.system.tet_product(t, column(H0, l), column(H1, l), column(H2, l),
+                                                             column(H3, l))
+                    entries = self.restrict_tet(T, G, f0, f1, f2, f3)
+                    for k in ti.static(range(MODES)):
+                        if k >= k0:
+                            acc[k, l] += entries[k]
+        for k in ti.static(range(MODES)):
+            for l in ti.static(range(MODES)):
+                self.add_to_block(blk, k, l, acc[k, l])
 
     @ti.func
-    def block_from_nodes(self, G, blk, frames: ti.template()):
-        """sum over the free nodes of G of Q_i^T diag(h_i, h_i + k_i, h_i) Q_i (inertia, ground)."""
+    def restrict_tet(self, T, G, f0, f1, f2, f3):
+        """Q_G^T f over the tet's vertices in G: translations s sum f_a, rotations
+        W_G^T sum r_a x f_a (as (w x r) . f = w . (r x f))."""
+        t = vec3(0.0)
+        c = vec3(0.0)
+        fs = ti.Matrix.rows([f0, f1, f2, f3])
+        for a in ti.static(range(4)):
+            i = T[a]
+            if self.node_agg[i] == G:
+                tr, ci = self.restrict_node(i, vec3(fs[a, 0], fs[a, 1], fs[a, 2]))
+                t += tr
+                c += ci
+        rot = self.agg_W[G].transpose() @ c
+        return ti.Vector([t[0], t[1], t[2], rot[0], rot[1], rot[2]])
+
+    @ti.func
+    def holds_tet(self, T, G):
+        """All four vertices of the tet are coarse DOFs of aggregate G (equal translation weights)."""
+        inside = True
+        for a in ti.static(range(4)):
+            if self.node_agg[T[a]] != G or self.node_s[T[a]] == 0:
+                inside = False
+        return inside
+
+    @ti.func
+    def block_from_nodes(self, G, blk):
+        """sum over the free nodes of G of Q_i^T K_i Q_i with K_i the node terms' Hessian."""
         for j in range(self.agg_offsets[G], self.agg_offsets[G + 1]):
             i = self.agg_nodes[j]
-            if frames.is_dof(i):
-                h = frames.inertia(i)
-                kg = frames.ground_k(i)
+            if self.system.is_dof(i):
+                K = self.system.node_block(i)
                 for l in range(MODES):
-                    ql = self.mode(i, G, l)
+                    Kql = K @ self.mode(i, G, l)
                     for k in range(MODES):
-                        qk = self.mode(i, G, k)
-                        self.add_to_block(blk, k, l, h * qk.dot(ql) + kg * qk[1] * ql[1])
+                        self.add_to_block(blk, k, l, self.mode(i, G, k).dot(Kql))
 
 
 def _nonempty(a: np.ndarray) -> np.ndarray:
@@ -264,7 +297,5 @@ def _nonempty(a: np.ndarray) -> np.ndarray:
 
 
 @ti.func
-def tet_translation_free(beta, W):
-    """beta (sum of s_a b^_a over an aggregate's vertices) vanishes when all four vertices are
-    free nodes of the aggregate (sum_a b_a = 0); round-off leaves ~1e-7 of |W|."""
-    return beta.norm() <= 1e-5 * ti.sqrt((W * W).sum())
+def column(Q, l: ti.template()):
+    return vec3(Q[0, l], Q[1, l], Q[2, l])

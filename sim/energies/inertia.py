@@ -1,0 +1,73 @@
+"""The inertia node term of backward Euler's incremental potential:
+
+    E_inertia(x) = sum_i m_i / (2 dt^2) |x_i - x~_i|^2,   x~ = x_n + dt v_n + dt^2 g
+
+A node term is a `@ti.data_oriented` class whose ti.funcs act on one free node i:
+    energy(i) -> float, gradient(i) -> vec3, block(i) -> mat3 (its whole Hessian: node terms are
+    node-local), product(i, v) -> vec3 (= block(i) v)
+and optionally
+    finish_velocity(i, v) -> vec3   applied to v_{n+1} after the step (ground friction)
+    max_step(i, dx) -> float        the largest fraction of the step dx_i the line search may take
+                                    at node i (a barrier keeps its iterates feasible)
+Inertia is the first term of every solve; it also owns the step's dt, gravity and prediction."""
+import taichi as ti
+
+from sim.body import FREE, KINEMATIC
+
+vec3 = ti.math.vec3
+
+
+@ti.data_oriented
+class Inertia:
+    name = "inertia"
+
+    def __init__(self, body):
+        self.body = body
+        self.x_tilde = ti.Vector.field(3, float, body.node_capacity)
+        self.dt = ti.field(float, ())
+        self.gravity = ti.Vector.field(3, float, ())
+
+    def configure(self, dt: float, gravity) -> None:
+        self.dt[None] = dt
+        self.gravity[None] = ti.Vector(list(gravity))
+
+    @ti.kernel
+    def predict(self, n: ti.i32, time: float):
+        """x~ = x + dt v + dt^2 g for free nodes; Dirichlet nodes go to their prescribed place;
+        kinematic nodes whose time is up are released with their prescribed velocity."""
+        dt = self.dt[None]
+        g = self.gravity[None]
+        for i in range(n):
+            self.body.x_prev[i] = self.body.x[i]
+            if self.body.bc[i] == KINEMATIC and time >= self.body.bc_until[i]:
+                self.body.bc[i] = FREE
+                self.body.v[i] = self.body.bc_velocity[i]
+            if self.body.bc[i] == FREE:
+                self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * g
+            elif self.body.bc[i] == KINEMATIC:
+                self.x_tilde[i] = self.body.x[i] + dt * self.body.bc_velocity[i]
+            else:
+                self.x_tilde[i] = self.body.x[i]
+            self.body.x[i] = self.x_tilde[i]
+
+    @ti.func
+    def weight(self, i):
+        dt = self.dt[None]
+        return self.body.mass[i] / (dt * dt)
+
+    @ti.func
+    def energy(self, i):
+        d = self.body.x[i] - self.x_tilde[i]
+        return 0.5 * self.weight(i) * d.dot(d)
+
+    @ti.func
+    def gradient(self, i):
+        return self.weight(i) * (self.body.x[i] - self.x_tilde[i])
+
+    @ti.func
+    def block(self, i):
+        return self.weight(i) * ti.Matrix.identity(float, 3)
+
+    @ti.func
+    def product(self, i, v):
+        return self.weight(i) * v

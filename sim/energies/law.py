@@ -1,0 +1,77 @@
+"""A tet law: the tet energy terms of a body, summed, chosen when the body's buffers are built and
+compiled into the solver's kernels (a static loop over the terms: no per-tet branching on a model
+name at run time).
+
+A tet term is a `@ti.data_oriented` class with
+    name, parameters              its registry name and the per-tet arrays `load` reads
+    load(per_tet)                 per-tet parameters from numpy (host)
+    energy(t, F) -> Psi           energy density at the elastic deformation gradient F (ti.func)
+    pk1(t, F) -> P                dPsi/dF (ti.func)
+    assemble(t, F, w, project) -> (P, K_0, K_1, K_2, K_3)
+                                  P and the 3x3 diagonal Hessian block of each vertex, per unit
+                                  weight; stores what its products need, scaled by the tet's
+                                  weight w = f_t V_t (`project`: PSD-projected Hessian)
+    product(t, dDs) -> f          (H_t v) for vertices 1..3 as the columns of f, from the vertex
+                                  vectors' edge matrix dDs = [v1 - v0, v2 - v0, v3 - v0]
+                                  (vertex 0 gets -(f1 + f2 + f3))
+Every damage, plastic or rest-shape effect reaches a term through F (built from the body's
+elastic rest shape Dm^-1, sim.body) and w; a term never sees the solver."""
+import taichi as ti
+
+from sim.energies.neohookean import StableNeoHookean
+
+TET_TERMS = {term.name: term for term in (StableNeoHookean,)}
+
+
+def canonical(names) -> tuple[str, ...]:
+    """Term names in registry order (one compiled law per distinct set)."""
+    unknown = set(names) - set(TET_TERMS)
+    if unknown:
+        raise ValueError(f"unknown tet terms {sorted(unknown)}: known {list(TET_TERMS)}")
+    return tuple(name for name in TET_TERMS if name in set(names))
+
+
+@ti.data_oriented
+class TetLaw:
+    def __init__(self, body, names):
+        self.names = canonical(names)
+        if not self.names:
+            raise ValueError("a tet law needs at least one term")
+        self.terms = [TET_TERMS[name](body) for name in self.names]
+
+    def load(self, per_tet: dict) -> None:
+        for term in self.terms:
+            term.load(per_tet)
+
+    @ti.func
+    def energy(self, t, F):
+        psi = self.terms[0].energy(t, F)
+        for k in ti.static(range(1, len(self.terms))):
+            psi += self.terms[k].energy(t, F)
+        return psi
+
+    @ti.func
+    def pk1(self, t, F):
+        P = self.terms[0].pk1(t, F)
+        for k in ti.static(range(1, len(self.terms))):
+            P += self.terms[k].pk1(t, F)
+        return P
+
+    @ti.func
+    def assemble(self, t, F, w, project):
+        P, K0, K1, K2, K3 = self.terms[0].assemble(t, F, w, project)
+        for k in ti.static(range(1, len(self.terms))):
+            Pk, L0, L1, L2, L3 = self.terms[k].assemble(t, F, w, project)
+            P += Pk
+            K0 += L0
+            K1 += L1
+            K2 += L2
+            K3 += L3
+        return P, K0, K1, K2, K3
+
+    @ti.func
+    def product(self, t, dDs):
+        f = self.terms[0].product(t, dDs)
+        for k in ti.static(range(1, len(self.terms))):
+            f += self.terms[k].product(t, dDs)
+        return f

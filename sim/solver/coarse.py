@@ -1,0 +1,91 @@
+"""Host policy of the two-level preconditioner's coarse space: when to rebuild the aggregates
+(node splitting, a released kinematic node, a newly weakened tet) and when to refresh A_c (every
+`coarse_refresh_steps` steps and after every rebuild); the work itself is in
+sim.solver.aggregates (numpy) and sim.solver.precond (device)."""
+from __future__ import annotations
+
+import numpy as np
+
+from sim.body import FREE, KINEMATIC
+from sim.reduce import BLOCK
+from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
+from sim.solver.precond import TwoLevel
+
+
+class CoarseSpace:
+    def __init__(self, pre: TwoLevel):
+        self.pre = pre
+        self.body = pre.system.body
+        self.refreshes = 0
+        self.invalidate()
+
+    def configure(self, settings, length_scale: float) -> None:
+        self.settings = settings
+        self.length_scale = float(length_scale)
+        self.refreshes = 0
+        self.invalidate()
+
+    def invalidate(self) -> None:
+        """Rebuild the aggregates before the next solve."""
+        self._layout_nodes = -1
+        self._steps_since_refresh = None
+
+    def weak_tets(self) -> np.ndarray:
+        return self.body.degradation_numpy() < self.settings.coarse_weak_link
+
+    def stale(self, time: float) -> bool:
+        """Node splitting, a released kinematic node or a newly weakened tet since the last build."""
+        if self._layout_nodes != self.body.n_nodes or time >= self._next_release:
+            return True
+        return self.settings.preconditioner == "two_level" and not np.array_equal(self.weak_tets(), self._weak)
+
+    def rebuild(self) -> None:
+        """Aggregates of the current topology and boundary conditions (host, numpy)."""
+        body, s = self.body, self.settings
+        n = body.n_nodes
+        nodes = body.nodes_numpy()
+        T = body.tets_numpy()
+        free = nodes["bc"] == FREE
+        self._weak = self.weak_tets()
+        layout = None
+        if s.preconditioner == "two_level" and free.any():
+            target = s.coarse_aggregates
+            for _ in range(4):  # coarser grids until the layout fits the buffers
+                grid = aggregate_grid(nodes["rest"][free], self.length_scale, target)
+                layout = coarse_layout(node_aggregates(nodes["rest"], T, *grid, strong=~self._weak), T, free)
+                if self.pre.fits(layout):
+                    break
+                target = max(1, target // 4)
+                layout = None
+        self._available = layout is not None
+        self.pre.active[None] = 0  # until refresh has built A_c^-1
+        if layout is None:  # block Jacobi: chunks of consecutive nodes, no coarse modes
+            layout = coarse_layout(np.arange(n) // BLOCK, T, np.zeros(n, dtype=bool))
+        self.pre.load(layout)
+        kin = nodes["bc"] == KINEMATIC
+        self._next_release = float(nodes["bc_until"][kin].min()) if kin.any() else np.inf
+        self._layout_nodes = n
+        self._steps_since_refresh = None
+
+    def refresh_due(self) -> bool:
+        """Whether this step refreshes A_c (counts the step when it does not)."""
+        due = self._steps_since_refresh is None or self._steps_since_refresh + 1 >= self.settings.coarse_refresh_steps
+        if not due:
+            self._steps_since_refresh += 1
+        return due
+
+    def refresh(self) -> None:
+        """Rigid modes at the current positions and A_c from the current assembly, inverted."""
+        self._steps_since_refresh = 0
+        if not self._available:
+            return
+        n = self.body.n_nodes
+        x = self.body.x.to_numpy()[:n].astype(np.float64)
+        # a blown-up state (NaN positions) runs on block Jacobi until the step reports it
+        ok = bool(np.isfinite(x).all())
+        if ok:
+            self.pre.set_basis(x, self.body.bc.to_numpy()[:n] == FREE)
+            self.pre.assemble(self.pre.layout.n_blocks)
+            ok = self.pre.invert()
+        self.pre.active[None] = 1 if ok else 0
+        self.refreshes += 1

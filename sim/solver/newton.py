@@ -1,0 +1,257 @@
+"""Implicit backward Euler as minimisation of the incremental potential: the Newton policy.
+
+    E(x) = sum_i m_i/(2 dt^2) |x_i - x~_i|^2 + sum_t f_t V_t Psi_t(F_t) + node terms (ground),
+    x~ = x_n + dt v_n + dt^2 g,   v_{n+1} = (x_{n+1} - x_n) / dt
+
+assembled from energy terms by sim.solver.system, solved by matrix-free PCG (sim.solver.pcg)
+with the two-level preconditioner (sim.solver.precond / coarse) and a backtracking line search
+(sim.solver.line_search). Fixed and kinematic nodes are Dirichlet DOFs.
+
+Newton is inexact: solve k stops at the relative residual eta_k = 0.9 (|g_k| / |g_k-1|)^2
+(Eisenstat & Walker 1996, choice 2, with their safeguard), capped at `forcing_max` and floored
+at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a step goes below cg_tol |g_0|
+(its first gradient), where Newton stops as converged: the last iterations then cost a few CG
+iterations instead of a full solve. Newton also stops when |g| has stalled (round-off) within
+10 cg_tol |g_0|, besides the usual max |dx| <= newton_tol * h. A step whose line search finds no
+decrease is redone as two, then four, sub-steps."""
+
+import numpy as np
+import taichi as ti
+
+from sim.body import Body, fill_leading
+from sim.contact import Ground
+from sim.energies.inertia import Inertia
+from sim.errors import BlowUp
+from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
+from sim.solver import line_search
+from sim.solver.coarse import CoarseSpace
+from sim.solver.line_search import LineSearch
+from sim.solver.pcg import PCG
+from sim.solver.precond import TwoLevel
+from sim.solver.settings import SolverSettings, StepStats
+from sim.solver.system import IncrementalPotential
+
+EW_GAMMA = 0.9
+# Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
+# terms) when |g| no longer halves while already within 10 cg_tol |g_0|
+STALL, STALL_FLOOR = 0.25, 100.0
+MAX_STEP_SPLITS = 2  # a stuck step is retried as 2, then 4 sub-steps
+
+
+@ti.data_oriented
+class ImplicitEuler:
+    def __init__(self, body: Body, law, extra_node_terms=(), settings: SolverSettings = SolverSettings(),
+                 length_scale: float = 1.0):
+        """`law` is the body's tet law (sim.energies.law); `extra_node_terms` are classes built
+        as cls(body, inertia) and added after the ground."""
+        self.body = body
+        self.inertia = Inertia(body)
+        self.ground = Ground(body, self.inertia)
+        terms = [self.ground] + [cls(body, self.inertia) for cls in extra_node_terms]
+        self.system = IncrementalPotential(body, law, self.inertia, terms)
+        self.pre = TwoLevel(self.system)
+        self.pcg = PCG(self.system, self.pre)
+        self.search = LineSearch(self.system, self.pcg)
+        self.coarse = CoarseSpace(self.pre)
+        self.partial = ti.field(float, n_blocks(body.node_capacity))
+        self.configure(settings, length_scale)
+
+    def configure(self, settings: SolverSettings, length_scale: float) -> None:
+        """Settings of the run (runtime values: no recompilation) and reset counters."""
+        self.settings = settings
+        self.length_scale = float(length_scale)
+        self.inertia.configure(settings.dt, settings.gravity)
+        self.ground.configure(settings.ground, settings.ground_height, settings.ground_stiffness, settings.friction)
+        self.system.project[None] = 1
+        self.total_cg_iters = 0
+        self.total_newton_iters = 0
+        self.unconverged_steps = 0  # steps whose Newton solve missed its tolerance
+        self.substepped_steps = 0  # steps redone as sub-steps
+        self.coarse.configure(settings, length_scale)
+
+    def topology_changed(self) -> None:
+        """Rebuild the aggregates before the next solve. Call after changing topology or
+        boundary conditions behind the solver's back; node splitting (a new node count), released
+        kinematic nodes and newly weakened tets are noticed at the start of every step."""
+        self.coarse.invalidate()
+
+    @property
+    def coarse_refreshes(self) -> int:
+        return self.coarse.refreshes
+
+    # -- kernels of the step ------------------------------------------------------------------
+    @ti.kernel
+    def restore_start(self, n: ti.i32):
+        """Positions back to the start of the step (before retrying it in smaller steps)."""
+        for i in range(n):
+            self.body.x[i] = self.body.x_prev[i]
+
+    @ti.kernel
+    def finish_step(self, n: ti.i32) -> float:
+        """v = (x - x_n)/dt, then the node terms' velocity hooks (friction); returns the max
+        speed (1e30 if any is not finite)."""
+        dt = self.inertia.dt[None]
+        nb = (n + BLOCK - 1) // BLOCK
+        for blk in range(nb):
+            lo, hi = block_bounds(blk, n)
+            acc = 0.0
+            for i in range(lo, hi):
+                v = (self.body.x[i] - self.body.x_prev[i]) / dt
+                if self.system.is_dof(i):
+                    v = self.system.finish_velocity(i, v)
+                self.body.v[i] = v
+                s = v.norm()
+                if not (s < 1e30):
+                    s = 1e30
+                acc = ti.max(acc, s)
+            self.partial[blk] = acc
+        return serial_max(self.partial, nb)
+
+    # -- Newton policy ---------------------------------------------------------------------------
+    def begin_step(self, time: float) -> None:
+        """Predict x~ (releasing kinematic nodes whose time is up), x = x~, and rebuild the
+        aggregates if the topology or the boundary conditions changed."""
+        self.inertia.predict(self.body.n_nodes, time)
+        if self.coarse.stale(time):
+            self.coarse.rebuild()
+
+    def prepare_solve(self, refresh: bool) -> float:
+        """Assemble at the current x, refresh the coarse matrix if asked, precondition the
+        gradient; returns r0 . z0 (0 when there is nothing to solve)."""
+        n, m = self.body.n_nodes, self.body.n_tets
+        self.system.assemble(n, m)
+        if refresh:
+            self.coarse.refresh()
+        return self.pcg.start(n, m)
+
+    def forcing_term(self, k: int, rz0: float, rz0_prev: float, eta_prev: float) -> float:
+        """Relative CG tolerance of Newton solve k (module docstring)."""
+        s = self.settings
+        if s.forcing == "fixed":
+            return s.cg_tol
+        if k == 0 or not rz0_prev > 0:
+            return s.forcing_max
+        eta = EW_GAMMA * rz0 / rz0_prev  # |g|^2 ratio = (|g_k| / |g_k-1|)^2
+        if EW_GAMMA * eta_prev**2 > 0.1:
+            eta = max(eta, EW_GAMMA * eta_prev**2)
+        return min(max(eta, s.cg_tol), s.forcing_max)
+
+    def step(self, time: float, step_index: int) -> StepStats:
+        """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
+        incremental potential any more (line search found no decrease) is redone as two half
+        steps, down to a quarter of dt, before it is accepted as it is."""
+        s = self.settings
+        stats = self._advance(time, s.dt, step_index, depth=0)
+        self.inertia.dt[None] = s.dt
+        self.total_cg_iters += stats.cg_iters
+        self.total_newton_iters += stats.newton_iters
+        self.unconverged_steps += int(not stats.converged)
+        self.substepped_steps += int(stats.substeps > 1)
+        return stats
+
+    def _advance(self, time: float, dt: float, step_index: int, depth: int) -> StepStats:
+        s = self.settings
+        n = self.body.n_nodes
+        self.inertia.dt[None] = dt
+        stats, stuck = self._solve_step(time)
+        if stuck and depth < MAX_STEP_SPLITS:
+            self.restore_start(n)
+            half = 0.5 * dt
+            first = self._advance(time, half, step_index, depth + 1)
+            second = self._advance(time + half, half, step_index, depth + 1)
+            first.add(stats)
+            first.add(second)
+            first.substeps = first.substeps + second.substeps
+            return first
+        vmax = self.finish_step(n)
+        if not vmax <= s.max_speed:
+            raise BlowUp(f"step {step_index} (t = {time + dt:.4f} s): node speed {vmax:.3g} m/s exceeds {s.max_speed:g} m/s")
+        return stats
+
+    def _solve_step(self, time: float) -> tuple[StepStats, bool]:
+        """Predict and run Newton at the current dt; returns the stats and whether the line
+        search got stuck (no step along the Newton direction lowered the energy)."""
+        s = self.settings
+        n, m = self.body.n_nodes, self.body.n_tets
+        self.begin_step(time)
+        stats = StepStats(converged=False)
+        refresh = self.coarse.refresh_due()
+        tol = s.newton_tol * self.length_scale
+        rz0_prev, eta, floor = 0.0, s.forcing_max, 0.0
+        for k in range(s.newton_max_iters):
+            stats.newton_iters += 1
+            rz0 = self.prepare_solve(refresh and k == 0)
+            if k > 0 and (rz0 <= floor or (rz0 > STALL * rz0_prev and rz0 <= STALL_FLOOR * floor)):
+                stats.converged = True  # |g_k| <= cg_tol |g_0|, or stalled at round-off near it
+                break
+            eta = self.forcing_term(k, rz0, rz0_prev, eta)
+            if k == 0 and s.forcing != "fixed":
+                floor = s.cg_tol**2 * rz0
+            rz0_prev = rz0
+            stats.cg_iters += self.pcg.run(n, m, eta, floor, s.cg_max_iters, s.cg_check_every)
+            max_dx = self.line_search(tol)
+            if max_dx == line_search.NON_FINITE:
+                return stats, False  # nothing to retry: finish_step reports the blow-up
+            if max_dx == line_search.STUCK:
+                return stats, True
+            if max_dx <= tol:
+                stats.converged = True
+                break
+        return stats, False
+
+    def line_search(self, tol: float = 0.0) -> float:
+        """Move x along the PCG's dx (sim.solver.line_search); returns the accepted max |alpha dx|,
+        or line_search.STUCK / NON_FINITE."""
+        n = self.body.n_nodes
+        if not self.settings.line_search:
+            return self.search.full_step(n)
+        return self.search.search(n, self.body.n_tets, tol, self.length_scale)
+
+    # -- numpy views for tests and diagnostics -------------------------------------------------
+    def energy(self) -> float:
+        """E(x) at the current positions."""
+        return self.system.energy(self.body.n_nodes, self.body.n_tets)
+
+    def elastic_energy(self) -> float:
+        return self.system.elastic_energy(self.body.n_tets)
+
+    def gradient(self) -> np.ndarray:
+        """grad E at the current x (assembles; the products then use this x's Hessian)."""
+        self.system.assemble(self.body.n_nodes, self.body.n_tets)
+        return self._numpy(self.system.grad)
+
+    def hessian_product(self, v: np.ndarray) -> np.ndarray:
+        """H v with the Hessian of the last assembly."""
+        fill_leading(self.pcg.p, v)
+        self.system.apply_hessian(self.body.n_nodes, self.body.n_tets, self.pcg.p, self.pcg.Ap)
+        return self._numpy(self.pcg.Ap)
+
+    def exact_hessian(self, exact: bool = True) -> None:
+        """Products with the unprojected Hessian (finite-difference tests), or the projected one."""
+        self.system.project[None] = 0 if exact else 1
+
+    def precondition(self, r: np.ndarray, smooth: float = 1.0) -> np.ndarray:
+        """z = smooth * D^-1 r + P A_c^-1 P^T r (smooth = 0: the coarse correction alone)."""
+        n, m = self.body.n_nodes, self.body.n_tets
+        fill_leading(self.pcg.r, r)
+        self.pcg.smooth[None] = smooth
+        self.pcg.iteration(n, m, self.pre.layout.n_aggregates, 1)
+        self.pcg.smooth[None] = 1.0
+        return self._numpy(self.pcg.z)
+
+    def prolong(self, y: np.ndarray) -> np.ndarray:
+        """P y for a coarse vector y."""
+        pre = self.pre
+        buf = np.zeros(pre.coarse_y.shape[0])
+        buf[: len(y)] = y
+        pre.coarse_y.from_numpy(buf)
+        pre.prolong(pre.layout.n_aggregates, self.pcg.z)
+        return self._numpy(self.pcg.z)
+
+    def line_search_along(self, dx: np.ndarray, tol: float = 0.0) -> float:
+        """The line search along a given direction dx from the current x (after gradient())."""
+        fill_leading(self.pcg.dx, dx)
+        return self.line_search(tol)
+
+    def _numpy(self, field) -> np.ndarray:
+        return field.to_numpy()[: self.body.n_nodes].astype(np.float64)

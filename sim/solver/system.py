@@ -1,0 +1,190 @@
+"""Assembly of the incremental potential from its energy terms (sim.energies):
+
+    E(x) = E_inertia(x) + sum_t f_t V_t Psi_t(F_t) + sum of the other node terms (ground, ...)
+
+with Psi_t the body's tet law (the sum of its tet terms) at the elastic deformation gradient F_t
+and f_t the tet's degradation (Mandal et al. 2022 suppl. eq. 18). The Hessian is never
+assembled: products compute each tet's contribution into its four node slots, then every node
+gathers its slots over the node->slot CSR in a fixed order (no float atomics), before and after
+the node terms. Only free nodes are degrees of freedom (Dirichlet, kinematic and rigid-chip
+nodes are projected out). This is the only place that combines terms; the solver's kernels call
+the ti.funcs here and never name a term."""
+import taichi as ti
+
+from sim import fem
+from sim.body import FREE, Body
+from sim.reduce import BLOCK, block_bounds, n_blocks, serial_min, serial_sum
+
+vec3 = ti.math.vec3
+mat3 = ti.math.mat3
+
+
+@ti.data_oriented
+class IncrementalPotential:
+    def __init__(self, body: Body, law, inertia, node_terms=()):
+        self.body = body
+        self.law = law
+        self.inertia = inertia
+        self.node_terms = list(node_terms)
+        self.step_capped_terms = [t for t in self.node_terms if hasattr(t, "max_step")]
+        nc, m = body.node_capacity, body.tet_capacity
+        self.grad = ti.Vector.field(3, float, nc)
+        self.block_inv = ti.Matrix.field(3, 3, float, nc)  # inverse diagonal blocks (block Jacobi)
+        self.slot_vec = ti.Vector.field(3, float, 4 * m)
+        self.slot_block = ti.Matrix.field(3, 3, float, 4 * m)
+        self.partial = ti.field(float, n_blocks(nc) + n_blocks(m))
+        self.project = ti.field(ti.i32, ())  # 1: PSD-projected tet Hessians (projected Newton)
+        self.project[None] = 1
+
+    # -- per node / per tet --------------------------------------------------------------------
+    @ti.func
+    def is_dof(self, i):
+        return self.body.bc[i] == FREE
+
+    @ti.func
+    def tet_F(self, t):
+        T = self.body.tets[t]
+        x = ti.static(self.body.x)
+        return fem.deformation_gradient(x[T[0]], x[T[1]], x[T[2]], x[T[3]], self.body.Binv[t])
+
+    @ti.func
+    def tet_weight(self, t):
+        return self.body.degradation[t] * self.body.rest_volume[t]
+
+    @ti.func
+    def gather(self, i, slots: ti.template()):
+        s = vec3(0.0)
+        for j in range(self.body.node_offsets[i], self.body.node_offsets[i + 1]):
+            s += slots[self.body.node_slots[j]]
+        return s
+
+    @ti.func
+    def node_block(self, i):
+        """The node terms' whole Hessian at node i (inertia first)."""
+        K = self.inertia.block(i)
+        for k in ti.static(range(len(self.node_terms))):
+            K += self.node_terms[k].block(i)
+        return K
+
+    @ti.func
+    def tet_product(self, t, v0, v1, v2, v3):
+        """H_t (v0, v1, v2, v3): the tet law's product, per vertex."""
+        return fem.vertex_forces(self.law.product(t, fem.edge_matrix(v0, v1, v2, v3)))
+
+    # -- assembly ------------------------------------------------------------------------------
+    @ti.kernel
+    def assemble(self, n: ti.i32, m: ti.i32):
+        """Gradient of E, the tet terms' product data and the inverse diagonal blocks at the
+        current x."""
+        for t in range(m):
+            w = self.tet_weight(t)
+            P, K0, K1, K2, K3 = self.law.assemble(t, self.tet_F(t), w, self.project[None] != 0)
+            b = fem.shape_gradients(self.body.Binv[t])
+            self.slot_vec[4 * t] = w * (P @ b[0])  # dE/dx_a = w P b_a
+            self.slot_vec[4 * t + 1] = w * (P @ b[1])
+            self.slot_vec[4 * t + 2] = w * (P @ b[2])
+            self.slot_vec[4 * t + 3] = w * (P @ b[3])
+            self.slot_block[4 * t] = w * K0
+            self.slot_block[4 * t + 1] = w * K1
+            self.slot_block[4 * t + 2] = w * K2
+            self.slot_block[4 * t + 3] = w * K3
+        for i in range(n):
+            g = vec3(0.0)
+            Kinv = mat3(0.0)
+            if self.is_dof(i):
+                g = self.inertia.gradient(i)
+                K = self.inertia.block(i)
+                for j in range(self.body.node_offsets[i], self.body.node_offsets[i + 1]):
+                    s = self.body.node_slots[j]
+                    g += self.slot_vec[s]
+                    K += self.slot_block[s]
+                for k in ti.static(range(len(self.node_terms))):
+                    g += self.node_terms[k].gradient(i)
+                    K += self.node_terms[k].block(i)
+                Kinv = K.inverse()
+            self.grad[i] = g
+            self.block_inv[i] = Kinv
+
+    @ti.func
+    def product_slots(self, vecs: ti.template(), m):
+        """slot_vec[4t + a] = (H_t v)_a, the per-tet products before gathering."""
+        for t in range(m):
+            T = self.body.tets[t]
+            f0, f1, f2, f3 = self.tet_product(t, vecs[T[0]], vecs[T[1]], vecs[T[2]], vecs[T[3]])
+            self.slot_vec[4 * t] = f0
+            self.slot_vec[4 * t + 1] = f1
+            self.slot_vec[4 * t + 2] = f2
+            self.slot_vec[4 * t + 3] = f3
+
+    @ti.func
+    def product_node(self, i, vecs: ti.template()):
+        """(H v)_i after product_slots: inertia, the gathered tet slots, the other node terms."""
+        out = vec3(0.0)
+        if self.is_dof(i):
+            out = self.inertia.product(i, vecs[i]) + self.gather(i, self.slot_vec)
+            for k in ti.static(range(len(self.node_terms))):
+                out += self.node_terms[k].product(i, vecs[i])
+        return out
+
+    @ti.kernel
+    def apply_hessian(self, n: ti.i32, m: ti.i32, vecs: ti.template(), out: ti.template()):
+        """out = H vecs."""
+        self.product_slots(vecs, m)
+        for i in range(n):
+            out[i] = self.product_node(i, vecs)
+
+    @ti.kernel
+    def energy(self, n: ti.i32, m: ti.i32) -> float:
+        """E(x) at the current positions (deterministic block sums)."""
+        nbt = (m + BLOCK - 1) // BLOCK
+        nbn = (n + BLOCK - 1) // BLOCK
+        for blk in range(nbt + nbn):
+            acc = 0.0
+            if blk < nbt:
+                lo, hi = block_bounds(blk, m)
+                for t in range(lo, hi):
+                    acc += self.tet_weight(t) * self.law.energy(t, self.tet_F(t))
+            else:
+                lo, hi = block_bounds(blk - nbt, n)
+                for i in range(lo, hi):
+                    if self.is_dof(i):
+                        acc += self.inertia.energy(i)
+                        for k in ti.static(range(len(self.node_terms))):
+                            acc += self.node_terms[k].energy(i)
+            self.partial[blk] = acc
+        return serial_sum(self.partial, nbt + nbn)
+
+    @ti.kernel
+    def elastic_energy(self, m: ti.i32) -> float:
+        """sum_t f_t V_t Psi_t(F_t) (diagnostics and energy tests)."""
+        nbt = (m + BLOCK - 1) // BLOCK
+        for blk in range(nbt):
+            lo, hi = block_bounds(blk, m)
+            acc = 0.0
+            for t in range(lo, hi):
+                acc += self.tet_weight(t) * self.law.energy(t, self.tet_F(t))
+            self.partial[blk] = acc
+        return serial_sum(self.partial, nbt)
+
+    # -- term hooks around the step ------------------------------------------------------------
+    @ti.kernel
+    def max_step(self, n: ti.i32, dx: ti.template()) -> float:
+        """The largest fraction of the step dx (at most 1) that every capping term allows."""
+        nb = (n + BLOCK - 1) // BLOCK
+        for blk in range(nb):
+            lo, hi = block_bounds(blk, n)
+            acc = 1.0
+            for i in range(lo, hi):
+                if self.is_dof(i):
+                    for k in ti.static(range(len(self.step_capped_terms))):
+                        acc = ti.min(acc, self.step_capped_terms[k].max_step(i, dx[i]))
+            self.partial[blk] = acc
+        return serial_min(self.partial, nb, 1.0)
+
+    @ti.func
+    def finish_velocity(self, i, v):
+        out = v
+        for k in ti.static(range(len(self.node_terms))):
+            if ti.static(hasattr(self.node_terms[k], "finish_velocity")):
+                out = self.node_terms[k].finish_velocity(i, out)
+        return out
