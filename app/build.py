@@ -6,7 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.errors import UserError
-from sim.errors import MeshError
+from sim.errors import MeshError, SimInputError
+from sim.fibres import FibreField, fibre_directions
 from sim.solver import SolverSettings
 from sim.material import Material
 from sim.mesh import TetMesh, box_bcc, load_tet_mesh, merge
@@ -35,17 +36,28 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
                 part = box_bcc(obj.size, obj.center, obj.cell_size, obj.jitter, seed=spec.seed + 1009 * i, material=mid)
             else:
                 part = load_tet_mesh(obj.mesh, scale=obj.scale, translate=obj.center, material=mid)
-        except MeshError as err:
+            if obj.fibre is not None:
+                part.tet_fibre = _fibres(obj, part)
+        except (MeshError, SimInputError) as err:
             raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
         parts.append(part)
         velocities.append(np.tile(np.asarray(obj.initial_velocity, dtype=np.float64), (part.n_vertices, 1)))
     return merge(parts), np.concatenate(velocities)
 
 
+def _fibres(obj, part: TetMesh) -> np.ndarray:
+    f = obj.fibre
+    origin = tuple(np.add(obj.center, f.origin))
+    field = FibreField(f.field, direction=tuple(f.direction), origin=origin, axis=tuple(f.axis))
+    return fibre_directions(field, part.centroids(), part.cell_fibre, source=str(obj.mesh or obj.name))
+
+
 def build_inputs(spec) -> SimInputs:
     mesh, v0 = build_mesh(spec)
     materials = [Material(E=m.E, nu=m.nu, density=m.density, strength=m.strength, weibull_shape=m.weibull_shape,
-                          strength_correlation_length=m.strength_correlation_length) for m in spec.materials.values()]
+                          strength_correlation_length=m.strength_correlation_length, fibre_stiffness=m.fibre_stiffness,
+                          strength_across=m.strength_across, strength_exponent=m.strength_exponent)
+                 for m in spec.materials.values()]
     constraints = []
     for i, c in enumerate(spec.constraints):
         inside = np.all((mesh.X >= c.region_min) & (mesh.X <= c.region_max), axis=1)

@@ -20,6 +20,16 @@ def _vec(values) -> str:
     return "(" + ", ".join(format_value(v) for v in values) + ")"
 
 
+def _fibre_text(fibre) -> str:
+    if fibre is None:
+        return ""
+    if fibre.field == "uniform":
+        return f", fibres along {_vec(fibre.direction)}"
+    if fibre.field == "mesh":
+        return ", fibres from the mesh file"
+    return f", {fibre.field} fibres about the axis {_vec(fibre.axis)} through {_vec(fibre.origin)} (from its center)"
+
+
 def summary_lines(spec) -> list[str]:
     """A few lines a TD can check a scene against before running it."""
     from app.scene_rules import format_value as f
@@ -30,12 +40,15 @@ def summary_lines(spec) -> list[str]:
              f"time         {spec.frames} frames at {f(spec.fps)} fps = {f(spec.frames / spec.fps)} s; "
              f"dt = {f(spec.dt)} s, {spec.substeps_per_frame} substeps per frame; seed {spec.seed}"]
     for m in spec.materials.values():
-        lines.append(f"material     {m.name}: {m.model}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
+        fibre = f" + fibres (fibre_stiffness {f(m.fibre_stiffness)})" if m.fibre_stiffness > 0 else ""
+        if m.strength_across is not None:
+            fibre += f", strength across the fibres {f(m.strength_across)} Pa (exponent {f(m.strength_exponent)})"
+        lines.append(f"material     {m.name}: {m.model}{fibre}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
                      f"kg/m^3, strength = {f(m.strength)} Pa (Weibull shape {f(m.weibull_shape)})")
     for o in spec.objects:
         made = (f"box {' x '.join(map(f, o.size))} m, cell {f(o.cell_size)} m" if o.generated
                 else f"mesh {o.mesh}, scale {f(o.scale)}")
-        lines.append(f"object       {o.name}: {made}, at {_vec(o.center)}, material {o.material}")
+        lines.append(f"object       {o.name}: {made}, at {_vec(o.center)}, material {o.material}{_fibre_text(o.fibre)}")
     for c in spec.constraints:
         until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
         motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s, {until}"

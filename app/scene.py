@@ -18,8 +18,8 @@ from app.errors import UserError
 from app.paths import scenes_dir
 from app.scene_rules import Invalid, format_value, suggest
 from app.scene_specs import (
-    MESH_SUFFIXES, CameraSpec, ConstraintSpec, FractureSpec, GroundSpec, LightSpec, MaterialSpec,
-    ObjectSpec, PresetSpec, RenderSpec, SceneSpec, SolverSpec, file_keys, parse_res,
+    MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ConstraintSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
+    MaterialSpec, ObjectSpec, PresetSpec, RenderSpec, SceneSpec, SolverSpec, file_keys, parse_res,
 )
 
 __all__ = [
@@ -35,10 +35,10 @@ PLAIN_TABLES = {
 }
 # Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
 SECTIONS = {
-    "scene": SceneSpec, "materials.NAME": MaterialSpec, "[objects]": ObjectSpec,
+    "scene": SceneSpec, "materials.NAME": MaterialSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
     "[constraints]": ConstraintSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
 }
-TOP_LEVEL = tuple(name.strip("[]").split(".")[0] for name in SECTIONS)
+TOP_LEVEL = tuple(dict.fromkeys(name.strip("[]").split(".")[0] for name in SECTIONS))
 _ABSENT = object()
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
@@ -88,10 +88,13 @@ class Reader:
             self.fail(name, "expected a table", value)
         return value
 
-    def fields(self, cls, table: dict, path: str, **defaults) -> dict:
-        """The values of `cls`'s file keys from `table`: checked, or defaulted when absent."""
+    def fields(self, cls, table: dict, path: str, nested: dict | None = None, **defaults) -> dict:
+        """The values of `cls`'s file keys from `table`: checked, or defaulted when absent.
+        `nested` names the sub-tables (with their aliases) the caller reads itself."""
         keys = file_keys(cls)
-        self.reject_unknown(table, path, keys, {n: f.metadata["aliases"] for n, f in keys.items()})
+        nested = nested or {}
+        aliases = {**{n: f.metadata["aliases"] for n, f in keys.items()}, **nested}
+        self.reject_unknown(table, path, [*keys, *nested], aliases)
         values = {}
         for name, f in keys.items():
             rule = f.metadata["rule"]
@@ -141,16 +144,24 @@ class Reader:
 
 
 def _materials(r: Reader, raw: dict) -> dict[str, MaterialSpec]:
-    return {name: MaterialSpec(name=name, **r.fields(MaterialSpec, table, _join("materials", name)))
-            for name, table in r.named_tables(raw, "materials", required=True).items()}
+    out = {}
+    for name, table in r.named_tables(raw, "materials", required=True).items():
+        path = _join("materials", name)
+        spec = MaterialSpec(name=name, **r.fields(MaterialSpec, table, path))
+        if spec.strength_across is None:
+            r.only_for(table, ("strength_exponent",), path, "materials with strength_across (this one's strength "
+                       "does not depend on direction)")
+        out[name] = spec
+    return out
 
 
 def _object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> ObjectSpec:
     path = _join("objects", i)
-    values = r.fields(ObjectSpec, table, path, name=f"object{i}")
+    values = r.fields(ObjectSpec, table, path, nested=OBJECT_TABLES, name=f"object{i}")
     if values["material"] not in materials:
         r.fail(_join(path, "material"), f"no such material ({suggest(values['material'], materials, have='have')})",
                values["material"])
+    values["fibre"] = _fibre(r, table, path, materials[values["material"]], generated="mesh" not in table)
     if values["mesh"]:
         if "shape" in table:
             r.fail(_join(path, "mesh"), f"not with {_join(path, 'shape')} (give exactly one of shape / mesh)",
@@ -161,6 +172,35 @@ def _object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> Object
         r.only_for(table, ("scale",), path, f"mesh objects (this one is shape = {format_value(values['shape'])})")
         values["mesh"] = None
     return ObjectSpec(**values)
+
+
+def _fibre(r: Reader, table: dict, path: str, material: MaterialSpec, generated: bool) -> FibreSpec | None:
+    """The object's fibre table, checked against its material (fibres need fibre_stiffness > 0,
+    and fibre_stiffness > 0 needs fibres) and its kind of mesh."""
+    fpath = _join(path, "fibre")
+    raw = table.get("fibre")
+    if raw is None:
+        if material.has_fibres:
+            why = (f"fibre_stiffness = {format_value(material.fibre_stiffness)}" if material.fibre_stiffness > 0
+                   else f"strength_across = {format_value(material.strength_across)}")
+            r.fail(path, f"needs a fibre table: its material '{material.name}' has {why} "
+                   f"(e.g. fibre = {{ field = \"uniform\", direction = [1, 0, 0] }})")
+        return None
+    if not isinstance(raw, dict):
+        r.fail(fpath, "expected a table, e.g. { field = \"uniform\", direction = [1, 0, 0] }", raw)
+    spec = FibreSpec(**r.fields(FibreSpec, raw, fpath))
+    for k in ("direction", "origin", "axis"):
+        if k in raw and k not in FibreSpec.KEYS_OF[spec.field]:
+            users = " or ".join(format_value(f) for f, keys in FibreSpec.KEYS_OF.items() if k in keys)
+            r.fail(_join(fpath, k), f"only for field = {users} (this one is field = {format_value(spec.field)})", raw[k])
+    if not material.has_fibres:
+        r.fail(fpath, f"its material '{material.name}' has fibre_stiffness = 0 and no strength_across, so there are "
+               "no fibres to orient (give the material fibre_stiffness > 0 or strength_across, or drop the table)",
+               _ABSENT)
+    if spec.field == "mesh" and generated:
+        r.fail(_join(fpath, "field"), "only for objects read from a mesh file (this one is a generated shape)",
+               spec.field)
+    return spec
 
 
 def _mesh_file(r: Reader, text: str, path: str, base_dir: Path) -> Path:

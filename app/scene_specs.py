@@ -13,6 +13,7 @@ from app.errors import UserError
 from app.scene_rules import Boolean, Choice, Integer, Invalid, Real, Text, Vector, format_value, suggest
 
 MATERIAL_MODELS = ("stable_neohookean",)
+FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh")
 SHAPES = ("box",)
 CONSTRAINT_TYPES = ("fixed", "kinematic")
 PRECONDITIONERS = ("two_level", "block_jacobi")
@@ -53,8 +54,35 @@ class MaterialSpec:
     strength: float = key(rule=_POSITIVE, aliases=("tensile_strength", "sigma_c", "sigma_max"))
     weibull_shape: float = key(8.0, _POSITIVE, ("weibull_modulus", "weibull_m", "m"))
     strength_correlation_length: float = key(0.0, Real(ge=0), ("correlation_length", "lc"))
+    fibre_stiffness: float = key(0.0, Real(ge=0), ("fiber_stiffness", "anisotropy", "fibre_k", "kappa"))
+    strength_across: float | None = key(None, _POSITIVE, ("strength_transverse", "transverse_strength", "strength_perp",
+                                                          "strength_perpendicular", "across_strength"))
+    strength_exponent: float = key(8.0, _POSITIVE, ("hankinson_exponent", "strength_n", "angle_exponent"))
     color: Vec3 = key((0.75, 0.72, 0.68), _RGB, ("colour",))
     interior_color: Vec3 = key((0.85, 0.45, 0.35), _RGB, ("interior_colour", "crack_color"))
+
+    @property
+    def has_fibres(self) -> bool:
+        """Whether the material's objects need a fibre field (stiffness or strength by direction)."""
+        return self.fibre_stiffness > 0 or self.strength_across is not None
+
+
+@dataclass(frozen=True, kw_only=True)
+class FibreSpec:
+    """objects.fibre: where the fibres of the object's tets point (rest space). `origin` is
+    relative to the object's `center`."""
+
+    field: str = key(rule=Choice(FIBRE_FIELDS), aliases=("type", "kind"))
+    direction: Vec3 = key((1.0, 0.0, 0.0), Vector(3, Real(), nonzero=True), ("dir", "vector"))
+    origin: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("center", "centre", "point"))
+    axis: Vec3 = key((0.0, 1.0, 0.0), Vector(3, Real(), nonzero=True))
+
+    KEYS_OF = {"uniform": ("direction",), "radial": ("origin", "axis"), "circumferential": ("origin", "axis"),
+               "mesh": ()}
+
+
+# tables nested in an [[objects]] table (read by app/scene.py, not plain keys)
+OBJECT_TABLES = {"fibre": ("fiber", "fibres", "fibers", "grain")}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -71,6 +99,7 @@ class ObjectSpec:
     mesh: Path | None = key(None, Text(), ("file", "path", "mesh_file"))  # absolute once loaded
     scale: float = key(1.0, _POSITIVE)
     initial_velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("velocity", "v0"))
+    fibre: FibreSpec | None = None  # the [objects.fibre] table
 
     @property
     def generated(self) -> bool:

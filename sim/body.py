@@ -36,6 +36,7 @@ class Body:
         self.Binv = ti.Matrix.field(3, 3, float, m)  # Dm^-1
         self.rest_volume = ti.field(float, m)
         self.degradation = ti.field(float, m)  # f_e of Mandal et al. 2022 suppl. eq. 18, in [0, 1]
+        self.fibre_degradation = ti.field(float, m)  # the same for the fibres (sim.fracture)
         self.node_offsets = ti.field(ti.i32, nc + 1)
         self.node_slots = ti.field(ti.i32, 4 * m)  # slot = tet * 4 + local vertex
 
@@ -57,7 +58,7 @@ class Body:
         self._set_nodes(self.v, np.zeros_like(X))
         self._set_tets(self.Binv, np.linalg.inv(Dm))
         self._set_tets(self.rest_volume, vol)
-        self._set_tets(self.degradation, np.ones(len(T)))
+        self.set_degradation(np.ones(len(T)))
         self.set_topology(T, n)
         self.set_masses(lumped_masses(T, vol * np.asarray(density), n))
         self.set_bc(np.zeros(n, np.int32), np.zeros((n, 3)), np.full(n, np.inf))
@@ -71,9 +72,10 @@ class Body:
     def _set_tets(self, field, values: np.ndarray):
         fill_leading(field, values, np.int32 if field.dtype == ti.i32 else np.float64)
 
-    def set_degradation(self, f: np.ndarray):
-        """Per-tet f_e from the host (tests, restarts)."""
+    def set_degradation(self, f: np.ndarray, fibre: np.ndarray | None = None):
+        """Per-tet f_e (and the fibres' f_e, by default the same) from the host (tests, restarts)."""
         self._set_tets(self.degradation, f)
+        self._set_tets(self.fibre_degradation, f if fibre is None else fibre)
 
     def set_topology(self, T: np.ndarray, n_nodes: int):
         """Current tet vertex ids and the node->tet CSR (after a mesh load or a node split)."""

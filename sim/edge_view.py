@@ -1,9 +1,17 @@
-"""The edge view of a tet (seed 000 Sec. 2): strain and nodal forces through its six edges.
+"""The edge view of a tet (Mandal et al. 2022 suppl. Sec. 2): strain and nodal forces through its
+six edges.
 
 For a non-degenerate tet the six squared edge lengths determine C = F^T F exactly: each current
 edge is F D_e for its rest vector D_e, so l_e^2 = D_e^T C D_e is linear in the six entries of C
-(seed 000 eq. 2-6 with the stretch ratio scaled by D_e^2). Conversely any energy Psi(C) is a
-function of edge lengths, and its nodal forces are a sum of tensions along the six edges."""
+(suppl. eq. 2-6 with the stretch ratio scaled by D_e^2). Conversely any energy Psi(C) is a
+function of edge lengths, and its nodal forces are a sum of tensions along the six edges.
+
+Theorem 2.2 (the fibre invariant I4 = a^T S a from edge lengths) holds, but not by the
+supplement's eq. 9-11: an edge's stretch |F q| = sqrt(q^T C q) is not linear in the entries of
+S (for q = e_1 it is |S e_1|, not S_11), so no linear solve recovers S. It does follow from
+Theorem 2.1: for a non-inverted tet S is the unique symmetric positive definite square root of
+C, so S = C^(1/2) of the six edge lengths. For an inverted tet the lengths cannot tell F from its
+mirror image, so the sign of I4 needs the tet's orientation as well (its signed volume)."""
 from __future__ import annotations
 
 import numpy as np
@@ -39,6 +47,13 @@ def C_from_edge_lengths(X4: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     6x6 solve in place of the least-squares pseudo-inverse of eq. 6)."""
     M = edge_matrix(rest_edge_vectors(X4))
     return _unpack(np.linalg.solve(M, np.asarray(lengths, dtype=np.float64) ** 2))
+
+
+def S_from_edge_lengths(X4: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The stretch S of the polar decomposition F = R S of a non-inverted tet from its six edge
+    lengths: S = C^(1/2) (module docstring)."""
+    w, Q = np.linalg.eigh(C_from_edge_lengths(X4, lengths))
+    return (Q * np.sqrt(np.maximum(w, 0.0))) @ Q.T
 
 
 def edge_dual_tensors(X4: np.ndarray) -> np.ndarray:

@@ -1,12 +1,25 @@
-"""Edge fracture on the device: edge normal stress, the break test, degradation f_e.
+"""Edge fracture on the device: the load on each edge, the break test, degradation f_e.
 
-- Edge normal stress (DESIGN): sigma_k = n_k^T sigma n_k with the Cauchy stress of a tet and n_k
-  the current unit direction of edge k in that tet; an edge's stress is the maximum over its
-  incident tets (gathered over the edge->tet-slot CSR).
-- An intact edge breaks, permanently, when sigma_k > s_k (its strength).
+- Two tets are glued by the three edges of the face they share, and a face separates when its
+  three edges are broken (sim.topology). So an edge breaks when a face it bounds is pulled apart:
+  its load is the largest normal traction t_f = n_f^T sigma n_f (Cauchy stress of a tet, n_f the
+  current unit normal) over the faces that contain it, in its tets, each divided by the face's
+  relative strength c_f (1 for an isotropic material; for a fibrous one it falls from 1 for a face
+  across the fibres to strength_across / strength for a face along them, sim.strength).
+  An intact edge breaks, permanently, when its load exceeds its strength s_k. (The edge normal
+  stress n_k^T sigma n_k would break the edges along the pull, which bound faces parallel to the
+  pull: those faces then separate, a crack along the pull; and a material weak across its
+  fibres would split across them.)
+- The edge normal stress sigma_k = n_k^T sigma n_k (n_k the current unit direction of edge k)
+  is what degradation weighs edges by (below).
 - Degradation (Mandal et al. 2022 suppl. eq. 18): f_e = sum_intact |sigma_k| / sum_all |sigma_k| over the tet's six
   edges, evaluated when one of its edges breaks and never allowed to grow back; held fixed within
-  a Newton solve, so forces stay conservative.
+  a Newton solve, so forces stay conservative. It scales the matrix (the isotropic term). The
+  fibres degrade on their own: f_fibre = sum_intact c_k / sum_all c_k with c_k = cos^2 of the
+  angle between edge k and the tet's fibre (rest space), the intact share of its fibre-aligned
+  bonds. A tet whose bonds across the fibres broke thus keeps its fibres: it resists stretching
+  along them, not opening or sliding across them, so strands of fibre pull apart along the
+  grain instead of staying glued by the scalar f_e.
 - A tet fails when its degradation falls to `fail_below`, or when, already damaged, it is
   stretched beyond `fail_stretch` (largest principal stretch). A failed tet's faces come loose
   (sim.topology): without this, tets hanging on an edge nothing stretches - the edge a crack
@@ -21,10 +34,13 @@ import taichi as ti
 
 from sim import fem
 from sim.body import Body, fill_leading
-from sim.graph import LOCAL_EDGES, EdgeGraph
+from sim.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
 INTACT, BROKEN, JUST_BROKEN = 0, 1, 2
+# the two local faces (opposite vertex f) that contain local edge e: those opposite its other vertices
+EDGE_FACES = tuple(tuple(v for v in range(4) if v not in pair) for pair in LOCAL_EDGES.tolist())
+FACE_VERTICES = tuple(tuple(int(v) for v in face) for face in OUTWARD_FACES)
 
 
 @ti.data_oriented
@@ -37,23 +53,31 @@ class EdgeFracture:
         self.n_edges = 0
         self.strength = ti.field(float, k)
         self.state = ti.field(ti.i32, k)  # INTACT / BROKEN / JUST_BROKEN (this step)
-        self.stress = ti.field(float, k)
+        self.stress = ti.field(float, k)  # load: the largest relative face traction (Pa)
         self.slot_stress = ti.field(float, 6 * m)  # per tet-edge normal stress, slot t*6 + e
+        self.slot_load = ti.field(float, 6 * m)  # per tet-edge load (face tractions), slot t*6 + e
+        self.face_scale = ti.field(float, 4 * m)  # relative strength c_f of tet face 4t + f
         self.tet_edges = ti.Vector.field(6, ti.i32, m)
+        self.slot_fibre = ti.field(float, 6 * m)  # cos^2(edge, fibre) per tet edge (0: no fibre)
         self.edge_offsets = ti.field(ti.i32, k + 1)
         self.edge_slots = ti.field(ti.i32, 6 * m)
         self.partial = ti.field(ti.i32, n_blocks(max(k, m)))
         self.tet_stretch = ti.field(float, m)  # largest principal stretch at the last stress pass
         self.tet_failed = ti.field(ti.i32, m)
 
-    def load(self, graph: EdgeGraph, strength: np.ndarray) -> None:
-        """Edges of a fresh mesh, all intact, with their strengths."""
+    def load(self, graph: EdgeGraph, strength: np.ndarray, slot_fibre: np.ndarray | None = None,
+             face_scale: np.ndarray | None = None) -> None:
+        """Edges of a fresh mesh, all intact, with their strengths, (per tet edge, slot 6t + e)
+        the squared cosine between the edge and the tet's fibre, and (per tet face, 4t + f) the
+        relative face strength (default 1)."""
         if graph.n_edges > self.edge_capacity or graph.n_tets > self.body.tet_capacity:
             raise ValueError("edge graph does not fit the fracture buffers")
         self.n_edges = graph.n_edges
         fill = fill_leading
         fill(self.strength, strength)
         fill(self.tet_edges, graph.tet_edges, np.int32)
+        fill(self.slot_fibre, np.zeros(6 * graph.n_tets) if slot_fibre is None else slot_fibre)
+        fill(self.face_scale, np.ones(4 * graph.n_tets) if face_scale is None else face_scale)
         offsets = np.full(self.edge_capacity + 1, graph.edge_tets.offsets[-1], dtype=np.int32)
         offsets[: graph.n_edges + 1] = graph.edge_tets.offsets
         self.edge_offsets.from_numpy(offsets)
@@ -63,7 +87,9 @@ class EdgeFracture:
 
     @ti.kernel
     def compute_stress(self, m: ti.i32, n_edges: ti.i32):
-        """slot_stress = n^T sigma n per tet edge; stress = max over the edge's tets."""
+        """Per tet edge the normal stress n^T sigma n (slot_stress) and the load (slot_load, the
+        larger relative traction of the tet's two faces that contain the edge); per edge the
+        load, max over its tets."""
         for t in range(m):
             T = self.body.tets[t]
             x = ti.static(self.body.x)
@@ -71,17 +97,26 @@ class EdgeFracture:
             sigma = fem.cauchy_stress(F, self.law.pk1(t, F))
             _lo, _mid, hi = fem.sym3_eigenvalues(F.transpose() @ F)
             self.tet_stretch[t] = ti.sqrt(ti.max(hi, 0.0))
+            traction = ti.Vector([0.0, 0.0, 0.0, 0.0])
+            for f in ti.static(range(4)):
+                a, b, c = FACE_VERTICES[f]
+                n = (x[T[b]] - x[T[a]]).cross(x[T[c]] - x[T[a]])
+                n = n / ti.max(n.norm(), 1e-30)
+                traction[f] = n.dot(sigma @ n) / self.face_scale[4 * t + f]
             for e in ti.static(range(6)):
                 d = x[T[LOCAL_EDGES[e][1]]] - x[T[LOCAL_EDGES[e][0]]]
                 nrm = d / ti.max(d.norm(), 1e-20)
                 s = nrm.dot(sigma @ nrm)
+                load = ti.max(traction[EDGE_FACES[e][0]], traction[EDGE_FACES[e][1]])
                 if self.tet_failed[t] != 0:
                     s = -1e30  # loose debris does not load the edges of the pieces it left
+                    load = -1e30
                 self.slot_stress[6 * t + e] = s
+                self.slot_load[6 * t + e] = load
         for k in range(n_edges):
             s = -1e30
             for j in range(self.edge_offsets[k], self.edge_offsets[k + 1]):
-                s = ti.max(s, self.slot_stress[self.edge_slots[j]])
+                s = ti.max(s, self.slot_load[self.edge_slots[j]])
             self.stress[k] = s
 
     @ti.kernel
@@ -110,13 +145,18 @@ class EdgeFracture:
             touched = 0
             intact = 0.0
             total = 0.0
+            fibre_intact = 0.0
+            fibre_total = 0.0
             n_intact = 0
             for e in ti.static(range(6)):
                 st = self.state[ids[e]]
                 a = ti.abs(self.slot_stress[6 * t + e])
+                c = self.slot_fibre[6 * t + e]
                 total += a
+                fibre_total += c
                 if st == INTACT:
                     intact += a
+                    fibre_intact += c
                     n_intact += 1
                 if st == JUST_BROKEN:
                     touched = 1
@@ -126,7 +166,11 @@ class EdgeFracture:
                     f = intact / total
                 if n_intact == 0:
                     f = 0.0
+                f_fibre = f
+                if fibre_total > 0:
+                    f_fibre = fibre_intact / fibre_total
                 self.body.degradation[t] = ti.min(self.body.degradation[t], f)
+                self.body.fibre_degradation[t] = ti.min(self.body.fibre_degradation[t], f_fibre)
 
     @ti.kernel
     def mark_failures(self, m: ti.i32, fail_below: float, fail_stretch: float) -> ti.i32:
@@ -157,8 +201,10 @@ class EdgeFracture:
                     self.body.Binv[t] = Ds.inverse()
                     self.body.rest_volume[t] = vol
                     self.body.degradation[t] = 1.0
+                    self.body.fibre_degradation[t] = 1.0
                 else:
                     self.body.degradation[t] = 0.0
+                    self.body.fibre_degradation[t] = 0.0
                 self.tet_failed[t] = 2
 
     def failed_mask(self) -> np.ndarray:

@@ -15,10 +15,20 @@ class Material:
     strength: float  # mean edge tensile strength, Pa
     weibull_shape: float = 8.0  # Weibull modulus of the per-edge strength factor
     strength_correlation_length: float = 0.0  # m; 0 = independent per edge
+    fibre_stiffness: float = 0.0  # k / mu of the fibre term (Mandal et al. 2022 suppl. eq. 7); 0 = isotropic
+    strength_across: float | None = None  # Pa, edge strength across the fibres (None: = strength)
+    strength_exponent: float = 8.0  # n of the angle law of sim.strength
 
     def __post_init__(self):
-        if not (self.E > 0 and -1.0 < self.nu < 0.5 and self.density > 0 and self.strength > 0 and self.weibull_shape > 0):
+        if not (self.E > 0 and -1.0 < self.nu < 0.5 and self.density > 0 and self.strength > 0 and self.weibull_shape > 0
+                and self.fibre_stiffness >= 0 and (self.strength_across is None or self.strength_across > 0)
+                and self.strength_exponent > 0):
             raise ValueError(f"invalid material {self}")
+
+    @property
+    def direction_dependent(self) -> bool:
+        """Whether edge strength depends on the angle to the fibre (sim.strength)."""
+        return self.strength_across is not None and self.strength_across != self.strength
 
     @property
     def lame(self) -> tuple[float, float]:
@@ -27,7 +37,7 @@ class Material:
     @property
     def terms(self) -> tuple[str, ...]:
         """The tet energy terms of this material (sim.energies.law registry names)."""
-        return ("stable_neohookean",)
+        return ("stable_neohookean",) + (("fibre",) if self.fibre_stiffness > 0 else ())
 
 
 def lame(E: float, nu: float) -> tuple[float, float]:
@@ -43,8 +53,12 @@ def law_terms(materials: list[Material]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(name for m in materials for name in m.terms))
 
 
-def per_tet(materials: list[Material], tet_material: np.ndarray) -> dict[str, np.ndarray]:
-    """Arrays mu, lam, density, strength per tet from each tet's material id."""
-    table = np.array([[*m.lame, m.density, m.strength] for m in materials], dtype=np.float64)
+def per_tet(materials: list[Material], tet_material: np.ndarray, tet_fibre: np.ndarray | None = None) -> dict:
+    """The energy terms' per-tet arrays from each tet's material id: mu, lam, density, strength,
+    fibre_k (= fibre_stiffness mu) and the unit fibre directions (zero where there are none)."""
+    table = np.array([[*m.lame, m.density, m.strength, m.fibre_stiffness * m.lame[0]] for m in materials],
+                     dtype=np.float64)
     rows = table[np.asarray(tet_material)]
-    return {"mu": rows[:, 0], "lam": rows[:, 1], "density": rows[:, 2], "strength": rows[:, 3]}
+    fibre = np.zeros((len(rows), 3)) if tet_fibre is None else np.asarray(tet_fibre, dtype=np.float64)
+    return {"mu": rows[:, 0], "lam": rows[:, 1], "density": rows[:, 2], "strength": rows[:, 3], "fibre_k": rows[:, 4],
+            "fibre": fibre}

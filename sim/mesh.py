@@ -1,7 +1,8 @@
 """Tetrahedral meshes: the BCC box mesher, loading with meshio, validation.
 
 A TetMesh is plain numpy: rest positions X[n,3], tets T[m,4] (positive orientation,
-det[x1-x0, x2-x0, x3-x0] > 0), and a material id per tet."""
+det[x1-x0, x2-x0, x3-x0] > 0), a material id per tet and, where an object has fibres, a unit
+fibre direction per tet."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -21,6 +22,8 @@ class TetMesh:
     T: np.ndarray  # int32 [m, 4]
     tet_material: np.ndarray  # int32 [m]
     warnings: list[str] = field(default_factory=list)
+    tet_fibre: np.ndarray | None = None  # float64 [m, 3] unit fibre directions (None: no fibres)
+    cell_fibre: np.ndarray | None = None  # float64 [m, 3] the file's `fibre` cell data, as read
 
     @property
     def n_vertices(self) -> int:
@@ -32,6 +35,9 @@ class TetMesh:
 
     def volumes(self) -> np.ndarray:
         return signed_volumes(self.X, self.T)
+
+    def centroids(self) -> np.ndarray:
+        return self.X[self.T].mean(axis=1)
 
 
 def signed_volumes(X: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -45,7 +51,10 @@ def merge(meshes: list[TetMesh]) -> TetMesh:
     X = np.concatenate([m.X for m in meshes])
     T = np.concatenate([m.T + o for m, o in zip(meshes, offset)]).astype(np.int32)
     mat = np.concatenate([m.tet_material for m in meshes]).astype(np.int32)
-    return TetMesh(X, T, mat, [w for m in meshes for w in m.warnings])
+    fibre = None
+    if any(m.tet_fibre is not None for m in meshes):
+        fibre = np.concatenate([np.zeros((m.n_tets, 3)) if m.tet_fibre is None else m.tet_fibre for m in meshes])
+    return TetMesh(X, T, mat, [w for m in meshes for w in m.warnings], tet_fibre=fibre)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,7 +190,20 @@ def load_tet_mesh(path, scale=1.0, translate=(0.0, 0.0, 0.0), material=0) -> Tet
         X = np.concatenate([X, np.zeros((len(X), 1))], axis=1)
     T = np.concatenate(blocks).astype(np.int64)
     X = X * float(scale) + np.asarray(translate, dtype=np.float64)
-    return validate_tets(X, T, name, material=material)
+    mesh = validate_tets(X, T, name, material=material)
+    mesh.cell_fibre = _tet_cell_vectors(m, "fibre", name)
+    return mesh
+
+
+def _tet_cell_vectors(m, key: str, name: str) -> np.ndarray | None:
+    """A 3-vector cell-data array over the file's tet blocks, or None if the file has none."""
+    if key not in m.cell_data:
+        return None
+    rows = [np.asarray(d, dtype=np.float64) for c, d in zip(m.cells, m.cell_data[key]) if c.type == "tetra"]
+    data = np.concatenate(rows) if rows else np.zeros((0, 3))
+    if data.ndim != 2 or data.shape[1] != 3:
+        raise MeshError(f"{name}: cell data '{key}' has shape {data.shape}, expected one 3-vector per tet")
+    return data
 
 
 def validate_tets(X, T, source: str, material=0) -> TetMesh:

@@ -12,11 +12,12 @@ import numpy as np
 from sim import pool, topology
 from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
 from sim.debris import loose_chips
+from sim.errors import SimInputError
 from sim.graph import EdgeGraph
 from sim.material import Material, law_terms, per_tet
 from sim.solver import SolverSettings
 from sim.mesh import TetMesh
-from sim.random_field import weibull_field
+from sim.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
 
 
 @dataclass(frozen=True)
@@ -57,24 +58,6 @@ class FrameState:
     broken_edges: int
 
 
-def edge_strengths(mesh: TetMesh, graph: EdgeGraph, materials: list[Material], seed: int) -> np.ndarray:
-    """s_k = s0(material) * Weibull factor of mean 1 (seeded, correlated over the material's
-    length); an edge between materials takes the weakest."""
-    mids = 0.5 * (mesh.X[graph.edges[:, 0]] + mesh.X[graph.edges[:, 1]])
-    strength = np.full(graph.n_edges, np.inf)
-    slots = graph.edge_tets.items
-    edge_of_slot = np.repeat(np.arange(graph.n_edges), np.diff(graph.edge_tets.offsets))
-    tet_mat = mesh.tet_material[slots // 6]
-    for mid, mat in enumerate(materials):
-        edges = np.unique(edge_of_slot[tet_mat == mid])
-        if edges.size == 0:
-            continue
-        factor = weibull_field(mids[edges], 1.0, shape=mat.weibull_shape,
-                               corr_length=mat.strength_correlation_length, seed=seed + 7919 * mid)
-        strength[edges] = np.minimum(strength[edges], mat.strength * factor)
-    return strength
-
-
 def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
     """Per-node bc kind, prescribed velocity and release time (later constraints win)."""
     n = len(X)
@@ -97,7 +80,13 @@ class World:
         self.settings = settings
         self.fracture_settings = fracture
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
-        arrays = per_tet(materials, mesh.tet_material)
+        arrays = per_tet(materials, mesh.tet_material, mesh.tet_fibre)
+        by_direction = np.array([m.fibre_stiffness > 0 or m.direction_dependent for m in materials])
+        unset = by_direction[mesh.tet_material] & ~(np.linalg.norm(arrays["fibre"], axis=1) > 0)
+        if unset.any():
+            mid = int(mesh.tet_material[np.argmax(unset)])
+            raise SimInputError(f"material {mid} has fibres (fibre_stiffness > 0 or strength_across) but "
+                                f"{int(unset.sum())} of its tets have no fibre direction")
         self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials))
         self.body = self.device.body
         self.body.upload_mesh(mesh.X, mesh.T, arrays["density"])
@@ -113,7 +102,8 @@ class World:
         self.solver = self.device.solver
         self.solver.configure(settings, self.mean_edge_length)
         self.fracture = self.device.fracture
-        self.fracture.load(self.graph, edge_strengths(mesh, self.graph, materials, seed))
+        self.fracture.load(self.graph, edge_strengths(mesh, self.graph, materials, seed), slot_fibre_alignment(mesh),
+                           face_strength_scale(mesh, materials))
         self.chips = self.device.chips
         self.chips.reset()
         self.is_chip = np.zeros(mesh.n_tets, dtype=bool)
@@ -150,6 +140,16 @@ class World:
                 if fs.rigid_debris:
                     self._make_chips_rigid()
         return stats
+
+    def cut(self, edges: np.ndarray) -> None:
+        """Break these edges now (a scripted cut, a notch): their tets degrade (Mandal et al. 2022
+        suppl. eq. 18 at the current stress) and faces with three broken edges separate."""
+        before = int(self.fracture.broken_mask().sum())
+        self.fracture.set_broken(edges)
+        self.fracture.compute_stress(self.body.n_tets, self.fracture.n_edges)
+        self.fracture.degrade(self.body.n_tets)
+        self.broken_edges += int(self.fracture.broken_mask().sum()) - before
+        self._separate_faces()
 
     def _make_chips_rigid(self):
         """Hardened loose tets (sim.fracture.harden_debris) become rigid chips (sim.debris)."""

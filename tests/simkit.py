@@ -13,9 +13,12 @@ RUBBER = Material(E=1e6, nu=0.45, density=1e3, strength=1e9, weibull_shape=8.0)
 
 @contextlib.contextmanager
 def world(size=(0.4, 0.1, 0.1), cell=0.05, material=RUBBER, constraints=(), seed=0, jitter=0.15,
-          fracture=False, **settings):
-    """A box world; closed afterwards so the next test reuses its device buffers."""
+          fracture=False, fibre=None, **settings):
+    """A box world (with a uniform fibre direction if given); closed afterwards so the next test
+    reuses its device buffers."""
     mesh = box_bcc(size, (0.0, 0.0, 0.0), cell, jitter, seed=seed)
+    if fibre is not None:
+        mesh.tet_fibre = np.tile(np.asarray(fibre, dtype=np.float64) / np.linalg.norm(fibre), (mesh.n_tets, 1))
     defaults = dict(gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-8, newton_tol=1e-8, cg_max_iters=2000)
     defaults.update(settings)
     w = World(mesh, [material], list(constraints), SolverSettings(**defaults), FractureSettings(enabled=fracture),

@@ -180,7 +180,54 @@ BAD = [
      'slab.toml: objects[0].mesh = "rock.msh": not with objects[0].shape (give exactly one of shape / mesh)'),
     (("size = [1.0, 0.125, 0.5]", "size = [1.0, 0.125, 0.5]\nscale = 2"),
      'slab.toml: objects[0].scale = 2: only for mesh objects (this one is shape = "box")'),
+    # fibres: the material and the object's fibre table must agree, and the table is checked
+    (("strength = 2e6", "strength = 2e6\nfibre_stiffness = -1"),
+     "slab.toml: materials.slab.fibre_stiffness = -1: must be >= 0"),
+    (("strength = 2e6", "strength = 2e6\nfibre_stiffness = 2"),
+     'slab.toml: objects[0]: needs a fibre table: its material \'slab\' has fibre_stiffness = 2.0 (e.g. fibre = '
+     '{ field = "uniform", direction = [1, 0, 0] })'),
+    (("strength = 2e6", "strength = 2e6\nstrength_across = 2e5"),
+     'slab.toml: objects[0]: needs a fibre table: its material \'slab\' has strength_across = 2e5 (e.g. fibre = '
+     '{ field = "uniform", direction = [1, 0, 0] })'),
+    (("strength = 2e6", "strength = 2e6\nstrength_across = 0"), "slab.toml: materials.slab.strength_across = 0: must be > 0"),
+    (("strength = 2e6", "strength = 2e6\nstrength_exponent = 4"),
+     "slab.toml: materials.slab.strength_exponent = 4: only for materials with strength_across (this one's strength "
+     "does not depend on direction)"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nfibre = { field = "uniform" }'),
+     "slab.toml: objects[0].fibre: its material 'slab' has fibre_stiffness = 0 and no strength_across, so there are no "
+     "fibres to orient (give the material fibre_stiffness > 0 or strength_across, or drop the table)"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nfiber = { field = "uniform" }'),
+     "slab.toml: objects[0].fiber: unknown table (did you mean 'fibre'?)"),
 ]
+FIBROUS = [(("strength = 2e6", "strength = 2e6\nfibre_stiffness = 2"),
+            ("size = [1.0, 0.125, 0.5]", f"size = [1.0, 0.125, 0.5]\nfibre = {table}"), message)
+           for table, message in [
+    ('{ field = "uniform", direction = [0, 0, 0] }', "slab.toml: objects[0].fibre.direction = [0, 0, 0]: must not be the zero vector"),
+    ('{ field = "uniform", direction = [1, nan, 0] }', "slab.toml: objects[0].fibre.direction[1] = nan: must be a finite number"),
+    ('{ field = "radial" }', None),
+    ('{ field = "spiral" }', 'slab.toml: objects[0].fibre.field = "spiral": must be one of "uniform", "radial", '
+     '"circumferential", "mesh"'),
+    ('{ direction = [1, 0, 0] }', 'slab.toml: objects[0].fibre.field: missing (expected one of "uniform", "radial", '
+     '"circumferential", "mesh")'),
+    ('{ field = "uniform", axis = [1, 0, 0] }', 'slab.toml: objects[0].fibre.axis = [1, 0, 0]: only for field = '
+     '"radial" or "circumferential" (this one is field = "uniform")'),
+    ('{ field = "circumferential", axis = [0, 0, 0] }', "slab.toml: objects[0].fibre.axis = [0, 0, 0]: must not be the zero vector"),
+    ('{ field = "mesh" }', 'slab.toml: objects[0].fibre.field = "mesh": only for objects read from a mesh file (this one '
+     'is a generated shape)'),
+    ('"uniform"', 'slab.toml: objects[0].fibre = "uniform": expected a table, e.g. { field = "uniform", direction = [1, 0, 0] }'),
+]]
+
+
+@pytest.mark.parametrize("material, table, message", FIBROUS, ids=[str(t[1][1])[40:80] for t in FIBROUS])
+def test_fibre_tables_are_checked(load, material, table, message):
+    text = BASE.replace(*material, 1).replace(*table, 1)
+    if message is None:
+        (o,) = load(text).objects
+        assert o.fibre.field == "radial" and o.fibre.axis == (0.0, 1.0, 0.0) and o.fibre.origin == (0.0, 0.0, 0.0)
+        return
+    with pytest.raises(UserError) as err:
+        load(text)
+    assert str(err.value) == message
 
 
 @pytest.mark.parametrize("change, message", BAD, ids=[m.split(": ", 1)[1][:40] for _, m in BAD])

@@ -131,6 +131,10 @@ class StableNeoHookean:
         fill_leading(self.lam, per_tet["lam"])
 
     @ti.func
+    def weight(self, t):
+        return self.body.degradation[t] * self.body.rest_volume[t]
+
+    @ti.func
     def energy(self, t, F):
         return snh_energy(F, self.mu[t], self.lam[t])
 

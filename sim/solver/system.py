@@ -3,7 +3,7 @@
     E(x) = E_inertia(x) + sum_t f_t V_t Psi_t(F_t) + sum of the other node terms (ground, ...)
 
 with Psi_t the body's tet law (the sum of its tet terms) at the elastic deformation gradient F_t
-and f_t the tet's degradation (Mandal et al. 2022 suppl. eq. 18). The Hessian is never
+and f_t the tet's degradation (Mandal et al. 2022 suppl. eq. 18; each term weights itself). The Hessian is never
 assembled: products compute each tet's contribution into its four node slots, then every node
 gathers its slots over the node->slot CSR in a fixed order (no float atomics), before and after
 the node terms. Only free nodes are degrees of freedom (Dirichlet, kinematic and rigid-chip
@@ -48,10 +48,6 @@ class IncrementalPotential:
         return fem.deformation_gradient(x[T[0]], x[T[1]], x[T[2]], x[T[3]], self.body.Binv[t])
 
     @ti.func
-    def tet_weight(self, t):
-        return self.body.degradation[t] * self.body.rest_volume[t]
-
-    @ti.func
     def gather(self, i, slots: ti.template()):
         s = vec3(0.0)
         for j in range(self.body.node_offsets[i], self.body.node_offsets[i + 1]):
@@ -77,17 +73,15 @@ class IncrementalPotential:
         """Gradient of E, the tet terms' product data and the inverse diagonal blocks at the
         current x."""
         for t in range(m):
-            w = self.tet_weight(t)
-            P, K0, K1, K2, K3 = self.law.assemble(t, self.tet_F(t), w, self.project[None] != 0)
-            b = fem.shape_gradients(self.body.Binv[t])
-            self.slot_vec[4 * t] = w * (P @ b[0])  # dE/dx_a = w P b_a
-            self.slot_vec[4 * t + 1] = w * (P @ b[1])
-            self.slot_vec[4 * t + 2] = w * (P @ b[2])
-            self.slot_vec[4 * t + 3] = w * (P @ b[3])
-            self.slot_block[4 * t] = w * K0
-            self.slot_block[4 * t + 1] = w * K1
-            self.slot_block[4 * t + 2] = w * K2
-            self.slot_block[4 * t + 3] = w * K3
+            g0, g1, g2, g3, K0, K1, K2, K3 = self.law.assemble(t, self.tet_F(t), self.project[None] != 0)
+            self.slot_vec[4 * t] = g0  # dE/dx_a = sum_k w_k P_k b_a
+            self.slot_vec[4 * t + 1] = g1
+            self.slot_vec[4 * t + 2] = g2
+            self.slot_vec[4 * t + 3] = g3
+            self.slot_block[4 * t] = K0
+            self.slot_block[4 * t + 1] = K1
+            self.slot_block[4 * t + 2] = K2
+            self.slot_block[4 * t + 3] = K3
         for i in range(n):
             g = vec3(0.0)
             Kinv = mat3(0.0)
@@ -143,7 +137,7 @@ class IncrementalPotential:
             if blk < nbt:
                 lo, hi = block_bounds(blk, m)
                 for t in range(lo, hi):
-                    acc += self.tet_weight(t) * self.law.energy(t, self.tet_F(t))
+                    acc += self.law.energy(t, self.tet_F(t))
             else:
                 lo, hi = block_bounds(blk - nbt, n)
                 for i in range(lo, hi):
@@ -162,7 +156,7 @@ class IncrementalPotential:
             lo, hi = block_bounds(blk, m)
             acc = 0.0
             for t in range(lo, hi):
-                acc += self.tet_weight(t) * self.law.energy(t, self.tet_F(t))
+                acc += self.law.energy(t, self.tet_F(t))
             self.partial[blk] = acc
         return serial_sum(self.partial, nbt)
 
