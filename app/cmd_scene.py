@@ -43,6 +43,8 @@ def summary_lines(spec) -> list[str]:
         fibre = f" + fibres (fibre_stiffness {f(m.fibre_stiffness)})" if m.fibre_stiffness > 0 else ""
         if m.strength_across is not None:
             fibre += f", strength across the fibres {f(m.strength_across)} Pa (exponent {f(m.strength_exponent)})"
+        if m.plastic:
+            fibre += f", plastic above {f(m.yield_stress)} Pa (flow rate {f(m.flow_rate)}, hardening {f(m.hardening)} 1/s)"
         lines.append(f"material     {m.name}: {m.model}{fibre}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
                      f"kg/m^3, strength = {f(m.strength)} Pa (Weibull shape {f(m.weibull_shape)})")
     for o in spec.objects:

@@ -60,7 +60,7 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
             sim_s += t1 - t0
             render_s += t2 - t1
             summary["per_frame"].append({"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
-                                         "broken_edges": state.broken_edges, "nodes": world.n_nodes,
+                                         "broken_edges": state.broken_edges, "plastic_tets": state.plastic_tets, "nodes": world.n_nodes,
                                          "largest_fragments": _largest(state.tet_fragment),
                                          "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)})
             progress.update(frame + 1, f"fragments {state.n_fragments} broken {state.broken_edges}")

@@ -58,8 +58,15 @@ class MaterialSpec:
     strength_across: float | None = key(None, _POSITIVE, ("strength_transverse", "transverse_strength", "strength_perp",
                                                           "strength_perpendicular", "across_strength"))
     strength_exponent: float = key(8.0, _POSITIVE, ("hankinson_exponent", "strength_n", "angle_exponent"))
+    yield_stress: float = key(math.inf, Real(gt=0, allow_inf=True), ("yield", "yield_strength", "sigma_y"))
+    flow_rate: float = key(1.0, Real(gt=0, le=1), ("plastic_flow_rate", "nu_p"))
+    hardening: float = key(0.0, Real(ge=0), ("hardening_modulus", "work_hardening", "K"))
     color: Vec3 = key((0.75, 0.72, 0.68), _RGB, ("colour",))
     interior_color: Vec3 = key((0.85, 0.45, 0.35), _RGB, ("interior_colour", "crack_color"))
+
+    @property
+    def plastic(self) -> bool:
+        return math.isfinite(self.yield_stress)
 
     @property
     def has_fibres(self) -> bool:

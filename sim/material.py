@@ -18,11 +18,15 @@ class Material:
     fibre_stiffness: float = 0.0  # k / mu of the fibre term (Mandal et al. 2022 suppl. eq. 7); 0 = isotropic
     strength_across: float | None = None  # Pa, edge strength across the fibres (None: = strength)
     strength_exponent: float = 8.0  # n of the angle law of sim.strength
+    yield_stress: float = float("inf")  # Pa, von Mises yield stress of the plastic flow (sim.plasticity); inf = elastic
+    flow_rate: float = 1.0  # nu of Mandal et al. 2022 suppl. eq. 21
+    hardening: float = 0.0  # K of suppl. eq. 21, 1/s
 
     def __post_init__(self):
         if not (self.E > 0 and -1.0 < self.nu < 0.5 and self.density > 0 and self.strength > 0 and self.weibull_shape > 0
                 and self.fibre_stiffness >= 0 and (self.strength_across is None or self.strength_across > 0)
-                and self.strength_exponent > 0):
+                and self.strength_exponent > 0 and self.yield_stress > 0 and 0 < self.flow_rate <= 1
+                and self.hardening >= 0):
             raise ValueError(f"invalid material {self}")
 
     @property
@@ -54,11 +58,12 @@ def law_terms(materials: list[Material]) -> tuple[str, ...]:
 
 
 def per_tet(materials: list[Material], tet_material: np.ndarray, tet_fibre: np.ndarray | None = None) -> dict:
-    """The energy terms' per-tet arrays from each tet's material id: mu, lam, density, strength,
-    fibre_k (= fibre_stiffness mu) and the unit fibre directions (zero where there are none)."""
-    table = np.array([[*m.lame, m.density, m.strength, m.fibre_stiffness * m.lame[0]] for m in materials],
-                     dtype=np.float64)
+    """The per-tet arrays of the energy terms and the plastic flow from each tet's material id:
+    mu, lam, density, strength, fibre_k (= fibre_stiffness mu), the unit fibre directions (zero
+    where there are none), yield_stress, flow_rate, hardening."""
+    table = np.array([[*m.lame, m.density, m.strength, m.fibre_stiffness * m.lame[0], m.yield_stress, m.flow_rate,
+                       m.hardening] for m in materials], dtype=np.float64)
     rows = table[np.asarray(tet_material)]
     fibre = np.zeros((len(rows), 3)) if tet_fibre is None else np.asarray(tet_fibre, dtype=np.float64)
     return {"mu": rows[:, 0], "lam": rows[:, 1], "density": rows[:, 2], "strength": rows[:, 3], "fibre_k": rows[:, 4],
-            "fibre": fibre}
+            "fibre": fibre, "yield_stress": rows[:, 5], "flow_rate": rows[:, 6], "hardening": rows[:, 7]}

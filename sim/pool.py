@@ -13,6 +13,7 @@ from sim.body import Body
 from sim.debris import RigidChips
 from sim.energies.law import TetLaw, canonical
 from sim.fracture import EdgeFracture
+from sim.plasticity import PlasticFlow
 from sim.solver import ImplicitEuler
 
 
@@ -23,6 +24,7 @@ class DeviceBundle:
     solver: ImplicitEuler
     fracture: EdgeFracture
     chips: RigidChips
+    plastic: PlasticFlow
     edge_capacity: int
     owner: weakref.ref | None = None
 
@@ -53,7 +55,8 @@ def lease(owner, n_tets: int, n_edges: int, law_terms) -> DeviceBundle:
     k = _round_up(n_edges)
     body = Body(m, 4 * m)
     law = TetLaw(body, law_terms)
-    bundle = DeviceBundle(body, law, ImplicitEuler(body, law), EdgeFracture(body, law, k), RigidChips(body), k,
-                          weakref.ref(owner))
+    fracture = EdgeFracture(body, law, k)
+    bundle = DeviceBundle(body, law, ImplicitEuler(body, law), fracture, RigidChips(body),
+                          PlasticFlow(body, law, fracture.tet_failed), k, weakref.ref(owner))
     _bundles.append(bundle)
     return bundle

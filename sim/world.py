@@ -56,6 +56,7 @@ class FrameState:
     tet_fragment: np.ndarray  # [m]
     n_fragments: int
     broken_edges: int
+    plastic_tets: int = 0  # tets that have flowed plastically so far
 
 
 def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
@@ -91,6 +92,8 @@ class World:
         self.body = self.device.body
         self.body.upload_mesh(mesh.X, mesh.T, arrays["density"])
         self.device.law.load(arrays)
+        self.plastic = self.device.plastic
+        self.plastic.load(arrays)
         self.tet_mass = arrays["density"] * mesh.volumes()
         kind, vel, until = constrained_nodes(mesh.X, constraints)
         self.body.set_bc(kind, vel, until)
@@ -125,6 +128,8 @@ class World:
     def step(self):
         stats = self.solver.step(self.time, self.step_index)
         st = self.settings
+        if self.plastic.active:
+            self.plastic.flow(self.body.n_tets, st.dt)
         self.chips.step(st.dt, st.gravity, st.ground, st.ground_height, st.friction)
         self.time += st.dt
         self.step_index += 1
@@ -193,5 +198,6 @@ class World:
             time=self.time, positions=nodes["x"], rest=nodes["rest"], velocities=nodes["v"], masses=nodes["mass"],
             triangles=surf.triangles, crack=surf.crack, triangle_fragment=tet_frag[surf.tet], tet_fragment=tet_frag,
             n_fragments=int(tet_frag.max()) + 1 if len(tet_frag) else 0, broken_edges=self.broken_edges,
+            plastic_tets=self.plastic.plastic_tets(self.body.n_tets),
         )
 

@@ -110,6 +110,8 @@ def test_defaults_are_the_documented_ones(load):
     m = spec.materials["m"]
     assert (m.model, m.weibull_shape, m.strength_correlation_length) == ("stable_neohookean", 8.0, 0.0)
     assert m.color == (0.75, 0.72, 0.68) and m.interior_color == (0.85, 0.45, 0.35)
+    assert (m.fibre_stiffness, m.strength_across, m.strength_exponent) == (0.0, None, 8.0)
+    assert (m.yield_stress, m.flow_rate, m.hardening) == (math.inf, 1.0, 0.0) and not m.plastic
     (o,) = spec.objects
     assert (o.name, o.shape, o.size, o.center, o.cell_size, o.jitter, o.mesh, o.scale) == (
         "object0", "box", (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), 0.05, 0.15, None, 1.0)
@@ -198,6 +200,14 @@ BAD = [
      "fibres to orient (give the material fibre_stiffness > 0 or strength_across, or drop the table)"),
     (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nfiber = { field = "uniform" }'),
      "slab.toml: objects[0].fiber: unknown table (did you mean 'fibre'?)"),
+    # plasticity
+    (("strength = 2e6", "strength = 2e6\nyield_stress = 0"), "slab.toml: materials.slab.yield_stress = 0: must be > 0"),
+    (("strength = 2e6", "strength = 2e6\nyield_stress = 1e5\nflow_rate = 1.5"),
+     "slab.toml: materials.slab.flow_rate = 1.5: must be in (0, 1]"),
+    (("strength = 2e6", "strength = 2e6\nyield_stress = 1e5\nhardening = -1"),
+     "slab.toml: materials.slab.hardening = -1: must be >= 0"),
+    (("strength = 2e6", "strength = 2e6\nhardening = 3"),
+     "slab.toml: materials.slab.hardening = 3: only for plastic materials (give a finite yield_stress)"),
 ]
 FIBROUS = [(("strength = 2e6", "strength = 2e6\nfibre_stiffness = 2"),
             ("size = [1.0, 0.125, 0.5]", f"size = [1.0, 0.125, 0.5]\nfibre = {table}"), message)
