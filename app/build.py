@@ -8,6 +8,7 @@ import numpy as np
 from app.errors import UserError
 from sim.errors import MeshError, SimInputError
 from sim.fibres import FibreField, fibre_directions
+from sim.regions import Region, region_materials
 from sim.solver import SolverSettings
 from sim.material import Material
 from sim.mesh import TetMesh, box_bcc, load_tet_mesh, merge
@@ -36,6 +37,8 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
                 part = box_bcc(obj.size, obj.center, obj.cell_size, obj.jitter, seed=spec.seed + 1009 * i, material=mid)
             else:
                 part = load_tet_mesh(obj.mesh, scale=obj.scale, translate=obj.center, material=mid)
+            if obj.regions:
+                part.tet_material = _regions(obj, part, material_ids, i)
             if obj.fibre is not None:
                 part.tet_fibre = _fibres(obj, part)
         except (MeshError, SimInputError) as err:
@@ -43,6 +46,19 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
         parts.append(part)
         velocities.append(np.tile(np.asarray(obj.initial_velocity, dtype=np.float64), (part.n_vertices, 1)))
     return merge(parts), np.concatenate(velocities)
+
+
+def _regions(obj, part: TetMesh, material_ids: dict, i: int) -> np.ndarray:
+    centroids = part.centroids()
+    regions = []
+    for j, reg in enumerate(obj.regions):
+        region = Region(material_ids[reg.material], reg.shape, center=tuple(np.add(obj.center, reg.center)),
+                        size=tuple(reg.size), radius=reg.radius, axis=tuple(reg.axis), height=reg.height)
+        if not region.contains(centroids).any():
+            raise UserError(f"objects[{i}] ({obj.name}): regions[{j}] ({reg.shape} of {reg.material}) contains no tet "
+                            f"of the object (its center is relative to the object's center {list(obj.center)})")
+        regions.append(region)
+    return region_materials(centroids, int(part.tet_material[0]), regions)
 
 
 def _fibres(obj, part: TetMesh) -> np.ndarray:

@@ -51,6 +51,8 @@ def summary_lines(spec) -> list[str]:
         made = (f"box {' x '.join(map(f, o.size))} m, cell {f(o.cell_size)} m" if o.generated
                 else f"mesh {o.mesh}, scale {f(o.scale)}")
         lines.append(f"object       {o.name}: {made}, at {_vec(o.center)}, material {o.material}{_fibre_text(o.fibre)}")
+        for reg in o.regions:
+            lines.append(f"  region     {reg.shape} of {reg.material} at {_vec(reg.center)} (from the object's center)")
     for c in spec.constraints:
         until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
         motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s, {until}"

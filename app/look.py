@@ -21,6 +21,7 @@ def render_settings(spec) -> tuple[Camera, Light, Style, tuple[int, int]]:
     light = Light(direction=tuple(spec.light.direction), intensity=spec.light.intensity, ambient=spec.light.ambient)
     r = spec.render
     style = Style(surface_color=tuple(first.color), interior_color=tuple(first.interior_color),
+                  material_colors=tuple((tuple(m.color), tuple(m.interior_color)) for m in spec.materials.values()),
                   ground_color=tuple(r.ground_color), ground_height=spec.ground.height,
                   background_top=tuple(r.background_top), background_bottom=tuple(r.background_bottom),
                   supersample=r.supersample, shadow_map=r.shadow_map, ground=spec.ground.enabled)

@@ -19,7 +19,7 @@ from app.paths import scenes_dir
 from app.scene_rules import Invalid, format_value, suggest
 from app.scene_specs import (
     MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ConstraintSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
-    MaterialSpec, ObjectSpec, PresetSpec, RenderSpec, SceneSpec, SolverSpec, file_keys, parse_res,
+    MaterialSpec, ObjectSpec, PresetSpec, RegionSpec, RenderSpec, SceneSpec, SolverSpec, file_keys, parse_res,
 )
 
 __all__ = [
@@ -36,6 +36,7 @@ PLAIN_TABLES = {
 # Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
 SECTIONS = {
     "scene": SceneSpec, "materials.NAME": MaterialSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
+    "[objects.regions]": RegionSpec,
     "[constraints]": ConstraintSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
 }
 TOP_LEVEL = tuple(dict.fromkeys(name.strip("[]").split(".")[0] for name in SECTIONS))
@@ -163,7 +164,9 @@ def _object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> Object
     if values["material"] not in materials:
         r.fail(_join(path, "material"), f"no such material ({suggest(values['material'], materials, have='have')})",
                values["material"])
-    values["fibre"] = _fibre(r, table, path, materials[values["material"]], generated="mesh" not in table)
+    values["regions"] = _regions(r, table, path, materials)
+    used = [materials[values["material"]]] + [materials[reg.material] for reg in values["regions"]]
+    values["fibre"] = _fibre(r, table, path, used, generated="mesh" not in table)
     if values["mesh"]:
         if "shape" in table:
             r.fail(_join(path, "mesh"), f"not with {_join(path, 'shape')} (give exactly one of shape / mesh)",
@@ -176,11 +179,35 @@ def _object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> Object
     return ObjectSpec(**values)
 
 
-def _fibre(r: Reader, table: dict, path: str, material: MaterialSpec, generated: bool) -> FibreSpec | None:
-    """The object's fibre table, checked against its material (fibres need fibre_stiffness > 0,
-    and fibre_stiffness > 0 needs fibres) and its kind of mesh."""
+def _regions(r: Reader, table: dict, path: str, materials) -> tuple[RegionSpec, ...]:
+    raw = table.get("regions", [])
+    rpath = _join(path, "regions")
+    if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
+        r.fail(rpath, "expected an array of tables ([[objects.regions]])", raw)
+    regions = []
+    for i, t in enumerate(raw):
+        here = _join(rpath, i)
+        spec = RegionSpec(**r.fields(RegionSpec, t, here))
+        if spec.material not in materials:
+            r.fail(_join(here, "material"), f"no such material ({suggest(spec.material, materials, have='have')})",
+                   spec.material)
+        for k in ("size", "radius", "axis", "height"):
+            if k in t and k not in RegionSpec.KEYS_OF[spec.shape]:
+                users = " or ".join(format_value(s) for s, keys in RegionSpec.KEYS_OF.items() if k in keys)
+                r.fail(_join(here, k), f"only for shape = {users} (this region is shape = {format_value(spec.shape)})",
+                       t[k])
+        regions.append(spec)
+    return tuple(regions)
+
+
+def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool) -> FibreSpec | None:
+    """The object's fibre table, checked against the materials it is made of (fibres need a
+    material with fibre_stiffness > 0 or strength_across, and such a material needs fibres) and
+    its kind of mesh."""
     fpath = _join(path, "fibre")
     raw = table.get("fibre")
+    fibrous = [m for m in used if m.has_fibres]
+    material = fibrous[0] if fibrous else used[0]
     if raw is None:
         if material.has_fibres:
             why = (f"fibre_stiffness = {format_value(material.fibre_stiffness)}" if material.fibre_stiffness > 0
@@ -196,9 +223,10 @@ def _fibre(r: Reader, table: dict, path: str, material: MaterialSpec, generated:
             users = " or ".join(format_value(f) for f, keys in FibreSpec.KEYS_OF.items() if k in keys)
             r.fail(_join(fpath, k), f"only for field = {users} (this one is field = {format_value(spec.field)})", raw[k])
     if not material.has_fibres:
-        r.fail(fpath, f"its material '{material.name}' has fibre_stiffness = 0 and no strength_across, so there are "
-               "no fibres to orient (give the material fibre_stiffness > 0 or strength_across, or drop the table)",
-               _ABSENT)
+        whose = (f"its material '{material.name}' has neither fibre_stiffness > 0 nor strength_across" if len(used) == 1
+                 else "none of its materials has fibre_stiffness > 0 or strength_across")
+        r.fail(fpath, f"{whose}, so there are no fibres to orient (give the material fibre_stiffness > 0 or "
+               "strength_across, or drop the table)", _ABSENT)
     if spec.field == "mesh" and generated:
         r.fail(_join(fpath, "field"), "only for objects read from a mesh file (this one is a generated shape)",
                spec.field)

@@ -14,6 +14,7 @@ from app.scene_rules import Boolean, Choice, Integer, Invalid, Real, Text, Vecto
 
 MATERIAL_MODELS = ("stable_neohookean",)
 FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh")
+REGION_SHAPES = ("box", "sphere", "cylinder")
 SHAPES = ("box",)
 CONSTRAINT_TYPES = ("fixed", "kinematic")
 PRECONDITIONERS = ("two_level", "block_jacobi")
@@ -88,8 +89,26 @@ class FibreSpec:
                "mesh": ()}
 
 
+@dataclass(frozen=True, kw_only=True)
+class RegionSpec:
+    """[[objects.regions]]: a part of the object made of another material: the tets whose rest
+    centroid lies inside (the last region that holds a tet wins). `center` is relative to the
+    object's `center`."""
+
+    material: str = key(rule=Text(nonempty=True))
+    shape: str = key("box", Choice(REGION_SHAPES), ("type", "kind"))
+    center: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("centre", "position", "offset"))
+    size: Vec3 = key((1.0, 1.0, 1.0), Vector(3, _POSITIVE), ("extent", "dimensions"))
+    radius: float = key(0.5, _POSITIVE, ("r",))
+    axis: Vec3 = key((0.0, 1.0, 0.0), Vector(3, Real(), nonzero=True))
+    height: float = key(math.inf, Real(gt=0, allow_inf=True), ("length",))
+
+    KEYS_OF = {"box": ("center", "size"), "sphere": ("center", "radius"),
+               "cylinder": ("center", "radius", "axis", "height")}
+
+
 # tables nested in an [[objects]] table (read by app/scene.py, not plain keys)
-OBJECT_TABLES = {"fibre": ("fiber", "fibres", "fibers", "grain")}
+OBJECT_TABLES = {"fibre": ("fiber", "fibres", "fibers", "grain"), "regions": ("region", "inclusions", "parts")}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,6 +126,7 @@ class ObjectSpec:
     scale: float = key(1.0, _POSITIVE)
     initial_velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("velocity", "v0"))
     fibre: FibreSpec | None = None  # the [objects.fibre] table
+    regions: tuple[RegionSpec, ...] = ()  # the [[objects.regions]] tables
 
     @property
     def generated(self) -> bool:

@@ -10,12 +10,15 @@ not exactly the format below raises FrameFileError naming the file and the probl
     property float rx / ry / rz       rest position (solid texturing)
     property int fragment             fragment id, 0..F-1
     property uchar crack              1: the vertex belongs to crack faces (interior colour)
+    property ushort material          material id (the material's position in the scene file)
     element face K
     property list uchar int vertex_indices
     end_header
 
-Triangles are counter-clockwise seen from outside. A vertex is all-crack or all-surface (writers
-duplicate vertices on the rim of a crack), so a triangle's kind is its vertices' kind.
+Triangles are counter-clockwise seen from outside. A vertex is all-crack or all-surface, and of
+one material (writers duplicate vertices on the rim of a crack and where materials meet), so a
+triangle's kind and material are its vertices'. Files of the first version, without `material`,
+are read as material 0.
 """
 from __future__ import annotations
 
@@ -30,11 +33,19 @@ from render.errors import FrameFileError
 
 VERTEX_DTYPE = np.dtype(
     [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rx", "<f4"), ("ry", "<f4"), ("rz", "<f4"),
-     ("fragment", "<i4"), ("crack", "u1")]
+     ("fragment", "<i4"), ("crack", "u1"), ("material", "<u2")]
 )
+VERTEX_DTYPE_V1 = np.dtype([(name, VERTEX_DTYPE[name]) for name in VERTEX_DTYPE.names if name != "material"])
 FACE_DTYPE = np.dtype([("count", "u1"), ("vertex_indices", "<i4", (3,))])
-_PLY_TYPES = {"<f4": "float", "<i4": "int", "|u1": "uchar"}
-_VERTEX_PROPERTIES = [f"property {_PLY_TYPES[VERTEX_DTYPE[name].str]} {name}" for name in VERTEX_DTYPE.names]
+_PLY_TYPES = {"<f4": "float", "<i4": "int", "|u1": "uchar", "<u2": "ushort"}
+
+
+def _properties(dtype) -> list[str]:
+    return [f"property {_PLY_TYPES[dtype[name].str]} {name}" for name in dtype.names]
+
+
+_VERTEX_PROPERTIES = _properties(VERTEX_DTYPE)
+_LAYOUTS = {len(_VERTEX_PROPERTIES): VERTEX_DTYPE, len(_VERTEX_PROPERTIES) - 1: VERTEX_DTYPE_V1}
 _FACE_PROPERTY = "property list uchar int vertex_indices"
 _COMMENT = re.compile(r"comment fissure frame (-?\d+) time (\S+)")
 
@@ -48,6 +59,7 @@ class FragmentFrame:
     faces: np.ndarray  # i32[K,3] counter-clockwise seen from outside
     frame: int = 0
     time: float = 0.0
+    material: np.ndarray | None = None  # u16[N] material id per vertex (None: all 0)
 
     def __post_init__(self):
         self.positions = _as_array(self.positions, np.float32, (-1, 3), "positions")
@@ -55,13 +67,18 @@ class FragmentFrame:
         self.fragment = _as_array(self.fragment, np.int32, (-1,), "fragment")
         self.crack = _as_array(self.crack, np.uint8, (-1,), "crack")
         self.faces = _as_array(self.faces, np.int32, (-1, 3), "faces")
+        n_vertices = len(self.positions)
+        material = np.zeros(n_vertices) if self.material is None else self.material
+        if np.any(np.asarray(material) < 0) or np.any(np.asarray(material) > 65535):
+            raise ValueError("FragmentFrame.material: ids must be in 0..65535")
+        self.material = _as_array(material, np.uint16, (-1,), "material")
         self.frame = int(self.frame)
         self.time = float(self.time)
         n = len(self.positions)
-        if not len(self.rest) == len(self.fragment) == len(self.crack) == n:
+        if not len(self.rest) == len(self.fragment) == len(self.crack) == len(self.material) == n:
             raise ValueError(
                 f"FragmentFrame: {n} positions but {len(self.rest)} rest, {len(self.fragment)} fragment, "
-                f"{len(self.crack)} crack entries")
+                f"{len(self.crack)} crack, {len(self.material)} material entries")
 
     @property
     def n_fragments(self) -> int:
@@ -112,6 +129,7 @@ def encode_fragments(frame: FragmentFrame) -> bytes:
         vertices["r" + axis] = frame.rest[:, i]
     vertices["fragment"] = frame.fragment
     vertices["crack"] = frame.crack
+    vertices["material"] = frame.material
     faces = np.empty(k, FACE_DTYPE)
     faces["count"] = 3
     faces["vertex_indices"] = frame.faces
@@ -133,11 +151,11 @@ def read_fragments(path) -> FragmentFrame:
 
 
 def decode_fragments(data: bytes, path="<bytes>") -> FragmentFrame:
-    frame_no, time, n, k, body = _parse_header(data, path)
-    vbytes = n * VERTEX_DTYPE.itemsize
+    frame_no, time, n, k, dtype, body = _parse_header(data, path)
+    vbytes = n * dtype.itemsize
     if len(body) < vbytes:
         raise FrameFileError(path, f"truncated: {len(body)} bytes after the header, {n} vertices need {vbytes}")
-    vertices = np.frombuffer(body, VERTEX_DTYPE, count=n)
+    vertices = np.frombuffer(body, dtype, count=n)
     face_bytes = body[vbytes:]
     whole = min(k, len(face_bytes) // FACE_DTYPE.itemsize)
     faces = np.frombuffer(face_bytes, FACE_DTYPE, count=whole)
@@ -153,7 +171,8 @@ def decode_fragments(data: bytes, path="<bytes>") -> FragmentFrame:
         positions=np.stack([vertices[a] for a in "xyz"], axis=1),
         rest=np.stack([vertices["r" + a] for a in "xyz"], axis=1),
         fragment=vertices["fragment"], crack=vertices["crack"],
-        faces=faces["vertex_indices"].reshape(-1, 3), frame=frame_no, time=time)
+        faces=faces["vertex_indices"].reshape(-1, 3), frame=frame_no, time=time,
+        material=vertices["material"] if "material" in dtype.names else None)
     problem = frame_problem(frame)
     if problem:
         raise FrameFileError(path, problem)
@@ -161,7 +180,7 @@ def decode_fragments(data: bytes, path="<bytes>") -> FragmentFrame:
 
 
 def _parse_header(data: bytes, path):
-    """-> (frame, time, n_vertices, n_faces, bytes after the header)."""
+    """-> (frame, time, n_vertices, n_faces, vertex dtype, bytes after the header)."""
     end = data.find(b"end_header\n")
     if not data.startswith(b"ply\n") or end < 0:
         raise FrameFileError(path, "not a PLY file (expected 'ply' ... 'end_header')")
@@ -175,12 +194,15 @@ def _parse_header(data: bytes, path):
         got = lines[0] if lines else "nothing"
         raise FrameFileError(path, f"format line is '{got}', expected 'format binary_little_endian 1.0'")
     n = _element_count(lines, 1, "vertex", path)
-    layout = lines[2:2 + len(_VERTEX_PROPERTIES)]
-    if layout != _VERTEX_PROPERTIES:
-        i = next(i for i, want in enumerate(_VERTEX_PROPERTIES) if i >= len(layout) or layout[i] != want)
+    count = next((i for i, line in enumerate(lines[2:]) if not line.startswith("property")), len(lines) - 2)
+    dtype = _LAYOUTS.get(count, VERTEX_DTYPE)
+    want = _properties(dtype)
+    layout = lines[2:2 + len(want)]
+    if layout != want:
+        i = next(i for i, w in enumerate(want) if i >= len(layout) or layout[i] != w)
         got = f"'{layout[i]}'" if i < len(layout) else "end of header"
-        raise FrameFileError(path, f"vertex property {i + 1} is {got}, expected '{_VERTEX_PROPERTIES[i]}'")
-    at = 2 + len(_VERTEX_PROPERTIES)
+        raise FrameFileError(path, f"vertex property {i + 1} is {got}, expected '{want[i]}'")
+    at = 2 + len(want)
     k = _element_count(lines, at, "face", path)
     if lines[at + 1:] != [_FACE_PROPERTY]:
         raise FrameFileError(path, f"face properties {lines[at + 1:]}, expected ['{_FACE_PROPERTY}']")
@@ -191,7 +213,7 @@ def _parse_header(data: bytes, path):
         time = float(stamp.group(2))
     except ValueError:
         raise FrameFileError(path, f"time = {stamp.group(2)}: expected a number") from None
-    return int(stamp.group(1)), time, n, k, data[end + len(b"end_header\n"):]
+    return int(stamp.group(1)), time, n, k, dtype, data[end + len(b"end_header\n"):]
 
 
 def _element_count(lines, at, name, path) -> int:

@@ -45,10 +45,11 @@ def prepare(frame: FragmentFrame, style: Style) -> Prepared:
     if k == 0:
         one = np.zeros((1, 3), np.float32)
         return Prepared(one, np.zeros((1, 3), np.int32), one, np.zeros(1, np.int32), 0, np.zeros(3), np.zeros(3))
-    first = frame.faces[:, 0]  # a triangle's vertices share fragment and crack flag (format rule)
+    first = frame.faces[:, 0]  # a triangle's vertices share fragment, crack flag and material (format rule)
     crack_face = frame.crack[first]
+    albedo = face_albedo(frame.fragment[first], crack_face, style, frame.material[first].astype(np.int64))
     return Prepared(
-        points=frame.positions, faces=frame.faces, albedo=face_albedo(frame.fragment[first], crack_face, style),
+        points=frame.positions, faces=frame.faces, albedo=albedo,
         flat=crack_face.astype(np.int32), n_faces=k,
         lo=frame.positions.min(axis=0).astype(float), hi=frame.positions.max(axis=0).astype(float))
 

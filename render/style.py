@@ -23,12 +23,25 @@ class Style:
     ground: bool = True
     specular: float = 0.15
     shininess: float = 40.0
+    # per material id: (surface colour, interior colour); ids past the end use the two above
+    material_colors: tuple = ()
 
     def __post_init__(self):
         for name in ("surface_color", "interior_color", "ground_color", "background_top", "background_bottom"):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (3,) or not np.all((value >= 0) & (value <= 1)):
                 raise ValueError(f"Style.{name} = {getattr(self, name)}: expected 3 linear RGB values in [0, 1]")
+        pairs = np.asarray(self.material_colors, dtype=float).reshape(-1, 2, 3) if len(self.material_colors) else None
+        if pairs is not None and not np.all((pairs >= 0) & (pairs <= 1)):
+            raise ValueError(f"Style.material_colors = {self.material_colors}: expected (surface, interior) pairs of "
+                             "3 linear RGB values in [0, 1]")
+        object.__setattr__(self, "material_colors", tuple((tuple(s), tuple(i)) for s, i in (pairs if pairs is not None else [])))
+
+    def colors_of(self, material: int) -> tuple:
+        """(surface, interior) colour of a material id."""
+        if material < len(self.material_colors):
+            return self.material_colors[material]
+        return self.surface_color, self.interior_color
         if int(self.supersample) != self.supersample or not 1 <= self.supersample <= 4:
             raise ValueError(f"Style.supersample = {self.supersample}: expected 1, 2, 3 or 4")
         if int(self.shadow_map) != self.shadow_map or not 16 <= self.shadow_map <= 8192:
@@ -46,10 +59,15 @@ def fragment_tint(ids: np.ndarray, hue_strength: float, brightness: float) -> np
     return ((1 + hue_strength * (2 * palette - 1)) * shade[:, None]).astype(np.float32)
 
 
-def face_albedo(fragment_of_face: np.ndarray, crack_face: np.ndarray, style: Style) -> np.ndarray:
-    """f32[k,3] linear albedo per triangle: surface or interior colour, tinted by fragment."""
+def face_albedo(fragment_of_face: np.ndarray, crack_face: np.ndarray, style: Style,
+                material_of_face: np.ndarray | None = None) -> np.ndarray:
+    """f32[k,3] linear albedo per triangle: its material's surface or interior colour, tinted by
+    fragment."""
     ids = np.arange(int(fragment_of_face.max()) + 1 if len(fragment_of_face) else 0)
-    table = np.stack([np.asarray(style.surface_color, np.float32) * fragment_tint(ids, 0.18, 0.15),
-                      np.asarray(style.interior_color, np.float32) * fragment_tint(ids, 0.06, 0.05)], axis=1)
-    table = np.clip(table, 0.0, 1.0).astype(np.float32)
-    return table[fragment_of_face, np.minimum(crack_face, 1)]
+    tint = np.stack([fragment_tint(ids, 0.18, 0.15), fragment_tint(ids, 0.06, 0.05)], axis=1)  # [F, 2, 3]
+    materials = np.zeros(len(fragment_of_face), np.int64) if material_of_face is None else material_of_face
+    n_mat = int(materials.max()) + 1 if len(materials) else 1
+    base = np.array([style.colors_of(m) for m in range(n_mat)], np.float32)  # [M, 2, 3]
+    kind = np.minimum(crack_face, 1)
+    albedo = base[materials, kind] * tint[fragment_of_face, kind]
+    return np.clip(albedo, 0.0, 1.0).astype(np.float32)

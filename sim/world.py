@@ -53,6 +53,7 @@ class FrameState:
     triangles: np.ndarray  # [K, 3] node ids
     crack: np.ndarray  # [K] bool
     triangle_fragment: np.ndarray  # [K]
+    triangle_material: np.ndarray  # [K] material id of the tet each triangle bounds
     tet_fragment: np.ndarray  # [m]
     n_fragments: int
     broken_edges: int
@@ -196,7 +197,8 @@ class World:
         surf = topology.surface(self.graph, T_cur, self.face_separated)
         return FrameState(
             time=self.time, positions=nodes["x"], rest=nodes["rest"], velocities=nodes["v"], masses=nodes["mass"],
-            triangles=surf.triangles, crack=surf.crack, triangle_fragment=tet_frag[surf.tet], tet_fragment=tet_frag,
+            triangles=surf.triangles, crack=surf.crack, triangle_fragment=tet_frag[surf.tet],
+            triangle_material=self.mesh.tet_material[surf.tet], tet_fragment=tet_frag,
             n_fragments=int(tet_frag.max()) + 1 if len(tet_frag) else 0, broken_edges=self.broken_edges,
             plastic_tets=self.plastic.plastic_tets(self.body.n_tets),
         )

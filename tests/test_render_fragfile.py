@@ -11,7 +11,7 @@ def random_frame(rng, n=40, k=60, fragments=3) -> FragmentFrame:
     return FragmentFrame(
         positions=rng.normal(size=(n, 3)), rest=rng.normal(size=(n, 3)),
         fragment=rng.integers(0, fragments, n), crack=rng.integers(0, 2, n),
-        faces=rng.integers(0, n, (k, 3)), frame=17, time=17 * 5e-3 / 3)
+        faces=rng.integers(0, n, (k, 3)), frame=17, time=17 * 5e-3 / 3, material=rng.integers(0, 3, n))
 
 
 @pytest.fixture
@@ -23,7 +23,7 @@ def test_round_trip_is_byte_exact(tmp_path, frame):
     path = tmp_path / "0017.ply"
     write_fragments(path, frame)
     back = read_fragments(path)
-    for name in ("positions", "rest", "fragment", "crack", "faces"):
+    for name in ("positions", "rest", "fragment", "crack", "faces", "material"):
         got, want = getattr(back, name), getattr(frame, name)
         assert got.dtype == want.dtype and np.array_equal(got, want), name
     assert (back.frame, back.time) == (frame.frame, frame.time)
@@ -38,9 +38,24 @@ def test_layout_is_the_documented_ply(frame):
     header, body = data.split(b"end_header\n", 1)
     assert header.startswith(b"ply\nformat binary_little_endian 1.0\ncomment fissure frame 17 time ")
     assert b"property list uchar int vertex_indices" in header
-    assert len(body) == 40 * 29 + 60 * 13  # 6 floats + int + uchar per vertex; uchar + 3 ints per face
-    faces = np.frombuffer(body[40 * 29:], FACE_DTYPE)
+    assert b"property ushort material\nelement face" in header
+    assert len(body) == 40 * 31 + 60 * 13  # 6 floats, int, uchar, ushort per vertex; uchar + 3 ints per face
+    faces = np.frombuffer(body[40 * 31:], FACE_DTYPE)
     assert np.all(faces["count"] == 3) and np.array_equal(faces["vertex_indices"], frame.faces)
+
+
+def test_files_of_the_first_version_without_material_read_as_material_0(frame):
+    from render.fragfile import VERTEX_DTYPE, VERTEX_DTYPE_V1
+
+    header, body = encode_fragments(frame).split(b"end_header\n", 1)
+    current = np.frombuffer(body[: 40 * 31], VERTEX_DTYPE)
+    v1 = np.empty(40, VERTEX_DTYPE_V1)
+    for name in VERTEX_DTYPE_V1.names:
+        v1[name] = current[name]
+    v1_header = header.replace(b"property ushort material\n", b"") + b"end_header\n"
+    back = decode_fragments(v1_header + v1.tobytes() + body[40 * 31:])
+    assert np.array_equal(back.positions, frame.positions) and np.array_equal(back.faces, frame.faces)
+    assert back.material.dtype == np.uint16 and not back.material.any()
 
 
 def test_empty_frame_round_trips(tmp_path):

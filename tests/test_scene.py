@@ -196,10 +196,22 @@ BAD = [
      "slab.toml: materials.slab.strength_exponent = 4: only for materials with strength_across (this one's strength "
      "does not depend on direction)"),
     (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nfibre = { field = "uniform" }'),
-     "slab.toml: objects[0].fibre: its material 'slab' has fibre_stiffness = 0 and no strength_across, so there are no "
-     "fibres to orient (give the material fibre_stiffness > 0 or strength_across, or drop the table)"),
+     "slab.toml: objects[0].fibre: its material 'slab' has neither fibre_stiffness > 0 nor strength_across, so there "
+     "are no fibres to orient (give the material fibre_stiffness > 0 or strength_across, or drop the table)"),
     (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nfiber = { field = "uniform" }'),
      "slab.toml: objects[0].fiber: unknown table (did you mean 'fibre'?)"),
+    # regions
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.regions]]\nmaterial = "wood"'),
+     'slab.toml: objects[0].regions[0].material = "wood": no such material (have: slab)'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.regions]]\nmaterial = "slab"\nradius = 0.1'),
+     'slab.toml: objects[0].regions[0].radius = 0.1: only for shape = "sphere" or "cylinder" (this region is shape = '
+     '"box")'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.regions]]\nmaterial = "slab"\nshape = "cone"'),
+     'slab.toml: objects[0].regions[0].shape = "cone": must be one of "box", "sphere", "cylinder"'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.regions]]\nmaterial = "slab"\n'
+      'shape = "sphere"\nradius = -1'), "slab.toml: objects[0].regions[0].radius = -1: must be > 0"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nregions = 3'),
+     "slab.toml: objects[0].regions = 3: expected an array of tables ([[objects.regions]])"),
     # plasticity
     (("strength = 2e6", "strength = 2e6\nyield_stress = 0"), "slab.toml: materials.slab.yield_stress = 0: must be > 0"),
     (("strength = 2e6", "strength = 2e6\nyield_stress = 1e5\nflow_rate = 1.5"),
