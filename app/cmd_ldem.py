@@ -1,5 +1,5 @@
 """`fissure ldem ...`: single LDEM specimens (tension, bending, compression) and size sweeps
-(seed 001 Sec. 5-6). Heavy imports happen inside the handlers."""
+(Kosteski et al. 2024 Sec. 5-6). Heavy imports happen inside the handlers."""
 from __future__ import annotations
 
 import argparse
@@ -48,7 +48,7 @@ def _common(p) -> None:
     p.add_argument("--top-x", choices=("free", "held"), default="free",
                    help="tension: x of the pulled face free (default) or held like the fixed face")
     p.add_argument("--rate", type=_positive(), default=None, metavar="PER_S",
-                   help="nominal strain rate [1/s] (tension 0.1 as seed 001; bending 0.1 at the fibre; compression 1)")
+                   help="nominal strain rate [1/s] (tension 0.1 as Kosteski et al. 2024; bending 0.1 at the fibre; compression 1)")
     p.add_argument("--damping", type=_nonneg, default=None, metavar="D_F", help="mass-proportional damping D_f [1/s]")
     p.add_argument("--dt-safety", type=_positive(), default=None, metavar="F", help="time step / critical step (default 0.9)")
     p.add_argument("--boundary-area", choices=("full", "continuum"), default="full",
@@ -63,19 +63,19 @@ def _common(p) -> None:
 
 
 def register(subparsers) -> None:
-    ldem = subparsers.add_parser("ldem", help="lattice discrete element method: rock size-effect tests (seed 001)",
-                                 description="LDEM tests of seed 001: one specimen, or a size sweep with fractal exponents.")
+    ldem = subparsers.add_parser("ldem", help="lattice discrete element method: rock size-effect tests (Kosteski et al. 2024)",
+                                 description="LDEM tests of Kosteski et al. 2024: one specimen, or a size sweep with fractal exponents.")
     sub = ldem.add_subparsers(dest="ldem_command", metavar="TEST", parser_class=type(ldem))
     sub.required = True
     for test in TESTS:
         p = sub.add_parser(test, help=f"one {test} specimen: curve, summary.json, picture of damaged bars")
-        size_help = "beam: small, medium or large (seed 001 Table 4)" if test == "bending" else "specimen side b [mm]"
+        size_help = "beam: small, medium or large (Kosteski et al. 2024 Table 4)" if test == "bending" else "specimen side b [mm]"
         p.add_argument("--size", required=True, help=size_help)
         _common(p)
         p.set_defaults(handler=_single, test=test)
     p = sub.add_parser("sweep", help="a size sweep: table, exponents, plots")
     p.add_argument("sweep_test", choices=TESTS, metavar="TEST", help="tension, bending or compression")
-    p.add_argument("--sizes", nargs="+", default=None, help="sizes (mm; beams: small medium large); default: seed 001's")
+    p.add_argument("--sizes", nargs="+", default=None, help="sizes (mm; beams: small medium large); default: Kosteski et al.'s (2024)")
     p.add_argument("--fields", type=_positive(int), default=4, help="random fields per size (default 4)")
     p.add_argument("--workers", type=_positive(int), default=1, help="specimens in parallel processes")
     _common(p)

@@ -16,7 +16,7 @@ import numpy as np
 from app import ldem_plots
 from render import atomic
 
-# Seed 001 Table 5 (tension, Lc = 1.5 mm): b -> sigma_u [MPa], eps_u, eps_c [um/m], E_K, E_S, U_D [N m/m^2]
+# Kosteski et al. 2024 Table 5 (tension, Lc = 1.5 mm): b -> sigma_u [MPa], eps_u, eps_c [um/m], E_K, E_S, U_D [N m/m^2]
 PAPER_TABLE5 = {
     50: (13.46, 523, 4509, 0.8, 161, 75), 75: (13.52, 456, 2807, 0.8, 232, 104),
     100: (13.42, 433, 2073, 0.9, 290, 126), 150: (13.51, 428, 1418, 0.9, 435, 184),
@@ -203,7 +203,7 @@ def _cost(spec: SpecimenSpec) -> float:
 
 def summarise(results: list[dict], test: str) -> dict:
     """Per-size mean and sd of each figure, the exponents from the means, and for the tension
-    sweep at Lc = 1.5 mm the comparison with seed 001 Table 5."""
+    sweep at Lc = 1.5 mm the comparison with Kosteski et al. 2024 Table 5."""
     from sim.ldem.analysis import exponents, size_stats
 
     by_size: dict = {}
@@ -258,7 +258,7 @@ def sweep_table_text(summary: dict, test: str) -> str:
     lines.append(f"sigma_u* = {e['sigma_u_star']:.4g} MPa mm^d_sigma  eps_u* = {e['eps_u_star'] * 1e6:.4g} um/m mm^d  "
                  f"G_f* = {e['G_f_star']:.4g} N m/m^2 mm^-d_G   (b in mm)")
     if "paper_table5" in summary:
-        lines.append("seed 001 Table 5 (paper / ours / ratio):")
+        lines.append("Kosteski et al. 2024 Table 5 (paper / ours / ratio):")
         for row in summary["paper_table5"]:
             parts = [f"{k.split('_')[0]} {row[k]['paper']:g}/{row[k]['ours']:.3g}/{row[k]['ratio']:.2f}" for k in PAPER_KEYS]
             lines.append(f"  b={row['size_mm']:g}: " + "  ".join(parts))

@@ -29,7 +29,7 @@ def rest_edge_vectors(X4: np.ndarray) -> np.ndarray:
 
 def edge_matrix(D: np.ndarray) -> np.ndarray:
     """M with M c = l^2 for c = (C00, C11, C22, C01, C02, C12): rows (D0^2, D1^2, D2^2, 2 D0 D1,
-    2 D0 D2, 2 D1 D2) (seed 000 eq. 4, Lambda = C . Q, per edge)."""
+    2 D0 D2, 2 D1 D2) (Mandal et al. 2022 eq. 4, Lambda = C . Q, per edge)."""
     return np.stack([D[:, 0] ** 2, D[:, 1] ** 2, D[:, 2] ** 2, 2 * D[:, 0] * D[:, 1], 2 * D[:, 0] * D[:, 2],
                      2 * D[:, 1] * D[:, 2]], axis=1)
 
@@ -43,7 +43,7 @@ def _unpack(c: np.ndarray) -> np.ndarray:
 
 
 def C_from_edge_lengths(X4: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Right Cauchy-Green tensor from the six current edge lengths (seed 000 Theorem 2.1, exact
+    """Right Cauchy-Green tensor from the six current edge lengths (Mandal et al. 2022 Theorem 2.1, exact
     6x6 solve in place of the least-squares pseudo-inverse of eq. 6)."""
     M = edge_matrix(rest_edge_vectors(X4))
     return _unpack(np.linalg.solve(M, np.asarray(lengths, dtype=np.float64) ** 2))

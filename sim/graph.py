@@ -2,7 +2,7 @@
 incidence lists for gathering (node->tet slots, edge->tet slots).
 
 Local conventions (fixed; kernels rely on them):
-- tet local edges e = 0..5 are the vertex pairs LOCAL_EDGES (12, 13, 14, 23, 24, 34 of seed 000
+- tet local edges e = 0..5 are the vertex pairs LOCAL_EDGES (12, 13, 14, 23, 24, 34 of Mandal et al. 2022
   eq. 18, zero-based);
 - tet local face f = 0..3 is the face opposite vertex f, with vertices OUTWARD_FACES[f] ordered
   counter-clockwise seen from outside a positively oriented tet;

@@ -1,16 +1,16 @@
 """Weibull random fields of a material property, optionally spatially correlated.
 
-Shared by the LDEM (fracture energy per bar, seed 001 Sec. 4.2) and the tet model (per-edge
+Shared by the LDEM (fracture energy per bar, Kosteski et al. 2024 Sec. 4.2) and the tet model (per-edge
 strength factors, impurities). A field is a *translation* field: a standard-normal Gaussian field
-g(x) is mapped point by point through u = Phi(g) and the Weibull inverse CDF (seed 001 eq. 17).
+g(x) is mapped point by point through u = Phi(g) and the Weibull inverse CDF (Kosteski et al. 2024 eq. 17).
 Because the map is applied per point, every point (every bar, when the points are bar midpoints)
 has exactly the Weibull marginal with the requested mean and CV; the CV therefore holds *per
 point / per bar* over the ensemble of fields. Inside one realisation of a correlated field the
 sample CV is lower when the domain spans few correlation lengths.
 
-Correlation: rho(r) = exp(-(r / Lc)^2) (squared exponential; smooth fields like seed 001 Fig. 4).
+Correlation: rho(r) = exp(-(r / Lc)^2) (squared exponential; smooth fields like Kosteski et al. 2024 Fig. 4).
 Below the point spacing a correlation length means nothing resolvable, so such fields are drawn
-independent per point (seed 001 Sec. 5.1: Lc = 1.5 mm < module length -> independent bars).
+independent per point (Kosteski et al. 2024 Sec. 5.1: Lc = 1.5 mm < module length -> independent bars).
 """
 from __future__ import annotations
 
@@ -27,12 +27,12 @@ METHODS = ("auto", "independent", "fft", "spectral")
 
 
 def weibull_scale_shape(mean: float, cv: float) -> tuple[float, float]:
-    """(beta, gamma) of the Weibull law with this mean and coefficient of variation (seed 001
+    """(beta, gamma) of the Weibull law with this mean and coefficient of variation (Kosteski et al. 2024
     Table 1: mean = beta Gamma(1 + 1/gamma), sd = beta sqrt(Gamma(1 + 2/gamma) - Gamma^2(1 + 1/gamma)))."""
     if not (mean > 0 and cv > 0):
         raise ValueError(f"weibull_scale_shape(mean={mean}, cv={cv}): both must be positive")
 
-    def cv_of(gamma: float) -> float:  # seed 001 Table 1, sd / mean
+    def cv_of(gamma: float) -> float:  # Kosteski et al. 2024 Table 1, sd / mean
         ratio = math.exp(math.lgamma(1 + 2 / gamma) - 2 * math.lgamma(1 + 1 / gamma))
         return math.sqrt(max(ratio - 1.0, 0.0))
 
@@ -51,14 +51,14 @@ def weibull_scale_shape(mean: float, cv: float) -> tuple[float, float]:
 
 
 def weibull_shape_scale_from_shape(mean: float, shape: float) -> tuple[float, float]:
-    """(beta, gamma) for a given shape gamma and mean (seed 001 Table 1, mean formula)."""
+    """(beta, gamma) for a given shape gamma and mean (Kosteski et al. 2024 Table 1, mean formula)."""
     if not (mean > 0 and shape > 0):
         raise ValueError(f"weibull: mean = {mean}, shape = {shape}: both must be positive")
     return mean / math.gamma(1 + 1 / shape), float(shape)
 
 
 def weibull_from_uniform(u, beta: float, gamma: float) -> np.ndarray:
-    """X = beta (-ln(1 - r))^(1/gamma), r uniform in [0, 1) (seed 001 eq. 17)."""
+    """X = beta (-ln(1 - r))^(1/gamma), r uniform in [0, 1) (Kosteski et al. 2024 eq. 17)."""
     u = np.asarray(u, dtype=np.float64)
     return beta * (-np.log1p(-u)) ** (1.0 / gamma)
 
@@ -135,7 +135,7 @@ def _fft_gaussian(pts: np.ndarray, corr_length: float, rng: np.random.Generator)
 
 
 def _spectral_gaussian(pts: np.ndarray, corr_length: float, rng: np.random.Generator) -> np.ndarray:
-    """Spectral representation (Shinozuka & Deodatis, seed 001 ref. 47): a sum of cosines whose
+    """Spectral representation (Shinozuka & Deodatis, Kosteski et al. 2024 ref. 47): a sum of cosines whose
     wave vectors are drawn from the spectral density of rho (normal, variance 2/Lc^2 per axis) and
     whose phases are uniform; Gaussian only in the limit of many waves."""
     waves = rng.normal(0.0, math.sqrt(2.0) / corr_length, size=(SPECTRAL_WAVES, 3))
@@ -192,7 +192,7 @@ def weibull_field(points, mean: float, *, cv: float | None = None, shape: float 
                   corr_length: float = 0.0, seed: int = 0, method: str = "auto",
                   spacing: float | None = None) -> np.ndarray:
     """Weibull-distributed values at `points` with the given mean and exactly one of cv / shape;
-    correlated over `corr_length` through the translation u = Phi(g) -> eq. 17 (seed 001)."""
+    correlated over `corr_length` through the translation u = Phi(g) -> eq. 17 (Kosteski et al. 2024)."""
     if (cv is None) == (shape is None):
         raise ValueError("weibull_field: give exactly one of cv= or shape=")
     beta, gamma = weibull_scale_shape(mean, cv) if cv is not None else weibull_shape_scale_from_shape(mean, shape)

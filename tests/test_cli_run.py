@@ -9,18 +9,21 @@ import pytest
 from helpers import ROOT, run_fissure
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
+TINY_MATERIALS = ROOT / "tests" / "data" / "tiny_materials.toml"
 SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "frames", "dt", "substeps_per_frame",
                 "broken_edges", "fragments", "wall_s", "s_per_frame", "per_frame"}
 
 
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
-    """Two runs with the scene's seed and one with another seed."""
+    """Two runs with the scene's seed (all threads, and one thread), one with another seed, and
+    the scene of two materials (fibres, plastic core) with all threads and one."""
     base = tmp_path_factory.mktemp("runs")
     outs = {}
-    for name, extra in (("a", []), ("b", []), ("other", ["--seed", "11"])):
+    for name, scene, extra in (("a", TINY, []), ("b", TINY, ["--threads", "1"]), ("other", TINY, ["--seed", "11"]),
+                               ("mat_a", TINY_MATERIALS, []), ("mat_b", TINY_MATERIALS, ["--threads", "1"])):
         outs[name] = base / name
-        done = run_fissure("run", TINY, "--out", outs[name], "--quiet", *extra)
+        done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
         assert done.returncode == 0, done.stderr
         assert done.stderr == "" and done.stdout == ""
     return outs
@@ -43,11 +46,20 @@ def test_run_writes_frames_fragments_and_summary(tiny_runs):
     assert not list(out.rglob(".*part*")), "temporary files left behind"
 
 
-def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tiny_runs):
+def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_does_not(tiny_runs):
     a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]
     for sub in ("fragments/0002.ply", "frames/0002.png", "fragments/0000.ply"):
         assert (a / sub).read_bytes() == (b / sub).read_bytes(), sub
     assert (a / "fragments/0002.ply").read_bytes() != (other / "fragments/0002.ply").read_bytes()
+    # fibres, direction-dependent strength, plastic flow and two materials: the same, bit for bit
+    ma, mb = tiny_runs["mat_a"], tiny_runs["mat_b"]
+    for sub in ("fragments/0002.ply", "frames/0002.png"):
+        assert (ma / sub).read_bytes() == (mb / sub).read_bytes(), sub
+    summary = json.loads((ma / "summary.json").read_text())
+    assert summary["broken_edges"] > 0 and summary["per_frame"][-1]["plastic_tets"] > 0
+    from render.fragfile import read_fragments
+
+    assert set(read_fragments(ma / "fragments" / "0002.ply").material.tolist()) == {0, 1}
 
 
 def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_path):

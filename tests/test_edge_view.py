@@ -1,4 +1,4 @@
-"""The edge view of seed 000 Sec. 2: C from the six squared edge stretches (Theorem 2.1), and
+"""The edge view of Mandal et al. 2022 Sec. 2: C from the six squared edge stretches (Theorem 2.1), and
 nodal forces as a sum of six edge tensions."""
 import numpy as np
 import taichi as ti

@@ -1,4 +1,4 @@
-"""Edge fracture and crack topology: where a bar breaks, degradation (seed 000 eq. 18), face
+"""Edge fracture and crack topology: where a bar breaks, degradation (Mandal et al. 2022 eq. 18), face
 separation, node splitting (no mass, momentum or tet lost), fragments and crack surfaces."""
 import numpy as np
 import pytest

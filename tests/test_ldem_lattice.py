@@ -1,4 +1,4 @@
-"""LDEM lattice and material (numpy only): seed 001 DOF counts, eqs. 10, 13-16, masses, incidence."""
+"""LDEM lattice and material (numpy only): Kosteski et al. 2024 DOF counts, eqs. 10, 13-16, masses, incidence."""
 import math
 
 import numpy as np
@@ -11,7 +11,7 @@ from sim.ldem.stability import stiffness_matvec
 
 @pytest.mark.parametrize("modules,dof", [
     ((10, 10, 1), 1026), ((150, 150, 1), 204306), ((10, 10, 10), 6993),
-    # seed 001 quotes these arrays as nodes per side: 3x5x40, 14x20x160, 40x40x40 nodes
+    # Kosteski et al. 2024 quotes these arrays as nodes per side: 3x5x40, 14x20x160, 40x40x40 nodes
     ((2, 4, 39), 2736), ((13, 19, 159), 252219), ((39, 39, 39), 369957),
 ])
 def test_dof_counts_of_seed_001(modules, dof):

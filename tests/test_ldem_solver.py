@@ -1,4 +1,4 @@
-"""LDEM explicit solver against physics: the bilinear bar law along a loading path (seed 001 eqs.
+"""LDEM explicit solver against physics: the bilinear bar law along a loading path (Kosteski et al. 2024 eqs.
 13-15), elastic constants of a block, the P-wave speed, stability, energy balance, determinism."""
 import math
 
@@ -15,7 +15,7 @@ from sim.ldem.stability import critical_dt
 
 
 def bilinear_reference(path, eps_p, k_r, ea):
-    """Expected bar force along a strain path, written from seed 001 Fig. 1b: the envelope
+    """Expected bar force along a strain path, written from Kosteski et al. 2024 Fig. 1b: the envelope
     F = EA eps up to eps_p, then EA eps_p (eps_r - eps)/(eps_r - eps_p); unloading and reloading
     along the secant to the origin of the largest strain reached; compression always EA eps."""
     eps_r = k_r * eps_p
@@ -158,7 +158,7 @@ def test_critical_step_separates_stable_from_unstable():
     the computed critical step and explodes just above it."""
     lat = tension(50).lattice
     crit = critical_dt(lat)
-    assert crit < lat.material.dt_cfl  # seed 001 eq. 12 alone would not be stable here
+    assert crit < lat.material.dt_cfl  # Kosteski et al. 2024 eq. 12 alone would not be stable here
     n = lat.n_nodes
     cons = Constraints(np.ones((n, 3)), np.zeros((n, 3)))
     u0 = np.random.default_rng(0).standard_normal((n, 3)) * 1e-9

@@ -1,4 +1,4 @@
-"""sim.random_field: Weibull law of seed 001 Table 1 / eq. 17, translation fields, correlation."""
+"""sim.random_field: Weibull law of Kosteski et al. 2024 Table 1 / eq. 17, translation fields, correlation."""
 import math
 
 import numpy as np
@@ -8,7 +8,7 @@ from sim import random_field as rf
 
 
 def weibull_mean_cv(beta, gamma):
-    """Seed 001 Table 1, written out independently of the module."""
+    """Kosteski et al. 2024 Table 1, written out independently of the module."""
     g1, g2 = math.gamma(1 + 1 / gamma), math.gamma(1 + 2 / gamma)
     return beta * g1, math.sqrt(g2 - g1 * g1) / g1
 

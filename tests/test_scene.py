@@ -1,4 +1,4 @@
-"""Scene files: the slab parses to Table 2 of seed 000, defaults are the documented ones, and each
+"""Scene files: the slab parses to Table 2 of Mandal et al. 2022, defaults are the documented ones, and each
 kind of bad input gives its exact one-line message."""
 import dataclasses
 import json

@@ -1,5 +1,5 @@
-"""What a run and a size sweep report (seed 001 Sec. 5.1, 6.1): sigma_u, eps_u, eps_c, energies at
-the peak per unit area, and the log-log least-squares fractal exponents (seed 001 eqs. 1-9)."""
+"""What a run and a size sweep report (Kosteski et al. 2024 Sec. 5.1, 6.1): sigma_u, eps_u, eps_c, energies at
+the peak per unit area, and the log-log least-squares fractal exponents (Kosteski et al. 2024 eqs. 1-9)."""
 from __future__ import annotations
 
 import math
@@ -23,9 +23,9 @@ def _first_drop(x: np.ndarray, y: np.ndarray, start: int, level: float) -> float
 
 def peak_metrics(samples: dict, area: float, gauge: float, drop_fraction: float = 0.02,
                  test: str = "tension") -> dict:
-    """Figures of one run. Strains are nominal (bending: the rotation delta / (S/2), seed 001
-    eq. 19). Energies at the peak are divided by the cross-section b t [N m / m^2] (seed 001
-    Table 5). G_f: tension and compression by the energy-balance method of seed 001 Sec. 6.1 (the
+    """Figures of one run. Strains are nominal (bending: the rotation delta / (S/2), Kosteski et al. 2024
+    eq. 19). Energies at the peak are divided by the cross-section b t [N m / m^2] (Kosteski et al. 2024
+    Table 5). G_f: tension and compression by the energy-balance method of Kosteski et al. 2024 Sec. 6.1 (the
     strain energy at the peak), bending the work of the load up to the peak (Sec. 6.2)."""
     stress, nominal, load = samples["stress"], samples["nominal"], samples["load"]
     k = int(np.argmax(stress))
@@ -75,7 +75,7 @@ def fit_power_law(b, y) -> tuple[float, float]:
 
 
 def exponents(sizes_mm, sigma_u, eps_u, G_f, test: str = "tension") -> dict:
-    """Fractal exponents from the per-size means, b in mm (seed 001 eqs. 1-3, 8):
+    """Fractal exponents from the per-size means, b in mm (Kosteski et al. 2024 eqs. 1-3, 8):
     sigma_u = sigma_u* b^-d_sigma, eps_u = eps_u* b^-d_eps (w_u = eps_u b ~ b^(1 - d_eps)),
     G_f = G_f* b^d_G; bending uses the rotation, d_chi, in place of d_eps."""
     s_sig, a_sig = fit_power_law(sizes_mm, sigma_u)

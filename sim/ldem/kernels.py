@@ -55,7 +55,7 @@ def step_scalars(t, dt, damping, rate, t_ramp, lam0):
 
 @ti.func
 def bilinear_tension(eps, kappa, eps_p, k_r, ea):
-    """Bar force of the bilinear law (seed 001 eqs. 13-15, Fig. 1b) at strain eps, kappa = max(eps_p,
+    """Bar force of the bilinear law (Kosteski et al. 2024 eqs. 13-15, Fig. 1b) at strain eps, kappa = max(eps_p,
     largest tensile strain so far, eps): elastic up to eps_p, linear softening to zero at
     eps_r = k_r eps_p, secant unloading towards the origin, no tension past eps_r, linear elastic
     in compression always."""
@@ -101,7 +101,7 @@ def node_update(i, force: ti.template(), own_ptr: ti.template(), in_ptr: ti.temp
                 u: ti.template(), v: ti.template(), mass: ti.template(), node_c: ti.template(), bc: ti.template(),
                 reac: ti.template(), acc: ti.template(), dt, damping, lam, lam_dot):
     """Gather the node's bar forces, then central differences with mass-proportional damping
-    C = D_f M (seed 001 eq. 11): v+ = ((1 - D dt/2) v- + dt f / m) / (1 + D dt/2). Held DOFs
+    C = D_f M (Kosteski et al. 2024 eq. 11): v+ = ((1 - D dt/2) v- + dt f / m) / (1 + D dt/2). Held DOFs
     follow drive * lambda; their reaction R = m (v+ - v-)/dt + D m vbar - f is what the support
     supplies, and R . vbar dt the work it does."""
     f = ti.zero(force[0])
@@ -173,7 +173,7 @@ def step_serial(u: ti.types.ndarray(ndim=1), v: ti.types.ndarray(ndim=1), own_pt
 @ti.func
 def damage_dissipated(kappa, eps_p, k_r, ea_l):
     """Energy a bar has dissipated once its largest strain was kappa: the work along the envelope
-    minus what secant unloading gives back (seed 001 eq. 14 integrated); ea_l = E A L."""
+    minus what secant unloading gives back (Kosteski et al. 2024 eq. 14 integrated); ea_l = E A L."""
     out = ti.f64(0.0)
     eps_r = k_r * eps_p
     if kappa >= eps_r:

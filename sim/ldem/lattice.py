@@ -2,12 +2,12 @@
 
 The builder takes the number of cubic *modules* per side (nx, ny, nz). Nodes: the corner grid
 (nx+1)(ny+1)(nz+1) and the centre grid nx ny nz, so 10x10x1 modules -> 342 nodes -> 1,026 DOF
-(seed 001 Sec. 5.1). Seed 001 quotes its beam and large-cube arrays as *node* counts per side
+(Kosteski et al. 2024 Sec. 5.1). Kosteski et al. 2024 quotes its beam and large-cube arrays as *node* counts per side
 (3x5x40 -> 2,736 DOF is 2x4x39 modules); pass modules here.
 
 Coordinates are kept in half-module units on an integer grid: corner nodes at even, centre nodes
 at odd coordinates. Longitudinal bars join nodes 2 apart along an axis on either grid, diagonal
-bars join a centre node to the 8 corners of its module (seed 001 Fig. 1a).
+bars join a centre node to the 8 corners of its module (Kosteski et al. 2024 Fig. 1a).
 """
 from __future__ import annotations
 
@@ -143,7 +143,7 @@ def _masses(grid, bars, bar_type, type_area, type_length, type_is_diag, mat: Lde
     if rule == "bars":
         return mass
     if rule == "paper":
-        # seed 001 Sec. 4.1: m_bar = 0.5 n rho_eq A_l L for the n missing longitudinal bars.
+        # Kosteski et al. 2024 Sec. 4.1: m_bar = 0.5 n rho_eq A_l L for the n missing longitudinal bars.
         is_long = ~type_is_diag[bar_type]
         n_long = np.bincount(bars[is_long, 0], minlength=n) + np.bincount(bars[is_long, 1], minlength=n)
         return mass + 0.5 * (6 - n_long) * mat.rho_eq * mat.area_long * mat.L
@@ -163,11 +163,11 @@ def build_lattice(modules, material: LdemMaterial | None = None, *, boundary_are
                   mass_rule: str = "paper") -> Lattice:
     """The lattice of nx x ny x nz cubic modules of side material.L.
 
-    boundary_area: "full" gives every bar its eq. 10 area (seed 001 uses one section per bar
+    boundary_area: "full" gives every bar its eq. 10 area (Kosteski et al. 2024 uses one section per bar
     kind); "continuum" halves corner-grid bars in a boundary face and quarters those on an edge,
     so every cross-section carries exactly the continuum's bar area.
     mass_rule: "paper" (half of each bar's mass to each end, plus the deficit of the missing
-    longitudinal bars, seed 001 eq. 16 and Sec. 4.1), "volume" (rho L^3 per module: 1/2 to the
+    longitudinal bars, Kosteski et al. 2024 eq. 16 and Sec. 4.1), "volume" (rho L^3 per module: 1/2 to the
     centre, 1/16 to each corner) or "bars" (no deficit correction)."""
     mat = material or LdemMaterial()
     try:

@@ -6,13 +6,13 @@ from dataclasses import dataclass
 
 from sim.errors import SimInputError
 
-# Equivalent fracture area over bar area, A*/A (seed 001 Sec. 3.1, refs. 18, 41, 42).
+# Equivalent fracture area over bar area, A*/A (Kosteski et al. 2024 Sec. 3.1, refs. 18, 41, 42).
 FRACTURE_AREA_RATIO = 0.3474
 
 
 @dataclass(frozen=True)
 class LdemMaterial:
-    """Seed 001 Table 2 defaults (granite). SI units throughout."""
+    """Kosteski et al. 2024 Table 2 defaults (granite). SI units throughout."""
 
     E: float = 75e9  # Young's modulus [Pa]
     rho: float = 2700.0  # mass density [kg/m^3]
@@ -37,26 +37,26 @@ class LdemMaterial:
 
     @property
     def area_long(self) -> float:
-        """A_l = L^2 / (2 (1 + nu)) (seed 001 eq. 10)."""
+        """A_l = L^2 / (2 (1 + nu)) (Kosteski et al. 2024 eq. 10)."""
         return self.L**2 / (2.0 * (1.0 + self.nu))
 
     @property
     def area_diag(self) -> float:
-        """A_d = (3 sqrt 3 / 2) nu / (1 - 2 nu) A_l (seed 001 eq. 10)."""
+        """A_d = (3 sqrt 3 / 2) nu / (1 - 2 nu) A_l (Kosteski et al. 2024 eq. 10)."""
         return 1.5 * math.sqrt(3.0) * self.nu / (1.0 - 2.0 * self.nu) * self.area_long
 
     @property
     def rho_eq(self) -> float:
         """Bar density from the centre-node mass balance rho L^3/2 = 3 rho_eq A_l L + 4 rho_eq A_d L_d
-        (seed 001 eq. 16)."""
+        (Kosteski et al. 2024 eq. 16)."""
         return self.rho * self.L**3 / (6.0 * self.area_long * self.L + 8.0 * self.area_diag * self.L_diag)
 
     def eps_p(self, Gf):
-        """Critical strain eps_p = sqrt(G_f / (E d_eq)) (seed 001 eq. 13); works on arrays."""
+        """Critical strain eps_p = sqrt(G_f / (E d_eq)) (Kosteski et al. 2024 eq. 13); works on arrays."""
         return (Gf / (self.E * self.d_eq)) ** 0.5
 
     def k_r(self, bar_length: float) -> float:
-        """Shape parameter k_r = d_eq (A*/A) (2 / L_i) (seed 001 eq. 15); eps_r = k_r eps_p."""
+        """Shape parameter k_r = d_eq (A*/A) (2 / L_i) (Kosteski et al. 2024 eq. 15); eps_r = k_r eps_p."""
         k = self.d_eq * FRACTURE_AREA_RATIO * 2.0 / bar_length
         if k < 1.0:
             raise SimInputError(f"k_r = {k:.3g} < 1 for bar length {bar_length}: d_eq too small for this module (eq. 15)")
@@ -64,7 +64,7 @@ class LdemMaterial:
 
     @property
     def c_bar(self) -> float:
-        """C_L = sqrt(E / rho), the wave speed of seed 001 eq. 12."""
+        """C_L = sqrt(E / rho), the wave speed of Kosteski et al. 2024 eq. 12."""
         return math.sqrt(self.E / self.rho)
 
     @property
@@ -75,5 +75,5 @@ class LdemMaterial:
 
     @property
     def dt_cfl(self) -> float:
-        """Delta t_max = L_d / C_L (seed 001 eq. 12)."""
+        """Delta t_max = L_d / C_L (Kosteski et al. 2024 eq. 12)."""
         return self.L_diag / self.c_bar

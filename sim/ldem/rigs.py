@@ -1,4 +1,4 @@
-"""Test rigs of seed 001 Sec. 5: a lattice, its boundary conditions, the driven displacement rate
+"""Test rigs of Kosteski et al. 2024 Sec. 5: a lattice, its boundary conditions, the driven displacement rate
 and how support reactions and the driven displacement become the reported stress and strain.
 
 The load is the mean of the reaction on the driven face and the opposite reaction on the
@@ -18,13 +18,13 @@ from sim.ldem.material import LdemMaterial
 from sim.ldem.solver import Constraints
 
 TESTS = ("tension", "bending", "compression")
-# Seed 001 Table 3 (tension plate sides, mm) and Table 4 (beams: length, span S, depth b, thickness t, mm).
+# Kosteski et al. 2024 Table 3 (tension plate sides, mm) and Table 4 (beams: length, span S, depth b, thickness t, mm).
 TENSION_SIZES_MM = (50, 75, 100, 150, 200, 250, 300, 400, 500, 750)
 BEAMS_MM = {"small": (200, 150, 25, 15), "medium": (400, 300, 50, 30), "large": (800, 600, 100, 60)}
 COMPRESSION_SIZES_MM = (50, 100, 200)
 PLATENS = ("constrained", "free")
 GRIPS = ("free", "held")  # x of the pulled face in tension
-# Nominal strain rates [1/s]. Tension: seed 001 Sec. 5.1. Bending: the same rate at the extreme
+# Nominal strain rates [1/s]. Tension: Kosteski et al. 2024 Sec. 5.1. Bending: the same rate at the extreme
 # fibre. Compression: not stated; 1/s keeps the loading time > 20 fundamental periods of the 200 mm
 # cube, the margin the tension plates have at 0.1/s (docs/ldem.md shows the rate's effect).
 DEFAULT_RATES = {"tension": 0.1, "bending": 0.1, "compression": 1.0}
@@ -70,7 +70,7 @@ def _ramp(length: float, mat: LdemMaterial) -> float:
 
 def tension(size_mm: float, material: LdemMaterial | None = None, *, boundary_area: str = "full",
             mass_rule: str = "paper", strain_rate: float = DEFAULT_RATES["tension"], top_x: str = "free") -> Rig:
-    """Square plate b x b, one module thick (seed 001 Fig. 5a): plane strain (every z held), the
+    """Square plate b x b, one module thick (Kosteski et al. 2024 Fig. 5a): plane strain (every z held), the
     bottom face fixed, the top face pulled in y; its x free (seed: only a displacement is applied
     there) or, top_x="held", clamped like the bottom."""
     if top_x not in GRIPS:
@@ -96,7 +96,7 @@ def tension(size_mm: float, material: LdemMaterial | None = None, *, boundary_ar
 
 def bending(size: str, material: LdemMaterial | None = None, *, boundary_area: str = "full",
             mass_rule: str = "paper", strain_rate: float = DEFAULT_RATES["bending"]) -> Rig:
-    """Three-point bending (seed 001 Table 4, Fig. 6): x along the beam, y its depth b, z its
+    """Three-point bending (Kosteski et al. 2024 Table 4, Fig. 6): x along the beam, y its depth b, z its
     thickness t. Bottom-face lines at x = (length -/+ S)/2 are held in y (the left one also in x,
     one of its nodes in z: no rigid motion), the top-face line at mid-length is pushed down.
     The characteristic size is the depth b."""
@@ -134,7 +134,7 @@ def bending(size: str, material: LdemMaterial | None = None, *, boundary_area: s
 def compression(size_mm: float, platens: str = "constrained", material: LdemMaterial | None = None, *,
                 boundary_area: str = "full", mass_rule: str = "paper",
                 strain_rate: float = DEFAULT_RATES["compression"]) -> Rig:
-    """Cube b^3 between platens (seed 001 Sec. 5.3, Fig. 7): bottom face held in y, top face pushed
+    """Cube b^3 between platens (Kosteski et al. 2024 Sec. 5.3, Fig. 7): bottom face held in y, top face pushed
     down in y; "constrained" platens also hold x and z of both faces, "free" ones leave them free
     (one bottom node pinned in x, z and another in z stop rigid motion)."""
     if platens not in PLATENS:

@@ -1,5 +1,5 @@
 """One quasi-static LDEM test: random G_f per bar, the explicit loop, samples of load and energies,
-stopping once the load has fallen under a fraction of its peak (seed 001 Sec. 5.1: 2%)."""
+stopping once the load has fallen under a fraction of its peak (Kosteski et al. 2024 Sec. 5.1: 2%)."""
 from __future__ import annotations
 
 import math
@@ -62,8 +62,8 @@ class RunRecord:
 
 
 def fracture_energy_field(rig: Rig, lc: float, seed: int, method: str = "auto") -> np.ndarray:
-    """G_f per bar: Weibull with the material's mean and CV (seed 001 Table 2), correlated over
-    lc [m] between bar midpoints; independent below the module length (seed 001 Sec. 5.1)."""
+    """G_f per bar: Weibull with the material's mean and CV (Kosteski et al. 2024 Table 2), correlated over
+    lc [m] between bar midpoints; independent below the module length (Kosteski et al. 2024 Sec. 5.1)."""
     mat = rig.lattice.material
     if mat.Gf_cv == 0:
         return np.full(rig.lattice.n_bars, mat.Gf_mean)

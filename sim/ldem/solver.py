@@ -1,4 +1,4 @@
-"""Device state of one LDEM specimen and the explicit time loop (seed 001 eq. 11).
+"""Device state of one LDEM specimen and the explicit time loop (Kosteski et al. 2024 eq. 11).
 
 Precision: displacements u are stored, never positions, and bar strains are formed without
 cancellation (kernels.bar_strain), so f32 resolves the lattice's 1e-4 strains to ~1e-7 relative;

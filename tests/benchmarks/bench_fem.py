@@ -1,13 +1,17 @@
 """FEM solver benchmark on the slab scene: prints one JSON line.
 
     python tests/benchmarks/bench_fem.py --tets 84000 [--frames 2] [--baseline-frames 2] [--no-fracture]
+                                         [--material isotropic|anisotropic|plastic]
 
 The slab of assets/scenes/slab.toml (material, hinge, grip, ground, dt, solver and fracture
-settings as in the file) meshed at the cell size whose tet count is closest to --tets. Fields:
+settings as in the file) meshed at the cell size whose tet count is closest to --tets. --material
+anisotropic adds the fibre term (fibre_stiffness 10, fibres along the slab's length; the strength
+stays isotropic, so the slab tears as the isotropic one does and the timings compare the same
+work), plastic a yield stress of half the strength (von Mises flow after every step). Fields:
 
   tets, nodes, cell_size
-  ms_per_cg_iter       one PCG iteration (warm; best of 5 batches of 10) on the first Newton
-                       system after one step
+  ms_per_cg_iter       one PCG iteration (warm; best of 15 batches of 20: the machine is shared
+                       and noisy) on the first Newton system after one step
   cg_iters_per_newton, newton_per_step
                        over the timed frames (fracture as in the scene unless --no-fracture)
   s_per_frame          simulation wall time per frame (substeps_per_frame implicit steps, fracture,
@@ -16,7 +20,7 @@ settings as in the file) meshed at the cell size whose tet count is closest to -
   coarse_dim, aggregates
   block_jacobi         the same numbers with the plain block-Jacobi preconditioner, over
                        --baseline-frames frames from the rest state (0 skips it)
-  fracture             whether fracture was on
+  fracture, material   whether fracture was on; the material variant
   load_avg             1-minute load average before and after (the machine may be shared)
 """
 import argparse
@@ -47,6 +51,23 @@ def slab_spec(target_tets: int):
     return dataclasses.replace(spec, objects=(dataclasses.replace(obj, cell_size=cell),) + spec.objects[1:]), cell
 
 
+MATERIALS = ("isotropic", "anisotropic", "plastic")
+CG_BATCHES, CG_BATCH = 15, 20
+
+
+def with_material(inputs, variant: str) -> None:
+    """The slab's material as in the scene, with fibres along x, or plastic (module docstring)."""
+    import numpy as np
+
+    (mat,) = inputs.materials
+    if variant == "anisotropic":
+        mat = dataclasses.replace(mat, fibre_stiffness=10.0)
+        inputs.mesh.tet_fibre = np.tile([1.0, 0.0, 0.0], (inputs.mesh.n_tets, 1))
+    elif variant == "plastic":
+        mat = dataclasses.replace(mat, yield_stress=0.5 * mat.strength)
+    inputs.materials = [mat]
+
+
 def ms_per_cg_iteration(world) -> float:
     """Warm PCG iterations on the current state's first Newton system (all kept active)."""
     s = world.solver
@@ -55,13 +76,13 @@ def ms_per_cg_iteration(world) -> float:
     n_agg = s.pre.layout.n_aggregates
     pcg = s.pcg
     best = float("inf")
-    for _ in range(5):
+    for _ in range(CG_BATCHES):
         start = time.perf_counter()
-        for _ in range(10):
+        for _ in range(CG_BATCH):
             pcg.keep_iterating()
             pcg.iteration(n, m, n_agg, 0)
         _ = pcg.rz[None]  # wait for the device
-        best = min(best, (time.perf_counter() - start) / 10)
+        best = min(best, (time.perf_counter() - start) / CG_BATCH)
     return 1e3 * best
 
 
@@ -109,6 +130,8 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--precision", default="f32")
     parser.add_argument("--no-fracture", action="store_true", help="elastic only (no breaks, no splitting)")
+    parser.add_argument("--material", choices=MATERIALS, default="isotropic",
+                        help="the slab's material: as in the scene, with fibres, or plastic")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
 
@@ -121,9 +144,11 @@ def main(argv=None) -> int:
     inputs = build_inputs(spec)
     if args.no_fracture:
         inputs.fracture = dataclasses.replace(inputs.fracture, enabled=False)
+    with_material(inputs, args.material)
     result = {"tets": inputs.mesh.n_tets, "nodes": inputs.mesh.n_vertices, "cell_size": round(cell, 5),
               "arch": runtime.arch, "precision": args.precision, "threads": args.threads,
-              "substeps_per_frame": spec.substeps_per_frame, "fracture": inputs.fracture.enabled}
+              "substeps_per_frame": spec.substeps_per_frame, "fracture": inputs.fracture.enabled,
+              "material": args.material}
     result.update(run(spec, inputs, "two_level", args.frames))
     if args.baseline_frames > 0:
         result["block_jacobi"] = run(spec, inputs, "block_jacobi", args.baseline_frames)

@@ -1,4 +1,4 @@
-"""LDEM throughput on the seed 001 150 x 150 x 1 tension plate (b = 750 mm): bar updates per second
+"""LDEM throughput on the Kosteski et al. 2024 150 x 150 x 1 tension plate (b = 750 mm): bar updates per second
 of the explicit step (bar forces + node gather + central differences), after a warm-up that
 compiles the kernels. Prints one JSON line.
 
