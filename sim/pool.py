@@ -3,7 +3,8 @@ fields, so every new World would recompile them (seconds each on the CPU). World
 bundle of buffers big enough for their mesh and built for their tet law (the set of tet energy
 terms compiled into the kernels); a bundle whose World is gone is reused, so a process that builds
 many small worlds (a test session, a parameter sweep) compiles each kernel once per law.
-Capacities are rounded up to powers of two to make reuse likely."""
+Capacities are rounded up to powers of two, at least 8192 tets (a few MB), to make reuse likely:
+small worlds of one law share one bundle. Results do not depend on the bundle a world gets."""
 from __future__ import annotations
 
 import weakref
@@ -38,7 +39,7 @@ class DeviceBundle:
 _bundles: list[DeviceBundle] = []
 
 
-def _round_up(n: int, floor: int = 256) -> int:
+def _round_up(n: int, floor: int = 8192) -> int:
     return max(floor, 1 << (max(int(n), 1) - 1).bit_length())
 
 

@@ -53,7 +53,7 @@ class CoarseSpace:
             for _ in range(4):  # coarser grids until the layout fits the buffers
                 grid = aggregate_grid(nodes["rest"][free], self.length_scale, target)
                 layout = coarse_layout(node_aggregates(nodes["rest"], T, *grid, strong=~self._weak), T, free)
-                if self.pre.fits(layout):
+                if self.pre.fits(layout, body.n_tets):
                     break
                 target = max(1, target // 4)
                 layout = None

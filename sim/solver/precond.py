@@ -66,8 +66,11 @@ class TwoLevel:
         self.active = ti.field(ti.i32, ())  # 1 once A_c^-1 is built for the current layout
 
     # -- host -------------------------------------------------------------------------------
-    def fits(self, layout: CoarseLayout) -> bool:
-        c = self.capacity
+    def fits(self, layout: CoarseLayout, n_tets: int) -> bool:
+        """Whether the layout stays within the limits of a mesh of n_tets tets (never more than
+        the buffers hold). The limits follow the mesh, not the buffers, so a world gets the same
+        coarse space whichever pooled buffers it runs in."""
+        c = capacities(min(n_tets, self.system.body.tet_capacity), self.system.body.node_capacity)
         return (layout.n_aggregates <= c["aggregates"] and layout.n_blocks <= c["blocks"]
                 and len(layout.block_tets) <= c["block_tets"] and layout.inverse_size <= c["inverse"])
 
