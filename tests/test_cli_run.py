@@ -16,11 +16,12 @@ SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "fra
 
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
-    """Two runs with the scene's seed (all threads, and one thread), one with another seed, and
-    the scene of two materials (fibres, plastic core) with all threads and one."""
+    """Two runs with the scene's seed, one with another seed, and the scene of two materials
+    (fibres, plastic core) with all threads and with one (a thread count is part of Taichi's
+    kernel-cache key: every count compiles afresh, so one comparison covers every kernel)."""
     base = tmp_path_factory.mktemp("runs")
     outs = {}
-    for name, scene, extra in (("a", TINY, []), ("b", TINY, ["--threads", "1"]), ("other", TINY, ["--seed", "11"]),
+    for name, scene, extra in (("a", TINY, []), ("b", TINY, []), ("other", TINY, ["--seed", "11"]),
                                ("mat_a", TINY_MATERIALS, []), ("mat_b", TINY_MATERIALS, ["--threads", "1"])):
         outs[name] = base / name
         done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
@@ -47,6 +48,7 @@ def test_run_writes_frames_fragments_and_summary(tiny_runs):
 
 
 def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_does_not(tiny_runs):
+    """(the slab bar with the same seed twice; the two-material bar with 1 and all threads)"""
     a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]
     for sub in ("fragments/0002.ply", "frames/0002.png", "fragments/0000.ply"):
         assert (a / sub).read_bytes() == (b / sub).read_bytes(), sub

@@ -211,20 +211,6 @@ class TwoLevel:
                 self.block_from_nodes(G, blk)
 
     @ti.func
-    def vertex_modes(self, i, G):
-        """Q_i (3 x 6: the columns of mode()) if node i belongs to aggregate G, else zero."""
-        Q = ti.Matrix.zero(float, 3, MODES)
-        if self.node_agg[i] == G:
-            r = self.node_r[i]
-            W = self.agg_W[G]
-            for k in ti.static(range(3)):
-                Q[k, k] = self.node_s[i]
-                col = vec3(W[0, k], W[1, k], W[2, k]).cross(r)
-                for c in ti.static(range(3)):
-                    Q[c, 3 + k] = col[c]
-        return Q
-
-    @ti.func
     def add_to_block(self, blk, k, l, value):
         """blocks[blk][k, l] += value (one thread owns a block: a plain, ordered update)."""
         q = MODES * MODES * blk + MODES * k + l
@@ -234,27 +220,29 @@ class TwoLevel:
     def block_from_tets(self, blk):
         """sum over the block's tets of (Q_G)^T H_t Q_H, from H_t's product with each mode of H.
         A translation of all four vertices of a tet does not strain it: those modes are skipped
-        (the exact Galerkin value is 0, round-off would leave ~1e-7 of the entries)."""
+        (the exact Galerkin value is 0, round-off would leave ~1e-7 of the entries). The mode
+        loop is a runtime loop: one inlined copy of the law's product keeps the kernel small."""
         G, H = self.block_aggs[blk][0], self.block_aggs[blk][1]
-        acc = ti.Matrix.zero(float, MODES, MODES)
         for j in range(self.block_offsets[blk], self.block_offsets[blk + 1]):
             t = self.block_tets[j]
             T = self.system.body.tets[t]
             k0 = 3 if self.holds_tet(T, G) else 0
             l0 = 3 if self.holds_tet(T, H) else 0
-            H0, H1, H2, H3 = (self.vertex_modes(T[0], H), self.vertex_modes(T[1], H), self.vertex_modes(T[2], H),
-                              self.vertex_modes(T[3], H))
-            for l in ti.static(range(MODES)):
-                if l >= l0:
-                    f0, f1, f2, f3 = self.system.tet_product(t, column(H0, l), column(H1, l), column(H2, l),
-                                                             column(H3, l))
-                    entries = self.restrict_tet(T, G, f0, f1, f2, f3)
-                    for k in ti.static(range(MODES)):
-                        if k >= k0:
-                            acc[k, l] += entries[k]
-        for k in ti.static(range(MODES)):
-            for l in ti.static(range(MODES)):
-                self.add_to_block(blk, k, l, acc[k, l])
+            for l in range(l0, MODES):
+                f0, f1, f2, f3 = self.system.tet_product(t, self.mode_at(T[0], H, l), self.mode_at(T[1], H, l),
+                                                         self.mode_at(T[2], H, l), self.mode_at(T[3], H, l))
+                entries = self.restrict_tet(T, G, f0, f1, f2, f3)
+                for k in ti.static(range(MODES)):
+                    if k >= k0:
+                        self.add_to_block(blk, k, l, entries[k])
+
+    @ti.func
+    def mode_at(self, i, G, k):
+        """Column k of Q_i if node i belongs to aggregate G, else 0."""
+        q = vec3(0.0)
+        if self.node_agg[i] == G:
+            q = self.mode(i, G, k)
+        return q
 
     @ti.func
     def restrict_tet(self, T, G, f0, f1, f2, f3):
@@ -298,7 +286,3 @@ def _nonempty(a: np.ndarray) -> np.ndarray:
     """Taichi cannot take a zero-length ndarray argument: pad with one unused row."""
     return a if len(a) else np.zeros((1,) + a.shape[1:], dtype=a.dtype)
 
-
-@ti.func
-def column(Q, l: ti.template()):
-    return vec3(Q[0, l], Q[1, l], Q[2, l])
