@@ -30,6 +30,11 @@ class Material:
             raise ValueError(f"invalid material {self}")
 
     @property
+    def needs_fibres(self) -> bool:
+        """Whether its tets need a fibre direction (for the fibre term or the strength law)."""
+        return self.fibre_stiffness > 0 or self.direction_dependent
+
+    @property
     def direction_dependent(self) -> bool:
         """Whether edge strength depends on the angle to the fibre (sim.strength)."""
         return self.strength_across is not None and self.strength_across != self.strength

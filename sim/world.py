@@ -83,8 +83,8 @@ class World:
         self.fracture_settings = fracture
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
         arrays = per_tet(materials, mesh.tet_material, mesh.tet_fibre)
-        by_direction = np.array([m.fibre_stiffness > 0 or m.direction_dependent for m in materials])
-        unset = by_direction[mesh.tet_material] & ~(np.linalg.norm(arrays["fibre"], axis=1) > 0)
+        needs_fibre = np.array([m.needs_fibres for m in materials])
+        unset = needs_fibre[mesh.tet_material] & ~(np.linalg.norm(arrays["fibre"], axis=1) > 0)
         if unset.any():
             mid = int(mesh.tet_material[np.argmax(unset)])
             raise SimInputError(f"material {mid} has fibres (fibre_stiffness > 0 or strength_across) but "
