@@ -6,12 +6,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.errors import UserError
+from app.images import channel_values, direction_pixels, read_image, read_volume
 from sim.errors import MeshError, SimInputError
 from sim.fibres import FibreField, fibre_directions
-from sim.regions import Region, region_materials
-from sim.solver import SolverSettings
+from sim.impurity import Binding, Layer, Projection, axis_vector
 from sim.material import Material
 from sim.mesh import TetMesh, box_bcc, load_tet_mesh, merge
+from sim.regions import Region, region_materials
+from sim.solver import SolverSettings
 from sim.world import Constraint, FractureSettings
 
 
@@ -40,7 +42,8 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
             if obj.regions:
                 part.tet_material = _regions(obj, part, material_ids, i)
             if obj.fibre is not None:
-                part.tet_fibre = _fibres(obj, part)
+                part.tet_fibre = _fibres(obj, part, i)
+            part.impurity = _impurity(obj, part, i, spec.seed + 1009 * i, spec.source.parent)
         except (MeshError, SimInputError) as err:
             raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
         parts.append(part)
@@ -61,11 +64,50 @@ def _regions(obj, part: TetMesh, material_ids: dict, i: int) -> np.ndarray:
     return region_materials(centroids, int(part.tet_material[0]), regions)
 
 
-def _fibres(obj, part: TetMesh) -> np.ndarray:
+def _projection(obj, part: TetMesh, kind: str, axis, bounds_min, bounds_max) -> Projection:
+    """A projection over the given bounds (relative to the object's center), else the object's
+    bounding box."""
+    if bounds_min is None:
+        lo, hi = part.X.min(axis=0), part.X.max(axis=0)
+    else:
+        lo, hi = np.add(obj.center, bounds_min), np.add(obj.center, bounds_max)
+    return Projection(kind, axis if isinstance(axis, str) else tuple(axis), tuple(lo), tuple(hi))
+
+
+def _fibres(obj, part: TetMesh, i: int) -> np.ndarray:
     f = obj.fibre
     origin = tuple(np.add(obj.center, f.origin))
-    field = FibreField(f.field, direction=tuple(f.direction), origin=origin, axis=tuple(f.axis))
-    return fibre_directions(field, part.centroids(), part.cell_fibre, source=str(obj.mesh or obj.name))
+    image = projection = None
+    if f.field == "image":
+        what = f"objects[{i}].fibre.image"
+        image = direction_pixels(read_image(f.image, what), what, f.image)
+        projection = _projection(obj, part, f.projection, f.axis, f.bounds_min, f.bounds_max)
+    axis = tuple(axis_vector(f.axis))
+    field = FibreField(f.field, direction=tuple(f.direction), origin=origin, axis=axis, image=image,
+                       projection=projection)
+    return fibre_directions(field, part.centroids(), part.cell_fibre, source=str(obj.mesh or f.image or obj.name))
+
+
+def _impurity(obj, part: TetMesh, i: int, seed: int, base_dir) -> list[Binding]:
+    """The object's impurity layers, each over all of its tets."""
+    bindings = []
+    for j, layer in enumerate(obj.impurity):
+        what = f"objects[{i}].impurity[{j}].{layer.source if layer.source in ('image', 'slices') else 'procedural'}"
+        image = projection = None
+        if layer.source == "image":
+            image = channel_values(read_image(layer.image, what), layer.channel, layer.invert, layer.gamma, what,
+                                   layer.image)
+        elif layer.source == "slices":
+            image = read_volume(layer.slices, base_dir, layer.channel, layer.invert, layer.gamma, what)
+        if image is not None:
+            projection = _projection(obj, part, layer.projection, layer.axis, layer.bounds_min, layer.bounds_max)
+        axis = layer.axis if isinstance(layer.axis, str) else tuple(layer.axis)
+        sim_layer = Layer(strength_scale=layer.strength_scale, stiffness_scale=layer.stiffness_scale, image=image,
+                          projection=projection, procedural=layer.procedural or "",
+                          center=tuple(np.add(obj.center, layer.center)), axis=axis, width=layer.width,
+                          scale=layer.scale, octaves=layer.octaves, seed=seed + layer.seed_offset)
+        bindings.append(Binding(np.arange(part.n_tets), sim_layer))
+    return bindings
 
 
 def build_inputs(spec) -> SimInputs:
@@ -89,5 +131,5 @@ def build_inputs(spec) -> SimInputs:
                             ground_height=g.height, ground_stiffness=g.stiffness, friction=g.friction)
     fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
                                  fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch,
-                                 rigid_debris=spec.fracture.rigid_debris)
+                                 rigid_debris=spec.fracture.rigid_debris, random_graph=spec.fracture.random_graph)
     return SimInputs(mesh, materials, constraints, solver, fracture, v0)

@@ -30,6 +30,22 @@ def _fibre_text(fibre) -> str:
     return f", {fibre.field} fibres about the axis {_vec(fibre.axis)} through {_vec(fibre.origin)} (from its center)"
 
 
+def _impurity_text(layer) -> str:
+    from app.scene_rules import format_value as f
+
+    if layer.source == "image":
+        what = f"image {layer.image.name}, {layer.projection} projection"
+    elif layer.source == "slices":
+        what = f"slices {layer.slices}, volume along {layer.axis}"
+    elif layer.source == "gaussian_band":
+        what = f"gaussian band across {layer.axis}, width {f(layer.width)} m"
+    else:
+        what = f"noise of scale {f(layer.scale)} m, {layer.octaves} octaves"
+    effect = [f"strength x{f(layer.strength_scale)}" if layer.strength_scale != 1 else "",
+              f"stiffness x{f(layer.stiffness_scale)}" if layer.stiffness_scale != 1 else ""]
+    return f"{what}: {', '.join(e for e in effect if e)} where it is 1"
+
+
 def summary_lines(spec) -> list[str]:
     """A few lines a TD can check a scene against before running it."""
     from app.scene_rules import format_value as f
@@ -53,6 +69,8 @@ def summary_lines(spec) -> list[str]:
         lines.append(f"object       {o.name}: {made}, at {_vec(o.center)}, material {o.material}{_fibre_text(o.fibre)}")
         for reg in o.regions:
             lines.append(f"  region     {reg.shape} of {reg.material} at {_vec(reg.center)} (from the object's center)")
+        for layer in o.impurity:
+            lines.append(f"  impurity   {_impurity_text(layer)}")
     for c in spec.constraints:
         until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
         motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s, {until}"
@@ -65,8 +83,13 @@ def summary_lines(spec) -> list[str]:
 def run_check(args) -> int:
     from app.scene import load_scene
 
+    from app.images import check_images
+
     spec = load_scene(args.scene).with_overrides(preset=args.preset)
+    images = check_images(spec)
     print("\n".join(summary_lines(spec)))
+    if images:
+        print(f"images       {images} read and checked")
     print(f"ok: {args.scene} is a valid scene")
     return 0
 

@@ -4,6 +4,7 @@ did-you-mean. The dataclasses (with each key's rule) are in app/scene_specs.py, 
 app/scene_rules.py; this module walks the file's tables and checks what spans several keys."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import MISSING
@@ -19,7 +20,8 @@ from app.paths import scenes_dir
 from app.scene_rules import Invalid, format_value, suggest
 from app.scene_specs import (
     MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ConstraintSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
-    MaterialSpec, ObjectSpec, PresetSpec, RegionSpec, RenderSpec, SceneSpec, SolverSpec, file_keys, parse_res,
+    ImpuritySpec, MaterialSpec, ObjectSpec, PresetSpec, RegionSpec, RenderSpec, SceneSpec, SolverSpec, file_keys,
+    parse_res,
 )
 
 __all__ = [
@@ -36,7 +38,7 @@ PLAIN_TABLES = {
 # Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
 SECTIONS = {
     "scene": SceneSpec, "materials.NAME": MaterialSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
-    "[objects.regions]": RegionSpec,
+    "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec,
     "[constraints]": ConstraintSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
 }
 TOP_LEVEL = tuple(dict.fromkeys(name.strip("[]").split(".")[0] for name in SECTIONS))
@@ -165,8 +167,9 @@ def _object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> Object
         r.fail(_join(path, "material"), f"no such material ({suggest(values['material'], materials, have='have')})",
                values["material"])
     values["regions"] = _regions(r, table, path, materials)
+    values["impurity"] = _impurities(r, table, path, base_dir)
     used = [materials[values["material"]]] + [materials[reg.material] for reg in values["regions"]]
-    values["fibre"] = _fibre(r, table, path, used, generated="mesh" not in table)
+    values["fibre"] = _fibre(r, table, path, used, generated="mesh" not in table, base_dir=base_dir)
     if values["mesh"]:
         if "shape" in table:
             r.fail(_join(path, "mesh"), f"not with {_join(path, 'shape')} (give exactly one of shape / mesh)",
@@ -200,7 +203,65 @@ def _regions(r: Reader, table: dict, path: str, materials) -> tuple[RegionSpec, 
     return tuple(regions)
 
 
-def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool) -> FibreSpec | None:
+def _bounds(r: Reader, raw: dict, values: dict, path: str) -> None:
+    lo, hi = values["bounds_min"], values["bounds_max"]
+    if (lo is None) != (hi is None):
+        given = "bounds_min" if lo is not None else "bounds_max"
+        r.fail(_join(path, given), "needs bounds_min and bounds_max together", raw[given])
+    if lo is not None and not all(a < b for a, b in zip(lo, hi)):
+        r.fail(_join(path, "bounds_max"), f"must be > {_join(path, 'bounds_min')} = {format_value(lo)} in every "
+               "component", hi)
+
+
+def _image_file(r: Reader, text: str, path: str, base_dir: Path) -> Path:
+    file = (base_dir / text).resolve()
+    if not file.is_file():
+        r.fail(path, f"no such image file ({file})", text)
+    return file
+
+
+AXIS_PROJECTIONS = ("planar", "cylindrical", "volume")
+
+
+def _impurities(r: Reader, table: dict, path: str, base_dir: Path) -> tuple[ImpuritySpec, ...]:
+    raw = table.get("impurity", [])
+    ipath = _join(path, "impurity")
+    if isinstance(raw, dict):
+        raw = [raw]
+    if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
+        r.fail(ipath, "expected an array of tables ([[objects.impurity]])", raw)
+    layers = []
+    for i, t in enumerate(raw):
+        here = _join(ipath, i)
+        values = r.fields(ImpuritySpec, t, here)
+        sources = [k for k in ("image", "slices", "procedural") if values[k] is not None]
+        if len(sources) != 1:
+            r.fail(here, "give exactly one of image, slices, procedural"
+                   + (f" (it has {', '.join(sources)})" if sources else ""))
+        source = sources[0] if sources[0] != "procedural" else values["procedural"]
+        allowed = ImpuritySpec.KEYS_OF[source] + ImpuritySpec.SHARED
+        for k in t:
+            if k in file_keys(ImpuritySpec) and k not in allowed:
+                users = [s for s, keys in ImpuritySpec.KEYS_OF.items() if k in keys]
+                whom = " or ".join(f'procedural = "{s}"' if s in ("gaussian_band", "noise") else s for s in users)
+                r.fail(_join(here, k), f"only for {whom} layers (this one is {'procedural = ' + format_value(source) if source in ('gaussian_band', 'noise') else source})", t[k])
+        if source in ("image", "slices"):
+            if (values["projection"] == "volume") != (source == "slices"):
+                r.fail(_join(here, "projection"), "volume goes with slices (a stack of images), and slices with "
+                       "projection = \"volume\"", values["projection"])
+            if "axis" in t and values["projection"] not in AXIS_PROJECTIONS:
+                r.fail(_join(here, "axis"), f"only for projection = {' or '.join(map(format_value, AXIS_PROJECTIONS))} "
+                       f"(this one is {format_value(values['projection'])})", t["axis"])
+            _bounds(r, t, values, here)
+        if source == "image":
+            values["image"] = _image_file(r, values["image"], _join(here, "image"), base_dir)
+        if values["strength_scale"] == 1.0 and values["stiffness_scale"] == 1.0:
+            r.fail(here, "does nothing: give strength_scale or stiffness_scale (the factors where the impurity is 1)")
+        layers.append(ImpuritySpec(**values))
+    return tuple(layers)
+
+
+def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool, base_dir: Path) -> FibreSpec | None:
     """The object's fibre table, checked against the materials it is made of (fibres need a
     material with fibre_stiffness > 0 or strength_across, and such a material needs fibres) and
     its kind of mesh."""
@@ -218,7 +279,7 @@ def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool) -> Fi
     if not isinstance(raw, dict):
         r.fail(fpath, "expected a table, e.g. { field = \"uniform\", direction = [1, 0, 0] }", raw)
     spec = FibreSpec(**r.fields(FibreSpec, raw, fpath))
-    for k in ("direction", "origin", "axis"):
+    for k in ("direction", "origin", "axis", "image", "projection", "bounds_min", "bounds_max"):
         if k in raw and k not in FibreSpec.KEYS_OF[spec.field]:
             users = " or ".join(format_value(f) for f, keys in FibreSpec.KEYS_OF.items() if k in keys)
             r.fail(_join(fpath, k), f"only for field = {users} (this one is field = {format_value(spec.field)})", raw[k])
@@ -230,6 +291,14 @@ def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool) -> Fi
     if spec.field == "mesh" and generated:
         r.fail(_join(fpath, "field"), "only for objects read from a mesh file (this one is a generated shape)",
                spec.field)
+    if spec.field == "image":
+        if spec.image is None:
+            r.fail(_join(fpath, "image"), "missing (expected the path of an image whose colours are directions)")
+        if "axis" in raw and spec.projection not in AXIS_PROJECTIONS:
+            r.fail(_join(fpath, "axis"), f"only for projection = \"planar\" or \"cylindrical\" (this one is "
+                   f"{format_value(spec.projection)})", raw["axis"])
+        _bounds(r, raw, {"bounds_min": spec.bounds_min, "bounds_max": spec.bounds_max}, fpath)
+        spec = dataclasses.replace(spec, image=_image_file(r, spec.image, _join(fpath, "image"), base_dir))
     return spec
 
 

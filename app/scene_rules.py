@@ -208,3 +208,20 @@ class Vector:
         if self.nonzero and not any(items):
             raise Invalid("must not be the zero vector")
         return tuple(items)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """A direction: "x", "y" or "z", or a nonzero list of 3 numbers."""
+
+    def describe(self, plural: bool = False) -> str:
+        return '"x", "y", "z" or a nonzero list of 3 numbers'
+
+    def check(self, value):
+        if isinstance(value, str):
+            if value in ("x", "y", "z"):
+                return value
+            raise Invalid(f"expected {self.describe()}")
+        if not isinstance(value, (list, tuple)):
+            raise Invalid(f"expected {self.describe()}")
+        return Vector(3, Real(), nonzero=True).check(value)

@@ -10,10 +10,13 @@ from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 
 from app.errors import UserError
-from app.scene_rules import Boolean, Choice, Integer, Invalid, Real, Text, Vector, format_value, suggest
+from app.scene_rules import Axis, Boolean, Choice, Integer, Invalid, Real, Text, Vector, format_value, suggest
 
 MATERIAL_MODELS = ("stable_neohookean",)
-FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh")
+FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh", "image")
+PROJECTIONS = ("planar", "cylindrical", "spherical", "triplanar", "volume")
+PROCEDURALS = ("gaussian_band", "noise")
+CHANNELS = ("luminance", "r", "g", "b", "a")
 REGION_SHAPES = ("box", "sphere", "cylinder")
 SHAPES = ("box",)
 CONSTRAINT_TYPES = ("fixed", "kinematic")
@@ -83,10 +86,14 @@ class FibreSpec:
     field: str = key(rule=Choice(FIBRE_FIELDS), aliases=("type", "kind"))
     direction: Vec3 = key((1.0, 0.0, 0.0), Vector(3, Real(), nonzero=True), ("dir", "vector"))
     origin: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("center", "centre", "point"))
-    axis: Vec3 = key((0.0, 1.0, 0.0), Vector(3, Real(), nonzero=True))
+    axis: object = key((0.0, 1.0, 0.0), Axis())
+    image: Path | None = key(None, Text(nonempty=True), ("file", "path", "texture"))  # absolute once loaded
+    projection: str = key("planar", Choice(PROJECTIONS[:-1]), ("mapping", "project"))
+    bounds_min: Vec3 | None = key(None, _VEC3, ("min",))
+    bounds_max: Vec3 | None = key(None, _VEC3, ("max",))
 
     KEYS_OF = {"uniform": ("direction",), "radial": ("origin", "axis"), "circumferential": ("origin", "axis"),
-               "mesh": ()}
+               "mesh": (), "image": ("image", "projection", "axis", "bounds_min", "bounds_max")}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,8 +114,48 @@ class RegionSpec:
                "cylinder": ("center", "radius", "axis", "height")}
 
 
+@dataclass(frozen=True, kw_only=True)
+class ImpuritySpec:
+    """[[objects.impurity]]: a layer of impurity over the object, from an image (or a stack of
+    slices) projected onto it, or from a procedural field; where its value is 1 an edge's
+    strength is multiplied by strength_scale and E by stiffness_scale, linearly in between.
+    Positions (center, bounds) are relative to the object's `center`."""
+
+    image: Path | None = key(None, Text(nonempty=True), ("file", "path", "texture", "map"))  # absolute once loaded
+    slices: str | None = key(None, Text(nonempty=True), ("stack", "volume", "images"))
+    procedural: str | None = key(None, Choice(PROCEDURALS), ("pattern", "generator"))
+    projection: str = key("planar", Choice(PROJECTIONS), ("mapping", "project"))
+    axis: object = key("y", Axis(), ("direction", "normal"))
+    bounds_min: Vec3 | None = key(None, _VEC3, ("min",))
+    bounds_max: Vec3 | None = key(None, _VEC3, ("max",))
+    channel: str = key("luminance", Choice(CHANNELS))
+    invert: bool = key(False, Boolean(), ("inverse", "negate"))
+    gamma: float = key(1.0, _POSITIVE)
+    strength_scale: float = key(1.0, _POSITIVE, ("strength_factor", "weakening"))
+    stiffness_scale: float = key(1.0, _POSITIVE, ("stiffness_factor", "softening"))
+    center: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("centre", "position", "offset"))
+    width: float = key(0.1, _POSITIVE, ("sigma", "thickness"))
+    scale: float = key(0.1, _POSITIVE, ("feature_size", "size", "frequency"))
+    octaves: int = key(3, Integer(ge=1, le=8))
+    seed_offset: int = key(0, Integer(ge=0), ("seed",))
+
+    @property
+    def source(self) -> str:
+        """What the layer's values come from: "image", "slices" or the procedural's name."""
+        return "image" if self.image is not None else "slices" if self.slices is not None else self.procedural
+
+    KEYS_OF = {
+        "image": ("image", "projection", "axis", "bounds_min", "bounds_max", "channel", "invert", "gamma"),
+        "slices": ("slices", "projection", "axis", "bounds_min", "bounds_max", "channel", "invert", "gamma"),
+        "gaussian_band": ("procedural", "center", "axis", "width"),
+        "noise": ("procedural", "scale", "octaves", "seed_offset"),
+    }
+    SHARED = ("strength_scale", "stiffness_scale")
+
+
 # tables nested in an [[objects]] table (read by app/scene.py, not plain keys)
-OBJECT_TABLES = {"fibre": ("fiber", "fibres", "fibers", "grain"), "regions": ("region", "inclusions", "parts")}
+OBJECT_TABLES = {"fibre": ("fiber", "fibres", "fibers", "grain"), "regions": ("region", "inclusions", "parts"),
+                 "impurity": ("impurities", "flaws", "defects")}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -127,6 +174,7 @@ class ObjectSpec:
     initial_velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("velocity", "v0"))
     fibre: FibreSpec | None = None  # the [objects.fibre] table
     regions: tuple[RegionSpec, ...] = ()  # the [[objects.regions]] tables
+    impurity: tuple[ImpuritySpec, ...] = ()  # the [[objects.impurity]] tables
 
     @property
     def generated(self) -> bool:
@@ -173,6 +221,7 @@ class FractureSpec:
     fail_below: float = key(0.05, Real(ge=0, lt=1), ("failure_degradation", "f_fail"))
     fail_stretch: float = key(1.5, Real(gt=1), ("failure_stretch", "max_stretch"))
     rigid_debris: bool = key(True, Boolean(), ("rigid_chips",))
+    random_graph: bool = key(True, Boolean(), ("random", "stochastic_impurities"))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -5,6 +5,8 @@ direction-dependent edge strength.
     radial           away from an axis, in the plane across it (a log's rays)
     circumferential  around an axis (a log's rings: axis x radial)
     mesh             the `fibre` cell data of a tet mesh file, one vector per tet
+    image            directions painted in an image (2 rgb - 1, like a normal map), projected
+                     onto the object as impurity images are (sim.impurity)
 
 Fibre directions are lines, not arrows: a and -a are the same fibre (every use is even in a)."""
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from sim.errors import SimInputError
 
-FIELDS = ("uniform", "radial", "circumferential", "mesh")
+FIELDS = ("uniform", "radial", "circumferential", "mesh", "image")
 
 
 def unit(v, what: str) -> np.ndarray:
@@ -32,12 +34,17 @@ class FibreField:
     direction: tuple = (1.0, 0.0, 0.0)  # uniform
     origin: tuple = (0.0, 0.0, 0.0)  # radial / circumferential: a point on the axis
     axis: tuple = (0.0, 1.0, 0.0)  # radial / circumferential
+    image: np.ndarray | None = None  # image: [H, W, 3] directions
+    projection: object = None  # image: a sim.impurity.Projection
 
     def __post_init__(self):
         if self.kind not in FIELDS:
             raise SimInputError(f"fibre field {self.kind!r}: expected one of {', '.join(FIELDS)}")
         unit(self.direction, "fibre direction")
-        unit(self.axis, "fibre axis")
+        if self.kind in ("radial", "circumferential"):
+            unit(self.axis, "fibre axis")
+        if self.kind == "image" and (self.image is None or self.projection is None):
+            raise SimInputError("fibre field \"image\" needs an image and a projection")
         if not np.all(np.isfinite(self.origin)):
             raise SimInputError(f"fibre origin = {list(self.origin)}: must be finite")
 
@@ -56,6 +63,14 @@ def fibre_directions(field: FibreField, points: np.ndarray, cell_fibre: np.ndarr
     points = np.asarray(points, dtype=np.float64)
     if field.kind == "uniform":
         return np.tile(unit(field.direction, "fibre direction"), (len(points), 1))
+    if field.kind == "image":
+        v = field.projection.sample(field.image, points)
+        norm = np.linalg.norm(v, axis=1)
+        bad = ~(norm > 1e-6)
+        if bad.any():
+            raise SimInputError(f"{source}: the fibre image gives no direction (a mid-grey 0.5, 0.5, 0.5 pixel) at "
+                                f"{int(bad.sum())} tets, the first at {np.round(points[np.argmax(bad)], 4).tolist()}")
+        return v / norm[:, None]
     if field.kind == "mesh":
         if cell_fibre is None:
             raise SimInputError(f"{source}: fibre field \"mesh\" needs a `fibre` cell-data vector per tet in the file")

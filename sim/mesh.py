@@ -24,6 +24,7 @@ class TetMesh:
     warnings: list[str] = field(default_factory=list)
     tet_fibre: np.ndarray | None = None  # float64 [m, 3] unit fibre directions (None: no fibres)
     cell_fibre: np.ndarray | None = None  # float64 [m, 3] the file's `fibre` cell data, as read
+    impurity: list = field(default_factory=list)  # sim.impurity.Binding: layers and their tets
 
     @property
     def n_vertices(self) -> int:
@@ -54,7 +55,9 @@ def merge(meshes: list[TetMesh]) -> TetMesh:
     fibre = None
     if any(m.tet_fibre is not None for m in meshes):
         fibre = np.concatenate([np.zeros((m.n_tets, 3)) if m.tet_fibre is None else m.tet_fibre for m in meshes])
-    return TetMesh(X, T, mat, [w for m in meshes for w in m.warnings], tet_fibre=fibre)
+    tet_offset = np.cumsum([0] + [m.n_tets for m in meshes])
+    impurity = [b.shifted(int(o)) for m, o in zip(meshes, tet_offset) for b in m.impurity]
+    return TetMesh(X, T, mat, [w for m in meshes for w in m.warnings], tet_fibre=fibre, impurity=impurity)
 
 
 # ---------------------------------------------------------------------------------------------

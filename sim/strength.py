@@ -2,8 +2,17 @@
 the largest normal traction on the tet faces it bounds, each divided by that face's relative
 strength, with the edge's strength).
 
-Edge strength: s_k = s0 x a seeded Weibull factor of mean 1 per material (correlated over the
-material's length), s0 the material's `strength`; an edge between materials takes the weakest.
+Edge strength: s_k = s0 x W_k x I_k per material, s0 the material's `strength`, W_k a seeded
+Weibull factor of mean 1 (correlated over the material's length) and I_k the impurity factor of
+the layers that cover the edge (sim.impurity; v_l their values at the edge's rest midpoint):
+
+    without the random graph   I_k = prod_l (1 + (strength_scale_l - 1) v_l)     (every edge alike)
+    with the random graph      I_k = prod_l (strength_scale_l if r_kl < v_l else 1)
+
+with r_kl uniform in [0, 1), seeded and correlated over the material's length like W (r = Phi(g)
+of a Gaussian field). Both have the same mean; the random graph makes the impurity a density of
+weak edges rather than a uniform weakening, so the edges that break first form connected weak
+paths through the impurity (docs/impurities.md). An edge between materials takes the weakest.
 
 Direction dependence (materials with fibres and `strength_across` != `strength`). A face whose
 normal makes the angle beta with the local fibre holds, relative to `strength` s_a,
@@ -23,13 +32,15 @@ to its strength lies within about 5 degrees of the fibres (docs/materials.md tab
 angles)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim.errors import SimInputError
 from sim.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
 from sim.material import Material
 from sim.mesh import TetMesh
-from sim.random_field import weibull_field
+from sim.random_field import gaussian_field, weibull_field
 
 
 def strength_at_angle(s_along: float, s_across: float, exponent: float, cos_beta: np.ndarray) -> np.ndarray:
@@ -69,18 +80,52 @@ def slot_fibre_alignment(mesh: TetMesh) -> np.ndarray | None:
     return (cos**2).reshape(-1)
 
 
-def edge_strengths(mesh: TetMesh, graph: EdgeGraph, materials: list[Material], seed: int) -> np.ndarray:
+def edge_strengths(mesh: TetMesh, graph: EdgeGraph, materials: list[Material], seed: int,
+                   random_graph: bool = True) -> np.ndarray:
     """Per-edge strength s_k (module docstring)."""
     X = mesh.X
     mids = 0.5 * (X[graph.edges[:, 0]] + X[graph.edges[:, 1]])
     strength = np.full(graph.n_edges, np.inf)
     edge_of_slot = np.repeat(np.arange(graph.n_edges), np.diff(graph.edge_tets.offsets))
-    tet_mat = mesh.tet_material[graph.edge_tets.items // 6]
+    slot_tet = graph.edge_tets.items // 6
+    tet_mat = mesh.tet_material[slot_tet]
+    covered = [_edges_of_tets(b.tets, slot_tet, edge_of_slot, mesh.n_tets) for b in mesh.impurity]
     for mid, mat in enumerate(materials):
         edges = np.unique(edge_of_slot[tet_mat == mid])
         if edges.size == 0:
             continue
         factor = weibull_field(mids[edges], 1.0, shape=mat.weibull_shape,
                                corr_length=mat.strength_correlation_length, seed=seed + 7919 * mid)
+        for i, (binding, under) in enumerate(zip(mesh.impurity, covered)):
+            factor *= _impurity_factor(binding.layer, mids, edges, under, mat.strength_correlation_length,
+                                       seed + 104729 + 7919 * mid + 31 * i, random_graph)
         strength[edges] = np.minimum(strength[edges], mat.strength * factor)
     return strength
+
+
+def _edges_of_tets(tets: np.ndarray, slot_tet: np.ndarray, edge_of_slot: np.ndarray, n_tets: int) -> np.ndarray:
+    """Boolean mask over edges: the edges of these tets."""
+    in_set = np.zeros(n_tets, dtype=bool)
+    in_set[tets] = True
+    mask = np.zeros(int(edge_of_slot.max()) + 1 if len(edge_of_slot) else 0, dtype=bool)
+    mask[edge_of_slot[in_set[slot_tet]]] = True
+    return mask
+
+
+def _impurity_factor(layer, mids: np.ndarray, edges: np.ndarray, under: np.ndarray, corr_length: float,
+                     seed: int, random_graph: bool) -> np.ndarray:
+    """I_k of one layer for `edges` (1 where the layer does not cover an edge)."""
+    out = np.ones(len(edges))
+    if layer.strength_scale == 1.0:
+        return out
+    sel = under[edges]
+    if not sel.any():
+        return out
+    v = layer.values(mids[edges[sel]])
+    if random_graph:
+        g = gaussian_field(mids[edges[sel]], corr_length, seed)
+        r = 0.5 * (1.0 + np.vectorize(math.erf)(g / math.sqrt(2.0)))  # Phi(g): uniform, correlated
+        out[sel] = np.where(r < v, layer.strength_scale, 1.0)
+    else:
+        out[sel] = 1.0 + (layer.strength_scale - 1.0) * v
+    return out

@@ -14,6 +14,7 @@ from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
 from sim.debris import loose_chips
 from sim.errors import SimInputError
 from sim.graph import EdgeGraph
+from sim.impurity import tet_stiffness
 from sim.material import Material, law_terms, per_tet
 from sim.solver import SolverSettings
 from sim.mesh import TetMesh
@@ -39,6 +40,7 @@ class FractureSettings:
     fail_below: float = 0.05  # a tet whose degradation f_e falls to this has failed (sim.fracture)
     fail_stretch: float = 1.5  # a damaged tet stretched further than this has failed
     rigid_debris: bool = True  # loose failed tets fly as rigid bodies outside the solve (sim.debris)
+    random_graph: bool = True  # impurities set the density of weak edges, not a uniform weakening (sim.strength)
 
 
 @dataclass
@@ -83,6 +85,10 @@ class World:
         self.fracture_settings = fracture
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
         arrays = per_tet(materials, mesh.tet_material, mesh.tet_fibre)
+        if mesh.impurity:
+            stiff = tet_stiffness(mesh.n_tets, mesh.centroids(), mesh.impurity)
+            for key in ("mu", "lam", "fibre_k"):
+                arrays[key] = arrays[key] * stiff
         needs_fibre = np.array([m.needs_fibres for m in materials])
         unset = needs_fibre[mesh.tet_material] & ~(np.linalg.norm(arrays["fibre"], axis=1) > 0)
         if unset.any():
@@ -106,8 +112,8 @@ class World:
         self.solver = self.device.solver
         self.solver.configure(settings, self.mean_edge_length)
         self.fracture = self.device.fracture
-        self.fracture.load(self.graph, edge_strengths(mesh, self.graph, materials, seed), slot_fibre_alignment(mesh),
-                           face_strength_scale(mesh, materials))
+        strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
+        self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))
         self.chips = self.device.chips
         self.chips.reset()
         self.is_chip = np.zeros(mesh.n_tets, dtype=bool)

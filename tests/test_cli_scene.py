@@ -43,8 +43,11 @@ def test_check_bad_scene_is_one_line_exit_2(tmp_path, kind):
 
 
 def test_check_bad_arguments_are_one_line_exit_2(tmp_path):
+    from app.scene import builtin_scenes
+
+    names = ", ".join(name for name, _, _ in builtin_scenes())
     assert_one_line_error(run_fissure("check", "nosuch.toml", cwd=tmp_path),
-                          "nosuch.toml: no such scene file (built-in scenes: slab)")
+                          f"nosuch.toml: no such scene file (built-in scenes: {names})")
     assert_one_line_error(run_fissure("check", "slab", "--preset", "fast"),
                           "--preset fast: no such preset in slab.toml (have: quick, full)")
     assert_one_line_error(run_fissure("check"), "check: the following arguments are required: FILE_OR_NAME")

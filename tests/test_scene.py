@@ -212,6 +212,35 @@ BAD = [
       'shape = "sphere"\nradius = -1'), "slab.toml: objects[0].regions[0].radius = -1: must be > 0"),
     (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\nregions = 3'),
      "slab.toml: objects[0].regions = 3: expected an array of tables ([[objects.regions]])"),
+    # impurity layers
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nstrength_scale = 0.5'),
+     "slab.toml: objects[0].impurity[0]: give exactly one of image, slices, procedural"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "noise"\n'
+      'slices = "ct"\nstrength_scale = 0.5'),
+     "slab.toml: objects[0].impurity[0]: give exactly one of image, slices, procedural (it has slices, procedural)"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "noise"'),
+     "slab.toml: objects[0].impurity[0]: does nothing: give strength_scale or stiffness_scale (the factors where "
+     "the impurity is 1)"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "noise"\n'
+      'width = 0.1\nstrength_scale = 0.5'),
+     'slab.toml: objects[0].impurity[0].width = 0.1: only for procedural = "gaussian_band" layers (this one is '
+     'procedural = "noise")'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "noise"\n'
+      'octaves = 9\nstrength_scale = 0.5'), "slab.toml: objects[0].impurity[0].octaves = 9: must be in 1..8"),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "spots"\n'
+      'strength_scale = 0.5'),
+     'slab.toml: objects[0].impurity[0].procedural = "spots": must be one of "gaussian_band", "noise"'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nslices = "ct"\n'
+      'strength_scale = 0.5'),
+     'slab.toml: objects[0].impurity[0].projection = "planar": volume goes with slices (a stack of images), and '
+     'slices with projection = "volume"'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "gaussian_band"\n'
+      'axis = "w"\nstrength_scale = 0.5'),
+     'slab.toml: objects[0].impurity[0].axis = "w": expected "x", "y", "z" or a nonzero list of 3 numbers'),
+    (("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nprocedural = "noise"\n'
+      'strength_scale = 0'), "slab.toml: objects[0].impurity[0].strength_scale = 0: must be > 0"),
+    (("dt = 5e-3", "dt = 5e-3\n[fracture]\nrandom_graph = 1"),
+     "slab.toml: fracture.random_graph = 1: expected true or false"),
     # plasticity
     (("strength = 2e6", "strength = 2e6\nyield_stress = 0"), "slab.toml: materials.slab.yield_stress = 0: must be > 0"),
     (("strength = 2e6", "strength = 2e6\nyield_stress = 1e5\nflow_rate = 1.5"),
@@ -228,16 +257,24 @@ FIBROUS = [(("strength = 2e6", "strength = 2e6\nfibre_stiffness = 2"),
     ('{ field = "uniform", direction = [1, nan, 0] }', "slab.toml: objects[0].fibre.direction[1] = nan: must be a finite number"),
     ('{ field = "radial" }', None),
     ('{ field = "spiral" }', 'slab.toml: objects[0].fibre.field = "spiral": must be one of "uniform", "radial", '
-     '"circumferential", "mesh"'),
+     '"circumferential", "mesh", "image"'),
     ('{ direction = [1, 0, 0] }', 'slab.toml: objects[0].fibre.field: missing (expected one of "uniform", "radial", '
-     '"circumferential", "mesh")'),
+     '"circumferential", "mesh", "image")'),
     ('{ field = "uniform", axis = [1, 0, 0] }', 'slab.toml: objects[0].fibre.axis = [1, 0, 0]: only for field = '
-     '"radial" or "circumferential" (this one is field = "uniform")'),
+     '"radial" or "circumferential" or "image" (this one is field = "uniform")'),
     ('{ field = "circumferential", axis = [0, 0, 0] }', "slab.toml: objects[0].fibre.axis = [0, 0, 0]: must not be the zero vector"),
     ('{ field = "mesh" }', 'slab.toml: objects[0].fibre.field = "mesh": only for objects read from a mesh file (this one '
      'is a generated shape)'),
     ('"uniform"', 'slab.toml: objects[0].fibre = "uniform": expected a table, e.g. { field = "uniform", direction = [1, 0, 0] }'),
 ]]
+
+
+def test_an_impurity_image_must_exist_relative_to_the_scene_file(load, tmp_path):
+    text = edit("size = [1.0, 0.125, 0.5]", 'size = [1.0, 0.125, 0.5]\n[[objects.impurity]]\nimage = "none.png"\n'
+                'strength_scale = 0.5')
+    with pytest.raises(UserError, match=r'^slab.toml: objects\[0\].impurity\[0\].image = "none.png": no such image '
+                                        r'file \(.*none.png\)$'):
+        load(text)
 
 
 @pytest.mark.parametrize("material, table, message", FIBROUS, ids=[str(t[1][1])[40:80] for t in FIBROUS])
@@ -280,9 +317,11 @@ def test_mesh_objects(load, tmp_path):
 
 def test_missing_files_name_the_built_in_scenes(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    cases = {"nosuch.toml": "nosuch.toml: no such scene file (built-in scenes: slab)",
+    names = ", ".join(name for name, _, _ in builtin_scenes())
+    assert names.startswith("slab")
+    cases = {"nosuch.toml": f"nosuch.toml: no such scene file (built-in scenes: {names})",
              "slb": "slb: no such scene file or built-in scene (did you mean 'slab'?)",
-             "nosuch": "nosuch: no such scene file or built-in scene (built-in scenes: slab)"}
+             "nosuch": f"nosuch: no such scene file or built-in scene (built-in scenes: {names})"}
     for arg, message in cases.items():
         with pytest.raises(UserError) as err:
             load_scene(arg)
