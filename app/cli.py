@@ -12,6 +12,7 @@ from app.errors import RunFailed, UserError
 COMMAND_MODULES = (
     "app.cmd_run",  # run, render
     "app.cmd_scene",  # check, scenes
+    "app.cmd_preview",  # preview
     "app.cmd_ldem",  # ldem tension|sweep
 )
 

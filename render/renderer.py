@@ -40,14 +40,18 @@ class Prepared:
         return max(float(np.linalg.norm(self.hi - self.lo)), 1e-3) if self.n_faces else 1.0
 
 
-def prepare(frame: FragmentFrame, style: Style) -> Prepared:
+def prepare(frame: FragmentFrame, style: Style, albedo: np.ndarray | None = None) -> Prepared:
+    """`albedo` (linear RGB per face) replaces the look's colours (previews, diagnostics)."""
     k = len(frame.faces)
     if k == 0:
         one = np.zeros((1, 3), np.float32)
         return Prepared(one, np.zeros((1, 3), np.int32), one, np.zeros(1, np.int32), 0, np.zeros(3), np.zeros(3))
     first = frame.faces[:, 0]  # a triangle's vertices share fragment, crack flag and material (format rule)
     crack_face = frame.crack[first]
-    albedo = face_albedo(frame.fragment[first], crack_face, style, frame.material[first].astype(np.int64))
+    if albedo is None:
+        albedo = face_albedo(frame.fragment[first], crack_face, style, frame.material[first].astype(np.int64))
+    else:
+        albedo = np.ascontiguousarray(np.clip(albedo, 0.0, 1.0), dtype=np.float32).reshape(k, 3)
     return Prepared(
         points=frame.positions, faces=frame.faces, albedo=albedo,
         flat=crack_face.astype(np.int32), n_faces=k,
@@ -78,12 +82,12 @@ class Renderer:
         return self._buffers[name]
 
     def render(self, frame: FragmentFrame, camera: Camera, light: Light, style: Style, res=(640, 480),
-               timings: dict | None = None) -> np.ndarray:
+               timings: dict | None = None, albedo: np.ndarray | None = None) -> np.ndarray:
         """uint8 [H, W, 3] sRGB. `timings`, if given, receives ms per phase (host, shadow, raster,
-        shade); it adds a device sync between phases."""
+        shade); it adds a device sync between phases. `albedo` overrides the faces' colours."""
         width, height = _check_res(res)
         clock = _Clock(timings)
-        prep = prepare(frame, style)
+        prep = prepare(frame, style, albedo)
         ss = int(style.supersample)
         cam = camera_view(camera, width * ss, height * ss)
         sun = light_view(light, shadow_fit_points(prep.lo, prep.hi, style.ground_height, light, style.ground),
@@ -176,12 +180,14 @@ def _scene_arg(prep: Prepared, style: Style):
 _shared: Renderer | None = None
 
 
-def render_frame(frame: FragmentFrame, camera: Camera, light: Light, style: Style, res=(640, 480)) -> np.ndarray:
-    """uint8 [H, W, 3] sRGB image of every fragment in `frame` (device buffers shared per process)."""
+def render_frame(frame: FragmentFrame, camera: Camera, light: Light, style: Style, res=(640, 480),
+                 albedo: np.ndarray | None = None) -> np.ndarray:
+    """uint8 [H, W, 3] sRGB image of every fragment in `frame` (device buffers shared per process);
+    `albedo` (linear RGB per face) replaces the look's colours."""
     global _shared
     if _shared is None:
         _shared = Renderer()
-    return _shared.render(frame, camera, light, style, res)
+    return _shared.render(frame, camera, light, style, res, albedo=albedo)
 
 
 def render_file(ply_path, png_path, camera: Camera, light: Light, style: Style, res=(640, 480)) -> None:
