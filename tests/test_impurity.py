@@ -263,8 +263,9 @@ def _edge_ratios(tmp_path, layer, fibre="0"):
     graph = EdgeGraph.from_tets(inputs.mesh.T, inputs.mesh.n_vertices)
     mids = 0.5 * (inputs.mesh.X[graph.edges[:, 0]] + inputs.mesh.X[graph.edges[:, 1]])
     with_layer = edge_strengths(inputs.mesh, graph, inputs.materials, spec.seed, random_graph=False)
-    inputs.mesh.impurity = []
+    bindings, inputs.mesh.impurity = inputs.mesh.impurity, []
     plain = edge_strengths(inputs.mesh, graph, inputs.materials, spec.seed, random_graph=False)
+    inputs.mesh.impurity = bindings
     return with_layer / plain, mids - [0.0, 0.5, 0.0], inputs
 
 
@@ -304,3 +305,18 @@ def test_fibres_painted_in_an_image_point_where_the_colours_say(tmp_path):
     left, right = c[:, 0] < -0.1, c[:, 0] > 0.1
     assert np.allclose(np.abs(a[left] @ [1.0, 0.0, 0.0]), 1.0, atol=1e-3)
     assert np.allclose(np.abs(a[right] @ [0.0, 0.0, 1.0]), 1.0, atol=1e-3)
+
+
+def test_a_slice_stack_grades_the_strength_through_the_body_and_stiffness_follows_its_layer(tmp_path):
+    (tmp_path / "ct").mkdir()
+    for k in range(5):  # slice k (along +z) is uniformly k / 4: a ramp through the thickness
+        cv2.imwrite(str(tmp_path / "ct" / f"slice_{k}.png"), np.full((8, 8), round(255 * k / 4), np.uint8))
+    ratio, mid, inputs = _edge_ratios(tmp_path, '[[objects.impurity]]\nslices = "ct"\nprojection = "volume"\n'
+                                                'axis = "z"\nstrength_scale = 0.5\nstiffness_scale = 0.25')
+    depth = (mid[:, 2] + 0.2) / 0.4  # 0 at the first slice, 1 at the last
+    assert np.allclose(ratio, 1.0 - 0.5 * depth, atol=2e-3)  # 8-bit slices: 1/255 steps
+    from sim.impurity import tet_stiffness
+
+    stiff = tet_stiffness(inputs.mesh.n_tets, inputs.mesh.centroids(), inputs.mesh.impurity)
+    z = (inputs.mesh.centroids()[:, 2] + 0.2) / 0.4
+    assert np.allclose(stiff, 1.0 - 0.75 * z, atol=3e-3)
