@@ -115,7 +115,8 @@ def build_inputs(spec) -> SimInputs:
     materials = [Material(E=m.E, nu=m.nu, density=m.density, strength=m.strength, weibull_shape=m.weibull_shape,
                           strength_correlation_length=m.strength_correlation_length, fibre_stiffness=m.fibre_stiffness,
                           strength_across=m.strength_across, strength_exponent=m.strength_exponent,
-                          yield_stress=m.yield_stress, flow_rate=m.flow_rate, hardening=m.hardening)
+                          yield_stress=m.yield_stress, flow_rate=m.flow_rate, hardening=m.hardening,
+                          debris=m.debris)
                  for m in spec.materials.values()]
     constraints = []
     for i, c in enumerate(spec.constraints):

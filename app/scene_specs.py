@@ -65,6 +65,7 @@ class MaterialSpec:
     yield_stress: float = key(math.inf, Real(gt=0, allow_inf=True), ("yield", "yield_strength", "sigma_y"))
     flow_rate: float = key(1.0, Real(gt=0, le=1), ("plastic_flow_rate", "nu_p"))
     hardening: float = key(0.0, Real(ge=0), ("hardening_modulus", "work_hardening", "K"))
+    debris: float = key(0.0, Real(ge=0, le=1), ("chips", "chipping", "crumbs"))
     color: Vec3 = key((0.75, 0.72, 0.68), _RGB, ("colour",))
     interior_color: Vec3 = key((0.85, 0.45, 0.35), _RGB, ("interior_colour", "crack_color"))
 

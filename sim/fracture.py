@@ -22,13 +22,15 @@
   grain instead of staying glued by the scalar f_e.
 - A tet fails when its degradation falls to `fail_below`, or when, already damaged, it is
   stretched beyond `fail_stretch` (largest principal stretch). A failed tet's faces come loose
-  (sim.topology): without this, tets hanging on an edge nothing stretches - the edge a crack
-  runs along - would glue separated pieces together and stretch into long spikes. Once loose, a
-  failed tet is a chip of debris: the damage was in its bonds to its neighbours, not inside it, so
-  it gets its full stiffness back around its current shape (harden_debris) instead of staying four
-  unconnected nodes, and it no longer loads the edges it shares with the pieces it left. The
-  World then takes such chips out of the implicit solve and moves them as rigid bodies
-  (sim.debris)."""
+  (sim.topology), unless that would cut off a crumb (a piece of at most a lattice cell), which
+  stays on the piece it is best attached to (a material's `debris` share lets some fly):
+  without this, tets
+  hanging on an edge nothing stretches - the edge a crack runs along - would glue separated
+  pieces together and stretch into long spikes. The damage was in its bonds to its neighbours,
+  not inside it, so a failed tet gets its full stiffness back around its current shape
+  (harden_debris) instead of staying four unconnected nodes, and it no longer loads the edges it
+  shares with its neighbours. The World takes the loose ones, chips of debris, out of the
+  implicit solve and moves them as rigid bodies (sim.debris)."""
 import numpy as np
 import taichi as ti
 

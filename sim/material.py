@@ -21,12 +21,13 @@ class Material:
     yield_stress: float = float("inf")  # Pa, von Mises yield stress of the plastic flow (sim.plasticity); inf = elastic
     flow_rate: float = 1.0  # nu of Mandal et al. 2022 suppl. eq. 21
     hardening: float = 0.0  # K of suppl. eq. 21, 1/s
+    debris: float = 0.0  # share of the would-be crumbs that come loose (sim.topology.keep_attached)
 
     def __post_init__(self):
         if not (self.E > 0 and -1.0 < self.nu < 0.5 and self.density > 0 and self.strength > 0 and self.weibull_shape > 0
                 and self.fibre_stiffness >= 0 and (self.strength_across is None or self.strength_across > 0)
                 and self.strength_exponent > 0 and self.yield_stress > 0 and 0 < self.flow_rate <= 1
-                and self.hardening >= 0):
+                and self.hardening >= 0 and 0 <= self.debris <= 1):
             raise ValueError(f"invalid material {self}")
 
     @property

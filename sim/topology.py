@@ -1,6 +1,7 @@
 """Crack topology on the host (numpy): separated faces, node splitting, fragments, surfaces.
 
-A face separates when all three of its edges are broken. At every vertex, the tet corners that
+A face separates when all three of its edges are broken, except that no crumb (a piece smaller
+than a lattice cell) is cut loose unless its material asks for debris (keep_attached). At every vertex, the tet corners that
 meet there form groups connected through non-separated faces containing the vertex; each group
 gets its own node (DESIGN "Separation"). Splitting only refines groups (faces never re-glue), so
 for every old node the group holding its lowest corner keeps the id and the others get new ids
@@ -57,6 +58,55 @@ def separated_faces(graph: EdgeGraph, broken: np.ndarray, tet_failed: np.ndarray
         ft = graph.face_tets
         sep |= tet_failed[ft[:, 0]] | (tet_failed[np.maximum(ft[:, 1], 0)] & (ft[:, 1] >= 0))
     return sep & (graph.face_tets[:, 1] >= 0)
+
+
+CRUMB_TETS = 12  # pieces of at most this many tets, about one cell of the BCC lattice, are crumbs
+
+
+def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_come_loose: np.ndarray,
+                  anchor: np.ndarray | None = None) -> np.ndarray:
+    """Faces to keep glued so that no crumb (a fragment of at most CRUMB_TETS tets) is cut loose
+    unless its material lets it.
+
+    A crumb that `sep` would cut off keeps one of the faces that separate now (not those of
+    `before`, the separation so far, so faces never re-glue): the one to the largest neighbouring
+    piece (ties: the lower face id); repeated while gluing crumbs to crumbs leaves crumbs. The
+    caller decides again at every change from the faces it has not separated yet, so a face kept
+    earlier stays glued only while it is still the choice. A
+    piece smaller than a cell of the mesh is not resolved by it - it comes from a crack that ran
+    along parallel layers of faces one element apart, broken in the same pass - so it stays on
+    the piece it is best attached to; a material's `debris` share lets some come loose on purpose
+    (may_come_loose per tet: a crumb may when its lowest tet may). A crumb held by constraints
+    (`anchor` per tet: which constraint motion holds one of its nodes, -1 for none) joins
+    only a piece held by them, too: glued to another it would tie that piece to a constraint
+    through bonds that have all broken. When no neighbour is, it stays where its constraint
+    holds it."""
+    ft = graph.face_tets
+    internal = ft[:, 1] >= 0
+    a, b = ft[:, 0], np.maximum(ft[:, 1], 0)
+    keep = np.zeros(len(sep), dtype=bool)
+    for _ in range(8):
+        frag = fragments(graph, sep & ~keep)
+        sizes = np.bincount(frag)
+        lowest = np.full(len(sizes), graph.n_tets, dtype=np.int64)
+        np.minimum.at(lowest, frag, np.arange(graph.n_tets))
+        crumb = (sizes <= CRUMB_TETS) & ~may_come_loose[lowest]
+        held_by = np.zeros(len(sizes), dtype=np.int64)  # bit c: held by constraint c
+        if anchor is not None:
+            np.bitwise_or.at(held_by, frag, np.where(anchor >= 0, np.left_shift(1, np.clip(anchor, 0, 62)), 0))
+        open_now = internal & sep & ~before & ~keep & (frag[a] != frag[b])
+        owner = np.concatenate([frag[a], frag[b]])
+        other = np.concatenate([frag[b], frag[a]])
+        face = np.tile(np.arange(len(sep)), 2)
+        pick = np.tile(open_now, 2) & crumb[owner] & (held_by[owner] & held_by[other] == held_by[owner])
+        if not pick.any():
+            break
+        owner, other, face = owner[pick], other[pick], face[pick]
+        order = np.lexsort((face, -sizes[other], owner))  # per crumb: largest neighbour, lowest face
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = owner[order][1:] != owner[order][:-1]
+        keep[face[order][first]] = True
+    return keep
 
 
 def split_nodes(T_cur: np.ndarray, n_nodes: int, T_ref: np.ndarray, ref_node_corners, links: CornerLinks,

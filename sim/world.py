@@ -20,6 +20,8 @@ from sim.solver import SolverSettings
 from sim.mesh import TetMesh
 from sim.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
 
+DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which tets may come loose
+
 
 @dataclass(frozen=True)
 class Constraint:
@@ -119,6 +121,9 @@ class World:
         self.is_chip = np.zeros(mesh.n_tets, dtype=bool)
         self.links = topology.CornerLinks.build(mesh.T, self.graph)
         self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
+        self.face_kept = np.zeros(self.graph.n_faces, dtype=bool)  # glued although broken (topology.keep_attached)
+        debris = np.array([m.debris for m in materials])[mesh.tet_material]
+        self.may_come_loose = np.random.default_rng([seed, DEBRIS_STREAM]).random(mesh.n_tets) < debris
         self.time = 0.0
         self.step_index = 0
         self.broken_edges = 0
@@ -175,6 +180,9 @@ class World:
 
     def _separate_faces(self):
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
+        self.face_kept = topology.keep_attached(self.graph, sep, self.face_separated, self.may_come_loose,
+                                                self._tet_anchor())
+        sep &= ~self.face_kept
         newly = sep & ~self.face_separated
         self.face_separated = sep
         if not newly.any():
@@ -195,6 +203,18 @@ class World:
         nodes["mass"] = lumped_masses(T_new, self.tet_mass, n_new)
         self.body.set_nodes_numpy(nodes)
         self.splits += 1
+
+    def _tet_anchor(self) -> np.ndarray:
+        """Per tet, which motion holds one of its nodes now (-1: none): fixed nodes share one,
+        kinematic ones one per prescribed velocity (what matters is whether a crumb would tie
+        together things that move differently)."""
+        nodes = self.body.nodes_numpy()
+        held = np.isin(nodes["bc"], (FIXED, KINEMATIC))
+        motion = np.column_stack([nodes["bc"], nodes["bc_velocity"]])[held]
+        _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
+        anchor = np.full(len(held), -1, dtype=np.int64)
+        anchor[held] = node_anchor.reshape(-1)
+        return anchor[self.body.tets_numpy()].max(axis=1)
 
     def frame_state(self) -> FrameState:
         nodes = self.body.nodes_numpy()

@@ -81,7 +81,7 @@ def test_a_dropped_chip_comes_to_rest_on_the_ground_without_sinking():
 
 
 def test_a_loose_failed_tet_leaves_the_solve_as_a_rigid_chip():
-    glassy = Material(E=1e6, nu=0.3, density=1e3, strength=1e9)
+    glassy = Material(E=1e6, nu=0.3, density=1e3, strength=1e9, debris=1.0)  # a chip may come loose
     size = (0.3, 0.1, 0.1)
     with world(size, material=glassy, fracture=True, gravity=(0.0, -9.81, 0.0)) as w:
         m = w.body.n_tets

@@ -1,5 +1,7 @@
 """Edge fracture and crack topology: where a bar breaks, degradation (Mandal et al. 2022 eq. 18), face
 separation, node splitting (no mass, momentum or tet lost), fragments and crack surfaces."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,7 @@ from sim.world import FractureSettings, World
 from simkit import fixed_end, pulled_end, world
 
 GLASSY = Material(E=1e6, nu=0.3, density=1e3, strength=1e9, weibull_shape=8.0)
+CRUMBLY = dataclasses.replace(GLASSY, debris=1.0)  # crumbs of one or two tets may come loose
 
 
 def _midpoints(w):
@@ -82,7 +85,8 @@ def test_degradation_is_the_intact_share_of_edge_stress_and_never_grows():
 def _two_tet_world():
     X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float) * 0.1
     mesh = validate_tets(X, np.array([[0, 1, 2, 3], [1, 2, 3, 4]]), "two tets")
-    return World(mesh, [GLASSY], [], SolverSettings(gravity=(0, 0, 0), ground=False), FractureSettings(True), seed=0)
+    # (two tets are all crumbs: only a material with debris lets them part)
+    return World(mesh, [CRUMBLY], [], SolverSettings(gravity=(0, 0, 0), ground=False), FractureSettings(True), seed=0)
 
 
 def test_two_tets_split_along_their_shared_face():
@@ -164,22 +168,64 @@ def test_surface_has_outer_faces_and_both_sides_of_every_crack():
         assert np.all(np.einsum("ki,ki->k", n, tri[:, 0] - centre) > 0)
 
 
-def test_a_failed_tet_comes_loose_as_debris():
+def _fail_an_inner_tet(w) -> int:
+    m = w.body.n_tets
+    inner = np.flatnonzero((w.graph.face_tets[w.graph.tet_faces].min(axis=2) >= 0).all(axis=1))
+    t = int(inner[0])  # a tet with no boundary face
+    f = np.ones(m)
+    f[t] = 0.04  # degraded below fail_below = 0.05, but every edge still intact
+    w.body.set_degradation(f)
+    assert not topology.separated_faces(w.graph, w.fracture.broken_mask()).any()
+    assert w.fracture.mark_failures(m, 0.05, 1.5) == 1
+    w._separate_faces()
+    return t
+
+
+def test_a_failed_tet_comes_loose_as_debris_when_its_material_chips():
     size = (0.3, 0.1, 0.1)
-    with world(size, material=GLASSY, fracture=True) as w:
-        m = w.body.n_tets
-        inner = np.flatnonzero((w.graph.face_tets[w.graph.tet_faces].min(axis=2) >= 0).all(axis=1))
-        t = int(inner[0])  # a tet with no boundary face
-        f = np.ones(m)
-        f[t] = 0.04  # degraded below fail_below = 0.05, but every edge still intact
-        w.body.set_degradation(f)
-        assert not topology.separated_faces(w.graph, w.fracture.broken_mask()).any()
-        assert w.fracture.mark_failures(m, 0.05, 1.5) == 1
-        w._separate_faces()
+    with world(size, material=CRUMBLY, fracture=True) as w:
+        t = _fail_an_inner_tet(w)
         state = w.frame_state()
         assert state.n_fragments == 2 and np.bincount(state.tet_fragment).min() == 1
-        assert state.tet_fragment[t] != state.tet_fragment[(t + 1) % m]
+        assert state.tet_fragment[t] != state.tet_fragment[(t + 1) % w.body.n_tets]
         assert state.crack.sum() == 8  # its four faces, seen from both sides
+
+
+def test_a_failed_tet_stays_on_its_piece_by_one_face_and_that_face_never_separates():
+    size = (0.3, 0.1, 0.1)
+    with world(size, material=GLASSY, fracture=True) as w:
+        t = _fail_an_inner_tet(w)
+        state = w.frame_state()
+        assert state.n_fragments == 1
+        assert state.crack.sum() == 6  # three of its faces open, seen from both sides
+        kept = np.flatnonzero(w.face_kept)
+        assert len(kept) == 1 and kept[0] in w.graph.tet_faces[t]
+        cut = np.zeros(w.graph.n_edges, bool)
+        cut[w.graph.face_edges[kept[0]]] = True  # its edges break too: the face stays, a crumb is not cut off
+        w.cut(cut)
+        assert w.frame_state().n_fragments == 1 and not w.face_separated[kept[0]]
+
+
+def test_a_crumb_of_two_tets_stays_on_the_larger_neighbouring_piece():
+    from sim.topology import keep_attached
+
+    size = (0.3, 0.1, 0.1)
+    with world(size, material=GLASSY, fracture=True) as w:
+        g = w.graph
+        inner = np.flatnonzero((g.face_tets[g.tet_faces].min(axis=2) >= 0).all(axis=1))
+        t = int(inner[0])
+        shared = next(f for f in g.tet_faces[t] if g.face_tets[f, 1] >= 0)
+        u = int(g.face_tets[shared, 0] if g.face_tets[shared, 1] == t else g.face_tets[shared, 1])
+        sep = np.zeros(g.n_faces, bool)
+        sep[g.tet_faces[[t, u]].ravel()] = True
+        sep[shared] = False  # the pair t, u cut off from the rest
+        sep &= g.face_tets[:, 1] >= 0
+        before = np.zeros(g.n_faces, bool)
+        keep = keep_attached(g, sep, before, np.zeros(g.n_tets, bool))
+        assert keep.sum() == 1 and not keep[shared]
+        assert topology.fragments(g, sep & ~keep).max() == 0  # one piece again
+        assert not keep_attached(g, sep, before, np.ones(g.n_tets, bool)).any()  # debris 1: it may go
+        assert not keep_attached(g, sep, sep, np.zeros(g.n_tets, bool)).any()  # cut off earlier: faces never re-glue
 
 
 def test_a_damaged_tet_stretched_past_the_limit_fails_and_an_intact_one_does_not():

@@ -200,7 +200,7 @@ def test_random_graph_is_seeded_and_weakens_a_share_of_the_edges_not_all_alike()
 
 def _tear(random_graph, frames=8):
     """The quick slab_impurities scene, torn for `frames` frames; (share of crack-face area whose
-    rest position lies in the band |x| < 0.1 m, fragment count, the two largest pieces)."""
+    rest position lies in the band |x| < 0.1 m, the crack area at rest, the two largest pieces)."""
     from app.build import build_inputs
     from app.scene import load_scene
     from sim.world import World
@@ -219,14 +219,16 @@ def _tear(random_graph, frames=8):
     tri = state.rest[state.triangles[state.crack]]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     inside = np.abs(tri.mean(axis=1)[:, 0]) < 0.1
-    return area[inside].sum() / area.sum(), state.n_fragments, np.sort(np.bincount(state.tet_fragment))[::-1][:2]
+    return area[inside].sum() / area.sum(), area.sum(), np.sort(np.bincount(state.tet_fragment))[::-1][:2]
 
 
 def test_the_slab_of_fig_4_tears_at_its_band_with_the_random_graph_and_not_without():
-    share, fragments, big = _tear(random_graph=True)
-    assert share > 0.8 and big.min() > 1500, (share, fragments, big)  # in two halves, at the band
-    share_off, fragments_off, _ = _tear(random_graph=False)
-    assert share_off < 0.5 and fragments_off > fragments, (share_off, fragments_off)
+    share, area, big = _tear(random_graph=True)
+    assert share > 0.8 and big.min() > 1500, (share, area, big)  # in two halves, at the band
+    share_off, area_off, _ = _tear(random_graph=False)
+    # and it cracks far more, elsewhere (crumbs stay on their pieces, so count crack area, not
+    # fragments: 0.60 m^2 with the random graph, 2.56 without)
+    assert share_off < 0.5 and area_off > 2 * area, (share_off, area_off, area)
 
 
 BOX_SCENE = """
