@@ -118,7 +118,6 @@ def render_preview(spec, res, cut: Cut | None = None):
     lut = _viridis()
     index = np.clip(np.round(255 * face_strength / reference), 0, 255).astype(np.int64)
     albedo = (lut[index] / 255.0) ** 2.2  # the renderer works in linear light
-    crack = np.repeat(cut_face.astype(np.uint8), 3)
     strokes = np.zeros((0, 3, 3))
     if mesh.tet_fibre is not None:
         pick = np.linspace(0, len(tets) - 1, min(STROKES_MAX, len(tets))).astype(np.int64)
@@ -129,8 +128,8 @@ def render_preview(spec, res, cut: Cut | None = None):
     all_tri = np.concatenate([tri, strokes])
     points = all_tri.reshape(-1, 3)
     frame = FragmentFrame(positions=points, rest=points, fragment=np.zeros(len(points)),
-                          crack=np.concatenate([crack, np.ones(3 * len(strokes), np.uint8)]),
-                          faces=np.arange(len(points)).reshape(-1, 3))
+                          faces=np.arange(len(points)).reshape(-1, 3),
+                          face_crack=np.concatenate([cut_face, np.ones(len(strokes))]))
     albedo = np.concatenate([albedo, np.full((len(strokes), 3), 0.95)])
     camera, light, style, _ = look.render_settings(spec)
     image = render_frame(frame, camera, light, style, res, albedo=albedo)

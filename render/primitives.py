@@ -10,7 +10,8 @@ from render.fragfile import FragmentFrame
 def mesh_frame(points, faces, fragment: int = 0, crack: int = 0) -> FragmentFrame:
     points = np.asarray(points, np.float32)
     n = len(points)
-    return FragmentFrame(points, points, np.full(n, fragment), np.full(n, crack), faces)
+    faces = np.asarray(faces, np.int32).reshape(-1, 3)
+    return FragmentFrame(points, points, np.full(n, fragment), faces, face_crack=np.full(len(faces), crack))
 
 
 def box(lo, hi, fragment: int = 0, crack: int = 0) -> FragmentFrame:
@@ -53,5 +54,7 @@ def merge(*frames: FragmentFrame, frame: int = 0, time: float = 0.0) -> Fragment
     offsets = np.cumsum([0] + [len(f.positions) for f in frames[:-1]])
     return FragmentFrame(
         positions=np.concatenate([f.positions for f in frames]), rest=np.concatenate([f.rest for f in frames]),
-        fragment=np.concatenate([f.fragment for f in frames]), crack=np.concatenate([f.crack for f in frames]),
-        faces=np.concatenate([f.faces + off for f, off in zip(frames, offsets)]), frame=frame, time=time)
+        fragment=np.concatenate([f.fragment for f in frames]),
+        faces=np.concatenate([f.faces + off for f, off in zip(frames, offsets)]),
+        face_crack=np.concatenate([f.face_crack for f in frames]),
+        face_material=np.concatenate([f.face_material for f in frames]), frame=frame, time=time)

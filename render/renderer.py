@@ -46,16 +46,27 @@ def prepare(frame: FragmentFrame, style: Style, albedo: np.ndarray | None = None
     if k == 0:
         one = np.zeros((1, 3), np.float32)
         return Prepared(one, np.zeros((1, 3), np.int32), one, np.zeros(1, np.int32), 0, np.zeros(3), np.zeros(3))
-    first = frame.faces[:, 0]  # a triangle's vertices share fragment, crack flag and material (format rule)
-    crack_face = frame.crack[first]
+    crack_face = frame.face_crack
     if albedo is None:
-        albedo = face_albedo(frame.fragment[first], crack_face, style, frame.material[first].astype(np.int64))
+        albedo = face_albedo(frame.face_fragment, crack_face, style, frame.face_material.astype(np.int64))
     else:
         albedo = np.ascontiguousarray(np.clip(albedo, 0.0, 1.0), dtype=np.float32).reshape(k, 3)
+    points, faces = shading_vertices(frame)
     return Prepared(
-        points=frame.positions, faces=frame.faces, albedo=albedo,
+        points=points, faces=faces, albedo=albedo,
         flat=crack_face.astype(np.int32), n_faces=k,
         lo=frame.positions.min(axis=0).astype(float), hi=frame.positions.max(axis=0).astype(float))
+
+
+def shading_vertices(frame: FragmentFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Points and triangles with a vertex per (file vertex, crack flag, material): smooth normals
+    are averaged over the outer faces of one material only, so the rim of a crack and a boundary
+    between materials stay sharp although a fragment's surface shares its vertices."""
+    n_mat = int(frame.face_material.max()) + 1
+    corner_key = (frame.faces.astype(np.int64) * n_mat + frame.face_material[:, None]) * 2 + frame.face_crack[:, None]
+    keys, inverse = np.unique(corner_key.reshape(-1), return_inverse=True)
+    points = np.ascontiguousarray(frame.positions[keys // 2 // n_mat])
+    return points, inverse.reshape(-1, 3).astype(np.int32)
 
 
 def _unit(v) -> np.ndarray:

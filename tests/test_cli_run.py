@@ -43,7 +43,7 @@ def test_run_writes_frames_fragments_and_summary(tiny_runs):
     from render.fragfile import read_fragments
 
     last = read_fragments(out / "fragments" / "0002.ply")
-    assert last.n_fragments == summary["fragments"] and last.crack.any()
+    assert last.n_fragments == summary["fragments"] and last.face_crack.any()
     assert not list(out.rglob(".*part*")), "temporary files left behind"
 
 
@@ -61,7 +61,7 @@ def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_d
     assert summary["broken_edges"] > 0 and summary["per_frame"][-1]["plastic_tets"] > 0
     from render.fragfile import read_fragments
 
-    assert set(read_fragments(ma / "fragments" / "0002.ply").material.tolist()) == {0, 1}
+    assert set(read_fragments(ma / "fragments" / "0002.ply").face_material.tolist()) == {0, 1}
 
 
 def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_path):

@@ -118,11 +118,9 @@ def test_a_two_material_object_shows_both_materials_in_its_frames(tmp_path):
         w.close()
     write_fragments(tmp_path / "0000.ply", frame)
     back = read_fragments(tmp_path / "0000.ply")
-    assert set(back.material.tolist()) == {0, 1}
-    # every triangle's vertices agree on the material; the meat's are at the region's end
-    tri_mat = back.material[back.faces]
-    assert np.all(tri_mat == tri_mat[:, :1])
-    assert back.positions[back.material == 1, 0].min() > 0.09
+    assert set(back.face_material.tolist()) == {0, 1}
+    # the meat's triangles are at the region's end
+    assert back.positions[back.faces[back.face_material == 1], 0].min() > 0.09
     camera, light, style, res = render_settings(spec)
     image = render_frame(back, camera, light, style, res).astype(float)
     red = (image[..., 0] > 1.6 * image[..., 1]) & (image[..., 0] > 60)  # meat: red dominates

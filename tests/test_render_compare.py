@@ -10,6 +10,7 @@ from render.camera import Camera, Light
 from render.compare import check_golden, compare_images, ssim_map, write_golden_manifest
 from render.errors import ImageFileError
 from render.imageio import read_png, write_png
+from render.fragfile import FragmentFrame
 from render.primitives import box, merge, sphere
 from render.renderer import render_frame
 from render.style import Style
@@ -26,8 +27,8 @@ def renders():
     reference = render_frame(scene, CAMERA, Light(), Style(), RES)
     facing = np.array([0, 0.9, 0]) + 0.6 * _unit(np.subtract(CAMERA.position, (0, 0.9, 0)))
     distance = np.linalg.norm(scene.positions[scene.faces].mean(axis=1) - facing, axis=1)
-    holed = merge(scene)
-    holed.faces = np.delete(scene.faces, np.argsort(distance)[:120], axis=0)
+    kept = np.delete(np.arange(len(scene.faces)), np.argsort(distance)[:120])
+    holed = FragmentFrame(scene.positions, scene.rest, scene.fragment, scene.faces[kept], scene.face_crack[kept])
     rng = np.random.default_rng(3)
     noise = np.clip(reference.astype(int) + rng.choice([-1, 1], reference.shape), 0, 255).astype(np.uint8)
     return {"reference": reference, "hole": render_frame(holed, CAMERA, Light(), Style(), RES), "noise": noise,

@@ -8,10 +8,14 @@ from render.errors import FrameFileError
 
 
 def random_frame(rng, n=40, k=60, fragments=3) -> FragmentFrame:
+    """Vertices in `fragments` equal blocks; each face joins three vertices of one block."""
+    block = n // fragments
+    fragment = np.minimum(np.arange(n) // block, fragments - 1)
+    which = rng.integers(0, fragments, k)
+    faces = which[:, None] * block + rng.integers(0, block, (k, 3))
     return FragmentFrame(
-        positions=rng.normal(size=(n, 3)), rest=rng.normal(size=(n, 3)),
-        fragment=rng.integers(0, fragments, n), crack=rng.integers(0, 2, n),
-        faces=rng.integers(0, n, (k, 3)), frame=17, time=17 * 5e-3 / 3, material=rng.integers(0, 3, n))
+        positions=rng.normal(size=(n, 3)), rest=rng.normal(size=(n, 3)), fragment=fragment, faces=faces,
+        face_crack=rng.integers(0, 2, k), face_material=rng.integers(0, 3, k), frame=17, time=17 * 5e-3 / 3)
 
 
 @pytest.fixture
@@ -23,7 +27,7 @@ def test_round_trip_is_byte_exact(tmp_path, frame):
     path = tmp_path / "0017.ply"
     write_fragments(path, frame)
     back = read_fragments(path)
-    for name in ("positions", "rest", "fragment", "crack", "faces", "material"):
+    for name in ("positions", "rest", "fragment", "faces", "face_crack", "face_material"):
         got, want = getattr(back, name), getattr(frame, name)
         assert got.dtype == want.dtype and np.array_equal(got, want), name
     assert (back.frame, back.time) == (frame.frame, frame.time)
@@ -33,33 +37,57 @@ def test_round_trip_is_byte_exact(tmp_path, frame):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["0017.ply", "again.ply"]  # no temporary left behind
 
 
+VERTEX_BYTES, FACE_BYTES = 28, 16  # 6 floats + int; count, 3 ints, uchar crack, ushort material
+
+
 def test_layout_is_the_documented_ply(frame):
     data = encode_fragments(frame)
     header, body = data.split(b"end_header\n", 1)
     assert header.startswith(b"ply\nformat binary_little_endian 1.0\ncomment fissure frame 17 time ")
-    assert b"property list uchar int vertex_indices" in header
-    assert b"property ushort material\nelement face" in header
-    assert len(body) == 40 * 31 + 60 * 13  # 6 floats, int, uchar, ushort per vertex; uchar + 3 ints per face
-    faces = np.frombuffer(body[40 * 31:], FACE_DTYPE)
+    assert header.endswith(b"property int fragment\nelement face 60\nproperty list uchar int vertex_indices\n"
+                           b"property uchar crack\nproperty ushort material\n")
+    assert len(body) == 40 * VERTEX_BYTES + 60 * FACE_BYTES
+    faces = np.frombuffer(body[40 * VERTEX_BYTES:], FACE_DTYPE)
     assert np.all(faces["count"] == 3) and np.array_equal(faces["vertex_indices"], frame.faces)
+    assert np.array_equal(faces["crack"], frame.face_crack) and np.array_equal(faces["material"], frame.face_material)
 
 
-def test_files_of_the_first_version_without_material_read_as_material_0(frame):
-    from render.fragfile import VERTEX_DTYPE, VERTEX_DTYPE_V1
+def _older_version(frame, with_material: bool) -> bytes:
+    """The frame as the writers before face properties wrote it: a vertex per (vertex, crack,
+    material) of the faces, the flags on the vertices."""
+    from render.fragfile import FACE_DTYPE_V1, VERTEX_DTYPE_V1, VERTEX_DTYPE_V2
 
-    header, body = encode_fragments(frame).split(b"end_header\n", 1)
-    current = np.frombuffer(body[: 40 * 31], VERTEX_DTYPE)
-    v1 = np.empty(40, VERTEX_DTYPE_V1)
-    for name in VERTEX_DTYPE_V1.names:
-        v1[name] = current[name]
-    v1_header = header.replace(b"property ushort material\n", b"") + b"end_header\n"
-    back = decode_fragments(v1_header + v1.tobytes() + body[40 * 31:])
-    assert np.array_equal(back.positions, frame.positions) and np.array_equal(back.faces, frame.faces)
-    assert back.material.dtype == np.uint16 and not back.material.any()
+    key = (frame.faces * 4 + frame.face_material[:, None]) * 2 + frame.face_crack[:, None]
+    uniq, inverse = np.unique(key.reshape(-1), return_inverse=True)
+    node = uniq // 8
+    dtype = VERTEX_DTYPE_V2 if with_material else VERTEX_DTYPE_V1
+    vertices = np.empty(len(uniq), dtype)
+    for i, a in enumerate("xyz"):
+        vertices[a], vertices["r" + a] = frame.positions[node, i], frame.rest[node, i]
+    vertices["fragment"], vertices["crack"] = frame.fragment[node], uniq % 2
+    if with_material:
+        vertices["material"] = uniq // 2 % 4
+    faces = np.empty(len(frame.faces), FACE_DTYPE_V1)
+    faces["count"], faces["vertex_indices"] = 3, inverse.reshape(-1, 3)
+    props = "".join(f"property {t} {p}\n" for t, p in [("float", a) for a in ("x", "y", "z", "rx", "ry", "rz")]
+                    + [("int", "fragment"), ("uchar", "crack")] + ([("ushort", "material")] if with_material else []))
+    header = (f"ply\nformat binary_little_endian 1.0\ncomment fissure frame 17 time 0.5\nelement vertex {len(uniq)}\n"
+              f"{props}element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    return header.encode() + vertices.tobytes() + faces.tobytes()
+
+
+@pytest.mark.parametrize("with_material", [True, False], ids=["version 2", "version 1"])
+def test_files_of_earlier_versions_read_with_their_flags_on_the_faces(frame, with_material):
+    back = decode_fragments(_older_version(frame, with_material))
+    assert np.array_equal(back.positions[back.faces], frame.positions[frame.faces])
+    assert np.array_equal(back.face_fragment, frame.face_fragment)
+    assert np.array_equal(back.face_crack, frame.face_crack)
+    want = frame.face_material if with_material else np.zeros(len(frame.faces))
+    assert back.face_material.dtype == np.uint16 and np.array_equal(back.face_material, want)
 
 
 def test_empty_frame_round_trips(tmp_path):
-    empty = FragmentFrame(np.zeros((0, 3)), np.zeros((0, 3)), [], [], np.zeros((0, 3)), frame=0, time=0.0)
+    empty = FragmentFrame(np.zeros((0, 3)), np.zeros((0, 3)), [], np.zeros((0, 3)), frame=0, time=0.0)
     write_fragments(tmp_path / "e.ply", empty)
     back = read_fragments(tmp_path / "e.ply")
     assert back.positions.shape == (0, 3) and back.faces.shape == (0, 3)
@@ -83,18 +111,19 @@ def corrupt(data: bytes, how: str) -> bytes:
     if how == "no-stamp":
         return header.replace(b"comment fissure", b"comment other") + body
     if how == "quad":
-        faces_at = len(body) - 60 * 13
+        faces_at = len(body) - 60 * FACE_BYTES
         return header + body[:faces_at] + b"\x04" + body[faces_at + 1:]
-    if how == "index":
-        last = len(body) - 4  # last index of the last face
-        return header + body[:last] + np.int32(40).tobytes()
-    if how == "negative-index":
-        last = len(body) - 4
-        return header + body[:last] + np.int32(-1).tobytes()
+    if how in ("index", "negative-index"):
+        last = len(body) - 3 - 4  # last index of the last face (crack and material follow it)
+        return header + body[:last] + np.int32(40 if how == "index" else -1).tobytes() + body[-3:]
     if how == "nan":
         return header + np.float32(np.nan).tobytes() + body[4:]
     if how == "crack-flag":
-        return header + body[:28] + b"\x07" + body[29:]
+        at = 40 * VERTEX_BYTES + 13  # the first face's crack flag
+        return header + body[:at] + b"\x07" + body[at + 1:]
+    if how == "mixed-fragments":
+        at = 40 * VERTEX_BYTES + 1  # the first face's vertex indices: vertex 0 (fragment 0), 39 (fragment 2)
+        return header + body[:at] + np.int32([0, 39, 39]).tobytes() + body[at + 12:]
     raise AssertionError(how)
 
 
@@ -102,7 +131,8 @@ def corrupt(data: bytes, how: str) -> bytes:
     ("truncated", "truncated"), ("trailing", "trailing data"), ("ascii", "format line"),
     ("big-endian", "format line"), ("not-ply", "not a PLY"), ("missing-property", "vertex property 6 is"),
     ("no-stamp", "comment fissure frame"), ("quad", "4 vertices"), ("index", "out of range"),
-    ("negative-index", "out of range"), ("nan", "non-finite"), ("crack-flag", "crack = 7"),
+    ("negative-index", "out of range"), ("nan", "non-finite"), ("crack-flag", "face 0 has crack = 7"),
+    ("mixed-fragments", "joins vertices of fragments"),
 ])
 def test_malformed_files_name_file_and_problem(tmp_path, frame, how, expect):
     path = tmp_path / f"{how}.ply"
@@ -124,7 +154,7 @@ def test_writer_refuses_invalid_frames(tmp_path, frame):
         write_fragments(tmp_path / "bad.ply", frame)
     assert not list(tmp_path.iterdir())
     with pytest.raises(ValueError, match="positions but"):
-        FragmentFrame(np.zeros((3, 3)), np.zeros((2, 3)), [0, 0, 0], [0, 0, 0], [[0, 1, 2]])
+        FragmentFrame(np.zeros((3, 3)), np.zeros((2, 3)), [0, 0, 0], [[0, 1, 2]])
 
 
 def test_fragment_count_is_largest_id_plus_one(frame):
