@@ -1,0 +1,96 @@
+"""Ground contact with friction inside the implicit solve: the friction potential's gradient and
+Hessian against finite differences, and a box sliding on the ground stops where Coulomb's law
+says, at every resolution (friction acts over the whole contact patch through the solve)."""
+import numpy as np
+import pytest
+
+from sim.body import Body
+from sim.contact import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
+from sim.energies.law import TetLaw
+from sim.material import Material, per_tet
+from sim.mesh import box_bcc
+from sim.solver import ImplicitEuler, SolverSettings
+from sim.world import FractureSettings, World
+
+G, MU, V0 = 9.81, 0.5, 1.0
+
+
+def _ground_solver(dt=5e-3, friction=MU):
+    mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.04, 0.0), 0.05, 0.15, seed=0)  # its lowest layer below y = 0
+    body = Body(512, 2048)
+    rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
+    arrays = per_tet([rubber], mesh.tet_material)
+    law = TetLaw(body, rubber.terms)
+    body.upload_mesh(mesh.X, mesh.T, arrays["density"])
+    law.load(arrays)
+    settings = SolverSettings(dt=dt, gravity=(0.0, -G, 0.0), ground=True, friction=friction)
+    return ImplicitEuler(body, law, (), settings, length_scale=0.05), body
+
+
+def test_friction_gradient_and_hessian_match_finite_differences():
+    solver, body = _ground_solver()
+    x0 = body.nodes_numpy()["x"]
+    solver.finish_step(body.n_nodes)  # as after a step ending at x0: its normal forces are recorded
+    solver.begin_step(0.0)
+    body.set_positions(x0)
+    contact = x0[:, 1] < 0
+    assert contact.sum() >= 8
+    eps = FRICTION_SLIP_VELOCITY * 5e-3
+    rng = np.random.default_rng(1)
+    slip = np.zeros_like(x0)
+    # slips in the static (smoothed) regime, at its edge and far in the kinetic one
+    slip[:, [0, 2]] = rng.normal(size=(len(x0), 2)) * rng.choice([0.3 * eps, 0.9 * eps, 50 * eps], (len(x0), 1))
+    x = x0 + slip
+    for direction in (rng.normal(size=x0.shape), np.where(contact[:, None], [1.0, 0.0, 0.0], 0.0)):
+        v = direction * eps * 1e-3
+        body.set_positions(x + v)
+        e_plus, g_plus = solver.energy(), solver.gradient()
+        body.set_positions(x - v)
+        e_minus, g_minus = solver.energy(), solver.gradient()
+        body.set_positions(x)
+        g = solver.gradient()
+        hv = solver.hessian_product(v)
+        assert (e_plus - e_minus) / 2 == pytest.approx(np.sum(g * v), rel=1e-5)
+        assert np.allclose((g_plus - g_minus) / 2, hv, rtol=1e-4, atol=1e-6 * np.abs(hv).max())
+
+
+def test_sliding_nodes_feel_mu_times_their_normal_force():
+    """Far in the kinetic regime each contact node's friction force is mu lambda_i, lambda_i its
+    penalty force at the end of the last step, against the slip."""
+    (solver, body), (frictionless, body_0) = _ground_solver(), _ground_solver(friction=0.0)
+    x0 = body.nodes_numpy()["x"]
+    slip = np.zeros_like(x0)
+    slip[:, 0], slip[:, 2] = 0.01, -0.02  # 0.022 m: 4,000 eps
+    for s, b in ((solver, body), (frictionless, body_0)):
+        s.finish_step(b.n_nodes)
+        s.begin_step(0.0)
+        b.set_positions(x0 + slip)
+    force = frictionless.gradient() - solver.gradient()  # -dD/dx
+    nodes = body.nodes_numpy()
+    lam = GROUND_PENALTY * nodes["mass"] / 5e-3**2 * np.maximum(-x0[:, 1], 0.0)
+    unit = slip / np.linalg.norm(slip, axis=1, keepdims=True)
+    assert lam.max() > 0 and np.allclose(force, -MU * lam[:, None] * unit, rtol=1e-9, atol=1e-9 * lam.max())
+
+
+@pytest.mark.parametrize("cell", [0.05, 0.025])
+def test_a_box_sliding_on_the_ground_stops_after_v2_over_2_mu_g(cell):
+    mesh = box_bcc((0.2, 0.1, 0.2), (0.0, 0.05, 0.0), cell, 0.0, seed=0)
+    steel_ish = Material(E=1e7, nu=0.3, density=1e3, strength=1e9)
+    settings = SolverSettings(dt=5e-3, gravity=(0.0, -G, 0.0), friction=MU, cg_tol=1e-6, newton_tol=1e-6)
+    w = World(mesh, [steel_ish], [], settings, FractureSettings(enabled=False),
+              initial_velocity=np.tile([V0, 0.0, 0.0], (mesh.n_vertices, 1)))
+    try:
+        x0 = mesh.X[:, 0].mean()
+        stopped = None
+        for k in range(100):  # 0.5 s; it should stop after v0 / (mu g) = 0.204 s
+            w.step()
+            nodes = w.body.nodes_numpy()
+            vx = np.average(nodes["v"][:, 0], weights=nodes["mass"])
+            if stopped is None and vx < 1e-3:
+                stopped = w.time
+        slid = np.average(nodes["x"][:, 0], weights=nodes["mass"]) - x0
+    finally:
+        w.close()
+    assert slid == pytest.approx(V0**2 / (2 * MU * G), rel=0.05)
+    assert stopped == pytest.approx(V0 / (MU * G), rel=0.05)
+    assert abs(vx) < 1e-3 and np.abs(nodes["x"][:, 2] - mesh.X[:, 2]).max() < 1e-4  # at rest, straight
