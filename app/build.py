@@ -10,6 +10,7 @@ from app.images import channel_values, direction_pixels, read_image, read_volume
 from sim.errors import MeshError, SimInputError
 from sim.fibres import FibreField, fibre_directions
 from sim.impurity import Binding, Layer, Projection, axis_vector
+from sim.colliders import Collider
 from sim.material import Material
 from sim.mesh import TetMesh, box_bcc, load_tet_mesh, merge
 from sim.regions import Region, region_materials
@@ -25,6 +26,7 @@ class SimInputs:
     solver: SolverSettings
     fracture: FractureSettings
     initial_velocity: np.ndarray
+    colliders: list[Collider]
 
 
 def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
@@ -133,4 +135,8 @@ def build_inputs(spec) -> SimInputs:
     fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
                                  fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch,
                                  rigid_debris=spec.fracture.rigid_debris, random_graph=spec.fracture.random_graph)
-    return SimInputs(mesh, materials, constraints, solver, fracture, v0)
+    colliders = [Collider(c.shape, center=tuple(c.center), size=tuple(c.size or (0.0, 0.0, 0.0)),
+                          rotation=tuple(c.rotation), velocity=tuple(c.velocity), keyframes=c.keyframes,
+                          friction=c.friction, stiffness=c.stiffness, edge_radius=c.edge_radius)
+                 for c in spec.colliders]
+    return SimInputs(mesh, materials, constraints, solver, fracture, v0, colliders)

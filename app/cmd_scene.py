@@ -75,6 +75,10 @@ def summary_lines(spec) -> list[str]:
         until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
         motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s, {until}"
         lines.append(f"constraint   {c.name}: {c.type}, region {_vec(c.region_min)} .. {_vec(c.region_max)}{motion}")
+    for c in spec.colliders:
+        motion = (f"keyframes {' '.join(_vec(k) for k in c.keyframes)}" if c.keyframes
+                  else f"at {_vec(c.center)}, velocity {_vec(c.velocity)} m/s")
+        lines.append(f"collider     {c.name}: {c.shape} {_vec(c.size or ())} m, {motion}, friction {f(c.friction)}")
     r = spec.render
     lines.append(f"render       {r.res[0]}x{r.res[1]}, supersample {r.supersample}, shadow map {r.shadow_map}")
     return lines

@@ -37,7 +37,7 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
     inputs = build_inputs(spec)  # bad meshes and constraints fail here, before anything is written
     camera, light, style, res = look.render_settings(spec)
     world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
-                  seed=spec.seed, initial_velocity=inputs.initial_velocity)
+                  seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
     out.mkdir(parents=True, exist_ok=True)
     clear_outputs(out)
     look.save(out, camera, light, style, res)
@@ -62,6 +62,8 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
             summary["per_frame"].append({"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
                                          "broken_edges": state.broken_edges, "plastic_tets": state.plastic_tets, "nodes": world.n_nodes,
                                          "largest_fragments": _largest(state.tet_fragment),
+                                         "collider_centers": [c.center_at(state.time).round(9).tolist()
+                                                              for c in inputs.colliders],
                                          "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)})
             progress.update(frame + 1, f"fragments {state.n_fragments} broken {state.broken_edges}")
         summary["status"] = "complete"
@@ -93,6 +95,8 @@ def _summary_head(spec, runtime, world) -> dict:
         "precision": runtime.precision, "threads": runtime.threads, "taichi": ".".join(map(str, ti.__version__)),
         "n_vertices": world.mesh.n_vertices, "n_tets": world.mesh.n_tets, "n_edges": world.graph.n_edges,
         "frames": spec.frames, "fps": spec.fps, "dt": spec.dt, "substeps_per_frame": spec.substeps_per_frame,
+        "colliders": [{"name": c.name, "shape": c.shape, "size": list(c.size or ()), "rotation": list(c.rotation)}
+                      for c in spec.colliders],
         "status": "running", "per_frame": [],
     }
 

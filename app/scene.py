@@ -19,7 +19,7 @@ from app.errors import UserError
 from app.paths import scenes_dir
 from app.scene_rules import Invalid, format_value, suggest
 from app.scene_specs import (
-    MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ConstraintSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
+    MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ColliderSpec, ConstraintSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
     ImpuritySpec, MaterialSpec, ObjectSpec, PresetSpec, RegionSpec, RenderSpec, SceneSpec, SolverSpec, file_keys,
     parse_res,
 )
@@ -39,7 +39,7 @@ PLAIN_TABLES = {
 SECTIONS = {
     "scene": SceneSpec, "materials.NAME": MaterialSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
     "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec,
-    "[constraints]": ConstraintSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
+    "[constraints]": ConstraintSpec, "[colliders]": ColliderSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
 }
 TOP_LEVEL = tuple(dict.fromkeys(name.strip("[]").split(".")[0] for name in SECTIONS))
 _ABSENT = object()
@@ -323,6 +323,29 @@ def _constraint(r: Reader, table: dict, i: int) -> ConstraintSpec:
     return ConstraintSpec(**values)
 
 
+# size components each shape needs (> 0), as docs/scenes.md lists them
+_COLLIDER_SIZES = {"box": (0, 1, 2), "sphere": (0,), "cylinder": (0, 1), "wedge": (0, 1, 2), "plane": ()}
+
+
+def _collider(r: Reader, table: dict, i: int) -> ColliderSpec:
+    path = _join("colliders", i)
+    values = r.fields(ColliderSpec, table, path, name=f"collider{i}")
+    need = _COLLIDER_SIZES[values["shape"]]
+    size = values["size"]
+    if need and size is None:
+        r.fail(_join(path, "size"), f"missing (a {values['shape']} needs it: docs/scenes.md)")
+    if need and not all(size[k] > 0 for k in need):
+        r.fail(_join(path, "size"), f"a {values['shape']} needs components {', '.join(str(k + 1) for k in need)} > 0",
+               size)
+    for other in ("velocity", "center"):
+        if values["keyframes"] and other in table:
+            r.fail(_join(path, "keyframes"), f"give keyframes or {other}, not both (the first keyframe is the start)",
+                   values["keyframes"])
+    if values["keyframes"]:
+        values["center"] = tuple(values["keyframes"][0][1:])
+    return ColliderSpec(**values)
+
+
 def _check_camera(r: Reader, camera: CameraSpec) -> None:
     view = [t - p for t, p in zip(camera.target, camera.position)]
     if not any(view):
@@ -379,13 +402,15 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     constraints = tuple(_constraint(r, t, i)
                         for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
     r.unique_names(constraints, "constraints")
+    colliders = tuple(_collider(r, t, i) for i, t in enumerate(r.table_array(raw, "colliders", required=False)))
+    r.unique_names(colliders, "colliders")
     plain = {name: cls(**r.fields(cls, r.table(raw, name), name)) for name, cls in PLAIN_TABLES.items()}
     _check_camera(r, plain["camera"])
     presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, _join("presets", name)))
                for name, t in r.named_tables(raw, "presets", required=False).items()}
     scene["default_preset"] = _default_preset(r, scene_table, scene["default_preset"], presets)
     return SceneSpec(source=source, materials=materials, objects=objects, constraints=constraints,
-                     presets=presets, **scene, **plain)
+                     colliders=colliders, presets=presets, **scene, **plain)
 
 
 def _builtin_paths() -> dict[str, Path]:

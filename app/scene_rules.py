@@ -225,3 +225,25 @@ class Axis:
         if not isinstance(value, (list, tuple)):
             raise Invalid(f"expected {self.describe()}")
         return Vector(3, Real(), nonzero=True).check(value)
+
+
+@dataclass(frozen=True)
+class Keyframes:
+    """A non-empty TOML array of [t, x, y, z] lists, t >= 0 and strictly increasing."""
+
+    def describe(self, plural: bool = False) -> str:
+        return "a list of [t, x, y, z] lists (t >= 0, increasing)"
+
+    def check(self, value) -> tuple:
+        if not isinstance(value, (list, tuple)) or not value:
+            raise Invalid(f"expected {self.describe()}")
+        frames = []
+        for i, item in enumerate(value):
+            try:
+                frame = Vector(4, Real()).check(item)
+            except Invalid as bad:
+                raise Invalid(f"expected [t, x, y, z] ({bad.problem})", index=i, value=item) from None
+            if frame[0] < 0 or (frames and frame[0] <= frames[-1][0]):
+                raise Invalid("times must be >= 0 and increase", index=i, value=item)
+            frames.append(frame)
+        return tuple(frames)

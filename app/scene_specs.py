@@ -10,7 +10,8 @@ from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 
 from app.errors import UserError
-from app.scene_rules import Axis, Boolean, Choice, Integer, Invalid, Real, Text, Vector, format_value, suggest
+from app.scene_rules import (Axis, Boolean, Choice, Integer, Invalid, Keyframes, Real, Text, Vector, format_value,
+                              suggest)
 
 MATERIAL_MODELS = ("stable_neohookean",)
 FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh", "image")
@@ -20,6 +21,7 @@ CHANNELS = ("luminance", "r", "g", "b", "a")
 REGION_SHAPES = ("box", "sphere", "cylinder")
 SHAPES = ("box",)
 CONSTRAINT_TYPES = ("fixed", "kinematic")
+COLLIDER_SHAPES = ("plane", "box", "sphere", "cylinder", "wedge")  # sim.colliders.SHAPES
 PRECONDITIONERS = ("two_level", "block_jacobi")
 MESH_SUFFIXES = (".msh", ".vtu", ".vtk")
 
@@ -197,6 +199,22 @@ class ConstraintSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ColliderSpec:
+    """[[colliders]]: a rigid shape moving along a prescribed path (sim.colliders)."""
+
+    name: str = key("", Text(nonempty=True))
+    shape: str = key(rule=Choice(COLLIDER_SHAPES), aliases=("type", "kind"))
+    center: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("position", "centre"))
+    size: Vec3 | None = key(None, Vector(3, Real(ge=0)), ("dimensions", "extent"))
+    rotation: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("rotate", "euler"))
+    velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("speed", "v"))
+    keyframes: tuple = key((), Keyframes(), ("path", "keys"))
+    friction: float = key(0.5, Real(ge=0), ("mu",))
+    stiffness: float = key(1.0, _POSITIVE, ("penalty",))
+    edge_radius: float | None = key(None, Real(ge=0), ("rounding", "fillet"))
+
+
+@dataclass(frozen=True, kw_only=True)
 class GroundSpec:
     enabled: bool = key(True, Boolean())
     height: float = key(0.0, Real(), ("y", "level"))
@@ -277,6 +295,7 @@ class SceneSpec:
     materials: dict[str, MaterialSpec] = field(hash=False)
     objects: tuple[ObjectSpec, ...]
     constraints: tuple[ConstraintSpec, ...]
+    colliders: tuple[ColliderSpec, ...]
     ground: GroundSpec
     solver: SolverSpec
     fracture: FractureSpec

@@ -1,7 +1,8 @@
 """Ground plane contact: a node term of the implicit solve (sim.energies.inertia describes node
 terms), a penalty energy for the normal direction and a lagged Coulomb friction potential for the
 tangential one, both minimised with the rest of the step, so friction acts on the whole body
-through the solve, not node by node after it.
+through the solve, not node by node after it. Kinematic colliders (sim.colliders) use the same
+formulation.
 
 Normal: per node the penalty stiffness is k_i = stiffness * GROUND_PENALTY * m_i / dt^2: with the
 default stiffness 1 a node resting on the ground sinks g dt^2 / 100 (0.25 um at dt = 5 ms).
@@ -10,16 +11,60 @@ Friction (the lagged friction potential of Li et al. 2020, "Incremental Potentia
     D_i(x) = friction * lambda_i * eps * f0(|u_i| / eps),   u_i = tangential part of x_i - x_i^n,
 with lambda_i the normal force of node i at the end of the last step (held fixed within the
 step, so D is a potential the line search can use; a force, not a penetration, so a step redone
-as sub-steps with their stiffer penalty does not multiply it), eps = FRICTION_SLIP_VELOCITY * dt, and f0 the C1 smoothing
-of |y| (f0(y) = y for y >= 1, -y^3/3 + y^2 + 1/3 below): Coulomb's law with kinetic friction
-for slips above eps per step and a stiff static regime below, where a node can creep at most
-FRICTION_SLIP_VELOCITY."""
+as sub-steps with their stiffer penalty does not multiply it), eps = FRICTION_SLIP_VELOCITY * dt,
+and f0 the C1 smoothing of |y| (f0(y) = y for y >= 1, -y^3/3 + y^2 + 1/3 below): Coulomb's law
+with kinetic friction for slips above eps per step and a stiff static regime below, where a node
+can creep at most FRICTION_SLIP_VELOCITY."""
 import taichi as ti
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 GROUND_PENALTY = 100.0
 FRICTION_SLIP_VELOCITY = 1e-3  # m/s: below it friction is static (smoothed)
+UP = vec3(0.0, 1.0, 0.0)
+
+
+@ti.func
+def friction_energy(u, w, eps):
+    """w eps f0(|u| / eps) for the tangential slip u, w = friction * lambda."""
+    y = u.norm() / eps
+    f0 = y
+    if y < 1.0:
+        f0 = -y * y * y / 3.0 + y * y + 1.0 / 3.0
+    return w * eps * f0
+
+
+@ti.func
+def _force_factor(y):
+    """f0'(y) / y (finite at 0: the static regime's stiffness)."""
+    r = 2.0 - y
+    if y >= 1.0:
+        r = 1.0 / y
+    return r
+
+
+@ti.func
+def friction_gradient(u, w, eps):
+    return w / eps * _force_factor(u.norm() / eps) * u
+
+
+@ti.func
+def friction_hessian(u, n, w, eps):
+    """Exact and PSD: w/eps [f1/y (P - uu^T) + f1' uu^T] in the tangent plane P = I - n n^T of
+    the unit normal n (u-hat = u / |u|, f1 = f0', f1' >= 0)."""
+    K = mat3(0.0)
+    if w > 0:
+        y = u.norm() / eps
+        along = 0.0  # f1'(y)
+        if y < 1.0:
+            along = 2.0 - 2.0 * y
+        uu = mat3(0.0)
+        if y > 0:
+            uhat = u / u.norm()
+            uu = uhat.outer_product(uhat)
+        P = ti.Matrix.identity(float, 3) - n.outer_product(n)
+        K = w / eps * (_force_factor(y) * (P - uu) + along * uu)
+    return K
 
 
 @ti.data_oriented
@@ -45,78 +90,41 @@ class Ground:
         self.normal_force.fill(0.0)
 
     @ti.func
-    def _penalty_at(self, i, y):
-        k = 0.0
-        if self.enabled[None] != 0 and y < self.height[None]:
-            dt = self.dt[None]
-            k = self.stiffness[None] * GROUND_PENALTY * self.body.mass[i] / (dt * dt)
-        return k
-
-    @ti.func
     def penetration(self, i):
         return ti.max(self.height[None] - self.body.x[i][1], 0.0)
 
     @ti.func
     def penalty(self, i):
-        return self._penalty_at(i, self.body.x[i][1])
-
-    @ti.func
-    def _friction_weight(self, i):
-        """friction * lambda_i and the slip scale eps."""
-        return self.friction[None] * self.normal_force[i], FRICTION_SLIP_VELOCITY * self.dt[None]
+        k = 0.0
+        if self.enabled[None] != 0 and self.body.x[i][1] < self.height[None]:
+            dt = self.dt[None]
+            k = self.stiffness[None] * GROUND_PENALTY * self.body.mass[i] / (dt * dt)
+        return k
 
     @ti.func
     def _slip(self, i):
         d = self.body.x[i] - self.body.x_prev[i]
-        return ti.math.vec2(d[0], d[2])
+        return vec3(d[0], 0.0, d[2])
+
+    @ti.func
+    def _eps(self):
+        return FRICTION_SLIP_VELOCITY * self.dt[None]
 
     @ti.func
     def energy(self, i):
         d = self.penetration(i)
-        w, eps = self._friction_weight(i)
-        y = self._slip(i).norm() / eps
-        f0 = y
-        if y < 1.0:
-            f0 = -y * y * y / 3.0 + y * y + 1.0 / 3.0
-        return 0.5 * self.penalty(i) * d * d + w * eps * f0
-
-    @ti.func
-    def _f1_over_y(self, i):
-        """f0'(y) / y times w / eps: the factor from slip u to the friction force (finite at 0)."""
-        w, eps = self._friction_weight(i)
-        y = self._slip(i).norm() / eps
-        r = 2.0 - y
-        if y >= 1.0:
-            r = 1.0 / y
-        return w / eps * r
+        w = self.friction[None] * self.normal_force[i]
+        return 0.5 * self.penalty(i) * d * d + friction_energy(self._slip(i), w, self._eps())
 
     @ti.func
     def gradient(self, i):
-        u = self._slip(i)
-        c = self._f1_over_y(i)
-        return vec3(c * u[0], -self.penalty(i) * self.penetration(i), c * u[1])
+        w = self.friction[None] * self.normal_force[i]
+        return -self.penalty(i) * self.penetration(i) * UP + friction_gradient(self._slip(i), w, self._eps())
 
     @ti.func
     def block(self, i):
-        """Exact Hessian, PSD: w/eps [f1/y (I - uu^T) + f1' uu^T] in the tangent plane (f1' >= 0)."""
-        K = mat3(0.0)
-        K[1, 1] = self.penalty(i)
-        w, eps = self._friction_weight(i)
-        if w > 0:
-            u = self._slip(i)
-            y = u.norm() / eps
-            along = 0.0  # f1'(y)
-            if y < 1.0:
-                along = 2.0 - 2.0 * y
-            c = self._f1_over_y(i)
-            n = u.norm()
-            uu = ti.math.mat2(0.0)
-            if n > 0:
-                uhat = u / n
-                uu = uhat.outer_product(uhat)
-            T = c * (ti.math.mat2([[1.0, 0.0], [0.0, 1.0]]) - uu) + w / eps * along * uu
-            K[0, 0], K[0, 2], K[2, 0], K[2, 2] = T[0, 0], T[0, 1], T[1, 0], T[1, 1]
-        return K
+        w = self.friction[None] * self.normal_force[i]
+        return self.penalty(i) * UP.outer_product(UP) + friction_hessian(self._slip(i), UP, w, self._eps())
 
     @ti.func
     def product(self, i, v):

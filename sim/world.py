@@ -81,7 +81,7 @@ def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
 class World:
     def __init__(self, mesh: TetMesh, materials: list[Material], constraints: list[Constraint],
                  settings: SolverSettings, fracture: FractureSettings = FractureSettings(), seed: int = 0,
-                 initial_velocity: np.ndarray | None = None):
+                 initial_velocity: np.ndarray | None = None, colliders=()):
         self.mesh = mesh
         self.settings = settings
         self.fracture_settings = fracture
@@ -113,6 +113,7 @@ class World:
         self.mean_edge_length = float(lengths.mean())
         self.solver = self.device.solver
         self.solver.configure(settings, self.mean_edge_length)
+        self.solver.colliders.load(colliders, self.mean_edge_length, max(m.E for m in materials))
         self.fracture = self.device.fracture
         strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
         self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))

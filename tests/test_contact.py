@@ -15,6 +15,14 @@ from sim.world import FractureSettings, World
 G, MU, V0 = 9.81, 0.5, 1.0
 
 
+@pytest.fixture(scope="module")
+def ground_solver():
+    """One solver for the tests below (each new Body compiles the solver's kernels again), and
+    its rest positions."""
+    solver, body = _ground_solver()
+    return solver, body, body.nodes_numpy()["x"].copy()
+
+
 def _ground_solver(dt=5e-3, friction=MU):
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.04, 0.0), 0.05, 0.15, seed=0)  # its lowest layer below y = 0
     body = Body(512, 2048)
@@ -27,9 +35,10 @@ def _ground_solver(dt=5e-3, friction=MU):
     return ImplicitEuler(body, law, (), settings, length_scale=0.05), body
 
 
-def test_friction_gradient_and_hessian_match_finite_differences():
-    solver, body = _ground_solver()
-    x0 = body.nodes_numpy()["x"]
+def test_friction_gradient_and_hessian_match_finite_differences(ground_solver):
+    solver, body, x0 = ground_solver
+    solver.ground.friction[None] = MU
+    body.set_positions(x0)
     solver.finish_step(body.n_nodes)  # as after a step ending at x0: its normal forces are recorded
     solver.begin_step(0.0)
     body.set_positions(x0)
@@ -54,18 +63,22 @@ def test_friction_gradient_and_hessian_match_finite_differences():
         assert np.allclose((g_plus - g_minus) / 2, hv, rtol=1e-4, atol=1e-6 * np.abs(hv).max())
 
 
-def test_sliding_nodes_feel_mu_times_their_normal_force():
+def test_sliding_nodes_feel_mu_times_their_normal_force(ground_solver):
     """Far in the kinetic regime each contact node's friction force is mu lambda_i, lambda_i its
     penalty force at the end of the last step, against the slip."""
-    (solver, body), (frictionless, body_0) = _ground_solver(), _ground_solver(friction=0.0)
-    x0 = body.nodes_numpy()["x"]
+    solver, body, x0 = ground_solver
     slip = np.zeros_like(x0)
     slip[:, 0], slip[:, 2] = 0.01, -0.02  # 0.022 m: 4,000 eps
-    for s, b in ((solver, body), (frictionless, body_0)):
-        s.finish_step(b.n_nodes)
-        s.begin_step(0.0)
-        b.set_positions(x0 + slip)
-    force = frictionless.gradient() - solver.gradient()  # -dD/dx
+    body.set_positions(x0)
+    body.set_velocities(np.zeros_like(x0))
+    solver.finish_step(body.n_nodes)  # the normal forces of x0
+    solver.begin_step(0.0)
+    body.set_positions(x0 + slip)
+    gradient = {}
+    for mu in (0.0, MU):
+        solver.ground.friction[None] = mu
+        gradient[mu] = solver.gradient()
+    force = gradient[0.0] - gradient[MU]  # -dD/dx
     nodes = body.nodes_numpy()
     lam = GROUND_PENALTY * nodes["mass"] / 5e-3**2 * np.maximum(-x0[:, 1], 0.0)
     unit = slip / np.linalg.norm(slip, axis=1, keepdims=True)

@@ -396,7 +396,7 @@ def test_numbers_print_as_written():
 
 def test_docs_describe_every_key():
     """docs/scenes.md has, under each table's heading, a row for every key the loader accepts."""
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "solver", "fracture",
+    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "colliders", "ground", "solver", "fracture",
                          "camera", "light", "render", "presets")
     docs = (repo_root() / "docs" / "scenes.md").read_text()
     for section, cls in SECTIONS.items():
@@ -422,3 +422,51 @@ def test_aliases_never_shadow_a_key():
         keys = file_keys(cls)
         for name, f in keys.items():
             assert not set(f.metadata["aliases"]) & set(keys), f"[{section}] {name}"
+
+
+COLLIDER = """
+[[colliders]]
+name = "wedge"
+shape = "wedge"
+size = [0.6, 0.1, 0.05]
+rotation = [0.0, 90.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("velocity = [0.0, -0.5, 0.0]", None),
+    ("keyframes = [[0.0, 0.0, 0.5, 0.0], [1.0, 0.0, 0.2, 0.0]]", None),
+    ('shape = "cone"', None),
+    ("keyframes = [[0.0, 0.0, 0.5, 0.0], [0.0, 0.0, 0.2, 0.0]]",
+     "slab.toml: colliders[0].keyframes[1] = [0.0, 0.0, 0.2, 0.0]: times must be >= 0 and increase"),
+    ("keyframes = [[0.0, 0.0, 0.5]]",
+     "slab.toml: colliders[0].keyframes[0] = [0.0, 0.0, 0.5]: expected [t, x, y, z] (expected a list of 4 numbers)"),
+    ("keyframes = [[0.0, 0.0, 0.5, 0.0]]\nvelocity = [1.0, 0.0, 0.0]",
+     "slab.toml: colliders[0].keyframes = [[0.0, 0.0, 0.5, 0.0]]: give keyframes or velocity, not both (the first "
+     "keyframe is the start)"),
+    ("friction = -1", "slab.toml: colliders[0].friction = -1: must be >= 0"),
+])
+def test_colliders_are_read_and_checked(load, extra, message):
+    if extra.startswith("shape"):
+        text = BASE + COLLIDER.replace('shape = "wedge"', extra)
+        message = 'slab.toml: colliders[0].shape = "cone": must be one of "plane", "box", "sphere", "cylinder", "wedge"'
+    else:
+        text = BASE + COLLIDER + extra + "\n"
+    if message is None:
+        (c,) = load(text).colliders
+        assert c.shape == "wedge" and c.size == (0.6, 0.1, 0.05) and c.rotation == (0.0, 90.0, 0.0)
+        assert c.keyframes == () or (c.center == (0.0, 0.5, 0.0) and len(c.keyframes) == 2)
+        return
+    with pytest.raises(UserError) as err:
+        load(text)
+    assert str(err.value) == message
+
+
+def test_a_collider_needs_the_size_its_shape_uses(load):
+    with pytest.raises(UserError) as err:
+        load(BASE + COLLIDER.replace("size = [0.6, 0.1, 0.05]", "size = [0.6, 0.0, 0.05]"))
+    assert str(err.value) == "slab.toml: colliders[0].size = [0.6, 0.0, 0.05]: a wedge needs components 1, 2, 3 > 0"
+    with pytest.raises(UserError, match=r"colliders\[0\].size: missing"):
+        load(BASE + COLLIDER.replace("size = [0.6, 0.1, 0.05]\n", ""))
+    plane = BASE + COLLIDER.replace('shape = "wedge"', 'shape = "plane"').replace("size = [0.6, 0.1, 0.05]\n", "")
+    assert load(plane).colliders[0].size is None

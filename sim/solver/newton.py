@@ -19,6 +19,7 @@ import numpy as np
 import taichi as ti
 
 from sim.body import Body, fill_leading
+from sim.colliders import Colliders
 from sim.contact import Ground
 from sim.energies.inertia import Inertia
 from sim.errors import BlowUp
@@ -43,11 +44,12 @@ class ImplicitEuler:
     def __init__(self, body: Body, law, extra_node_terms=(), settings: SolverSettings = SolverSettings(),
                  length_scale: float = 1.0):
         """`law` is the body's tet law (sim.energies.law); `extra_node_terms` are classes built
-        as cls(body, inertia) and added after the ground."""
+        as cls(body, inertia) and added after the ground and the colliders."""
         self.body = body
         self.inertia = Inertia(body)
         self.ground = Ground(body, self.inertia)
-        terms = [self.ground] + [cls(body, self.inertia) for cls in extra_node_terms]
+        self.colliders = Colliders(body, self.inertia)
+        terms = [self.ground, self.colliders] + [cls(body, self.inertia) for cls in extra_node_terms]
         self.system = IncrementalPotential(body, law, self.inertia, terms)
         self.pre = TwoLevel(self.system)
         self.pcg = PCG(self.system, self.pre)
@@ -62,6 +64,7 @@ class ImplicitEuler:
         self.length_scale = float(length_scale)
         self.inertia.configure(settings.dt, settings.gravity)
         self.ground.configure(settings.ground, settings.ground_height, settings.ground_stiffness, settings.friction)
+        self.colliders.load((), length_scale)
         self.system.project[None] = 1
         self.total_cg_iters = 0
         self.total_newton_iters = 0
@@ -112,6 +115,8 @@ class ImplicitEuler:
         """Predict x~ (releasing kinematic nodes whose time is up), x = x~, and rebuild the
         aggregates if the topology or the boundary conditions changed."""
         self.inertia.predict(self.body.n_nodes, time)
+        self.colliders.pose(time, self.inertia.dt[None])
+        self.colliders.clamp_prediction(self.body.n_nodes)
         if self.coarse.stale(time):
             self.coarse.rebuild()
 
@@ -139,9 +144,13 @@ class ImplicitEuler:
     def step(self, time: float, step_index: int) -> StepStats:
         """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
         incremental potential any more (line search found no decrease) is redone as two half
-        steps, down to a quarter of dt, before it is accepted as it is."""
+        steps, down to a quarter of dt, before it is accepted as it is. A step in which a
+        collider near the solids moves too far is solved in parts (sim.colliders.substeps)."""
         s = self.settings
-        stats = self._advance(time, s.dt, step_index, depth=0)
+        parts = self.colliders.substeps(self.body.n_nodes, time, s.dt)
+        stats = self._advance(time, s.dt / parts, step_index, depth=0)
+        for k in range(1, parts):
+            stats.add(self._advance(time + k * s.dt / parts, s.dt / parts, step_index, depth=0))
         self.inertia.dt[None] = s.dt
         self.total_cg_iters += stats.cg_iters
         self.total_newton_iters += stats.newton_iters
