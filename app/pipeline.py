@@ -109,6 +109,8 @@ def _finish(summary, world, started, sim_s, render_s, out: Path) -> None:
         "fragments": summary["per_frame"][-1]["fragments"] if done else 1, "n_nodes_final": world.n_nodes,
         "steps": world.step_index, "newton_iters": world.solver.total_newton_iters, "cg_iters": world.solver.total_cg_iters,
         "unconverged_steps": world.solver.unconverged_steps, "substepped_steps": world.solver.substepped_steps,
+        "separated_step": world.separated_at[0] if world.separated_at else None,
+        "separated_time": round(world.separated_at[1], 9) if world.separated_at else None,
         "wall_s": round(wall, 3), "sim_s": round(sim_s, 3), "render_s": round(render_s, 3),
         "s_per_frame": round(wall / max(done, 1), 4),
     })

@@ -129,6 +129,7 @@ class World:
         self.step_index = 0
         self.broken_edges = 0
         self.splits = 0
+        self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
 
     def close(self) -> None:
         """Give the device buffers back to the pool (also happens when the World is collected)."""
@@ -188,6 +189,8 @@ class World:
         self.face_separated = sep
         if not newly.any():
             return
+        if self.separated_at is None and np.bincount(topology.fragments(self.graph, sep)).max() < 0.95 * self.mesh.n_tets:
+            self.separated_at = (self.step_index, self.time)
         ref_vertices = np.unique(self.graph.faces[newly])
         T_cur = self.body.tets_numpy()
         T_new, parent = topology.split_nodes(T_cur, self.body.n_nodes, self.mesh.T, self.graph.node_tets,

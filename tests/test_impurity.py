@@ -227,7 +227,7 @@ def test_the_slab_of_fig_4_tears_at_its_band_with_the_random_graph_and_not_witho
     assert share > 0.8 and big.min() > 1500, (share, area, big)  # in two halves, at the band
     share_off, area_off, _ = _tear(random_graph=False)
     # and it cracks far more, elsewhere (crumbs stay on their pieces, so count crack area, not
-    # fragments: 0.60 m^2 with the random graph, 2.56 without)
+    # fragments: 0.59 m^2 with the random graph, 1.47 without)
     assert share_off < 0.5 and area_off > 2 * area, (share_off, area_off, area)
 
 

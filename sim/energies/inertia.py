@@ -6,7 +6,8 @@ A node term is a `@ti.data_oriented` class whose ti.funcs act on one free node i
     energy(i) -> float, gradient(i) -> vec3, block(i) -> mat3 (its whole Hessian: node terms are
     node-local), product(i, v) -> vec3 (= block(i) v)
 and optionally
-    finish_velocity(i, v) -> vec3   applied to v_{n+1} after the step (ground friction)
+    finish_velocity(i, v) -> vec3   applied to v_{n+1} after the step (contact terms record their
+                                    normal forces there for the next step's friction)
     max_step(i, dx) -> float        the largest fraction of the step dx_i the line search may take
                                     at node i (a barrier keeps its iterates feasible)
 Inertia is the first term of every solve; it also owns the step's dt, gravity and prediction."""
