@@ -79,7 +79,9 @@ def render_command(args) -> int:
     progress = Progress(len(plys), f"render {run_dir.name}", args.quiet)
     for i, ply in enumerate(plys):
         try:
-            render_file(ply, run_dir / "frames" / f"{ply.stem}.png", camera, light, style, res)
+            shapes = run_dir / "colliders" / ply.name
+            render_file(ply, run_dir / "frames" / f"{ply.stem}.png", camera, light, style, res,
+                        colliders_path=shapes if shapes.is_file() else None)
         except RenderFileError as err:
             raise UserError(str(err)) from None
         progress.update(i + 1)

@@ -11,17 +11,20 @@ from pathlib import Path
 from app import look
 from render.atomic import write_json
 from app.build import build_inputs
+from app.collider_mesh import collider_frame
 from app.errors import RunFailed
 from app.export import fragment_frame
 from app.progress import Progress
 
 FRAME_PNG = "frames/{:04d}.png"
 FRAGMENT_PLY = "fragments/{:04d}.ply"
+COLLIDER_PLY = "colliders/{:04d}.ply"
 
 
 def clear_outputs(out: Path) -> None:
     """Remove frames and fragment files of an earlier run into the same folder."""
-    for pattern in ("frames/[0-9][0-9][0-9][0-9].png", "fragments/[0-9][0-9][0-9][0-9].ply", "summary.json"):
+    for pattern in ("frames/[0-9][0-9][0-9][0-9].png", "fragments/[0-9][0-9][0-9][0-9].ply",
+                    "colliders/[0-9][0-9][0-9][0-9].ply", "summary.json"):
         for old in out.glob(pattern):
             old.unlink()
 
@@ -55,7 +58,11 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
             t1 = time.perf_counter()
             frag = fragment_frame(state, frame)
             write_fragments(out / FRAGMENT_PLY.format(frame), frag)
-            write_png(out / FRAME_PNG.format(frame), render_frame(frag, camera, light, style, res))
+            shapes = None
+            if inputs.colliders:
+                shapes = collider_frame(inputs.colliders, state.time, frame)
+                write_fragments(out / COLLIDER_PLY.format(frame), shapes)
+            write_png(out / FRAME_PNG.format(frame), render_frame(frag, camera, light, style, res, colliders=shapes))
             t2 = time.perf_counter()
             sim_s += t1 - t0
             render_s += t2 - t1

@@ -14,6 +14,7 @@ from render import normals, raster, shade
 from render.camera import Camera, Light, View, camera_view, light_view, shadow_fit_points
 from render.fragfile import FragmentFrame, read_fragments
 from render.imageio import write_png
+from render.primitives import merge
 from render.style import Style, face_albedo
 
 SHADOW_BIAS_TEXELS = 1.5  # depth bias, in shadow-map texels
@@ -192,15 +193,25 @@ _shared: Renderer | None = None
 
 
 def render_frame(frame: FragmentFrame, camera: Camera, light: Light, style: Style, res=(640, 480),
-                 albedo: np.ndarray | None = None) -> np.ndarray:
+                 albedo: np.ndarray | None = None, colliders: FragmentFrame | None = None) -> np.ndarray:
     """uint8 [H, W, 3] sRGB image of every fragment in `frame` (device buffers shared per process);
-    `albedo` (linear RGB per face) replaces the look's colours."""
+    `albedo` (linear RGB per face) replaces the look's colours; `colliders` are drawn too, in the
+    style's collider colour."""
     global _shared
     if _shared is None:
         _shared = Renderer()
+    if colliders is not None and len(colliders.faces):
+        if albedo is None:
+            albedo = face_albedo(frame.face_fragment, frame.face_crack, style, frame.face_material.astype(np.int64))
+        albedo = np.concatenate([np.asarray(albedo, np.float32).reshape(-1, 3),
+                                 np.tile(np.asarray(style.collider_color, np.float32), (len(colliders.faces), 1))])
+        frame = merge(frame, colliders, frame=frame.frame, time=frame.time)
     return _shared.render(frame, camera, light, style, res, albedo=albedo)
 
 
-def render_file(ply_path, png_path, camera: Camera, light: Light, style: Style, res=(640, 480)) -> None:
-    """Render one fragment file to a PNG (written atomically). FrameFileError for a bad PLY."""
-    write_png(png_path, render_frame(read_fragments(ply_path), camera, light, style, res))
+def render_file(ply_path, png_path, camera: Camera, light: Light, style: Style, res=(640, 480),
+                colliders_path=None) -> None:
+    """Render one fragment file (and a colliders file, if given) to a PNG, written atomically.
+    FrameFileError for a bad PLY."""
+    colliders = read_fragments(colliders_path) if colliders_path is not None else None
+    write_png(png_path, render_frame(read_fragments(ply_path), camera, light, style, res, colliders=colliders))

@@ -25,9 +25,11 @@ class Style:
     shininess: float = 40.0
     # per material id: (surface colour, interior colour); ids past the end use the two above
     material_colors: tuple = ()
+    collider_color: tuple = (0.35, 0.37, 0.40)  # kinematic colliders (app.collider_mesh)
 
     def __post_init__(self):
-        for name in ("surface_color", "interior_color", "ground_color", "background_top", "background_bottom"):
+        for name in ("surface_color", "interior_color", "ground_color", "background_top", "background_bottom",
+                     "collider_color"):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (3,) or not np.all((value >= 0) & (value <= 1)):
                 raise ValueError(f"Style.{name} = {getattr(self, name)}: expected 3 linear RGB values in [0, 1]")

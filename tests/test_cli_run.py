@@ -173,3 +173,37 @@ def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_pat
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["frames_written"] == 2
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]
+
+
+def test_a_run_with_a_collider_writes_and_draws_it(tmp_path):
+    """A ball pressed onto the tiny bar: colliders/NNNN.ply holds it where the summary says,
+    the frames show it, and `fissure render` draws it again the same."""
+    from render.fragfile import read_fragments
+    from render.imageio import read_png
+
+    scene = tmp_path / "ball.toml"
+    scene.write_text(TINY.read_text() + """
+[[colliders]]
+name = "ball"
+shape = "sphere"
+size = [0.05, 0.0, 0.0]
+keyframes = [[0.0, 0.0, 0.4, 0.0], [0.08, 0.0, 0.27, 0.0]]
+""")
+    out, plain = tmp_path / "ball", tmp_path / "plain"
+    for s, o in ((scene, out), (TINY, plain)):
+        done = run_fissure("run", s, "--out", o, "--quiet")
+        assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["colliders"] == [{"name": "ball", "shape": "sphere", "size": [0.05, 0.0, 0.0], "rotation": [0.0, 0.0, 0.0]}]
+    for f in summary["per_frame"]:
+        ball = read_fragments(out / "colliders" / f"{f['frame']:04d}.ply")
+        centre = np.array(f["collider_centers"][0])
+        assert np.allclose(np.linalg.norm(ball.positions - centre, axis=1), 0.05, atol=1e-6)
+    assert summary["per_frame"][-1]["collider_centers"] == [[0.0, 0.27, 0.0]]
+    with_ball = read_png(out / "frames" / "0000.png").astype(int)
+    assert np.abs(with_ball - read_png(plain / "frames" / "0000.png").astype(int)).max() > 50  # it is drawn
+    first = (out / "frames" / "0002.png").read_bytes()
+    (out / "frames" / "0002.png").unlink()
+    done = run_fissure("render", out, "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert (out / "frames" / "0002.png").read_bytes() == first
