@@ -25,8 +25,18 @@ class OneLineParser(argparse.ArgumentParser):
         raise UserError(f"{where}: {message}" if where else message)
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("fissure")
+    except PackageNotFoundError:  # run from a checkout without installing
+        return "(not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="fissure", description="Physically based fracture for computer graphics.")
+    parser.add_argument("--version", action="version", version=f"fissure {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMAND_MODULES:

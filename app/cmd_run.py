@@ -68,7 +68,9 @@ def render_command(args) -> int:
     camera, light, style, res = look.load(run_dir)
     if args.res is not None:
         res = parse_res(args.res)
-    plys = sorted((run_dir / "fragments").glob("[0-9][0-9][0-9][0-9].ply"))
+    from app.pipeline import numbered
+
+    plys = numbered(run_dir / "fragments", ".ply")
     if not plys:
         raise UserError(f"{run_dir / 'fragments'}: no fragment files (NNNN.ply) to render")
     check_settings(args.arch, args.threads, args.precision)

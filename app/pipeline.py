@@ -21,12 +21,19 @@ FRAGMENT_PLY = "fragments/{:04d}.ply"
 COLLIDER_PLY = "colliders/{:04d}.ply"
 
 
+def numbered(folder: Path, suffix: str) -> list[Path]:
+    """The per-frame files NNNN<suffix> of a folder (four digits or more: frame 10000 too), in
+    frame order."""
+    files = [p for p in folder.glob(f"*{suffix}") if len(p.stem) >= 4 and p.stem.isdigit()]
+    return sorted(files, key=lambda p: int(p.stem))
+
+
 def clear_outputs(out: Path) -> None:
     """Remove frames and fragment files of an earlier run into the same folder."""
-    for pattern in ("frames/[0-9][0-9][0-9][0-9].png", "fragments/[0-9][0-9][0-9][0-9].ply",
-                    "colliders/[0-9][0-9][0-9][0-9].ply", "summary.json"):
-        for old in out.glob(pattern):
+    for folder, suffix in (("frames", ".png"), ("fragments", ".ply"), ("colliders", ".ply")):
+        for old in numbered(out / folder, suffix):
             old.unlink()
+    (out / "summary.json").unlink(missing_ok=True)
 
 
 def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:

@@ -17,17 +17,38 @@ PRECISIONS = ("f32", "f64")
 class Runtime:
     arch: str  # the backend that actually runs: "x64", "cuda", "vulkan", ...
     requested: str
-    threads: int | None
+    threads: int  # CPU threads in use
     precision: str
     cache_dir: str
+    requested_threads: int | None = None  # as asked (None: all cores)
 
 
 _current: Runtime | None = None
 
 
+def cpu_cores() -> int:
+    """The cores this process may run on (its affinity, not the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def thread_count(requested: int | None) -> int:
+    """The CPU threads a run uses: all cores by default, never more than there are (more threads
+    than cores only make the run slower: 9,999 took 7 steps in 120 s of a 4 s run)."""
+    cores = cpu_cores()
+    if requested is not None and requested > cores:
+        import sys
+
+        print(f"fissure: --threads {requested}: this machine has {cores} cores; using {cores}", file=sys.stderr)
+    return cores if requested is None else min(requested, cores)
+
+
 def kernel_cache_dir() -> Path:
-    """Stable folder for Taichi's offline cache: $FISSURE_CACHE_DIR, else ~/.cache/fissure/taichi."""
-    root = os.environ.get("FISSURE_CACHE_DIR")
+    """Stable folder for Taichi's offline cache: $FISSURE_CACHE_DIR, else the user's own
+    $TI_OFFLINE_CACHE_FILE_PATH, else ~/.cache/fissure/taichi."""
+    root = os.environ.get("FISSURE_CACHE_DIR") or os.environ.get("TI_OFFLINE_CACHE_FILE_PATH")
     path = Path(root) if root else Path.home() / ".cache" / "fissure" / "taichi"
     path.mkdir(parents=True, exist_ok=True)
     return path
@@ -49,7 +70,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
     global _current
     check_settings(arch, threads, precision)
     if _current is not None:
-        if (_current.requested, _current.threads, _current.precision) != (arch, threads, precision):
+        if (_current.requested, _current.requested_threads, _current.precision) != (arch, threads, precision):
             raise RuntimeError(f"Taichi already initialised as {_current}; cannot re-init as {arch}/{precision}")
         return _current
 
@@ -60,14 +81,16 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
         default_fp=ti.f64 if precision == "f64" else ti.f32,
         default_ip=ti.i32,
         offline_cache=True,
-        offline_cache_file_path=str(cache),
         random_seed=0,
         # fast-math lets LLVM reassociate sums; that breaks bit-identical results between builds
         fast_math=False,
         log_level=ti.ERROR,
     )
+    if os.environ.get("FISSURE_CACHE_DIR") or not os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
+        kwargs["offline_cache_file_path"] = str(cache)  # (Taichi warns when it overrides the user's variable)
+    used = thread_count(threads)
     if threads is not None:
-        kwargs["cpu_max_num_threads"] = threads
+        kwargs["cpu_max_num_threads"] = used
     with contextlib.redirect_stdout(io.StringIO()):  # ti.init prints "Starting on arch=..." to stdout
         if arch == "cpu":
             ti.init(arch=ti.cpu, **kwargs)
@@ -77,7 +100,8 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
             except RuntimeError:
                 raise UserError("--arch gpu: no CUDA or Vulkan device on this machine (use --arch cpu or auto)") from None
     chosen = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
-    _current = Runtime(arch=chosen, requested=arch, threads=threads, precision=precision, cache_dir=str(cache))
+    _current = Runtime(arch=chosen, requested=arch, threads=used, precision=precision, cache_dir=str(cache),
+                       requested_threads=threads)
     return _current
 
 

@@ -306,6 +306,8 @@ def _mesh_file(r: Reader, text: str, path: str, base_dir: Path) -> Path:
     file = (base_dir / text).resolve()
     if file.suffix.lower() not in MESH_SUFFIXES:
         r.fail(path, f"expected a {', '.join(MESH_SUFFIXES)} tet mesh file", text)
+    if file.is_dir():
+        r.fail(path, f"is a folder ({file}), expected a tet mesh file", text)
     if not file.is_file():
         r.fail(path, f"no such file ({file})", text)
     return file
@@ -442,7 +444,7 @@ def resolve_scene_path(arg) -> Path:
 
 def _read_toml(path: Path, label: str) -> dict:
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = path.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is not a statement
     except OSError as err:
         raise UserError(f"{label}: cannot read ({err.strerror})") from None
     except UnicodeDecodeError:
@@ -468,7 +470,7 @@ def builtin_scenes() -> list[tuple[str, str, Path]]:
     found = []
     for name, path in _builtin_paths().items():
         try:
-            description = tomllib.loads(path.read_text("utf-8")).get("scene", {}).get("description", "")
+            description = tomllib.loads(path.read_text("utf-8-sig")).get("scene", {}).get("description", "")
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, AttributeError):
             description = f"(unreadable: see `fissure check {name}`)"
         found.append((name, description if isinstance(description, str) else "", path))

@@ -207,3 +207,28 @@ keyframes = [[0.0, 0.0, 0.4, 0.0], [0.08, 0.0, 0.27, 0.0]]
     done = run_fissure("render", out, "--quiet")
     assert done.returncode == 0, done.stderr
     assert (out / "frames" / "0002.png").read_bytes() == first
+
+
+def test_version_threads_and_a_users_kernel_cache(tmp_path):
+    from app.runtime import cpu_cores
+
+    done = run_fissure("--version")
+    assert done.returncode == 0 and done.stdout.startswith("fissure ") and done.stdout.count("\n") == 1
+    # more threads than cores only slow a run down: capped, and said so in one line
+    done = run_fissure("run", TINY, "--out", tmp_path / "t", "--frames", "1", "--quiet", "--threads", "9999",
+                       env={"TI_OFFLINE_CACHE_FILE_PATH": str(tmp_path / "cache")})
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == f"fissure: --threads 9999: this machine has {cpu_cores()} cores; using {cpu_cores()}\n"
+    assert json.loads((tmp_path / "t" / "summary.json").read_text())["threads"] == cpu_cores()
+    assert any((tmp_path / "cache").iterdir())  # the user's cache folder is used, without a warning
+
+
+def test_frame_files_past_9999_are_found_and_cleaned(tmp_path):
+    from app.pipeline import clear_outputs, numbered
+
+    (tmp_path / "frames").mkdir()
+    for name in ("0007.png", "9999.png", "10000.png", "notes.png", "123.png"):
+        (tmp_path / "frames" / name).write_bytes(b"")
+    assert [p.name for p in numbered(tmp_path / "frames", ".png")] == ["0007.png", "9999.png", "10000.png"]
+    clear_outputs(tmp_path)
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["123.png", "notes.png"]

@@ -470,3 +470,12 @@ def test_a_collider_needs_the_size_its_shape_uses(load):
         load(BASE + COLLIDER.replace("size = [0.6, 0.1, 0.05]\n", ""))
     plane = BASE + COLLIDER.replace('shape = "wedge"', 'shape = "plane"').replace("size = [0.6, 0.1, 0.05]\n", "")
     assert load(plane).colliders[0].size is None
+
+
+def test_a_byte_order_mark_is_not_a_statement_and_a_folder_is_not_a_mesh(load, tmp_path):
+    assert load("\ufeff" + BASE).name == "slab"
+    (tmp_path / "rock.msh").mkdir()
+    with pytest.raises(UserError) as err:
+        load(edit("size = [1.0, 0.125, 0.5]", 'mesh = "rock.msh"'))
+    assert str(err.value) == (f'slab.toml: objects[0].mesh = "rock.msh": is a folder ({tmp_path / "rock.msh"}), '
+                              "expected a tet mesh file")
