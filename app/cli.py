@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-from app.errors import RunFailed, UserError
+from app.errors import RunFailed, Terminated, UserError
 
 COMMAND_MODULES = (
     "app.cmd_run",  # run, render
@@ -44,7 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         args = build_parser().parse_args(argv)
         return int(args.handler(args) or 0)
@@ -54,6 +61,9 @@ def main(argv=None) -> int:
     except RunFailed as err:
         print(f"fissure: run failed: {err}", file=sys.stderr)
         return err.exit_status
+    except Terminated:
+        print("fissure: terminated", file=sys.stderr)
+        return Terminated.exit_status
     except KeyboardInterrupt:
         print("fissure: interrupted", file=sys.stderr)
         return 130

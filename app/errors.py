@@ -13,3 +13,10 @@ class RunFailed(Exception):
     Exit status 1: the input was fine, the run was not."""
 
     exit_status = 1
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what `timeout` and job schedulers send), handled like Ctrl-C: the run stops
+    between writes, records itself as terminated and exits with 143."""
+
+    exit_status = 143

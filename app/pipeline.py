@@ -5,6 +5,10 @@ under a temporary name and renamed, so an interrupted run leaves only complete f
 summary says how far it got."""
 from __future__ import annotations
 
+import contextlib
+import os
+import re
+import sys
 import time
 from pathlib import Path
 
@@ -12,7 +16,7 @@ from app import look
 from render.atomic import write_json
 from app.build import build_inputs
 from app.collider_mesh import collider_frame
-from app.errors import RunFailed
+from app.errors import RunFailed, Terminated, UserError
 from app.export import fragment_frame
 from app.progress import Progress
 
@@ -28,11 +32,37 @@ def numbered(folder: Path, suffix: str) -> list[Path]:
     return sorted(files, key=lambda p: int(p.stem))
 
 
+OUTPUT_FOLDERS = (("frames", ".png"), ("fragments", ".ply"), ("colliders", ".ply"))
+# the temporary names render.atomic writes under: a run killed mid-write leaves one behind
+_STALE_PART = re.compile(r"\.(\d{4,}|summary|render)\.part\d+\.(png|ply|json)")
+
+
+def check_output_folder(out: Path) -> None:
+    """One line (UserError) if the run could not write into `out`: a file in the way, a
+    read-only folder; checked before anything is computed or written."""
+    for parent in [out, *out.parents]:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UserError(f"--out {out}: {parent} is a file, expected a folder")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise UserError(f"--out {out}: {parent} is not writable")
+            break
+    for folder, _suffix in OUTPUT_FOLDERS:
+        sub = out / folder
+        if sub.exists() and (not sub.is_dir() or not os.access(sub, os.W_OK | os.X_OK)):
+            raise UserError(f"--out {out}: {sub} is {'not a folder' if not sub.is_dir() else 'not writable'}")
+
+
 def clear_outputs(out: Path) -> None:
-    """Remove frames and fragment files of an earlier run into the same folder."""
-    for folder, suffix in (("frames", ".png"), ("fragments", ".ply"), ("colliders", ".ply")):
+    """Remove frames and fragment files of an earlier run into the same folder, and the
+    temporary files of a run that was killed while writing."""
+    for folder, suffix in OUTPUT_FOLDERS:
         for old in numbered(out / folder, suffix):
             old.unlink()
+    for folder in (out, *(out / f for f, _ in OUTPUT_FOLDERS)):
+        for stale in folder.glob(".*.part*"):
+            if _STALE_PART.fullmatch(stale.name):
+                stale.unlink()
     (out / "summary.json").unlink(missing_ok=True)
 
 
@@ -44,13 +74,19 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
     from sim.world import World
 
     started = time.perf_counter()
+    check_output_folder(out)
     inputs = build_inputs(spec)  # bad meshes and constraints fail here, before anything is written
+    for warning in inputs.mesh.warnings:
+        print(f"fissure: warning: {warning}", file=sys.stderr)
     camera, light, style, res = look.render_settings(spec)
     world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
                   seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
-    out.mkdir(parents=True, exist_ok=True)
-    clear_outputs(out)
-    look.save(out, camera, light, style, res)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        clear_outputs(out)
+        look.save(out, camera, light, style, res)
+    except OSError as err:
+        raise UserError(f"--out {out}: cannot write there ({err.strerror or err})") from None
     summary = _summary_head(spec, runtime, world)
     progress = Progress(spec.frames, f"{spec.name}", quiet)
     sim_s = render_s = 0.0
@@ -81,14 +117,21 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
                                          "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)})
             progress.update(frame + 1, f"fragments {state.n_fragments} broken {state.broken_edges}")
         summary["status"] = "complete"
+    except OSError as err:  # the disk filled up, a folder went read-only under the run
+        summary["status"] = "failed"
+        with contextlib.suppress(OSError):
+            _finish(summary, world, started, sim_s, render_s, out)
+        raise RunFailed(f"cannot write {err.filename or out} ({err.strerror or err}) during frame {frame}; "
+                        f"frames 0..{frame - 1} are in {out}") from None
     except BlowUp as err:
         summary["status"] = "failed"
         _finish(summary, world, started, sim_s, render_s, out)
         raise RunFailed(f"{err}; frames 0..{frame - 1} are in {out}") from None
-    except KeyboardInterrupt:
-        summary["status"] = "interrupted"
+    except KeyboardInterrupt as stop:
+        what = "terminated" if isinstance(stop, Terminated) else "interrupted"
+        summary["status"] = what
         _finish(summary, world, started, sim_s, render_s, out)
-        progress.message(f"interrupted during frame {frame} (t = {world.time:.3f} s); frames 0..{frame - 1} are in {out}")
+        progress.message(f"{what} during frame {frame} (t = {world.time:.3f} s); frames 0..{frame - 1} are in {out}")
         raise
     _finish(summary, world, started, sim_s, render_s, out)
     return summary

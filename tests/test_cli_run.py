@@ -128,7 +128,8 @@ def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
     assert not (tmp_path / "out").exists()
 
 
-def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_path):
+@pytest.mark.parametrize("signame, status, code", [("SIGINT", "interrupted", 130), ("SIGTERM", "terminated", 143)])
+def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_path, signame, status, code):
     import signal
     import subprocess
     import sys
@@ -141,12 +142,12 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
     while not (out / "frames" / "0002.png").exists():
         assert proc.poll() is None and time.time() < deadline, "the run did not get going"
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(getattr(signal, signame))
     _, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130
-    assert "interrupted during frame" in stderr and "Traceback" not in stderr
+    assert proc.returncode == code
+    assert f"{status} during frame" in stderr and "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted" and summary["frames_written"] >= 3
+    assert summary["status"] == status and summary["frames_written"] >= 3
     written = sorted(p.name for p in (out / "frames").iterdir())
     assert written == [f"{i:04d}.png" for i in range(summary["frames_written"])]
     assert len(list((out / "fragments").iterdir())) == summary["frames_written"]
@@ -232,3 +233,36 @@ def test_frame_files_past_9999_are_found_and_cleaned(tmp_path):
     assert [p.name for p in numbered(tmp_path / "frames", ".png")] == ["0007.png", "9999.png", "10000.png"]
     clear_outputs(tmp_path)
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["123.png", "notes.png"]
+
+
+def test_output_folder_problems_are_one_line_and_leftover_temporaries_are_cleaned(tmp_path):
+    in_the_way = tmp_path / "afile"
+    in_the_way.write_text("mine")
+    for out in (in_the_way, in_the_way / "below"):
+        done = run_fissure("run", TINY, "--out", out, "--quiet")
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert done.stderr == f"fissure: error: --out {out}: {in_the_way} is a file, expected a folder\n"
+    assert in_the_way.read_text() == "mine"
+    out = tmp_path / "run"
+    (out / "fragments").mkdir(parents=True)
+    stale = [out / "fragments" / ".0003.part1234.ply", out / ".summary.part99.json"]
+    mine = out / "fragments" / ".notes.part1.ply"
+    for p in stale + [mine]:
+        p.write_bytes(b"")
+    done = run_fissure("run", TINY, "--out", out, "--quiet", "--frames", "1")
+    assert done.returncode == 0, done.stderr
+    assert not any(p.exists() for p in stale) and mine.exists()  # a killed run's temporaries, not the user's
+
+
+def test_a_mesh_with_inverted_tets_is_run_with_a_warning(tmp_path):
+    import meshio
+
+    X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], float) * 0.1
+    T = np.array([[0, 2, 1, 3], [1, 2, 3, 4]])  # the first is inverted
+    meshio.write(tmp_path / "two.msh", meshio.Mesh(X, [("tetra", T)]), file_format="gmsh22", binary=False)
+    scene = tmp_path / "two.toml"
+    scene.write_text(TINY.read_text().replace("size = [0.4, 0.1, 0.1]", 'mesh = "two.msh"')
+                     .replace("cell_size = 0.05\n", "").split("[[constraints]]")[0])
+    done = run_fissure("run", scene, "--out", tmp_path / "o", "--quiet", "--frames", "1")
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == f"fissure: warning: {tmp_path / 'two.msh'}: 1 inverted tets re-oriented\n"
