@@ -21,6 +21,8 @@ def register(subparsers) -> None:
     run.add_argument("--seed", type=int, default=None, help="random seed (overrides the scene)")
     run.add_argument("--preset", default=None, help="quick or full (default: the scene's default_preset)")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    run.add_argument("--max-memory", default=None,
+                     help="refuse a run that would need more memory than this, e.g. 8G (default: what is free)")
     _runtime_flags(run)
     run.set_defaults(handler=run_command)
 
@@ -42,6 +44,9 @@ def run_command(args) -> int:
     res = parse_res(args.res) if args.res is not None else None
     spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed)
     check_settings(args.arch, args.threads, args.precision)
+    from app.guards import check_resources, parse_memory
+
+    check_resources(spec, parse_memory(args.max_memory) if args.max_memory is not None else None)
     out = Path(args.out) if args.out else Path("out") / spec.name
     runtime = init_taichi(args.arch, args.threads, args.precision)
     from app.pipeline import run_scene
@@ -68,6 +73,9 @@ def render_command(args) -> int:
     camera, light, style, res = look.load(run_dir)
     if args.res is not None:
         res = parse_res(args.res)
+    from app.guards import check_render_memory
+
+    check_render_memory(res, style.supersample)
     from app.pipeline import numbered
 
     plys = numbered(run_dir / "fragments", ".ply")

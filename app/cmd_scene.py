@@ -8,6 +8,8 @@ def register(subparsers) -> None:
     check.add_argument("scene", metavar="FILE_OR_NAME", help="a .toml scene file or a built-in scene name")
     check.add_argument("--preset", default=None,
                        help="apply this [presets.NAME] table (default: the scene's default_preset)")
+    check.add_argument("--max-memory", default=None,
+                       help="refuse a scene whose run would need more memory than this, e.g. 8G (default: what is free)")
     check.set_defaults(handler=run_check)
     scenes = subparsers.add_parser("scenes", help="list the built-in scenes",
                                    description="List the built-in scenes (assets/scenes/*.toml).")
@@ -89,9 +91,14 @@ def run_check(args) -> int:
 
     from app.images import check_images
 
+    from app.guards import check_resources, parse_memory
+
     spec = load_scene(args.scene).with_overrides(preset=args.preset)
+    limit = parse_memory(args.max_memory) if args.max_memory is not None else None
+    tets, need = check_resources(spec, limit)
     images = check_images(spec)
     print("\n".join(summary_lines(spec)))
+    print(f"resources    {tets} tets from the generated shapes; the run needs about {need / 1e9:.2g} GB")
     if images:
         print(f"images       {images} read and checked")
     print(f"ok: {args.scene} is a valid scene")

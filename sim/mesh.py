@@ -68,6 +68,12 @@ def _grid_index(shape):
     return np.arange(np.prod(shape)).reshape(shape)
 
 
+def box_bcc_tet_count(size, cell_size: float) -> int:
+    """The number of tets box_bcc makes, without making them: 4 per cube face."""
+    n = np.maximum(1, np.rint(np.asarray(size, dtype=np.float64) / cell_size)).astype(object)  # exact big ints
+    return int(4 * sum((n[a] + 1) * n[(a + 1) % 3] * n[(a + 2) % 3] for a in range(3)))
+
+
 def box_bcc(size, center=(0.0, 0.0, 0.0), cell_size=0.05, jitter=0.15, seed=0, material=0) -> TetMesh:
     """Body-centred-cubic tets of an axis-aligned box, conforming exactly to its faces.
 

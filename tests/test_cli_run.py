@@ -266,3 +266,25 @@ def test_a_mesh_with_inverted_tets_is_run_with_a_warning(tmp_path):
     done = run_fissure("run", scene, "--out", tmp_path / "o", "--quiet", "--frames", "1")
     assert done.returncode == 0, done.stderr
     assert done.stderr == f"fissure: warning: {tmp_path / 'two.msh'}: 1 inverted tets re-oriented\n"
+
+
+def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
+    huge = tmp_path / "huge.toml"
+    huge.write_text(TINY.read_text().replace("cell_size = 0.05", "cell_size = 0.0001"))
+    from sim.mesh import box_bcc, box_bcc_tet_count
+
+    done = run_fissure("check", huge)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    tets = box_bcc_tet_count((0.4, 0.1, 0.1), 0.0001)  # 4.8e10
+    assert "a run needs about" in done.stderr and f"about {tets:.3g} tets" in done.stderr and "free" in done.stderr
+    out = tmp_path / "out"
+    for args in (("run", huge, "--out", out), ("run", TINY, "--out", out, "--res", "100000x100000"),
+                 ("run", TINY, "--out", out, "--max-memory", "10M")):
+        done = run_fissure(*args, "--quiet")
+        assert done.returncode == 2 and "a run needs about" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert not out.exists()  # nothing written
+    done = run_fissure("check", TINY, "--max-memory", "lots")
+    assert done.stderr == "fissure: error: --max-memory lots: expected a size such as 8G, 512M or a number of bytes\n"
+
+    for size, cell in (((0.4, 0.1, 0.1), 0.05), ((1.0, 0.125, 0.5), 0.0625), ((0.3, 0.2, 0.1), 0.037)):
+        assert box_bcc_tet_count(size, cell) == box_bcc(size, (0, 0, 0), cell).n_tets
