@@ -55,3 +55,19 @@ def snh_cauchy(F, mu, lam):
     cof = J * np.linalg.inv(F).T
     P = mu * F + ((lam + mu) * (J - 1) - mu) * cof
     return P @ F.T / J
+
+
+def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05):
+    """An ImplicitEuler on its own Body (no World, no fracture): (solver, body). Each call
+    compiles the solver's kernels for the new Body, so share one per module."""
+    from sim.body import Body
+    from sim.energies.law import TetLaw
+    from sim.material import per_tet
+    from sim.solver import ImplicitEuler
+
+    body = Body(512, 2048)
+    arrays = per_tet([material], mesh.tet_material)
+    law = TetLaw(body, material.terms)
+    body.upload_mesh(mesh.X, mesh.T, arrays["density"])
+    law.load(arrays)
+    return ImplicitEuler(body, law, extra_node_terms, settings, length_scale=length_scale), body

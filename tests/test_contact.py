@@ -4,13 +4,12 @@ says, at every resolution (friction acts over the whole contact patch through th
 import numpy as np
 import pytest
 
-from sim.body import Body
 from sim.contact import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
-from sim.energies.law import TetLaw
-from sim.material import Material, per_tet
+from sim.material import Material
 from sim.mesh import box_bcc
-from sim.solver import ImplicitEuler, SolverSettings
+from sim.solver import SolverSettings
 from sim.world import FractureSettings, World
+from simkit import bare_solver
 
 G, MU, V0 = 9.81, 0.5, 1.0
 
@@ -25,14 +24,8 @@ def ground_solver():
 
 def _ground_solver(dt=5e-3, friction=MU):
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.04, 0.0), 0.05, 0.15, seed=0)  # its lowest layer below y = 0
-    body = Body(512, 2048)
     rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
-    arrays = per_tet([rubber], mesh.tet_material)
-    law = TetLaw(body, rubber.terms)
-    body.upload_mesh(mesh.X, mesh.T, arrays["density"])
-    law.load(arrays)
-    settings = SolverSettings(dt=dt, gravity=(0.0, -G, 0.0), ground=True, friction=friction)
-    return ImplicitEuler(body, law, (), settings, length_scale=0.05), body
+    return bare_solver(mesh, rubber, SolverSettings(dt=dt, gravity=(0.0, -G, 0.0), ground=True, friction=friction))
 
 
 def test_friction_gradient_and_hessian_match_finite_differences(ground_solver):

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from sim.body import FREE, Body
-from sim.energies.law import TetLaw
-from sim.material import Material, per_tet
+from sim.body import FREE
+from sim.material import Material
 from sim.mesh import box_bcc
-from sim.solver import ImplicitEuler, SolverSettings
+from sim.solver import SolverSettings
+from simkit import bare_solver
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -55,14 +55,8 @@ class Spring:
 
 def _solver(extra):
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.1, 0.0), 0.05, 0.15, seed=0)
-    body = Body(512, 2048)
     rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
-    arrays = per_tet([rubber], mesh.tet_material)
-    law = TetLaw(body, rubber.terms)
-    body.upload_mesh(mesh.X, mesh.T, arrays["density"])
-    law.load(arrays)
-    settings = SolverSettings(gravity=(0.0, -9.81, 0.0), ground=False)
-    return ImplicitEuler(body, law, extra, settings, length_scale=0.05), body
+    return bare_solver(mesh, rubber, SolverSettings(gravity=(0.0, -9.81, 0.0), ground=False), extra)
 
 
 def test_a_node_term_from_outside_joins_energy_gradient_hessian_and_caps_the_step():
