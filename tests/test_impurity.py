@@ -10,7 +10,7 @@ import pytest
 
 from app.errors import UserError
 from app.images import MAX_SIDE, channel_values, read_image, read_volume
-from sim.impurity import Layer, Projection, gaussian_band, value_noise
+from sim.impurity import Projection, gaussian_band, value_noise
 
 LO, HI = (-0.5, -0.25, -0.1), (0.5, 0.25, 0.1)  # a box 1 x 0.5 x 0.2 m
 
