@@ -217,7 +217,7 @@ def test_version_threads_and_a_users_kernel_cache(tmp_path):
     assert done.returncode == 0 and done.stdout.startswith("fissure ") and done.stdout.count("\n") == 1
     # more threads than cores only slow a run down: capped, and said so in one line
     done = run_fissure("run", TINY, "--out", tmp_path / "t", "--frames", "1", "--quiet", "--threads", "9999",
-                       env={"TI_OFFLINE_CACHE_FILE_PATH": str(tmp_path / "cache")})
+                       env={"TI_OFFLINE_CACHE_FILE_PATH": str(tmp_path / "cache"), "FISSURE_CACHE_DIR": ""})
     assert done.returncode == 0, done.stderr
     assert done.stderr == f"fissure: --threads 9999: this machine has {cpu_cores()} cores; using {cpu_cores()}\n"
     assert json.loads((tmp_path / "t" / "summary.json").read_text())["threads"] == cpu_cores()
