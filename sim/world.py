@@ -97,7 +97,8 @@ class World:
             mid = int(mesh.tet_material[np.argmax(unset)])
             raise SimInputError(f"material {mid} has fibres (fibre_stiffness > 0 or strength_across) but "
                                 f"{int(unset.sum())} of its tets have no fibre direction")
-        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials))
+        colliders = list(colliders)
+        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials), colliders=bool(colliders))
         self.body = self.device.body
         self.body.upload_mesh(mesh.X, mesh.T, arrays["density"])
         self.device.law.load(arrays)
@@ -113,7 +114,8 @@ class World:
         self.mean_edge_length = float(lengths.mean())
         self.solver = self.device.solver
         self.solver.configure(settings, self.mean_edge_length)
-        self.solver.colliders.load(colliders, self.mean_edge_length, max(m.E for m in materials))
+        if colliders:
+            self.solver.colliders.load(colliders, self.mean_edge_length, max(m.E for m in materials))
         self.fracture = self.device.fracture
         strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
         self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))

@@ -42,14 +42,15 @@ MAX_STEP_SPLITS = 2  # a stuck step is retried as 2, then 4 sub-steps
 @ti.data_oriented
 class ImplicitEuler:
     def __init__(self, body: Body, law, extra_node_terms=(), settings: SolverSettings = SolverSettings(),
-                 length_scale: float = 1.0):
+                 length_scale: float = 1.0, colliders: bool = False):
         """`law` is the body's tet law (sim.energies.law); `extra_node_terms` are classes built
-        as cls(body, inertia) and added after the ground and the colliders."""
+        as cls(body, inertia) and added after the ground and, with `colliders`, the kinematic
+        colliders (sim.colliders; without them their kernels are not compiled)."""
         self.body = body
         self.inertia = Inertia(body)
         self.ground = Ground(body, self.inertia)
-        self.colliders = Colliders(body, self.inertia)
-        terms = [self.ground, self.colliders] + [cls(body, self.inertia) for cls in extra_node_terms]
+        self.colliders = Colliders(body, self.inertia) if colliders else None
+        terms = [self.ground] + ([self.colliders] if colliders else []) + [cls(body, self.inertia) for cls in extra_node_terms]
         self.system = IncrementalPotential(body, law, self.inertia, terms)
         self.pre = TwoLevel(self.system)
         self.pcg = PCG(self.system, self.pre)
@@ -64,7 +65,8 @@ class ImplicitEuler:
         self.length_scale = float(length_scale)
         self.inertia.configure(settings.dt, settings.gravity)
         self.ground.configure(settings.ground, settings.ground_height, settings.ground_stiffness, settings.friction)
-        self.colliders.load((), length_scale)
+        if self.colliders is not None:
+            self.colliders.load((), length_scale)
         self.system.project[None] = 1
         self.total_cg_iters = 0
         self.total_newton_iters = 0
@@ -115,8 +117,9 @@ class ImplicitEuler:
         """Predict x~ (releasing kinematic nodes whose time is up), x = x~, and rebuild the
         aggregates if the topology or the boundary conditions changed."""
         self.inertia.predict(self.body.n_nodes, time)
-        self.colliders.pose(time, self.inertia.dt[None])
-        self.colliders.clamp_prediction(self.body.n_nodes)
+        if self.colliders is not None:
+            self.colliders.pose(time, self.inertia.dt[None])
+            self.colliders.clamp_prediction(self.body.n_nodes)
         if self.coarse.stale(time):
             self.coarse.rebuild()
 
@@ -147,7 +150,7 @@ class ImplicitEuler:
         steps, down to a quarter of dt, before it is accepted as it is. A step in which a
         collider near the solids moves too far is solved in parts (sim.colliders.substeps)."""
         s = self.settings
-        parts = self.colliders.substeps(self.body.n_nodes, time, s.dt)
+        parts = self.colliders.substeps(self.body.n_nodes, time, s.dt) if self.colliders is not None else 1
         stats = self._advance(time, s.dt / parts, step_index, depth=0)
         for k in range(1, parts):
             stats.add(self._advance(time + k * s.dt / parts, s.dt / parts, step_index, depth=0))
