@@ -18,7 +18,7 @@ from app.build import build_inputs
 from app.collider_mesh import collider_frame
 from app.errors import RunFailed, Terminated, UserError
 from app.export import fragment_frame
-from app.progress import Progress
+from app.progress import Progress, long_run_warning
 
 FRAME_PNG = "frames/{:04d}.png"
 FRAGMENT_PLY = "fragments/{:04d}.ply"
@@ -90,6 +90,8 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
     summary = _summary_head(spec, runtime, world)
     progress = Progress(spec.frames, f"{spec.name}", quiet)
     sim_s = render_s = 0.0
+    frame_seconds: list[float] = []
+    warned = False
     frame = 0
     try:
         for frame in range(spec.frames):
@@ -116,6 +118,12 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False) -> dict:
                                                               for c in inputs.colliders],
                                          "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)})
             progress.update(frame + 1, f"fragments {state.n_fragments} broken {state.broken_edges}")
+            if frame > 0:
+                frame_seconds.append(t2 - t0)
+                warning = None if warned else long_run_warning(frame_seconds, spec.frames - frame - 1)
+                if warning:
+                    print(warning, file=sys.stderr)
+                    warned = True
         summary["status"] = "complete"
     except OSError as err:  # the disk filled up, a folder went read-only under the run
         summary["status"] = "failed"

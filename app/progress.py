@@ -42,3 +42,20 @@ class Progress:
                 self.stream.write("\n")
             self.stream.write(text + "\n")
             self.stream.flush()
+
+
+LONG_RUN_S = 3600.0
+MEASURED_FRAMES = 2  # simulated frames the rate is measured over (the first includes kernel compiles)
+
+
+def long_run_warning(sim_frame_seconds: list[float], frames_left: int) -> str | None:
+    """A one-line warning when the frames left would take more than an hour at the rate of the
+    simulated frames so far (None before MEASURED_FRAMES of them, or when it is quicker)."""
+    if len(sim_frame_seconds) < MEASURED_FRAMES:
+        return None
+    rate = min(sim_frame_seconds[-MEASURED_FRAMES:])  # the faster: compiles and noise only slow a frame
+    left = rate * frames_left
+    if left <= LONG_RUN_S:
+        return None
+    return (f"fissure: warning: at {rate:.3g} s a frame the {frames_left} frames left take about "
+            f"{left / 3600:.2g} h (Ctrl-C stops it and keeps what is written)")

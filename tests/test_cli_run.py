@@ -288,3 +288,12 @@ def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
 
     for size, cell in (((0.4, 0.1, 0.1), 0.05), ((1.0, 0.125, 0.5), 0.0625), ((0.3, 0.2, 0.1), 0.037)):
         assert box_bcc_tet_count(size, cell) == box_bcc(size, (0, 0, 0), cell).n_tets
+
+
+def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
+    from app.progress import long_run_warning
+
+    assert long_run_warning([50.0], 1000) is None  # one frame (with the compiles) is not a rate yet
+    assert long_run_warning([50.0, 5.0], 700) is None  # 58 min
+    assert long_run_warning([50.0, 5.0], 800) == ("fissure: warning: at 5 s a frame the 800 frames left take about "
+                                                  "1.1 h (Ctrl-C stops it and keeps what is written)")
