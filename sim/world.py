@@ -184,8 +184,9 @@ class World:
 
     def _separate_faces(self):
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
+        T_cur = self.body.tets_numpy()
         self.face_kept = topology.keep_attached(self.graph, sep, self.face_separated, self.may_come_loose,
-                                                self._tet_anchor())
+                                                self._tet_anchor(T_cur))
         sep &= ~self.face_kept
         newly = sep & ~self.face_separated
         self.face_separated = sep
@@ -194,7 +195,6 @@ class World:
         if self.separated_at is None and np.bincount(topology.fragments(self.graph, sep)).max() < 0.95 * self.mesh.n_tets:
             self.separated_at = (self.step_index, self.time)
         ref_vertices = np.unique(self.graph.faces[newly])
-        T_cur = self.body.tets_numpy()
         T_new, parent = topology.split_nodes(T_cur, self.body.n_nodes, self.mesh.T, self.graph.node_tets,
                                              self.links, sep, ref_vertices)
         if parent.size == 0:
@@ -210,17 +210,18 @@ class World:
         self.body.set_nodes_numpy(nodes)
         self.splits += 1
 
-    def _tet_anchor(self) -> np.ndarray:
+    def _tet_anchor(self, T_cur: np.ndarray) -> np.ndarray:
         """Per tet, which motion holds one of its nodes now (-1: none): fixed nodes share one,
         kinematic ones one per prescribed velocity (what matters is whether a crumb would tie
         together things that move differently)."""
-        nodes = self.body.nodes_numpy()
-        held = np.isin(nodes["bc"], (FIXED, KINEMATIC))
-        motion = np.column_stack([nodes["bc"], nodes["bc_velocity"]])[held]
+        n = self.body.n_nodes
+        bc = self.body.bc.to_numpy()[:n]
+        held = np.isin(bc, (FIXED, KINEMATIC))
+        motion = np.column_stack([bc, self.body.bc_velocity.to_numpy()[:n]])[held]
         _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
-        anchor = np.full(len(held), -1, dtype=np.int64)
+        anchor = np.full(n, -1, dtype=np.int64)
         anchor[held] = node_anchor.reshape(-1)
-        return anchor[self.body.tets_numpy()].max(axis=1)
+        return anchor[T_cur].max(axis=1)
 
     def frame_state(self) -> FrameState:
         nodes = self.body.nodes_numpy()
