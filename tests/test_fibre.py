@@ -159,36 +159,35 @@ def _pulled_plate(strength_across, seed=0):
     return state.rest[state.triangles[state.crack]], fibre
 
 
-def _crack_measures(tri, fibre, width=0.05):
-    """Crack-face area in the fullest thin slab (2 cells) parallel to the fibres and across the
-    pull, and the share of crack area whose normal lies within 20 degrees of the fibres' plane."""
+def _crack_measures(tri, fibre, grips_at=0.28):
+    """The angle (degrees) between the pull (x) and the crack's main direction in the plate's
+    plane (the principal axis of its area-weighted face centres, away from the grips), and the
+    share of crack area whose normal lies within 20 degrees of the fibres' plane."""
     centre = tri.mean(axis=1)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area = 0.5 * np.linalg.norm(n, axis=1)
     n /= 2 * area[:, None]
-
-    def fullest_slab(normal):
-        best = 0.0
-        for shift in np.linspace(0.0, width, 5, endpoint=False):
-            k = np.floor((centre @ normal - shift) / width).astype(int)
-            best = max(best, np.bincount(k - k.min(), weights=area).max())
-        return best
-
-    along_fibres = fullest_slab(np.array([1.0, 0.0, -1.0]) / np.sqrt(2.0))
-    across_pull = fullest_slab(np.array([1.0, 0.0, 0.0]))
+    keep = np.abs(centre[:, 0]) < grips_at
+    p, w = centre[keep][:, [0, 2]], area[keep]
+    p = p - (w[:, None] * p).sum(axis=0) / w.sum()
+    main = np.linalg.eigh((p.T * w) @ p)[1][:, -1]
+    angle = np.degrees(np.arccos(abs(main[0])))
     share = area[np.abs(n @ fibre) < np.sin(np.radians(20.0))].sum() / area.sum()
-    return along_fibres, across_pull, share
+    return angle, share
 
 
 def test_a_plate_pulled_at_45_degrees_to_its_fibres_cracks_along_them():
-    """Ten times weaker across its fibres, the plate splits along them (sim.strength); with the
-    same fibres but one strength in every direction its crack runs across the pull."""
+    """Ten times weaker across its fibres, the plate splits along them (sim.strength): its crack
+    runs nearer the fibres' direction (45 degrees to the pull) than across the pull (90), by a
+    clear margin, and most of its faces lie in the fibres' plane; with the same fibres but one
+    strength in every direction it runs across the pull. (Over seeds 0-3: 44-59 degrees with
+    the weak fibres, 80-88 without; the crack band bends towards across the pull.)"""
     tri, fibre = _pulled_plate(strength_across=1e5)
-    along, across, share = _crack_measures(tri, fibre)
-    assert along > 1.3 * across and share > 0.6, (along, across, share)
+    angle, share = _crack_measures(tri, fibre)
+    assert abs(angle - 45.0) + 10.0 < abs(angle - 90.0) and share > 0.6, (angle, share)
     tri, fibre = _pulled_plate(strength_across=None)
-    along, across, share = _crack_measures(tri, fibre)
-    assert across > 1.3 * along and share < 0.4, (along, across, share)
+    angle, share = _crack_measures(tri, fibre)
+    assert abs(angle - 90.0) + 10.0 < abs(angle - 45.0) and share < 0.4, (angle, share)
 
 
 def test_strength_law_meets_the_along_the_fibres_condition():
