@@ -124,6 +124,23 @@ class Body:
         self.set_masses(nodes["mass"])
         self.set_bc(nodes["bc"], nodes["bc_velocity"], nodes["bc_until"])
 
+    # -- checkpoints (sim.checkpoint) ------------------------------------------------------------
+    NODE_STATE = ("x", "v", "rest", "mass", "bc", "bc_velocity", "bc_until")
+    TET_STATE = ("Binv", "rest_volume", "degradation", "fibre_degradation")
+
+    def snapshot(self) -> dict:
+        """Everything a step reads of the body (x_prev is set at the start of every step)."""
+        out = {name: leading(getattr(self, name), self.n_nodes) for name in self.NODE_STATE}
+        out.update({name: leading(getattr(self, name), self.n_tets) for name in self.TET_STATE})
+        out["tets"] = self.tets_numpy()
+        return out
+
+    def restore(self, state: dict) -> None:
+        self.n_tets = len(state["tets"])
+        self.set_topology(state["tets"], len(state["x"]))
+        for name in self.NODE_STATE + self.TET_STATE:
+            fill_leading(getattr(self, name), state[name], state[name].dtype)
+
     def tets_numpy(self) -> np.ndarray:
         return self.tets.to_numpy()[: self.n_tets]
 
@@ -131,12 +148,17 @@ class Body:
         return self.degradation.to_numpy()[: self.n_tets].astype(np.float64)
 
 
-def fill_leading(field, values, dtype=np.float64) -> None:
-    """Copy values into the leading rows of a capacity-sized field (the rest zero)."""
+def fill_leading(field, values, dtype=np.float64, rest=0) -> None:
+    """Copy values into the leading rows of a capacity-sized field (the rest `rest`)."""
     values = np.asarray(values, dtype=dtype)
-    buf = np.zeros(field.shape + values.shape[1:], dtype=dtype)
+    buf = np.full(field.shape + values.shape[1:], rest, dtype=dtype)
     buf[: len(values)] = values
     field.from_numpy(buf)
+
+
+def leading(field, n: int) -> np.ndarray:
+    """The first n rows of a capacity-sized field, in its own dtype (fill_leading's inverse)."""
+    return field.to_numpy()[:n]
 
 
 def lumped_masses(T: np.ndarray, tet_mass: np.ndarray, n_nodes: int) -> np.ndarray:

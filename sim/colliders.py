@@ -33,7 +33,7 @@ import numpy as np
 import taichi as ti
 
 from sim import contact
-from sim.body import FREE
+from sim.body import FREE, fill_leading, leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -225,6 +225,16 @@ class Colliders:
         self.normal_force.fill(0.0)
         self.normal.fill(0.0)
         self.pose(0.0, 0.0)
+
+    CONTACT_STATE = ("contact", "normal_force", "normal")
+
+    def snapshot(self) -> dict:
+        """Each node's contact at the end of the last step: friction's lagged data (sim.checkpoint)."""
+        return {name: leading(getattr(self, name), self.body.n_nodes) for name in self.CONTACT_STATE}
+
+    def restore(self, state: dict) -> None:
+        for name in self.CONTACT_STATE:  # past the nodes, as load() left them: nodes split later start there
+            fill_leading(getattr(self, name), state[name], state[name].dtype, rest=-1 if name == "contact" else 0)
 
     def pose(self, time: float, dt: float) -> None:
         """Place the colliders for the (sub)step from `time` to `time + dt`."""

@@ -17,6 +17,8 @@ with kinetic friction for slips above eps per step and a stiff static regime bel
 can creep at most FRICTION_SLIP_VELOCITY."""
 import taichi as ti
 
+from sim.body import fill_leading, leading
+
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 GROUND_PENALTY = 100.0
@@ -88,6 +90,13 @@ class Ground:
         self.stiffness[None] = stiffness
         self.friction[None] = friction
         self.normal_force.fill(0.0)
+
+    def snapshot(self) -> dict:
+        """Friction's lagged normal forces (sim.checkpoint)."""
+        return {"normal_force": leading(self.normal_force, self.body.n_nodes)}
+
+    def restore(self, state: dict) -> None:
+        fill_leading(self.normal_force, state["normal_force"], state["normal_force"].dtype)
 
     @ti.func
     def penetration(self, i):

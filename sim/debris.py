@@ -17,7 +17,7 @@ result does not depend on the thread count."""
 import numpy as np
 import taichi as ti
 
-from sim.body import FREE, RIGID, Body
+from sim.body import FREE, RIGID, Body, fill_leading, leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -96,6 +96,15 @@ class RigidChips:
         self.tet.from_numpy(buf)
         self.n_chips = lo + k
         self.start(lo, lo + k)
+
+    def snapshot(self) -> dict:
+        """The chips and their momenta (sim.checkpoint)."""
+        return {"tet": leading(self.tet, self.n_chips), "v": leading(self.v, self.n_chips), "L": leading(self.L, self.n_chips)}
+
+    def restore(self, state: dict) -> None:
+        self.n_chips = len(state["tet"])
+        for name in ("tet", "v", "L"):
+            fill_leading(getattr(self, name), state[name], state[name].dtype)
 
     # -- motion ---------------------------------------------------------------------------------
     @ti.func

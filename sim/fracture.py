@@ -35,7 +35,7 @@ import numpy as np
 import taichi as ti
 
 from sim import fem
-from sim.body import Body, fill_leading
+from sim.body import Body, fill_leading, leading
 from sim.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
@@ -208,6 +208,14 @@ class EdgeFracture:
                     self.body.degradation[t] = 0.0
                     self.body.fibre_degradation[t] = 0.0
                 self.tet_failed[t] = 2
+
+    def snapshot(self) -> dict:
+        """Edge states and failed tets (sim.checkpoint); strengths are the scene's, drawn again."""
+        return {"state": leading(self.state, self.n_edges), "tet_failed": leading(self.tet_failed, self.body.n_tets)}
+
+    def restore(self, state: dict) -> None:
+        fill_leading(self.state, state["state"], np.int32)
+        fill_leading(self.tet_failed, state["tet_failed"], np.int32)
 
     def failed_mask(self) -> np.ndarray:
         return self.tet_failed.to_numpy()[: self.body.n_tets] != 0

@@ -27,7 +27,7 @@ import numpy as np
 import taichi as ti
 
 from sim import fem
-from sim.body import fill_leading
+from sim.body import fill_leading, leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -64,6 +64,13 @@ class PlasticFlow:
         self.active = bool(np.isfinite(per_tet["yield_stress"]).any())
         if self.active:
             self._remember_rest(len(per_tet["yield_stress"]))
+
+    def snapshot(self) -> dict:
+        """The accumulated flow (sim.checkpoint); the flowed rest shape is the body's Binv."""
+        return {"alpha": leading(self.alpha, self.body.n_tets)}
+
+    def restore(self, state: dict) -> None:
+        fill_leading(self.alpha, state["alpha"], state["alpha"].dtype)
 
     @ti.kernel
     def _remember_rest(self, m: ti.i32):

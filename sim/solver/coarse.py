@@ -8,7 +8,10 @@ import numpy as np
 
 from sim.body import FREE, KINEMATIC
 from sim.reduce import BLOCK
-from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
+import dataclasses
+
+from sim.body import fill_leading, leading
+from sim.solver.aggregates import MODES, CoarseLayout, aggregate_grid, coarse_layout, node_aggregates
 from sim.solver.precond import TwoLevel
 
 
@@ -67,6 +70,40 @@ class CoarseSpace:
         self._layout_nodes = n
         self._steps_since_refresh = None
 
+    # -- checkpoints (sim.checkpoint) ------------------------------------------------------------
+    def snapshot(self) -> dict:
+        """The policy's counters and, once built, the layout with the coarse matrix of the last
+        refresh (A_c is refreshed only every few steps, from the positions of then)."""
+        since = -1 if self._steps_since_refresh is None else self._steps_since_refresh
+        out = {"refreshes": self.refreshes, "layout_nodes": self._layout_nodes, "steps_since_refresh": since}
+        if self._layout_nodes < 0:
+            return out  # rebuilt before the next solve
+        pre, lay = self.pre, self.pre.layout
+        out.update({"available": self._available, "next_release": self._next_release, "weak": self._weak,
+                    "active": pre.active[None], "node_s": leading(pre.node_s, self._layout_nodes),
+                    "node_r": leading(pre.node_r, self._layout_nodes), "agg_W": leading(pre.agg_W, lay.n_aggregates),
+                    "inverse": leading(pre.inverse, lay.inverse_size),
+                    "block_values": leading(pre.block_values, MODES * MODES * lay.n_blocks)})
+        out.update({f"layout.{f.name}": getattr(lay, f.name) for f in dataclasses.fields(CoarseLayout)})
+        return out
+
+    def restore(self, state: dict) -> None:
+        self.invalidate()
+        self.refreshes = int(state["refreshes"])
+        if int(state["layout_nodes"]) < 0:
+            return
+        pre = self.pre
+        pre.load(CoarseLayout(**{f.name: _stored(state[f"layout.{f.name}"]) for f in dataclasses.fields(CoarseLayout)}))
+        for name in ("node_s", "node_r", "agg_W", "inverse", "block_values"):
+            fill_leading(getattr(pre, name), state[name], state[name].dtype)
+        pre.active[None] = int(state["active"])
+        self._available = bool(state["available"])
+        self._next_release = float(state["next_release"])
+        self._weak = np.asarray(state["weak"])
+        self._layout_nodes = int(state["layout_nodes"])
+        since = int(state["steps_since_refresh"])
+        self._steps_since_refresh = None if since < 0 else since
+
     def refresh_due(self) -> bool:
         """Whether this step refreshes A_c (counts the step when it does not)."""
         due = self._steps_since_refresh is None or self._steps_since_refresh + 1 >= self.settings.coarse_refresh_steps
@@ -89,3 +126,8 @@ class CoarseSpace:
             ok = self.pre.invert()
         self.pre.active[None] = 1 if ok else 0
         self.refreshes += 1
+
+
+def _stored(value: np.ndarray):
+    """A layout field as stored (0-d arrays are its counts)."""
+    return int(value) if np.ndim(value) == 0 else np.asarray(value)

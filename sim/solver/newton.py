@@ -19,6 +19,7 @@ import numpy as np
 import taichi as ti
 
 from sim.body import Body, fill_leading
+from sim.checkpoint import nested, subset
 from sim.colliders import Colliders
 from sim.contact import Ground
 from sim.energies.inertia import Inertia
@@ -79,6 +80,25 @@ class ImplicitEuler:
         boundary conditions behind the solver's back; node splitting (a new node count), released
         kinematic nodes and newly weakened tets are noticed at the start of every step."""
         self.coarse.invalidate()
+
+    COUNTERS = ("total_cg_iters", "total_newton_iters", "unconverged_steps", "substepped_steps")
+
+    def snapshot(self) -> dict:
+        """Counters, the coarse space's policy and the node terms' lagged data (sim.checkpoint)."""
+        out = {name: getattr(self, name) for name in self.COUNTERS}
+        for prefix, part in self._stateful_parts():
+            out.update(nested(prefix, part.snapshot()))
+        return out
+
+    def restore(self, state: dict) -> None:
+        for name in self.COUNTERS:
+            setattr(self, name, int(state[name]))
+        for prefix, part in self._stateful_parts():
+            part.restore(subset(state, prefix))
+
+    def _stateful_parts(self):
+        parts = (("coarse", self.coarse), ("ground", self.ground), ("colliders", self.colliders))
+        return [(prefix, part) for prefix, part in parts if part is not None]
 
     @property
     def coarse_refreshes(self) -> int:
