@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/fissure run slab --preset quick
+	$(BIN)/fissure run slab --preset quick --force
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-from app.errors import RunFailed, Terminated, UserError
+from app.errors import NothingToDo, RunFailed, Terminated, UserError
 
 COMMAND_MODULES = (
     "app.cmd_run",  # run, render
@@ -57,6 +57,9 @@ def main(argv=None) -> int:
         return int(args.handler(args) or 0)
     except UserError as err:
         print(f"fissure: error: {err}", file=sys.stderr)
+        return err.exit_status
+    except NothingToDo as err:
+        print(f"fissure: {err}", file=sys.stderr)
         return err.exit_status
     except RunFailed as err:
         print(f"fissure: run failed: {err}", file=sys.stderr)

@@ -21,6 +21,12 @@ def register(subparsers) -> None:
     run.add_argument("--seed", type=int, default=None, help="random seed (overrides the scene)")
     run.add_argument("--preset", default=None, help="quick or full (default: the scene's default_preset)")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    run.add_argument("--force", action="store_true",
+                     help="replace the run already in the output folder (it stays until this one is complete)")
+    run.add_argument("--resume", action="store_true",
+                     help="continue the interrupted run in the output folder from its checkpoint")
+    run.add_argument("--checkpoint-every", type=int, default=None, metavar="K",
+                     help="write checkpoint.npz every K frames, 0 for never (default: each frame while cheap)")
     run.add_argument("--max-memory", default=None,
                      help="refuse a run that would need more memory than this, e.g. 8G (default: what is free)")
     _runtime_flags(run)
@@ -42,7 +48,8 @@ def run_command(args) -> int:
 
     spec = load_scene(args.scene)
     res = parse_res(args.res) if args.res is not None else None
-    spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed)
+    spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed,
+                               checkpoint_every=args.checkpoint_every)
     check_settings(args.arch, args.threads, args.precision)
     from app.guards import check_resources, parse_memory
 
@@ -51,7 +58,7 @@ def run_command(args) -> int:
     runtime = init_taichi(args.arch, args.threads, args.precision)
     from app.pipeline import run_scene
 
-    summary = run_scene(spec, out, runtime, quiet=args.quiet)
+    summary = run_scene(spec, out, runtime, quiet=args.quiet, force=args.force, resume=args.resume)
     if not args.quiet:
         import sys
 
@@ -76,7 +83,7 @@ def render_command(args) -> int:
     from app.guards import check_render_memory
 
     check_render_memory(res, style.supersample)
-    from app.pipeline import numbered
+    from app.outputs import numbered
 
     plys = numbered(run_dir / "fragments", ".ply")
     if not plys:

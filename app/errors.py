@@ -20,3 +20,9 @@ class Terminated(KeyboardInterrupt):
     between writes, records itself as terminated and exits with 143."""
 
     exit_status = 143
+
+
+class NothingToDo(Exception):
+    """A request already met (--resume of a complete run): said in one line, exit status 0."""
+
+    exit_status = 0

@@ -289,6 +289,7 @@ class SceneSpec:
     seed: int = key(0, SEED, ("random_seed", "rng_seed"))
     fps: float = key(25.0, _POSITIVE, ("frame_rate", "framerate"))
     frames: int = key(24, FRAMES, ("n_frames", "num_frames", "frame_count"))
+    checkpoint_every: int | None = key(None, Integer(ge=0), ("checkpoint_interval", "checkpoint"))
     dt: float = key(5e-3, _POSITIVE, ("timestep", "time_step"))
     gravity: Vec3 = key((0.0, -9.81, 0.0), _VEC3, ("g",))
     default_preset: str = key("", Text(), ("preset",))
@@ -310,7 +311,8 @@ class SceneSpec:
         """Whole number of dt per frame; the loader has checked 1/(fps*dt) is an integer."""
         return round(1.0 / (self.fps * self.dt))
 
-    def with_overrides(self, preset: str | None = None, frames=None, res=None, seed=None) -> "SceneSpec":
+    def with_overrides(self, preset: str | None = None, frames=None, res=None, seed=None,
+                       checkpoint_every=None) -> "SceneSpec":
         """File < preset < CLI. `preset` None -> default_preset ("" = none). `res` may be a
         (W, H) pair or a "WxH" string. Meant for a spec fresh from load_scene."""
         name = self.default_preset if preset is None else preset
@@ -322,6 +324,8 @@ class SceneSpec:
             spec,
             frames=spec.frames if frames is None else _cli_value("--frames", frames, FRAMES),
             seed=spec.seed if seed is None else _cli_value("--seed", seed, SEED),
+            checkpoint_every=(spec.checkpoint_every if checkpoint_every is None
+                              else _cli_value("--checkpoint-every", checkpoint_every, Integer(ge=0))),
             render=render,
         )
 
@@ -342,10 +346,10 @@ class SceneSpec:
         frames = self.frames if p.frames is None else p.frames
         return dataclasses.replace(self, frames=frames, objects=objects, render=render, preset=name)
 
-    def to_dict(self) -> dict:
-        """Plain JSON data (summary.json): vectors as lists, paths as strings, an infinite
-        `until` as null; adds `substeps_per_frame`."""
-        out = _plain(self)
+    def to_dict(self, path=str) -> dict:
+        """Plain JSON data (summary.json): vectors as lists, paths as `path(p)` (their text), an
+        infinite `until` as null; adds `substeps_per_frame`."""
+        out = _plain(self, path)
         out["substeps_per_frame"] = self.substeps_per_frame
         return out
 
@@ -371,15 +375,15 @@ def _cli_value(flag: str, value, rule):
         raise UserError(f"{flag} {format_value(value)}: expected {rule.describe()}") from None
 
 
-def _plain(value):
+def _plain(value, path=str):
     if dataclasses.is_dataclass(value):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: _plain(getattr(value, f.name), path) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
+        return {k: _plain(v, path) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [_plain(v, path) for v in value]
     if isinstance(value, Path):
-        return str(value)
+        return path(value)
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value

@@ -121,6 +121,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, make, expect)
     (["--frames", "0"], "frames"),
     (["--arch", "tpu"], "--arch tpu"),
     (["--bogus"], "unrecognized arguments"),
+    (["--checkpoint-every", "-1"], "--checkpoint-every -1: expected an integer >= 0"),
 ])
 def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
     done = run_fissure("run", TINY, "--out", tmp_path / "out", *args)
@@ -224,15 +225,19 @@ def test_version_threads_and_a_users_kernel_cache(tmp_path):
     assert any((tmp_path / "cache").iterdir())  # the user's cache folder is used, without a warning
 
 
-def test_frame_files_past_9999_are_found_and_cleaned(tmp_path):
-    from app.pipeline import clear_outputs, numbered
+def test_frame_files_past_9999_are_found_and_replaced(tmp_path):
+    from app.outputs import Target, numbered, replace_earlier_run
 
     (tmp_path / "frames").mkdir()
     for name in ("0007.png", "9999.png", "10000.png", "notes.png", "123.png"):
         (tmp_path / "frames" / name).write_bytes(b"")
     assert [p.name for p in numbered(tmp_path / "frames", ".png")] == ["0007.png", "9999.png", "10000.png"]
-    clear_outputs(tmp_path)
-    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["123.png", "notes.png"]
+    new = tmp_path / ".fissure-next"
+    (new / "frames").mkdir(parents=True)
+    (new / "frames" / "0000.png").write_bytes(b"new")
+    replace_earlier_run(Target(tmp_path, new))
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["0000.png", "123.png", "notes.png"]
+    assert not new.exists()
 
 
 def test_output_folder_problems_are_one_line_and_leftover_temporaries_are_cleaned(tmp_path):
@@ -297,3 +302,91 @@ def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
     assert long_run_warning([50.0, 5.0], 700) is None  # 58 min
     assert long_run_warning([50.0, 5.0], 800) == ("fissure: warning: at 5 s a frame the 800 frames left take about "
                                                   "1.1 h (Ctrl-C stops it and keeps what is written)")
+
+
+def _same_files(a, b, folders=(("frames", ".png"), ("fragments", ".ply"))):
+    """Names of the frame files that differ between two run folders (or exist in one only)."""
+    from app.outputs import numbered
+
+    names = {(f, p.name) for d in (a, b) for f, suffix in folders for p in numbered(d / f, suffix)}
+    assert names, "no frame files to compare"
+    return sorted(f"{f}/{n}" for f, n in names
+                  if not ((a / f / n).is_file() and (b / f / n).is_file()
+                          and (a / f / n).read_bytes() == (b / f / n).read_bytes()))
+
+
+def test_a_killed_run_resumed_gives_the_same_bytes_and_a_changed_scene_is_refused(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    straight, killed = tmp_path / "straight", tmp_path / "killed"
+    done = run_fissure("run", TINY, "--out", straight, "--quiet", "--frames", "8")
+    assert done.returncode == 0, done.stderr
+    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(killed), "--frames", "8",
+                             "--quiet", "--checkpoint-every", "1"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 240
+    while not (killed / "frames" / "0004.png").exists():
+        assert proc.poll() is None and time.time() < deadline, "the run did not get going"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)  # no handler, no summary: only the files written so far
+    proc.communicate(timeout=60)
+    assert (killed / "checkpoint.npz").is_file() and not (killed / "summary.json").exists()
+
+    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--resume", "--seed", "4")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "checkpoint.npz was written for another scene" in done.stderr
+    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--quiet")
+    assert done.returncode == 2 and "--force replaces it" in done.stderr and "--resume continues it" in done.stderr
+    broken = tmp_path / "broken"
+    (broken / "frames").mkdir(parents=True)
+    (broken / "checkpoint.npz").write_bytes(b"not a zip file")
+    done = run_fissure("run", TINY, "--out", broken, "--resume")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "not a readable checkpoint" in done.stderr
+
+    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--resume")
+    assert done.returncode == 0, done.stderr
+    assert "tiny: resuming at frame" in done.stderr
+    assert _same_files(straight, killed) == []
+    summary = json.loads((killed / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["frames_written"] == 8 and summary["resumed_at_frames"][0] >= 4
+    assert summary["steps"] == json.loads((straight / "summary.json").read_text())["steps"]
+    assert not (killed / "checkpoint.npz").exists()  # a complete run needs none
+    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--resume")
+    assert done.returncode == 0 and done.stderr == f"fissure: {killed}: a complete run of tiny (8 frames); nothing to resume\n"
+
+
+def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_complete(tmp_path, monkeypatch, capsys):
+    from app.cli import main
+    from sim.world import World
+
+    out, other = tmp_path / "out", tmp_path / "other"
+    tiny = ["run", str(TINY), "--precision", "f64", "--quiet"]
+    assert main(tiny + ["--out", str(out)]) == 0
+    (out / "frames" / "notes.txt").write_text("mine")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert main(tiny + ["--out", str(out), "--seed", "11"]) == 2
+    assert capsys.readouterr().err == (f"fissure: error: --out {out} holds a complete run of tiny (3 frames); --force "
+                                       f"replaces it once the new run is complete, --resume continues it, or choose "
+                                       f"another --out\n")
+    real_step = World.step
+
+    def stopping_step(self):
+        if self.step_index >= 12:
+            raise KeyboardInterrupt
+        return real_step(self)
+
+    monkeypatch.setattr(World, "step", stopping_step)
+    assert main(tiny[:-1] + ["--out", str(out), "--seed", "11", "--force"]) == 130
+    err = capsys.readouterr().err
+    assert f"are in {out / '.fissure-next'} (the earlier run in {out} is as it was" in err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and ".fissure-next" not in p.parts} == before
+    assert (out / ".fissure-next" / "checkpoint.npz").is_file()
+
+    monkeypatch.setattr(World, "step", real_step)
+    assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
+    assert main(tiny + ["--out", str(other), "--seed", "11"]) == 0
+    assert _same_files(out, other) == [] and not (out / ".fissure-next").exists()
+    assert (out / "frames" / "notes.txt").read_text() == "mine"  # not the run's: never touched
+    assert json.loads((out / "summary.json").read_text())["seed"] == 11
