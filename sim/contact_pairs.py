@@ -1,0 +1,131 @@
+"""Which surface node touches which surface triangle of another piece (host, numpy): the pairs of
+the piece-contact term (sim.pieces), found once per step.
+
+Every surface node of a piece gets at most one pair: the closest triangle of another piece within
+`radius` (exact point-triangle distance; ties go to the lower triangle id), with the barycentric
+coordinates of the closest point. Candidates come from a uniform grid: each triangle is listed in
+every cell its bounding box, grown by `radius`, overlaps; a node looks in its own cell. Sorted
+keys and stable sorts throughout: the same input gives the same pairs in the same order."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class PieceSurface:
+    """The surface the pairs are looked for on: triangles (node ids, outward), each one's piece,
+    and each node's piece."""
+
+    triangles: np.ndarray  # int [K, 3]
+    triangle_piece: np.ndarray  # int [K]
+    node_piece: np.ndarray  # int [n]
+
+
+@dataclass
+class Pairs:
+    node: np.ndarray  # int64 [P] the touching node
+    triangle: np.ndarray  # int64 [P] the triangle it touches (index into the surface)
+    bary: np.ndarray  # [P, 3] barycentric coordinates of the closest point
+    distance: np.ndarray  # [P]
+
+
+def closest_points(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates [K, 3] of the point of each triangle (a, b, c) closest to p
+    (Ericson, Real-Time Collision Detection, 5.1.5: by the Voronoi region of the point)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = _dot(ab, ap), _dot(ac, ap)
+    bp = p - b
+    d3, d4 = _dot(ab, bp), _dot(ac, bp)
+    cp = p - c
+    d5, d6 = _dot(ab, cp), _dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v, w = vb / denom, vc / denom  # inside the face
+        out = np.stack([1.0 - v - w, v, w], axis=1)
+        regions = [  # (where, barycentrics), the later ones win: vertex, then edge regions
+            ((d4 - d3 >= 0) & (d5 - d6 >= 0) & (va <= 0), _bary_edge(1, 2, (d4 - d3) / ((d4 - d3) + (d5 - d6)))),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), _bary_edge(0, 2, d2 / (d2 - d6))),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), _bary_edge(0, 1, d1 / (d1 - d3))),
+            ((d6 >= 0) & (d5 <= d6), _bary_vertex(2, len(p))),
+            ((d3 >= 0) & (d4 <= d3), _bary_vertex(1, len(p))),
+            ((d1 <= 0) & (d2 <= 0), _bary_vertex(0, len(p))),
+        ]
+    for where, bary in regions:
+        out[where] = bary[where]
+    return out
+
+
+def _dot(u, v):
+    return np.einsum("ij,ij->i", u, v)
+
+
+def _bary_edge(i: int, j: int, t: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(t), 3))
+    out[:, i] = 1.0 - t
+    out[:, j] = t
+    return out
+
+
+def _bary_vertex(i: int, k: int) -> np.ndarray:
+    out = np.zeros((k, 3))
+    out[:, i] = 1.0
+    return out
+
+
+def find_pairs(x: np.ndarray, triangles: np.ndarray, triangle_piece: np.ndarray, node_piece: np.ndarray,
+               radius: float, cell: float) -> Pairs:
+    """The closest triangle of another piece within `radius` of every surface node (module
+    docstring); `cell` is the grid's cell size (about an element)."""
+    empty = Pairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
+    if len(triangles) == 0 or len(np.unique(triangle_piece)) < 2:
+        return empty
+    nodes = np.unique(triangles)
+    corners = x[triangles]
+    lo = np.floor((corners.min(axis=1) - radius) / cell).astype(np.int64)
+    hi = np.floor((corners.max(axis=1) + radius) / cell).astype(np.int64)
+    origin = lo.min(axis=0)
+    dims = np.maximum(hi.max(axis=0), np.floor(x[nodes] / cell).astype(np.int64).max(axis=0)) - origin + 1
+
+    def key(ijk):
+        q = ijk - origin
+        return (q[:, 0] * dims[1] + q[:, 1]) * dims[2] + q[:, 2]
+
+    span = hi - lo + 1
+    listed_tri, listed_key = [], []
+    for dx in range(int(span[:, 0].max())):
+        for dy in range(int(span[:, 1].max())):
+            for dz in range(int(span[:, 2].max())):
+                off = np.array([dx, dy, dz])
+                inside = np.all(off < span, axis=1)
+                listed_tri.append(np.flatnonzero(inside))
+                listed_key.append(key(lo[inside] + off))
+    tri_ids = np.concatenate(listed_tri)
+    keys = np.concatenate(listed_key)
+    order = np.lexsort((tri_ids, keys))
+    tri_ids, keys = tri_ids[order], keys[order]
+
+    own = key(np.floor(x[nodes] / cell).astype(np.int64))
+    start, stop = np.searchsorted(keys, own, "left"), np.searchsorted(keys, own, "right")
+    count = stop - start
+    cand_node = np.repeat(nodes, count)
+    first = np.repeat(start - np.concatenate([[0], np.cumsum(count)[:-1]]), count)
+    cand_tri = tri_ids[first + np.arange(count.sum())]
+    other = (triangle_piece[cand_tri] != node_piece[cand_node]) & np.all(triangles[cand_tri] != cand_node[:, None], axis=1)
+    cand_node, cand_tri = cand_node[other], cand_tri[other]
+    if cand_node.size == 0:
+        return empty
+    a, b, c = (x[triangles[cand_tri, k]] for k in range(3))
+    bary = closest_points(x[cand_node], a, b, c)
+    closest = bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:] * c
+    dist = np.linalg.norm(x[cand_node] - closest, axis=1)
+    near = dist <= radius
+    cand_node, cand_tri, bary, dist = cand_node[near], cand_tri[near], bary[near], dist[near]
+    if cand_node.size == 0:
+        return empty
+    best = np.lexsort((cand_tri, dist, cand_node))
+    first_of_node = np.r_[True, cand_node[best][1:] != cand_node[best][:-1]]
+    pick = best[first_of_node]
+    return Pairs(cand_node[pick], cand_tri[pick], bary[pick], dist[pick])
