@@ -27,6 +27,8 @@ class SimInputs:
     fracture: FractureSettings
     initial_velocity: np.ndarray
     colliders: list[Collider]
+    piece_contact: bool = False
+    piece_friction: float = 0.0
 
 
 def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
@@ -139,4 +141,5 @@ def build_inputs(spec) -> SimInputs:
                           rotation=tuple(c.rotation), velocity=tuple(c.velocity), keyframes=c.keyframes,
                           friction=c.friction, stiffness=c.stiffness, edge_radius=c.edge_radius)
                  for c in spec.colliders]
-    return SimInputs(mesh, materials, constraints, solver, fracture, v0, colliders)
+    return SimInputs(mesh, materials, constraints, solver, fracture, v0, colliders, spec.contact.pieces,
+                     spec.contact.friction)

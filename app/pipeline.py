@@ -36,7 +36,8 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False
     for warning in inputs.mesh.warnings:
         print(f"fissure: warning: {warning}", file=sys.stderr)
     world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
-                  seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
+                  seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders,
+                  piece_contact=inputs.piece_contact, piece_friction=inputs.piece_friction)
     key = checkpoint.fingerprint(spec, runtime)
     first, summary, timings = 0, None, {"sim_s": 0.0, "render_s": 0.0, "wall_s": 0.0}
     if target.resume_from is not None:

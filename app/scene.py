@@ -19,7 +19,7 @@ from app.errors import UserError
 from app.paths import scenes_dir
 from app.scene_rules import Invalid, format_value, suggest
 from app.scene_specs import (
-    MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ColliderSpec, ConstraintSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
+    MESH_SUFFIXES, OBJECT_TABLES, CameraSpec, ColliderSpec, ConstraintSpec, ContactSpec, FibreSpec, FractureSpec, GroundSpec, LightSpec,
     ImpuritySpec, MaterialSpec, ObjectSpec, PresetSpec, RegionSpec, RenderSpec, SceneSpec, SolverSpec, file_keys,
     parse_res,
 )
@@ -32,7 +32,7 @@ __all__ = [
 
 # Optional tables read field by field; their dataclasses need nothing but their own keys.
 PLAIN_TABLES = {
-    "ground": GroundSpec, "solver": SolverSpec, "fracture": FractureSpec,
+    "ground": GroundSpec, "contact": ContactSpec, "solver": SolverSpec, "fracture": FractureSpec,
     "camera": CameraSpec, "light": LightSpec, "render": RenderSpec,
 }
 # Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.

@@ -223,6 +223,14 @@ class GroundSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ContactSpec:
+    """[contact]: contact between the pieces a solid breaks into (and separate objects)."""
+
+    pieces: bool = key(False, Boolean(), ("fragments", "self_contact"))
+    friction: float = key(0.0, Real(ge=0), ("mu",))
+
+
+@dataclass(frozen=True, kw_only=True)
 class SolverSpec:
     newton_max_iters: int = key(8, Integer(ge=1), ("newton_iters", "max_newton_iters"))
     newton_tol: float = key(1e-3, _POSITIVE, ("newton_tolerance",))
@@ -298,6 +306,7 @@ class SceneSpec:
     constraints: tuple[ConstraintSpec, ...]
     colliders: tuple[ColliderSpec, ...]
     ground: GroundSpec
+    contact: ContactSpec
     solver: SolverSpec
     fracture: FractureSpec
     camera: CameraSpec

@@ -49,6 +49,7 @@ def restore_world(world, state: dict) -> None:
     world.is_chip = np.array(state["is_chip"], dtype=bool)
     world.face_separated = np.array(state["face_separated"], dtype=bool)
     world.face_kept = np.array(state["face_kept"], dtype=bool)
+    world._update_piece_surface()
 
 
 def _parts(world):

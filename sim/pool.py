@@ -29,9 +29,9 @@ class DeviceBundle:
     edge_capacity: int
     owner: weakref.ref | None = None
 
-    def fits(self, n_tets: int, n_edges: int, law: tuple[str, ...], colliders: bool) -> bool:
+    def fits(self, n_tets: int, n_edges: int, law: tuple[str, ...], colliders: bool, pieces: bool) -> bool:
         return (n_tets <= self.body.tet_capacity and n_edges <= self.edge_capacity and self.law.names == law
-                and (self.solver.colliders is not None) == colliders)
+                and (self.solver.colliders is not None) == colliders and (self.solver.pieces is not None) == pieces)
 
     def free(self) -> bool:
         return self.owner is None or self.owner() is None
@@ -44,14 +44,14 @@ def _round_up(n: int, floor: int = 8192) -> int:
     return max(floor, 1 << (max(int(n), 1) - 1).bit_length())
 
 
-def lease(owner, n_tets: int, n_edges: int, law_terms, colliders: bool = False) -> DeviceBundle:
+def lease(owner, n_tets: int, n_edges: int, law_terms, colliders: bool = False, pieces: bool = False) -> DeviceBundle:
     """A free bundle that holds n_tets tets (and their up-to-4 n_tets split nodes) and n_edges
-    edges with the tet law of `law_terms` (and the collider term when `colliders`: compiled only
-    where a scene has colliders), allocating one if none fits. It stays leased while `owner` is
-    alive."""
+    edges with the tet law of `law_terms` (and the collider term when `colliders`, contact
+    between pieces when `pieces`: compiled only where a scene has them), allocating one if none
+    fits. It stays leased while `owner` is alive."""
     law_terms = canonical(law_terms)
     for bundle in _bundles:
-        if bundle.free() and bundle.fits(n_tets, n_edges, law_terms, colliders):
+        if bundle.free() and bundle.fits(n_tets, n_edges, law_terms, colliders, pieces):
             bundle.owner = weakref.ref(owner)
             return bundle
     m = _round_up(n_tets)
@@ -59,7 +59,7 @@ def lease(owner, n_tets: int, n_edges: int, law_terms, colliders: bool = False) 
     body = Body(m, 4 * m)
     law = TetLaw(body, law_terms)
     fracture = EdgeFracture(body, law, k)
-    bundle = DeviceBundle(body, law, ImplicitEuler(body, law, colliders=colliders), fracture, RigidChips(body),
+    bundle = DeviceBundle(body, law, ImplicitEuler(body, law, colliders=colliders, pieces=pieces), fracture, RigidChips(body),
                           PlasticFlow(body, law, fracture.tet_failed), k, weakref.ref(owner))
     _bundles.append(bundle)
     return bundle

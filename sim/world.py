@@ -11,6 +11,7 @@ import numpy as np
 
 from sim import pool, topology
 from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
+from sim.contact_pairs import PieceSurface
 from sim.debris import loose_chips
 from sim.errors import SimInputError
 from sim.graph import EdgeGraph
@@ -81,7 +82,8 @@ def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
 class World:
     def __init__(self, mesh: TetMesh, materials: list[Material], constraints: list[Constraint],
                  settings: SolverSettings, fracture: FractureSettings = FractureSettings(), seed: int = 0,
-                 initial_velocity: np.ndarray | None = None, colliders=()):
+                 initial_velocity: np.ndarray | None = None, colliders=(), piece_contact: bool = False,
+                 piece_friction: float = 0.0):
         self.mesh = mesh
         self.settings = settings
         self.fracture_settings = fracture
@@ -98,7 +100,8 @@ class World:
             raise SimInputError(f"material {mid} has fibres (fibre_stiffness > 0 or strength_across) but "
                                 f"{int(unset.sum())} of its tets have no fibre direction")
         colliders = list(colliders)
-        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials), colliders=bool(colliders))
+        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials), colliders=bool(colliders),
+                                 pieces=piece_contact)
         self.body = self.device.body
         self.body.upload_mesh(mesh.X, mesh.T, arrays["density"])
         self.device.law.load(arrays)
@@ -116,6 +119,8 @@ class World:
         self.solver.configure(settings, self.mean_edge_length)
         if colliders:
             self.solver.colliders.load(colliders, self.mean_edge_length, max(m.E for m in materials))
+        if piece_contact:
+            self.solver.pieces.configure(self.mean_edge_length, max(m.E for m in materials), piece_friction)
         self.fracture = self.device.fracture
         strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
         self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))
@@ -132,6 +137,7 @@ class World:
         self.broken_edges = 0
         self.splits = 0
         self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
+        self._update_piece_surface()
 
     def close(self) -> None:
         """Give the device buffers back to the pool (also happens when the World is collected)."""
@@ -209,6 +215,18 @@ class World:
         nodes["mass"] = lumped_masses(T_new, self.tet_mass, n_new)
         self.body.set_nodes_numpy(nodes)
         self.splits += 1
+        self._update_piece_surface()
+
+    def _update_piece_surface(self) -> None:
+        """The surface that contact between pieces looks for pairs on (after every split)."""
+        if self.solver.pieces is None:
+            return
+        T_cur = self.body.tets_numpy()
+        tet_piece = topology.fragments(self.graph, self.face_separated)
+        surf = topology.surface(self.graph, T_cur, self.face_separated)
+        node_piece = np.zeros(self.body.n_nodes, dtype=np.int64)
+        node_piece[T_cur.reshape(-1)] = np.repeat(tet_piece, 4)
+        self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece)
 
     def _tet_anchor(self, T_cur: np.ndarray) -> np.ndarray:
         """Per tet, which motion holds one of its nodes now (-1: none): fixed nodes share one,

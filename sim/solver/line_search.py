@@ -54,7 +54,7 @@ class LineSearch:
         return serial_max(self.partial, nb)
 
     def first_step(self, n: int) -> float:
-        if not self.system.step_capped_terms:
+        if not (self.system.step_capped_terms or self.system.stencil_terms):
             return 1.0
         return float(self.system.max_step(n, self.dx))
 

@@ -24,6 +24,7 @@ from sim.colliders import Colliders
 from sim.contact import Ground
 from sim.energies.inertia import Inertia
 from sim.errors import BlowUp
+from sim.pieces import PieceContact
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
 from sim.solver import line_search
 from sim.solver.coarse import CoarseSpace
@@ -43,16 +44,19 @@ MAX_STEP_SPLITS = 2  # a stuck step is retried as 2, then 4 sub-steps
 @ti.data_oriented
 class ImplicitEuler:
     def __init__(self, body: Body, law, extra_node_terms=(), settings: SolverSettings = SolverSettings(),
-                 length_scale: float = 1.0, colliders: bool = False):
+                 length_scale: float = 1.0, colliders: bool = False, pieces: bool = False):
         """`law` is the body's tet law (sim.energies.law); `extra_node_terms` are classes built
         as cls(body, inertia) and added after the ground and, with `colliders`, the kinematic
-        colliders (sim.colliders; without them their kernels are not compiled)."""
+        colliders (sim.colliders); with `pieces`, contact between pieces (sim.pieces). Without
+        them their kernels are not compiled."""
         self.body = body
         self.inertia = Inertia(body)
         self.ground = Ground(body, self.inertia)
         self.colliders = Colliders(body, self.inertia) if colliders else None
         terms = [self.ground] + ([self.colliders] if colliders else []) + [cls(body, self.inertia) for cls in extra_node_terms]
-        self.system = IncrementalPotential(body, law, self.inertia, terms)
+        self.pieces = PieceContact(body, self.inertia) if pieces else None
+        self.piece_surface = None  # sim.contact_pairs.PieceSurface, set by the World
+        self.system = IncrementalPotential(body, law, self.inertia, terms, [self.pieces] if pieces else [])
         self.pre = TwoLevel(self.system)
         self.pcg = PCG(self.system, self.pre)
         self.search = LineSearch(self.system, self.pcg)
@@ -68,6 +72,9 @@ class ImplicitEuler:
         self.ground.configure(settings.ground, settings.ground_height, settings.ground_stiffness, settings.friction)
         if self.colliders is not None:
             self.colliders.load((), length_scale)
+        if self.pieces is not None:
+            self.pieces.configure(length_scale, 0.0)
+            self.piece_surface = None
         self.system.project[None] = 1
         self.total_cg_iters = 0
         self.total_newton_iters = 0
@@ -140,6 +147,11 @@ class ImplicitEuler:
         if self.colliders is not None:
             self.colliders.pose(time, self.inertia.dt[None])
             self.colliders.clamp_prediction(self.body.n_nodes)
+        if self.pieces is not None and self.piece_surface is not None:
+            n = self.body.n_nodes
+            nodes = self.body.nodes_numpy()
+            start = self.body.x_prev.to_numpy()[:n].astype(np.float64)
+            self.pieces.find(start, nodes["x"], nodes["rest"], self.piece_surface, nodes["mass"], nodes["bc"])
         if self.coarse.stale(time):
             self.coarse.rebuild()
 

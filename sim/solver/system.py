@@ -1,12 +1,14 @@
 """Assembly of the incremental potential from its energy terms (sim.energies):
 
     E(x) = E_inertia(x) + sum_t f_t V_t Psi_t(F_t) + sum of the other node terms (ground, ...)
+           + sum of the stencil terms (contact between pieces: sim.pieces)
 
 with Psi_t the body's tet law (the sum of its tet terms) at the elastic deformation gradient F_t
 and f_t the tet's degradation (Mandal et al. 2022 suppl. eq. 18; each term weights itself). The Hessian is never
 assembled: products compute each tet's contribution into its four node slots, then every node
 gathers its slots over the node->slot CSR in a fixed order (no float atomics), before and after
-the node terms. Only free nodes are degrees of freedom (Dirichlet, kinematic and rigid-chip
+the node terms; a stencil term (one that couples a few nodes, like a contact pair) has its own
+slots and node->slot list, gathered the same way. Only free nodes are degrees of freedom (Dirichlet, kinematic and rigid-chip
 nodes are projected out). This is the only place that combines terms; the solver's kernels call
 the ti.funcs here and never name a term."""
 import taichi as ti
@@ -21,18 +23,20 @@ mat3 = ti.math.mat3
 
 @ti.data_oriented
 class IncrementalPotential:
-    def __init__(self, body: Body, law, inertia, node_terms=()):
+    def __init__(self, body: Body, law, inertia, node_terms=(), stencil_terms=()):
         self.body = body
         self.law = law
         self.inertia = inertia
         self.node_terms = list(node_terms)
+        self.stencil_terms = list(stencil_terms)
         self.step_capped_terms = [t for t in self.node_terms if hasattr(t, "max_step")]
         nc, m = body.node_capacity, body.tet_capacity
+        self.stencil_blocks = sum(n_blocks(t.capacity) for t in self.stencil_terms)
         self.grad = ti.Vector.field(3, float, nc)
         self.block_inv = ti.Matrix.field(3, 3, float, nc)  # inverse diagonal blocks (block Jacobi)
         self.slot_vec = ti.Vector.field(3, float, 4 * m)
         self.slot_block = ti.Matrix.field(3, 3, float, 4 * m)
-        self.partial = ti.field(float, n_blocks(nc) + n_blocks(m))
+        self.partial = ti.field(float, n_blocks(nc) + n_blocks(m) + self.stencil_blocks)
         self.project = ti.field(ti.i32, ())  # 1: PSD-projected tet Hessians (projected Newton)
         self.project[None] = 1
 
@@ -60,6 +64,8 @@ class IncrementalPotential:
         K = self.inertia.block(i)
         for k in ti.static(range(len(self.node_terms))):
             K += self.node_terms[k].block(i)
+        for k in ti.static(range(len(self.stencil_terms))):
+            K += self.stencil_terms[k].block(i)
         return K
 
     @ti.func
@@ -82,6 +88,8 @@ class IncrementalPotential:
             self.slot_block[4 * t + 1] = K1
             self.slot_block[4 * t + 2] = K2
             self.slot_block[4 * t + 3] = K3
+        for k in ti.static(range(len(self.stencil_terms))):
+            self.stencil_terms[k].assemble_slots()
         for i in range(n):
             g = vec3(0.0)
             Kinv = mat3(0.0)
@@ -95,6 +103,9 @@ class IncrementalPotential:
                 for k in ti.static(range(len(self.node_terms))):
                     g += self.node_terms[k].gradient(i)
                     K += self.node_terms[k].block(i)
+                for k in ti.static(range(len(self.stencil_terms))):
+                    g += self.stencil_terms[k].gather(i)
+                    K += self.stencil_terms[k].block(i)
                 Kinv = K.inverse()
             self.grad[i] = g
             self.block_inv[i] = Kinv
@@ -109,6 +120,8 @@ class IncrementalPotential:
             self.slot_vec[4 * t + 1] = f1
             self.slot_vec[4 * t + 2] = f2
             self.slot_vec[4 * t + 3] = f3
+        for k in ti.static(range(len(self.stencil_terms))):
+            self.stencil_terms[k].product_slots(vecs)
 
     @ti.func
     def product_node(self, i, vecs: ti.template()):
@@ -118,6 +131,8 @@ class IncrementalPotential:
             out = self.inertia.product(i, vecs[i]) + self.gather(i, self.slot_vec)
             for k in ti.static(range(len(self.node_terms))):
                 out += self.node_terms[k].product(i, vecs[i])
+            for k in ti.static(range(len(self.stencil_terms))):
+                out += self.stencil_terms[k].gather(i)
         return out
 
     @ti.kernel
@@ -132,9 +147,12 @@ class IncrementalPotential:
         """E(x) at the current positions (deterministic block sums)."""
         nbt = (m + BLOCK - 1) // BLOCK
         nbn = (n + BLOCK - 1) // BLOCK
-        for blk in range(nbt + nbn):
+        nbs = self._stencil_block_count()
+        for blk in range(nbt + nbn + nbs):
             acc = 0.0
-            if blk < nbt:
+            if blk >= nbt + nbn:
+                acc = self._stencil_energy(blk - nbt - nbn)
+            elif blk < nbt:
                 lo, hi = block_bounds(blk, m)
                 for t in range(lo, hi):
                     acc += self.law.energy(t, self.tet_F(t))
@@ -146,7 +164,26 @@ class IncrementalPotential:
                         for k in ti.static(range(len(self.node_terms))):
                             acc += self.node_terms[k].energy(i)
             self.partial[blk] = acc
-        return serial_sum(self.partial, nbt + nbn)
+        return serial_sum(self.partial, nbt + nbn + nbs)
+
+    @ti.func
+    def _stencil_block_count(self):
+        count = 0
+        for k in ti.static(range(len(self.stencil_terms))):
+            count += self.stencil_terms[k].n_blocks()
+        return count
+
+    @ti.func
+    def _stencil_energy(self, blk):
+        """The energy of block blk of the stencil terms' pairs, numbered term after term."""
+        acc = 0.0
+        first = 0
+        for k in ti.static(range(len(self.stencil_terms))):
+            nb = self.stencil_terms[k].n_blocks()
+            if first <= blk < first + nb:
+                acc = self.stencil_terms[k].energy_block(blk - first)
+            first += nb
+        return acc
 
     @ti.kernel
     def elastic_energy(self, m: ti.i32) -> float:
@@ -165,15 +202,24 @@ class IncrementalPotential:
     def max_step(self, n: ti.i32, dx: ti.template()) -> float:
         """The largest fraction of the step dx (at most 1) that every capping term allows."""
         nb = (n + BLOCK - 1) // BLOCK
-        for blk in range(nb):
-            lo, hi = block_bounds(blk, n)
+        nbs = self._stencil_block_count()
+        for blk in range(nb + nbs):
             acc = 1.0
-            for i in range(lo, hi):
-                if self.is_dof(i):
-                    for k in ti.static(range(len(self.step_capped_terms))):
-                        acc = ti.min(acc, self.step_capped_terms[k].max_step(i, dx[i]))
+            if blk < nb:
+                lo, hi = block_bounds(blk, n)
+                for i in range(lo, hi):
+                    if self.is_dof(i):
+                        for k in ti.static(range(len(self.step_capped_terms))):
+                            acc = ti.min(acc, self.step_capped_terms[k].max_step(i, dx[i]))
+            else:
+                first = nb
+                for k in ti.static(range(len(self.stencil_terms))):
+                    nbk = self.stencil_terms[k].n_blocks()
+                    if first <= blk < first + nbk:
+                        acc = self.stencil_terms[k].max_step_block(blk - first, dx)
+                    first += nbk
             self.partial[blk] = acc
-        return serial_min(self.partial, nb, 1.0)
+        return serial_min(self.partial, nb + nbs, 1.0)
 
     @ti.func
     def finish_velocity(self, i, v):

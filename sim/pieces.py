@@ -1,0 +1,279 @@
+"""Contact between pieces: a stencil term of the implicit solve (each pair couples a surface node
+with the three nodes of a triangle of another piece; sim.solver.system gathers its slots over its
+own node->slot list, after the tets').
+
+For pair p = (node i, triangle abc) found at the start of the step (sim.contact_pairs), with the
+triangle's outward unit normal n_p and the barycentric coordinates beta of the closest point then
+(both held for the step), the gap is linear in x,
+
+    g_p(x) = n_p . (x_i - beta_a x_a - beta_b x_b - beta_c x_c),
+
+and the energy a penalty on a gap below the pair's contact thickness d_p:
+
+    E_p = k_p / 2 max(d_p - g_p, 0)^2,   k_p = max(GROUND_PENALTY m_i / dt^2, ELASTIC_PENALTY E h)
+
+(made C2 at the kink). d_p = THICKNESS h, so a node rests a tenth of an element off the other
+piece, except across a fresh crack: there the node and its closest point were one point of the
+rest mesh, and d_p = the node's distance to the triangle at rest (0), so the crack's faces only may
+not pass each other
+(a thickness would push them apart with energy the tear never had). A pair found overlapping (limp
+broken tets fold into the other side before the crack opens) keeps its overlap as its d_p: it may
+not get deeper, and is not thrown apart. Friction's normal force is the penalty's at the start of
+the step, its overlap capped at the C2 ramp.
+
+(the colliders' stiffness: sim.colliders). Its Hessian k_p w w^T (w = (n, -beta_a n, ...)) is
+PSD. The line search caps every step so that no pair's gap falls more than PASS_LIMIT h below
+min(its gap, 0) along its normal (exact for the linear gap): a node cannot be carried through a
+piece within a step, and the pairs are found again at the next one. Friction is the ground's lagged potential
+(sim.contact) on the pair's relative slip over the step, u_p = P_n sum_a w_a (x_a - x_a^n), with
+the normal force k_p max(d - g_p(x^n), 0) at the start of the step."""
+import numpy as np
+import taichi as ti
+
+from sim import contact
+from sim.body import FREE
+from sim.colliders import ELASTIC_PENALTY
+from sim.contact import GROUND_PENALTY
+from sim.graph import csr_from_pairs
+from sim.reduce import BLOCK, block_bounds, n_blocks
+
+vec3 = ti.math.vec3
+mat3 = ti.math.mat3
+THICKNESS = 0.1  # element sizes: the gap at which pieces start to push each other apart
+PASS_LIMIT = 0.25  # element sizes: no line-search step takes a pair's gap below minus this
+# m/s: below it friction between pieces is static (smoothed). Fifty times the ground's: a stiffer
+# static regime couples node and triangle more strongly than the preconditioner (its diagonal
+# blocks) can follow, and the linear solves multiply
+SLIP_VELOCITY = 5e-2
+SEARCH_RADIUS = 0.75  # element sizes: pairs are looked for this far beyond the motion of the step
+
+
+@ti.data_oriented
+class PieceContact:
+    name = "pieces"
+
+    def __init__(self, body, inertia):
+        self.body = body
+        self.dt = inertia.dt
+        cap = body.node_capacity  # at most one pair per node
+        self.capacity = cap
+        self.count = ti.field(ti.i32, ())
+        self.stencil = ti.Vector.field(4, ti.i32, cap)  # node, triangle's a, b, c
+        self.weight = ti.Vector.field(4, float, cap)  # 1, -beta_a, -beta_b, -beta_c
+        self.normal = ti.Vector.field(3, float, cap)
+        self.stiffness = ti.field(float, cap)
+        self.pair_thickness = ti.field(float, cap)  # d_p (module docstring)
+        self.friction_weight = ti.field(float, cap)  # friction * lambda_p
+        self.thickness = ti.field(float, ())
+        self.pass_limit = ti.field(float, ())
+        self.slot_vec = ti.Vector.field(3, float, 4 * cap)
+        self.node_offsets = ti.field(ti.i32, cap + 1)
+        self.node_slots = ti.field(ti.i32, 4 * cap)
+        self.partial = ti.field(float, n_blocks(cap))
+        self.elastic_penalty = 0.0
+        self.length_scale = 1.0
+        self.friction = 0.0
+        self.clear()
+
+    def configure(self, length_scale: float, youngs_modulus: float, friction: float = 0.0) -> None:
+        self.length_scale = float(length_scale)
+        self.friction = float(friction)
+        self.elastic_penalty = ELASTIC_PENALTY * youngs_modulus * length_scale
+        self.thickness[None] = THICKNESS * length_scale
+        self.pass_limit[None] = PASS_LIMIT * length_scale
+        self.clear()
+
+    def clear(self) -> None:
+        self.count[None] = 0
+        self.node_offsets.fill(0)
+
+    def load(self, stencil: np.ndarray, weight: np.ndarray, normal: np.ndarray, start_gap: np.ndarray,
+             thickness: np.ndarray, mass: np.ndarray, n_nodes: int) -> None:
+        """The step's pairs (stencil [P, 4] node ids, weight [P, 4], normal [P, 3], their gaps at
+        the start of the step and their thickness d_p)."""
+        p = len(stencil)
+        if p > self.capacity:
+            raise ValueError(f"{p} contact pairs: at most {self.capacity}")
+        self.count[None] = p
+        dt = float(self.dt[None])
+        stiffness = np.maximum(GROUND_PENALTY * mass[stencil[:, 0]] / dt**2, self.elastic_penalty)
+        ramp = 0.5 * THICKNESS * self.length_scale
+        lagged = self.friction * stiffness * np.clip(np.maximum(thickness, 0.0) - start_gap, 0.0, ramp)
+        csr = csr_from_pairs(stencil.reshape(-1), np.arange(4 * p, dtype=np.int32), n_nodes)
+        offsets = np.full(self.capacity + 1, csr.offsets[-1], dtype=np.int32)
+        offsets[: len(csr.offsets)] = csr.offsets
+        self._upload(_padded(stencil, self.capacity, np.int32), _padded(weight, self.capacity),
+                     _padded(normal, self.capacity), _padded(stiffness, self.capacity),
+                     _padded(lagged, self.capacity), _padded(thickness, self.capacity), offsets,
+                     _padded(csr.items, 4 * self.capacity, np.int32))
+
+    @ti.kernel
+    def _upload(self, stencil: ti.types.ndarray(dtype=ti.i32, ndim=2), weight: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                normal: ti.types.ndarray(dtype=ti.f64, ndim=2), stiffness: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                lagged: ti.types.ndarray(dtype=ti.f64, ndim=1), thickness: ti.types.ndarray(dtype=ti.f64, ndim=1), offsets: ti.types.ndarray(dtype=ti.i32, ndim=1), slots: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        for p in range(stencil.shape[0]):
+            for a in ti.static(range(4)):
+                self.stencil[p][a] = stencil[p, a]
+                self.weight[p][a] = weight[p, a]
+            self.normal[p] = vec3(normal[p, 0], normal[p, 1], normal[p, 2])
+            self.stiffness[p] = stiffness[p]
+            self.friction_weight[p] = lagged[p]
+            self.pair_thickness[p] = thickness[p]
+        for i in range(offsets.shape[0]):
+            self.node_offsets[i] = offsets[i]
+        for j in range(slots.shape[0]):
+            self.node_slots[j] = slots[j]
+
+    # -- the pair's gap ----------------------------------------------------------------------
+    @ti.func
+    def gap(self, p, x: ti.template()):
+        s, w = self.stencil[p], self.weight[p]
+        y = w[0] * x[s[0]] + w[1] * x[s[1]] + w[2] * x[s[2]] + w[3] * x[s[3]]
+        return self.normal[p].dot(y)
+
+    @ti.func
+    def slip(self, p):
+        """u_p: the tangential part of the pair's relative motion over the step."""
+        s, w, n = self.stencil[p], self.weight[p], self.normal[p]
+        x, x0 = ti.static(self.body.x, self.body.x_prev)
+        d = vec3(0.0)
+        for a in ti.static(range(4)):
+            d += w[a] * (x[s[a]] - x0[s[a]])
+        return d - d.dot(n) * n
+
+    @ti.func
+    def eps(self):
+        return SLIP_VELOCITY * self.dt[None]
+
+    @ti.func
+    def friction_matrix(self, p):
+        return contact.friction_hessian(self.slip(p), self.normal[p], self.friction_weight[p], self.eps())
+
+    @ti.func
+    def penalty(self, p):
+        """(E, dE/do, d2E/do2) of the overlap o = d - g_p: k o^2 / 2 made C2 at o = 0 by a cubic
+        over the first half of the thickness (Newton does not stall on a kink there)."""
+        o = self.pair_thickness[p] - self.gap(p, self.body.x)
+        r = 0.5 * self.thickness[None]
+        k = self.stiffness[p]
+        e, f, c = 0.0, 0.0, 0.0
+        if o >= r:
+            e, f, c = k * (0.5 * o * o - 0.5 * r * o + r * r / 6.0), k * (o - 0.5 * r), k
+        elif o > 0:
+            e, f, c = k * o * o * o / (6.0 * r), k * o * o / (2.0 * r), k * o / r
+        return e, f, c
+
+    # -- stencil-term interface of sim.solver.system -------------------------------------------
+    @ti.func
+    def assemble_slots(self):
+        """slot 4p + a = dE_p/dx_a."""
+        for p in range(self.count[None]):
+            _e, push, _c = self.penalty(p)
+            f = -push * self.normal[p]
+            f += contact.friction_gradient(self.slip(p), self.friction_weight[p], self.eps())
+            for a in ti.static(range(4)):
+                self.slot_vec[4 * p + a] = self.weight[p][a] * f
+
+    @ti.func
+    def product_slots(self, vecs: ti.template()):
+        """slot 4p + a = (H_p v)_a = w_a (k n n^T [active] + friction's matrix) sum_b w_b v_b."""
+        for p in range(self.count[None]):
+            s, w = self.stencil[p], self.weight[p]
+            v = w[0] * vecs[s[0]] + w[1] * vecs[s[1]] + w[2] * vecs[s[2]] + w[3] * vecs[s[3]]
+            _e, _f, curvature = self.penalty(p)
+            f = self.friction_matrix(p) @ v + curvature * self.normal[p].dot(v) * self.normal[p]
+            for a in ti.static(range(4)):
+                self.slot_vec[4 * p + a] = w[a] * f
+
+    @ti.func
+    def gather(self, i):
+        s = vec3(0.0)
+        for j in range(self.node_offsets[i], self.node_offsets[i + 1]):
+            s += self.slot_vec[self.node_slots[j]]
+        return s
+
+    @ti.func
+    def block(self, i):
+        """Node i's diagonal block: sum over its pairs of w_a^2 (k n n^T [active] + friction's)."""
+        K = mat3(0.0)
+        for j in range(self.node_offsets[i], self.node_offsets[i + 1]):
+            slot = self.node_slots[j]
+            p, a = slot // 4, slot % 4
+            w = 0.0
+            for b in ti.static(range(4)):  # (no dynamic index into a vector)
+                if b == a:
+                    w = self.weight[p][b]
+            _e, _f, curvature = self.penalty(p)
+            K += w * w * (self.friction_matrix(p) + curvature * self.normal[p].outer_product(self.normal[p]))
+        return K
+
+    @ti.func
+    def energy_block(self, blk):
+        """E of the pairs of block blk (fixed order: deterministic sums)."""
+        lo, hi = block_bounds(blk, self.count[None])
+        acc = 0.0
+        for p in range(lo, hi):
+            e, _f, _c = self.penalty(p)
+            acc += e + contact.friction_energy(self.slip(p), self.friction_weight[p], self.eps())
+        return acc
+
+    @ti.func
+    def n_blocks(self):
+        return (self.count[None] + BLOCK - 1) // BLOCK
+
+    @ti.func
+    def max_step_block(self, blk, dx: ti.template()):
+        """The largest fraction of dx that takes no pair of block blk more than pass_limit below
+        min(its gap, 0) (a pair already deep must not freeze the whole step)."""
+        lo, hi = block_bounds(blk, self.count[None])
+        cap = 1.0
+        for p in range(lo, hi):
+            g = self.gap(p, self.body.x)
+            dg = self.gap(p, dx)
+            floor = ti.min(g, 0.0) - self.pass_limit[None]
+            if dg < 0 and g + dg < floor:
+                cap = ti.min(cap, (g - floor) / (-dg))
+        return cap
+
+    # -- pairs of the step -------------------------------------------------------------------
+    def find(self, x_start: np.ndarray, x_predicted: np.ndarray, rest: np.ndarray, surface, mass: np.ndarray,
+             bc: np.ndarray) -> int:
+        """Pairs for the step from x_start (the surface: triangles, triangle_piece, node_piece);
+        returns their number. Pairs whose four nodes are all held (not free) are left out."""
+        from sim.contact_pairs import find_pairs
+
+        n = len(x_start)
+        free = bc == FREE
+        reach = float(np.linalg.norm(x_predicted - x_start, axis=1)[free].max()) if free.any() else 0.0
+        h = self.length_scale
+        pairs = find_pairs(x_start, surface.triangles, surface.triangle_piece, surface.node_piece,
+                           SEARCH_RADIUS * h + 2.0 * reach, cell=h)
+        tri = surface.triangles[pairs.triangle]
+        stencil = np.column_stack([pairs.node, tri]).astype(np.int32)
+        moving = free[stencil].any(axis=1)
+        stencil, bary, tri = stencil[moving], pairs.bary[moving], tri[moving]
+        a, b, c = (x_start[tri[:, k]] for k in range(3))
+        normal = np.cross(b - a, c - a)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        weight = np.column_stack([np.ones(len(stencil)), -bary])
+        start_gap = np.einsum("pd,pd->p", normal, np.einsum("pa,pad->pd", weight, x_start[stencil]))
+        nominal = np.minimum(THICKNESS * h, _rest_distance(rest, stencil))
+        thickness = np.where(start_gap < 0.0, start_gap, nominal)  # an overlap found is held, not undone
+        self.load(stencil, weight, normal, start_gap, thickness, mass, n)
+        return len(stencil)
+
+
+def _rest_distance(rest: np.ndarray, stencil: np.ndarray) -> np.ndarray:
+    """Each pair's point-triangle distance in the rest mesh (0 across a crack: they were one)."""
+    from sim.contact_pairs import closest_points
+
+    p, a, b, c = (rest[stencil[:, k]] for k in range(4))
+    bary = closest_points(p, a, b, c)
+    return np.linalg.norm(p - (bary[:, :1] * a + bary[:, 1:2] * b + bary[:, 2:] * c), axis=1)
+
+
+def _padded(values: np.ndarray, rows: int, dtype=np.float64) -> np.ndarray:
+    values = np.asarray(values, dtype=dtype)
+    out = np.zeros((max(rows, 1),) + values.shape[1:], dtype=dtype)
+    out[: len(values)] = values
+    return out

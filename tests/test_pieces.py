@@ -1,0 +1,105 @@
+"""Contact between pieces (sim.pieces): the pair term's gradient and Hessian by finite
+differences, two boxes dropped on each other come to rest stacked without a vertex of one ever
+inside the other, and runs with contact are bit-for-bit repeatable (from a checkpoint too)."""
+import numpy as np
+
+from sim.material import Material
+from sim.mesh import box_bcc, merge
+from sim.solver import SolverSettings
+from sim.world import FractureSettings, World
+
+JELLY = Material(E=1e6, nu=0.3, density=1e3, strength=1e12)
+
+
+def _stack(top_y, cell=0.033, **settings):
+    """A 0.2 m box on the ground and a 0.1 m box above it, off-centre; two pieces from the start."""
+    bottom = box_bcc((0.2, 0.1, 0.2), (0.0, 0.05, 0.0), cell, 0.15, seed=0)
+    top = box_bcc((0.1, 0.1, 0.1), (0.02, top_y, 0.0), cell, 0.15, seed=1)
+    defaults = dict(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5, cg_tol=1e-6, newton_tol=1e-6,
+                    newton_max_iters=20)
+    defaults.update(settings)
+    w = World(merge([bottom, top]), [JELLY], [], SolverSettings(**defaults), FractureSettings(enabled=False),
+              piece_contact=True, piece_friction=0.5)
+    return w, bottom.n_vertices
+
+
+def _winding_numbers(points, x, triangles):
+    """Generalised winding number of each point w.r.t. a closed triangle surface (1 inside, 0
+    outside; Jacobson et al. 2013, by the solid angle of each triangle, Van Oosterom & Strackee)."""
+    a, b, c = (x[triangles[:, k]][None] - points[:, None] for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+    det = np.einsum("pkd,pkd->pk", a, np.cross(b, c))
+    dots = (la * lb * lc + np.einsum("pkd,pkd->pk", a, b) * lc + np.einsum("pkd,pkd->pk", b, c) * la
+            + np.einsum("pkd,pkd->pk", c, a) * lb)
+    return (2.0 * np.arctan2(det, dots)).sum(axis=1) / (4.0 * np.pi)
+
+
+def test_the_pair_terms_gradient_and_hessian_by_finite_differences():
+    w, n_bottom = _stack(0.152, cell=0.05, gravity=(0.0, 0.0, 0.0), ground=False)
+    try:
+        s = w.solver
+        s.begin_step(0.0)
+        assert s.pieces.count[None] > 10
+        rng = np.random.default_rng(0)
+        x = w.body.x.to_numpy()[: w.n_nodes].astype(np.float64)
+        x[n_bottom:] += 1e-3 * rng.normal(size=x[n_bottom:].shape)  # overlaps and slips past the static regime
+        w.body.set_positions(x)
+        s.exact_hessian(True)
+        g = s.gradient()
+        v = rng.normal(size=x.shape)
+        Hv = s.hessian_product(v)
+        eps = 1e-7
+        w.body.set_positions(x + eps * v)
+        e_plus, g_plus = s.energy(), s.gradient()
+        w.body.set_positions(x - eps * v)
+        e_minus, g_minus = s.energy(), s.gradient()
+        assert abs((e_plus - e_minus) / (2 * eps) - (g * v).sum()) < 1e-6 * abs((g * v).sum())
+        fd = (g_plus - g_minus) / (2 * eps)
+        assert np.linalg.norm(fd - Hv) < 1e-6 * np.linalg.norm(fd)
+        s.exact_hessian(False)
+    finally:
+        w.close()
+
+
+def test_two_boxes_dropped_on_each_other_come_to_rest_stacked_never_inside_each_other():
+    w, nb = _stack(0.165)
+    try:
+        from sim import topology
+
+        T = w.body.tets_numpy()
+        surf = topology.surface(w.graph, T, w.face_separated)
+        bottom_tri = surf.triangles[np.all(surf.triangles < nb, axis=1)]
+        top_tri = surf.triangles[np.all(surf.triangles >= nb, axis=1)]
+        deepest = 0.0
+        for _ in range(70):
+            w.step()
+            x = w.body.x.to_numpy()[: w.n_nodes].astype(np.float64)
+            deepest = max(deepest, _winding_numbers(x[nb:], x, bottom_tri).max(), _winding_numbers(x[:nb], x, top_tri).max())
+        v = w.body.v.to_numpy()[: w.n_nodes]
+        gap = x[nb:, 1].min() - x[:nb, 1].max()
+    finally:
+        w.close()
+    assert deepest < 0.5  # no vertex of one box was ever inside the other
+    assert 0.0 < gap < 0.2 * w.mean_edge_length  # it rests on the other, a contact thickness off
+    assert np.linalg.norm(v[nb:].mean(axis=0)) < 0.01 and np.abs(v).max() < 0.05  # at rest
+    assert abs(x[nb:, 0].mean() - 0.02) < 0.01 and abs(x[nb:, 2].mean()) < 0.01  # where it fell (creeping < 1 cm)
+
+
+def test_runs_with_contact_between_pieces_repeat_bit_for_bit_also_from_a_checkpoint():
+    from sim.checkpoint import restore_world, world_state
+
+    def run(steps, start=None):
+        w, _nb = _stack(0.152, cell=0.05)
+        try:
+            if start is not None:
+                restore_world(w, start)
+            for _ in range(steps):
+                w.step()
+            assert w.solver.pieces.count[None] > 10
+            return world_state(w)
+        finally:
+            w.close()
+
+    straight = run(8)
+    resumed = run(4, start=run(4))
+    assert all(straight[k].tobytes() == resumed[k].tobytes() for k in straight)
