@@ -315,16 +315,19 @@ def _same_files(a, b, folders=(("frames", ".png"), ("fragments", ".ply"))):
                           and (a / f / n).read_bytes() == (b / f / n).read_bytes()))
 
 
-def test_a_killed_run_resumed_gives_the_same_bytes_and_a_changed_scene_is_refused(tmp_path):
+def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
+    """(the uninterrupted run in this process, in its pooled buffers: the same bytes as well)"""
     import signal
     import subprocess
     import sys
     import time
 
+    from app.cli import main
+
     straight, killed = tmp_path / "straight", tmp_path / "killed"
-    done = run_fissure("run", TINY, "--out", straight, "--quiet", "--frames", "8")
-    assert done.returncode == 0, done.stderr
-    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(killed), "--frames", "8",
+    f64 = ["--frames", "8", "--precision", "f64"]
+    assert main(["run", str(TINY), "--out", str(straight), "--quiet", *f64]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(killed), *f64,
                              "--quiet", "--checkpoint-every", "1"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 240
     while not (killed / "frames" / "0004.png").exists():
@@ -334,18 +337,7 @@ def test_a_killed_run_resumed_gives_the_same_bytes_and_a_changed_scene_is_refuse
     proc.communicate(timeout=60)
     assert (killed / "checkpoint.npz").is_file() and not (killed / "summary.json").exists()
 
-    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--resume", "--seed", "4")
-    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
-    assert "checkpoint.npz was written for another scene" in done.stderr
-    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--quiet")
-    assert done.returncode == 2 and "--force replaces it" in done.stderr and "--resume continues it" in done.stderr
-    broken = tmp_path / "broken"
-    (broken / "frames").mkdir(parents=True)
-    (broken / "checkpoint.npz").write_bytes(b"not a zip file")
-    done = run_fissure("run", TINY, "--out", broken, "--resume")
-    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "not a readable checkpoint" in done.stderr
-
-    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--resume")
+    done = run_fissure("run", TINY, "--out", killed, *f64, "--resume")
     assert done.returncode == 0, done.stderr
     assert "tiny: resuming at frame" in done.stderr
     assert _same_files(straight, killed) == []
@@ -353,11 +345,10 @@ def test_a_killed_run_resumed_gives_the_same_bytes_and_a_changed_scene_is_refuse
     assert summary["status"] == "complete" and summary["frames_written"] == 8 and summary["resumed_at_frames"][0] >= 4
     assert summary["steps"] == json.loads((straight / "summary.json").read_text())["steps"]
     assert not (killed / "checkpoint.npz").exists()  # a complete run needs none
-    done = run_fissure("run", TINY, "--out", killed, "--frames", "8", "--resume")
-    assert done.returncode == 0 and done.stderr == f"fissure: {killed}: a complete run of tiny (8 frames); nothing to resume\n"
 
 
 def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_complete(tmp_path, monkeypatch, capsys):
+    """(and a resume against another scene, or from a broken checkpoint, is refused in one line)"""
     from app.cli import main
     from sim.world import World
 
@@ -385,8 +376,21 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     assert (out / ".fissure-next" / "checkpoint.npz").is_file()
 
     monkeypatch.setattr(World, "step", real_step)
+    capsys.readouterr()
+    assert main(tiny + ["--out", str(out), "--seed", "12", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "checkpoint.npz was written for another scene" in err
+    broken = tmp_path / "broken"
+    (broken / "frames").mkdir(parents=True)
+    (broken / "checkpoint.npz").write_bytes(b"not a zip file")
+    assert main(tiny + ["--out", str(broken), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a readable checkpoint" in err
     assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
     assert main(tiny + ["--out", str(other), "--seed", "11"]) == 0
     assert _same_files(out, other) == [] and not (out / ".fissure-next").exists()
     assert (out / "frames" / "notes.txt").read_text() == "mine"  # not the run's: never touched
     assert json.loads((out / "summary.json").read_text())["seed"] == 11
+    capsys.readouterr()
+    assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
+    assert capsys.readouterr().err == f"fissure: {out}: a complete run of tiny (3 frames); nothing to resume\n"
