@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from sim.graph import csr_from_pairs
+from sim.graph import csr_from_pairs, padded_offsets
 
 FREE, FIXED, KINEMATIC, RIGID = 0, 1, 2, 3  # RIGID: a chip of debris (sim.debris)
 
@@ -83,9 +83,7 @@ class Body:
         T = np.asarray(T, dtype=np.int32)
         fill_leading(self.tets, T, np.int32)
         csr = csr_from_pairs(T.reshape(-1), np.arange(4 * len(T), dtype=np.int32), self.n_nodes)
-        offsets = np.full(self.node_capacity + 1, csr.offsets[-1], dtype=np.int32)
-        offsets[: len(csr.offsets)] = csr.offsets
-        self.node_offsets.from_numpy(offsets)
+        self.node_offsets.from_numpy(padded_offsets(csr, self.node_capacity))
         fill_leading(self.node_slots, csr.items, np.int32)
 
     def set_masses(self, mass: np.ndarray):

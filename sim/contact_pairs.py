@@ -9,6 +9,7 @@ keys and stable sorts throughout: the same input gives the same pairs in the sam
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -21,6 +22,10 @@ class PieceSurface:
     triangles: np.ndarray  # int [K, 3]
     triangle_piece: np.ndarray  # int [K]
     node_piece: np.ndarray  # int [n]
+
+    @cached_property
+    def one_piece(self) -> bool:
+        return len(np.unique(self.triangle_piece)) < 2
 
 
 @dataclass
@@ -81,7 +86,7 @@ def find_pairs(x: np.ndarray, triangles: np.ndarray, triangle_piece: np.ndarray,
     docstring); `cell` is the grid's cell size (about an element)."""
     empty = Pairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
     if len(triangles) == 0 or len(np.unique(triangle_piece)) < 2:
-        return empty
+        return empty  # (callers with a PieceSurface ask one_piece first)
     nodes = np.unique(triangles)
     corners = x[triangles]
     lo = np.floor((corners.min(axis=1) - radius) / cell).astype(np.int64)

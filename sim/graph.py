@@ -45,6 +45,13 @@ def csr_from_pairs(rows: np.ndarray, items: np.ndarray, n_rows: int) -> CSR:
     return CSR(offsets, items[order].astype(np.int32))
 
 
+def padded_offsets(csr: CSR, rows: int) -> np.ndarray:
+    """The CSR's offsets for a capacity of `rows` rows (the rows past its own are empty)."""
+    offsets = np.full(rows + 1, csr.offsets[-1], dtype=np.int32)
+    offsets[: len(csr.offsets)] = csr.offsets
+    return offsets
+
+
 def component_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Connected components of the undirected graph on n items with edges (a_k, b_k): each item
     gets its component's smallest index (hooking to the minimum neighbour label plus pointer

@@ -31,11 +31,11 @@ import numpy as np
 import taichi as ti
 
 from sim import contact
-from sim.body import FREE
+from sim.body import FREE, leading
 from sim.colliders import ELASTIC_PENALTY
 from sim.contact import GROUND_PENALTY
-from sim.graph import csr_from_pairs
-from sim.reduce import BLOCK, block_bounds, n_blocks
+from sim.graph import csr_from_pairs, padded_offsets
+from sim.reduce import BLOCK, block_bounds
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -69,7 +69,6 @@ class PieceContact:
         self.slot_vec = ti.Vector.field(3, float, 4 * cap)
         self.node_offsets = ti.field(ti.i32, cap + 1)
         self.node_slots = ti.field(ti.i32, 4 * cap)
-        self.partial = ti.field(float, n_blocks(cap))
         self.elastic_penalty = 0.0
         self.length_scale = 1.0
         self.friction = 0.0
@@ -84,8 +83,10 @@ class PieceContact:
         self.clear()
 
     def clear(self) -> None:
+        """No pairs (their slots are no longer gathered either)."""
         self.count[None] = 0
         self.node_offsets.fill(0)
+        self._loaded = 0
 
     def load(self, stencil: np.ndarray, weight: np.ndarray, normal: np.ndarray, start_gap: np.ndarray,
              thickness: np.ndarray, mass: np.ndarray, n_nodes: int) -> None:
@@ -95,13 +96,13 @@ class PieceContact:
         if p > self.capacity:
             raise ValueError(f"{p} contact pairs: at most {self.capacity}")
         self.count[None] = p
+        self._loaded = p
         dt = float(self.dt[None])
         stiffness = np.maximum(GROUND_PENALTY * mass[stencil[:, 0]] / dt**2, self.elastic_penalty)
         ramp = 0.5 * THICKNESS * self.length_scale
         lagged = self.friction * stiffness * np.clip(np.maximum(thickness, 0.0) - start_gap, 0.0, ramp)
         csr = csr_from_pairs(stencil.reshape(-1), np.arange(4 * p, dtype=np.int32), n_nodes)
-        offsets = np.full(self.capacity + 1, csr.offsets[-1], dtype=np.int32)
-        offsets[: len(csr.offsets)] = csr.offsets
+        offsets = padded_offsets(csr, self.capacity)
         self._upload(_padded(stencil, self.capacity, np.int32), _padded(weight, self.capacity),
                      _padded(normal, self.capacity), _padded(stiffness, self.capacity),
                      _padded(lagged, self.capacity), _padded(thickness, self.capacity), offsets,
@@ -236,14 +237,20 @@ class PieceContact:
         return cap
 
     # -- pairs of the step -------------------------------------------------------------------
-    def find(self, x_start: np.ndarray, x_predicted: np.ndarray, rest: np.ndarray, surface, mass: np.ndarray,
-             bc: np.ndarray) -> int:
-        """Pairs for the step from x_start (the surface: triangles, triangle_piece, node_piece);
-        returns their number. Pairs whose four nodes are all held (not free) are left out."""
+    def find(self, surface) -> int:
+        """Pairs for the step from the body's x_prev (its x is the prediction) on `surface`
+        (sim.contact_pairs.PieceSurface); returns their number. Pairs whose four nodes are all
+        held (not free) are left out; a surface of one piece has none, and nothing is read back."""
+        if surface.one_piece:
+            if self._loaded:
+                self.clear()
+            return 0
         from sim.contact_pairs import find_pairs
 
-        n = len(x_start)
-        free = bc == FREE
+        n, body = self.body.n_nodes, self.body
+        x_start, x_predicted, rest, mass = (leading(f, n).astype(np.float64)
+                                            for f in (body.x_prev, body.x, body.rest, body.mass))
+        free = leading(body.bc, n) == FREE
         reach = float(np.linalg.norm(x_predicted - x_start, axis=1)[free].max()) if free.any() else 0.0
         h = self.length_scale
         pairs = find_pairs(x_start, surface.triangles, surface.triangle_piece, surface.node_piece,

@@ -4,13 +4,12 @@
 sim.solver.aggregates (numpy) and sim.solver.precond (device)."""
 from __future__ import annotations
 
-import numpy as np
-
-from sim.body import FREE, KINEMATIC
-from sim.reduce import BLOCK
 import dataclasses
 
-from sim.body import fill_leading, leading
+import numpy as np
+
+from sim.body import FREE, KINEMATIC, fill_leading, leading
+from sim.reduce import BLOCK
 from sim.solver.aggregates import MODES, CoarseLayout, aggregate_grid, coarse_layout, node_aggregates
 from sim.solver.precond import TwoLevel
 

@@ -18,7 +18,7 @@ decrease is redone as two, then four, sub-steps."""
 import numpy as np
 import taichi as ti
 
-from sim.body import Body, fill_leading, leading
+from sim.body import Body, fill_leading
 from sim.checkpoint import nested, subset
 from sim.colliders import Colliders
 from sim.contact import Ground
@@ -148,9 +148,7 @@ class ImplicitEuler:
             self.colliders.pose(time, self.inertia.dt[None])
             self.colliders.clamp_prediction(self.body.n_nodes)
         if self.pieces is not None and self.piece_surface is not None:
-            n, body = self.body.n_nodes, self.body
-            start, predicted, rest, mass = (leading(f, n).astype(np.float64) for f in (body.x_prev, body.x, body.rest, body.mass))
-            self.pieces.find(start, predicted, rest, self.piece_surface, mass, leading(body.bc, n))
+            self.pieces.find(self.piece_surface)
         if self.coarse.stale(time):
             self.coarse.rebuild()
 
