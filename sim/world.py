@@ -13,7 +13,7 @@ from sim import pool, topology
 from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
 from sim.contact_pairs import PieceSurface
 from sim.debris import loose_chips
-from sim.errors import SimInputError
+from sim.errors import BlowUp, SimInputError
 from sim.graph import EdgeGraph
 from sim.impurity import tet_stiffness
 from sim.material import Material, law_terms, per_tet
@@ -21,6 +21,11 @@ from sim.solver import SolverSettings
 from sim.mesh import TetMesh
 from sim.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
 
+# a tet holding an elastic energy density above this many times the stiffest P-wave modulus
+# (lam + 2 mu, plus the fibres') is strained by several hundred per cent: the solve has blown up
+# (a tet law's energy grows without bound under inversion or a degenerate rest shape), and the
+# speed guard (SolverSettings.max_speed) need not notice, as a tangled tet can sit still
+BLOW_UP_ENERGY_DENSITY = 10.0
 DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which tets may come loose
 
 
@@ -108,6 +113,7 @@ class World:
         self.plastic = self.device.plastic
         self.plastic.load(arrays)
         self.tet_mass = arrays["density"] * mesh.volumes()
+        self.energy_density_limit = BLOW_UP_ENERGY_DENSITY * float((arrays["lam"] + 2 * arrays["mu"] + arrays["fibre_k"]).max())
         kind, vel, until = constrained_nodes(mesh.X, constraints)
         self.body.set_bc(kind, vel, until)
         if initial_velocity is not None:
@@ -149,6 +155,7 @@ class World:
 
     def step(self):
         stats = self.solver.step(self.time, self.step_index)
+        self._check_energy()
         st = self.settings
         if self.plastic.active:
             self.plastic.flow(self.body.n_tets, st.dt)
@@ -167,6 +174,16 @@ class World:
                 if fs.rigid_debris:
                     self._make_chips_rigid()
         return stats
+
+    def _check_energy(self) -> None:
+        """Stop with where and when if a tet's elastic energy density passes the limit."""
+        if not self.solver.peak_energy_density() > self.energy_density_limit:
+            return
+        t = self.solver.densest_tet()
+        where = self.body.x.to_numpy()[self.body.tets_numpy()[t]].mean(axis=0)
+        raise BlowUp(f"step {self.step_index} (t = {self.time + self.settings.dt:.4f} s): tet {t} at "
+                     f"({where[0]:.3g}, {where[1]:.3g}, {where[2]:.3g}) m holds an elastic energy density above "
+                     f"{self.energy_density_limit:.3g} J/m^3 ({BLOW_UP_ENERGY_DENSITY:g} times the stiffest P-wave modulus)")
 
     def cut(self, edges: np.ndarray) -> None:
         """Break these edges now (a scripted cut, a notch): their tets degrade (Mandal et al. 2022

@@ -139,6 +139,26 @@ def test_blow_up_stops_with_the_step_and_time():
             w.step()
 
 
+def test_a_tangled_tet_stops_the_run_with_where_and_when_even_if_nothing_moves():
+    """A tet whose elastic rest shape collapsed (as unbounded plastic flow can leave it) holds an
+    energy density no material holds; the bar is held everywhere, so no node moves and the speed
+    guard sees nothing, but the step stops and names the tet and its place."""
+    from sim.errors import BlowUp
+    from sim.world import Constraint
+
+    size = (0.4, 0.1, 0.1)
+    with world(size, constraints=[Constraint("fixed", (-1, -1, -1), (1, 1, 1))]) as w:
+        w.step()
+        assert w.solver.peak_energy_density() < 1e-6  # at rest
+        Binv = w.body.Binv.to_numpy()
+        Binv[7] *= 30.0  # rest shape shrunk thirty times: F = 30 R
+        w.body.Binv.from_numpy(Binv)
+        centre = w.body.nodes_numpy()["x"][w.body.tets_numpy()[7]].mean(axis=0)
+        where = r"\(" + ", ".join(f"{c:.3g}" for c in centre).replace(".", r"\.") + r"\)"
+        with pytest.raises(BlowUp, match=r"step 1 \(t = 0\.0100 s\): tet 7 at " + where + " m holds an elastic energy density above"):
+            w.step()
+
+
 def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
     from sim.solver.line_search import STUCK
 

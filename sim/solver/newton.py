@@ -259,6 +259,16 @@ class ImplicitEuler:
     def elastic_energy(self) -> float:
         return self.system.elastic_energy(self.body.n_tets)
 
+    def peak_energy_density(self) -> float:
+        """The largest elastic energy density of a tet, J/m^3."""
+        return self.system.peak_energy_density(self.body.n_tets)
+
+    def densest_tet(self) -> int:
+        """The tet holding the largest elastic energy density (the lowest id among equals)."""
+        out = np.zeros(self.body.n_tets, dtype=np.float64)
+        self.system.energy_densities(self.body.n_tets, out)
+        return int(np.argmax(out))
+
     def gradient(self) -> np.ndarray:
         """grad E at the current x (assembles; the products then use this x's Hessian)."""
         self.system.assemble(self.body.n_nodes, self.body.n_tets)

@@ -16,7 +16,7 @@ import taichi as ti
 
 from sim import fem
 from sim.body import FREE, Body
-from sim.reduce import BLOCK, block_bounds, n_blocks, serial_min, serial_sum
+from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_min, serial_sum
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -226,6 +226,31 @@ class IncrementalPotential:
                 acc += self.law.energy(t, self.tet_F(t))
             self.partial[blk] = acc
         return serial_sum(self.partial, nbt)
+
+    @ti.func
+    def energy_density(self, t):
+        """f_t Psi_t(F_t) in J/m^3 (1e30 when not finite)."""
+        d = self.law.energy(t, self.tet_F(t)) / self.body.rest_volume[t]
+        if not (d < 1e30):
+            d = 1e30
+        return d
+
+    @ti.kernel
+    def peak_energy_density(self, m: ti.i32) -> float:
+        """max_t f_t Psi_t(F_t): what the blow-up guard watches (sim.world)."""
+        nbt = (m + BLOCK - 1) // BLOCK
+        for blk in range(nbt):
+            lo, hi = block_bounds(blk, m)
+            acc = 0.0
+            for t in range(lo, hi):
+                acc = ti.max(acc, self.energy_density(t))
+            self.partial[blk] = acc
+        return serial_max(self.partial, nbt)
+
+    @ti.kernel
+    def energy_densities(self, m: ti.i32, out: ti.types.ndarray()):
+        for t in range(m):
+            out[t] = self.energy_density(t)
 
     # -- term hooks around the step ------------------------------------------------------------
     @ti.kernel
