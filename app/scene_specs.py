@@ -337,6 +337,7 @@ class FractureSpec:
     fail_stretch: float = key(1.5, Real(gt=1), ("failure_stretch", "max_stretch"))
     rigid_debris: bool = key(True, Boolean(), ("rigid_chips",))
     random_graph: bool = key(True, Boolean(), ("random", "stochastic_impurities"))
+    redistribution_rounds: int = key(0, Integer(ge=0, le=1000), ("rounds", "redistribute"))
 
 
 @dataclass(frozen=True, kw_only=True)

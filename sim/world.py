@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import pool, topology
-from sim.body import FIXED, FREE, KINEMATIC, lumped_masses
+from sim.body import FIXED, FREE, KINEMATIC, fill_leading, leading, lumped_masses
 from sim.contact_pairs import PieceSurface
 from sim.debris import loose_chips
 from sim.errors import BlowUp, SimInputError
@@ -26,6 +26,7 @@ from sim.strength import edge_strengths, face_strength_scale, slot_fibre_alignme
 # (a tet law's energy grows without bound under inversion or a degenerate rest shape), and the
 # speed guard (SolverSettings.max_speed) need not notice, as a tangled tet can sit still
 BLOW_UP_ENERGY_DENSITY = 10.0
+NO_NODES = np.zeros(0, dtype=np.int64)
 DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which tets may come loose
 
 
@@ -49,6 +50,7 @@ class FractureSettings:
     fail_stretch: float = 1.5  # a damaged tet stretched further than this has failed
     rigid_debris: bool = True  # loose failed tets fly as rigid bodies outside the solve (sim.debris)
     random_graph: bool = True  # impurities set the density of weak edges, not a uniform weakening (sim.strength)
+    redistribution_rounds: int = 0  # a step whose edges broke is solved again, up to this many times (World.step)
 
 
 @dataclass
@@ -141,6 +143,7 @@ class World:
         self.time = 0.0
         self.step_index = 0
         self.broken_edges = 0
+        self.redistribution_solves = 0  # steps solved again after their breaks (World._break_and_redistribute)
         self.splits = 0
         self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
         self._update_piece_surface()
@@ -155,7 +158,7 @@ class World:
 
     def step(self):
         stats = self.solver.step(self.time, self.step_index)
-        self._check_energy()
+        self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
         if self.plastic.active:
             self.plastic.flow(self.body.n_tets, st.dt)
@@ -164,7 +167,7 @@ class World:
         self.step_index += 1
         fs = self.fracture_settings
         if fs.enabled:
-            new = self.fracture.update(fs.max_break_fraction)
+            new = self._break_and_redistribute(fs)
             self.broken_edges += new
             failed = self.fracture.mark_failures(self.body.n_tets, fs.fail_below, fs.fail_stretch)
             if new or failed:
@@ -175,13 +178,41 @@ class World:
                     self._make_chips_rigid()
         return stats
 
-    def _check_energy(self) -> None:
+    def _break_and_redistribute(self, fs: FractureSettings) -> int:
+        """Break the overloaded edges; while some broke, solve the step again with their tets
+        weakened and break again, up to `redistribution_rounds` times. The load the broken edges
+        shed reaches their neighbours within the step (stress waves cross the body in a small
+        fraction of dt), so a crack runs on from its first break in the step that started it
+        instead of waiting for the next step's load, by which time edges everywhere have passed
+        their strength: without the rounds a slowly pulled bar's damage spreads along its length
+        when the load per step is comparable to the strengths' scatter. Returns the new breaks."""
+        new = last = self.fracture.update(fs.max_break_fraction)
+        start = None
+        for _ in range(fs.redistribution_rounds):
+            if not last:
+                break
+            if start is None:  # x_n and x~ of the step, which every round solves for again
+                n = self.body.n_nodes
+                start = (leading(self.body.x_prev, n), leading(self.solver.inertia.x_tilde, n))
+            parent = self._separate_faces()  # the crack opens between rounds, as a crack
+            start = tuple(np.concatenate([a, a[parent]]) for a in start)
+            fill_leading(self.body.x_prev, start[0], start[0].dtype)
+            fill_leading(self.solver.inertia.x_tilde, start[1], start[1].dtype)
+            step = self.step_index - 1
+            self.solver.redo(step)
+            self._check_energy(step, self.time)
+            last = self.fracture.update(fs.max_break_fraction)
+            new += last
+            self.redistribution_solves += 1
+        return new
+
+    def _check_energy(self, step: int, time: float) -> None:
         """Stop with where and when if a tet's elastic energy density passes the limit."""
         if not self.solver.peak_energy_density() > self.energy_density_limit:
             return
         t = self.solver.densest_tet()
         where = self.body.x.to_numpy()[self.body.tets_numpy()[t]].mean(axis=0)
-        raise BlowUp(f"step {self.step_index} (t = {self.time + self.settings.dt:.4f} s): tet {t} at "
+        raise BlowUp(f"step {step} (t = {time:.4f} s): tet {t} at "
                      f"({where[0]:.3g}, {where[1]:.3g}, {where[2]:.3g}) m holds an elastic energy density above "
                      f"{self.energy_density_limit:.3g} J/m^3 ({BLOW_UP_ENERGY_DENSITY:g} times the stiffest P-wave modulus)")
 
@@ -205,7 +236,9 @@ class World:
             self.is_chip[new] = True
             self.solver.topology_changed()
 
-    def _separate_faces(self):
+    def _separate_faces(self) -> np.ndarray:
+        """Separate the faces whose edges broke, splitting nodes; returns the parent of each new
+        node (new nodes are numbered after the old ones)."""
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
         T_cur = self.body.tets_numpy()
         self.face_kept = topology.keep_attached(self.graph, sep, self.face_separated, self.may_come_loose,
@@ -214,14 +247,14 @@ class World:
         newly = sep & ~self.face_separated
         self.face_separated = sep
         if not newly.any():
-            return
+            return NO_NODES
         if self.separated_at is None and np.bincount(topology.fragments(self.graph, sep)).max() < 0.95 * self.mesh.n_tets:
             self.separated_at = (self.step_index, self.time)
         ref_vertices = np.unique(self.graph.faces[newly])
         T_new, parent = topology.split_nodes(T_cur, self.body.n_nodes, self.mesh.T, self.graph.node_tets,
                                              self.links, sep, ref_vertices)
         if parent.size == 0:
-            return
+            return NO_NODES
         nodes = self.body.nodes_numpy()
         for key in ("x", "v", "rest", "bc", "bc_velocity", "bc_until"):
             nodes[key] = np.concatenate([nodes[key], nodes[key][parent]])
@@ -233,6 +266,7 @@ class World:
         self.body.set_nodes_numpy(nodes)
         self.splits += 1
         self._update_piece_surface()
+        return parent
 
     def _update_piece_surface(self) -> None:
         """The surface that contact between pieces looks for pairs on (after every split)."""

@@ -80,6 +80,8 @@ class ImplicitEuler:
         self.total_cg_iters = 0
         self.total_newton_iters = 0
         self.unconverged_steps = 0  # steps whose Newton solve missed its tolerance
+        self.last_step_converged = True
+        self.last_advance = (0.0, settings.dt)  # (start time, dt) of the last solve's step part
         self.substepped_steps = 0  # steps redone as sub-steps
         self.coarse.configure(settings, length_scale)
 
@@ -190,6 +192,7 @@ class ImplicitEuler:
         self.total_cg_iters += stats.cg_iters
         self.total_newton_iters += stats.newton_iters
         self.unconverged_steps += int(not stats.converged)
+        self.last_step_converged = stats.converged
         self.substepped_steps += int(stats.substeps > 1)
         return stats
 
@@ -215,11 +218,37 @@ class ImplicitEuler:
     def _solve_step(self, time: float) -> tuple[StepStats, bool]:
         """Predict and run Newton at the current dt; returns the stats and whether the line
         search got stuck (no step along the Newton direction lowered the energy)."""
+        self.begin_step(time)
+        self.last_advance = (time, self.inertia.dt[None])
+        return self._newton()
+
+    def redo(self, step_index: int) -> StepStats:
+        """Solve the step just taken (its last part) again, from where it ended and for the same
+        x~ (the same x_n, v_n and forces), after fracture weakened tets: the load a step's
+        breaks shed reaches the neighbours within that step, as the stress waves that carry it
+        cross a body in a small fraction of dt (sim.world's redistribution rounds)."""
+        s = self.settings
+        time, dt = self.last_advance
+        self.inertia.dt[None] = dt
+        if self.coarse.stale(time + dt):
+            self.coarse.rebuild()
+        stats, _stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
+        # the step's end state is this solve's: it counts as unconverged if this one is
+        self.unconverged_steps += int(not stats.converged) - int(not self.last_step_converged)
+        self.last_step_converged = stats.converged
+        vmax = self.finish_step(self.body.n_nodes)
+        self.inertia.dt[None] = s.dt
+        if not vmax <= s.max_speed:
+            raise BlowUp(f"step {step_index} (t = {time + dt:.4f} s): node speed {vmax:.3g} m/s exceeds {s.max_speed:g} m/s")
+        self.total_cg_iters += stats.cg_iters
+        self.total_newton_iters += stats.newton_iters
+        return stats
+
+    def _newton(self, refresh: bool = False) -> tuple[StepStats, bool]:
         s = self.settings
         n, m = self.body.n_nodes, self.body.n_tets
-        self.begin_step(time)
         stats = StepStats(converged=False)
-        refresh = self.coarse.refresh_due()
+        refresh = self.coarse.refresh_due() or refresh
         tol = s.newton_tol * self.length_scale
         rz0_prev, eta, floor = 0.0, s.forcing_max, 0.0
         for k in range(s.newton_max_iters):

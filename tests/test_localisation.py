@@ -1,0 +1,70 @@
+"""Localisation: a bar pulled in tension snaps at its first break, the load falling as soon as the
+crack starts, once the damage a step's breaks shed is redistributed within that step
+(FractureSettings.redistribution_rounds, sim.world)."""
+import dataclasses
+
+import numpy as np
+
+from sim.material import Material
+from sim.world import FractureSettings
+from simkit import fixed_end, pulled_end, snh_cauchy, world
+
+SIZE = (0.5, 0.05, 0.05)  # issue 8's bar
+CELL = 0.025
+# strength 2 MPa with hardly any scatter (Weibull shape 50): any cross-section could go first
+BAR = Material(E=1e8, nu=0.3, density=1e3, strength=2e6, weibull_shape=50.0)
+PULL = 0.2  # m/s: 0.2 % strain a step, a tenth of the failure strain
+TAB = 0.05  # m of each end in the grips, three times as strong (a tensile test's tabs)
+
+
+def _axial_force(w) -> float:
+    """F = integral of sigma_xx over the bar / its current length (equilibrium of a bar loaded
+    at its ends: int sigma_xx dV = F L)."""
+    mu, lam = BAR.E / (2 * (1 + BAR.nu)), BAR.E * BAR.nu / ((1 + BAR.nu) * (1 - 2 * BAR.nu))
+    x = w.body.x.to_numpy()[: w.n_nodes].astype(np.float64)
+    T = w.body.tets_numpy()
+    Ds = np.stack([x[T[:, i]] - x[T[:, 0]] for i in (1, 2, 3)], axis=2)
+    F = Ds @ w.body.Binv.to_numpy()[: len(T)]
+    sxx = np.array([snh_cauchy(Fi, mu, lam)[0, 0] for Fi in F]) * w.body.degradation_numpy()
+    return float((sxx * np.linalg.det(Ds) / 6).sum() / np.ptp(x[:, 0]))
+
+
+def _pull(rounds: int, max_steps: int = 30):
+    """Pull the bar until some edge breaks and then three steps on; returns the force per step,
+    the step of the first break, the midpoints of the edges it broke first (rounds = 0: those of
+    the first break test alone), the final tet fragments and the separated faces' mid x."""
+    cons = [fixed_end(SIZE), pulled_end(SIZE, (PULL, 0.0, 0.0))]
+    with world(SIZE, cell=CELL, material=BAR, constraints=cons, fracture=True, cg_tol=1e-5, newton_tol=1e-4,
+               cg_max_iters=1000) as w:
+        w.fracture_settings = dataclasses.replace(w.fracture_settings, redistribution_rounds=rounds)
+        mid = 0.5 * (w.mesh.X[w.graph.edges[:, 0]] + w.mesh.X[w.graph.edges[:, 1]])
+        strength = w.fracture.strength.to_numpy()[: w.graph.n_edges].astype(np.float64)
+        strength[np.abs(mid[:, 0]) > SIZE[0] / 2 - TAB] *= 3.0
+        w.fracture.load(w.graph, strength)
+        forces, first, first_step = [], None, None
+        for k in range(max_steps):
+            w.step()
+            forces.append(_axial_force(w))
+            broken = w.fracture.broken_mask()
+            if first is None and broken.any():
+                first, first_step = mid[broken], k
+            if first_step is not None and k >= first_step + 3:
+                break
+        crack_x = w.mesh.X[w.graph.faces[w.face_separated]].mean(axis=1)[:, 0]
+        return np.array(forces), first_step, first, w.frame_state().tet_fragment, crack_x, w.mesh.n_tets
+
+
+def test_a_pulled_bar_snaps_at_its_first_break_and_the_load_falls_at_once():
+    # without rounds: where the first edges break, and how the load goes on (for contrast)
+    f0, step0, first, _frag0, _crack0, m = _pull(rounds=0)
+    # the same bar (same strengths, same steps until the first break) with redistribution
+    f1, step1, _first1, frag1, crack1, _m = _pull(rounds=60)
+    assert step1 == step0  # nothing differs before an edge breaks
+    peak = f1[:step1].max()
+    assert f1[step1] < 0.02 * peak, f"the load only fell to {f1[step1] / peak:.0%} of the peak in the step the crack started"
+    assert f0[step0] > 0.5 * f0[:step0].max()  # without redistribution the bar still held most of it
+    sizes = np.sort(np.bincount(frag1))[::-1]
+    assert sizes[0] + sizes[1] > 0.95 * m and sizes[1] > 0.1 * m, f"not a snap in two: pieces {sizes[:4]}"
+    assert not np.any(sizes == 1), "one-tet chips"
+    cut = np.median(crack1)
+    assert np.abs(first[:, 0] - cut).min() < 2 * CELL, f"cut at x = {cut:.3f} m, first breaks at {np.round(first[:, 0], 3)}"
