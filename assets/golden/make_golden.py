@@ -25,6 +25,8 @@ GOLDENS["steak"] = ("golden", 3)
 GOLDENS["loaf"] = ("golden", 3)
 GOLDENS["pizza"] = ("golden", 3)
 GOLDENS["tube"] = ("golden", 3)
+GOLDENS["log_dry"] = ("golden", 3)
+GOLDENS["log_wet"] = ("golden", 3)
 # the slab's goldens and the test's perturbation check (tests/test_golden.py)
 GOLDEN = HERE / "slab_quick"
 FRAMES = GOLDENS["slab"][1]
