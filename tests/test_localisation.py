@@ -68,3 +68,18 @@ def test_a_pulled_bar_snaps_at_its_first_break_and_the_load_falls_at_once():
     assert not np.any(sizes == 1), "one-tet chips"
     cut = np.median(crack1)
     assert np.abs(first[:, 0] - cut).min() < 2 * CELL, f"cut at x = {cut:.3f} m, first breaks at {np.round(first[:, 0], 3)}"
+
+
+def test_solving_a_converged_step_again_with_nothing_changed_leaves_it_where_it_was():
+    """The redistribution rounds' re-solve (ImplicitEuler.redo) minimises the same incremental
+    potential from where the step ended: with no tet weakened it stays put, and the velocity it
+    leaves is the step's own (x - x_n) / dt."""
+    size = (0.4, 0.1, 0.1)
+    cons = [fixed_end(size), pulled_end(size, (0.5, 0.0, 0.0))]
+    with world(size, constraints=cons) as w:
+        for _ in range(3):
+            w.step()
+        x, v = w.body.nodes_numpy()["x"], w.body.nodes_numpy()["v"]
+        w.solver.redo(2)
+        assert np.abs(w.body.nodes_numpy()["x"] - x).max() < 1e-6 * w.mean_edge_length
+        assert np.abs(w.body.nodes_numpy()["v"] - v).max() < 1e-6

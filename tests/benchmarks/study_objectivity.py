@@ -5,7 +5,9 @@ piece holds less than 95 % of the tets), the main crack's position (mean rest x 
 between the two largest pieces), the fragment count, one-tet fragments, crumbs (pieces of at
 most sim.topology.CRUMB_TETS tets), the crack area at rest, and the wall time.
 
-    python tests/benchmarks/study_objectivity.py [--frames 8] [--cells 0.0625 0.045 0.0325 0.0215]
+    python tests/benchmarks/study_objectivity.py [--frames 8] [--cells 0.0625 0.045 0.0325 0.0215] [--rounds N]
+
+--rounds sets [fracture] redistribution_rounds (default: the scene's).
 """
 import argparse
 import dataclasses
@@ -18,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 import app  # noqa: E402,F401  (before numpy: one BLAS thread)
 
 
-def run(cell: float, frames: int) -> dict:
+def run(cell: float, frames: int, rounds: int | None = None) -> dict:
     import numpy as np
 
     from app.build import build_inputs
@@ -28,6 +30,8 @@ def run(cell: float, frames: int) -> dict:
 
     spec = load_scene("slab").with_overrides(preset="")
     spec = dataclasses.replace(spec, objects=(dataclasses.replace(spec.objects[0], cell_size=cell),))
+    if rounds is not None:
+        spec = dataclasses.replace(spec, fracture=dataclasses.replace(spec.fracture, redistribution_rounds=rounds))
     inputs = build_inputs(spec)
     started = time.perf_counter()
     w = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture, seed=spec.seed)
@@ -50,7 +54,8 @@ def run(cell: float, frames: int) -> dict:
                 "separated_time": None if t is None else round(t, 6), "crack_x": None if crack_x is None else round(crack_x, 4),
                 "fragments": int(len(sizes)), "one_tet": int((sizes == 1).sum()), "crumbs": int((sizes <= CRUMB_TETS).sum()),
                 "crack_area_m2": round(float(area[w.face_separated].sum()), 4),
-                "unconverged_steps": int(w.solver.unconverged_steps), "wall_s": round(time.perf_counter() - started, 1)}
+                "unconverged_steps": int(w.solver.unconverged_steps),
+                "redistribution_solves": int(w.redistribution_solves), "wall_s": round(time.perf_counter() - started, 1)}
     finally:
         w.close()
 
@@ -59,15 +64,16 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--cells", type=float, nargs="+", default=[0.0625, 0.045, 0.0325, 0.0215])
+    parser.add_argument("--rounds", type=int, default=None, help="[fracture] redistribution_rounds (default: the scene's)")
     args = parser.parse_args()
     from app.runtime import init_taichi
 
     init_taichi("cpu", None, "f32")
     rows = []
     for cell in args.cells:
-        rows.append(run(cell, args.frames))
+        rows.append(run(cell, args.frames, args.rounds))
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    print(json.dumps({"frames": args.frames, "runs": rows}))
+    print(json.dumps({"frames": args.frames, "rounds": args.rounds, "runs": rows}))
     return 0
 
 
