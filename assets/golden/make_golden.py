@@ -25,6 +25,7 @@ GOLDENS["steak"] = ("golden", 3)
 GOLDENS["loaf"] = ("golden", 3)
 GOLDENS["pizza"] = ("golden", 3)
 GOLDENS["tube"] = ("golden", 3)
+GOLDENS["column"] = ("golden", 3)
 # the slab's goldens and the test's perturbation check (tests/test_golden.py)
 GOLDEN = HERE / "slab_quick"
 FRAMES = GOLDENS["slab"][1]
