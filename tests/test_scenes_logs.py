@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 SPEED = 0.02  # m/s: the lifted plate's speed in both scene files (checked below)
+AXIS_Y = 0.3  # m: the log's axis (its `center`), in the kerfs' mid-plane
+CELL = 0.04   # m: the quick preset's cell size (checked below)
 
 
 def _split(scene, max_steps=40, after=2):
@@ -18,6 +20,7 @@ def _split(scene, max_steps=40, after=2):
     from sim.world import World
 
     spec = load_scene(scene).with_overrides(preset="quick")
+    assert spec.objects[0].cell_size == CELL and tuple(spec.objects[0].center)[1] == AXIS_Y
     lift = next(c for c in spec.constraints if c.name == "lift")
     assert tuple(lift.velocity) == (0.0, SPEED, 0.0)
     inputs = build_inputs(spec)
@@ -47,9 +50,9 @@ def dry():
 
 
 def _halves(r):
-    """The two largest pieces: their tets, the area (rest space, m^2) of the crack between them, and
-    the area-weighted share of its faces whose normal is within 20 degrees of perpendicular to the
-    log's axis (x): faces along the grain."""
+    """The two largest pieces: their tets, the area (rest space, m^2) of the crack between them, the
+    area-weighted share of its faces whose normal is within 20 degrees of perpendicular to the
+    log's axis (x): faces along the grain, and the median rest height (y) of its faces' centroids."""
     sizes = np.bincount(r["frag"])
     a, b = np.argsort(sizes)[::-1][:2]
     ft = r["graph"].face_tets
@@ -60,23 +63,26 @@ def _halves(r):
     n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
     area = 0.5 * np.linalg.norm(n, axis=1)
     along = area[np.abs(n[:, 0]) / (2 * area) < np.sin(np.radians(20))].sum() / area.sum()
-    return (r["frag"] == a, r["frag"] == b), area.sum(), along
+    return (r["frag"] == a, r["frag"] == b), area.sum(), along, float(np.median(P[:, :, 1].mean(axis=1)))
 
 
-def test_the_dry_log_splits_at_once_along_its_grain_into_two_long_halves(dry):
-    # brittle: apart within 4 steps, i.e. at most 0.4 mm of opening (the lifted plate moves 0.1 mm a step)
-    assert dry["sep_step"] is not None and dry["sep_step"] <= 4, dry["sep_step"]
-    (h1, h2), _, along = _halves(dry)
+def test_the_dry_log_splits_at_once_along_its_grain_through_its_axis_into_two_long_halves(dry):
+    # brittle: apart within 2 steps, i.e. at most 0.2 mm of opening (the lifted plate moves 0.1 mm a step)
+    assert dry["sep_step"] is not None and dry["sep_step"] <= 2, dry["sep_step"]
+    (h1, h2), _, along, y = _halves(dry)
+    # through the axis and the kerfs (not next to a plate, whose edge is like a tensile test's grip:
+    # the plates start 1.5 cells above and below the axis)
+    assert abs(y - AXIS_Y) < 0.5 * CELL, y
     centroids = dry["X"][dry["T"]].mean(axis=1)
     length = np.ptp(dry["X"][:, 0])
     for h in (h1, h2):  # each half runs the whole log, end to end
         assert np.ptp(centroids[h, 0]) > 0.9 * length
-        assert h.sum() > 0.15 * dry["n_tets"]
+        assert h.sum() > 0.3 * dry["n_tets"]
     # the crack between them lies along the grain: most of its faces' normals are across the axis
     # (the rest are the mesh's faces at 45 degrees to it, where the crack steps between layers)
-    assert along > 0.6, along
+    assert along > 0.8, along
     # few chips: the two halves hold nearly all of the log
-    assert (h1.sum() + h2.sum()) > 0.9 * dry["n_tets"]
+    assert (h1.sum() + h2.sum()) > 0.97 * dry["n_tets"]
     assert dry["plastic_first"] == 0 and dry["set"].max() == 0.0  # dry wood does not flow
 
 
@@ -90,16 +96,18 @@ def test_the_wet_log_flows_keeps_a_set_and_needs_far_more_opening_to_split(dry):
     # tougher: it parts only after at least three times the dry log's opening
     assert wet["sep_step"] is not None, "the wet log never came apart"
     assert wet["sep_step"] >= 3 * dry["sep_step"], (wet["sep_step"], dry["sep_step"])
-    # and it still ends in two long halves, split along the grain
-    # it too ends in two long halves split along the grain, but its crack is rougher: more crack
-    # area between them for the same log (dry: about the kerfed plane's 0.09 m^2)
-    (h1, h2), area, along = _halves(wet)
-    _, dry_area, _ = _halves(dry)
+    # it too ends in two long halves split through its axis, but its crack is rougher: less of it
+    # along the grain's plane (more on the mesh's 45-degree faces, stepping between layers; the dry
+    # log's redistribution rounds run its crack on within a step, the wet log's tear does not)
+    (h1, h2), area, along, y = _halves(wet)
+    _, _, dry_along, _ = _halves(dry)
+    assert abs(y - AXIS_Y) < 0.5 * CELL, y
     centroids = wet["X"][wet["T"]].mean(axis=1)
     length = np.ptp(wet["X"][:, 0])
     assert all(np.ptp(centroids[h, 0]) > 0.9 * length for h in (h1, h2))
-    assert along > 0.6, along
-    assert area > 1.2 * dry_area, (area, dry_area)
+    assert all(h.sum() > 0.3 * wet["n_tets"] for h in (h1, h2))
+    assert (h1.sum() + h2.sum()) > 0.95 * wet["n_tets"]
+    assert 0.45 < along < dry_along - 0.2, (along, dry_along)
 
 
 @pytest.mark.parametrize("scene", ["log_dry", "log_wet"])
