@@ -25,8 +25,8 @@ GOLDENS["steak"] = ("golden", 3)
 GOLDENS["loaf"] = ("golden", 3)
 GOLDENS["pizza"] = ("golden", 3)
 GOLDENS["tube"] = ("golden", 3)
-GOLDENS["log_dry"] = ("golden", 3)
-GOLDENS["log_wet"] = ("golden", 3)
+GOLDENS["log_dry"] = ("golden", 2)  # its frame 1 (step 8) has split; a third frame cost a second more
+GOLDENS["log_wet"] = ("golden", 2)  # frame 1 is step 16 (its golden preset: fps 12.5): split
 # the slab's goldens and the test's perturbation check (tests/test_golden.py)
 GOLDEN = HERE / "slab_quick"
 FRAMES = GOLDENS["slab"][1]
