@@ -1,8 +1,9 @@
 """The logs of issue 9 (assets/scenes/log_dry.toml, log_wet.toml): one set-up, a kerfed log between
-two steel plates pulled apart across its grain. The dry log splits at once along its grain into two
-halves that each run its whole length, with few chips; the wet one (a tougher, plastic wood) flows
-from the first step, keeps a permanent set, and needs several times the dry log's opening before
-its halves part. Each steps its quick preset in process, stopping a few steps after the split."""
+two steel plates pulled apart across its grain, with stronger wood next to the plates. The dry log
+splits at once along its grain, through its axis, into two halves that each run its whole length,
+with few chips; the wet one (a tougher, plastic wood) flows from the first step, keeps a permanent
+set, needs several times the dry log's opening before its halves part, also through its axis, and
+tears more raggedly. Each steps its quick preset in process, stopping a few steps after the split."""
 import numpy as np
 import pytest
 
@@ -100,7 +101,7 @@ def test_the_wet_log_flows_keeps_a_set_and_needs_far_more_opening_to_split(dry):
     # it too ends in two long halves split through its axis, but its crack is rougher: less of it
     # along the grain's plane (more on the mesh's 45-degree faces, stepping between layers; the dry
     # log's redistribution rounds run its crack on within a step, the wet log's tear does not)
-    (h1, h2), area, along, y = _halves(wet)
+    (h1, h2), _, along, y = _halves(wet)
     _, _, dry_along, _ = _halves(dry)
     assert abs(y - AXIS_Y) < 0.5 * CELL, y
     centroids = wet["X"][wet["T"]].mean(axis=1)
