@@ -7,6 +7,20 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def scene_world(scene: str, preset: str = "golden"):
+    """A built-in scene's World in process, as `fissure run` builds it: (spec, inputs, world);
+    close the world when done."""
+    from app.build import build_inputs
+    from app.scene import load_scene
+    from sim.world import World
+
+    spec = load_scene(scene).with_overrides(preset=preset)
+    inputs = build_inputs(spec)
+    world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture, seed=spec.seed,
+                  initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
+    return spec, inputs, world
+
+
 def run_fissure(*args, cwd=None, timeout=600, env=None):
     """Run the CLI in a fresh process; returns CompletedProcess with text stdout/stderr."""
     full_env = dict(os.environ)

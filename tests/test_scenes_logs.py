@@ -7,6 +7,8 @@ tears more raggedly. Each steps its quick preset in process, stopping a few step
 import numpy as np
 import pytest
 
+from helpers import scene_world
+
 SPEED = 0.02  # m/s: the lifted plate's speed in both scene files (checked below)
 AXIS_Y = 0.3  # m: the log's axis (its `center`), in the kerfs' mid-plane
 CELL = 0.04   # m: the quick preset's cell size (checked below)
@@ -15,19 +17,13 @@ CELL = 0.04   # m: the quick preset's cell size (checked below)
 def _split(scene, max_steps=40, after=2):
     """Step the quick preset until the log has come apart (sim.world's separated_at: the largest
     piece holds under 95 % of the tets), then `after` steps more. Returns what the tests measure."""
-    from app.build import build_inputs
-    from app.scene import load_scene
     from sim import topology
-    from sim.world import World
 
-    spec = load_scene(scene).with_overrides(preset="quick")
-    assert spec.objects[0].cell_size == CELL and tuple(spec.objects[0].center)[1] == AXIS_Y
-    lift = next(c for c in spec.constraints if c.name == "lift")
-    assert tuple(lift.velocity) == (0.0, SPEED, 0.0)
-    inputs = build_inputs(spec)
-    w = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
-              seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
+    spec, inputs, w = scene_world(scene, "quick")
     try:
+        assert spec.objects[0].cell_size == CELL and tuple(spec.objects[0].center)[1] == AXIS_Y
+        lift = next(c for c in spec.constraints if c.name == "lift")
+        assert tuple(lift.velocity) == (0.0, SPEED, 0.0)
         m = w.body.n_tets
         wood = inputs.mesh.tet_material[:m] == list(spec.materials).index("wood")
         plastic_first = None

@@ -7,19 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from helpers import crack_measures
-
-
-def _world(scene: str, preset: str = "golden"):
-    from app.build import build_inputs
-    from app.scene import load_scene
-    from sim.world import World
-
-    spec = load_scene(scene).with_overrides(preset=preset)
-    inputs = build_inputs(spec)
-    world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture, seed=spec.seed,
-                  initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
-    return spec, world
+from helpers import crack_measures, scene_world
 
 
 # -- the bend angle (app.bend) ---------------------------------------------------------------------
@@ -77,7 +65,7 @@ def _first_crack(scene: str, max_steps: int = 160):
     """Bend the scene's bar until a face separates; (bend angle then, steps, plastic tets)."""
     from app.bend import BendTracker
 
-    spec, world = _world(scene)
+    spec, _inputs, world = scene_world(scene)
     tracker = BendTracker(spec.measure.bend_axis, spec.measure.bend_end_length)
     try:
         for _ in range(max_steps):
@@ -111,7 +99,7 @@ def test_the_anisotropic_slab_splits_along_its_fibres_not_across_the_pull():
     (tests/helpers crack_measures, as tests/test_fibre.py measures its plate), lies nearer the
     fibres (45 degrees to the pull) than across the pull (90), and most of whose faces lie within
     20 degrees of the fibres' plane (measured: 48 degrees, 84 %; f32 CLI run)."""
-    spec, world = _world("slab_anisotropic", "quick")
+    spec, _inputs, world = scene_world("slab_anisotropic", "quick")
     fibre = np.array([1.0, 0.0, 1.0]) / np.sqrt(2.0)
     try:
         for step in range(120):

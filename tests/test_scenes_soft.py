@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from helpers import ROOT, run_fissure
+from helpers import ROOT, run_fissure, scene_world
 
 SCENES = ROOT / "assets" / "scenes"
 
@@ -98,14 +98,7 @@ def test_the_pizzas_cheese_flows_before_anything_tears_and_its_dough_does_not(tm
     breaks (the plastic return comes before the fracture pass of a step, sim.world), the tear comes
     in the steps after; afterwards the cheese keeps a permanent set (F_p away from I) and the
     elastic dough has none."""
-    from app.build import build_inputs
-    from app.scene import load_scene
-    from sim.world import World
-
-    spec = load_scene("pizza").with_overrides(preset="golden")
-    inputs = build_inputs(spec)
-    w = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
-              seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
+    spec, inputs, w = scene_world("pizza", "golden")
     try:
         m = w.body.n_tets
         cheese = inputs.mesh.tet_material[:m] == list(spec.materials).index("cheese")
