@@ -7,6 +7,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def interruptible() -> None:
+    """Popen's preexec_fn for a child the test interrupts: Ctrl-C's default action back, which a
+    shell leaves ignored in background jobs (and Python then never raises KeyboardInterrupt)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def scene_world(scene: str, preset: str = "golden"):
     """A built-in scene's World in process, as `fissure run` builds it: (spec, inputs, world);
     close the world when done."""

@@ -6,7 +6,7 @@ import shutil
 import numpy as np
 import pytest
 
-from helpers import ROOT, run_fissure
+from helpers import ROOT, interruptible, run_fissure
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 TINY_MATERIALS = ROOT / "tests" / "data" / "tiny_materials.toml"
@@ -138,7 +138,7 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
 
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(out), "--frames", "200"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.time() + 240
     while not (out / "frames" / "0002.png").exists():
         assert proc.poll() is None and time.time() < deadline, "the run did not get going"

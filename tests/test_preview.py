@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from helpers import ROOT, run_fissure
+from helpers import ROOT, interruptible, run_fissure
 
 SCENE = """
 [materials.m]
@@ -101,7 +101,7 @@ def test_watch_renders_again_when_an_image_is_saved(tmp_path):
     env = dict(os.environ)
     proc = subprocess.Popen([sys.executable, "-m", "app", "preview", "s.toml", "--watch", "--out", str(out),
                              "--res", "160x120"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     try:
         deadline = time.time() + 300
         while not out.exists() and time.time() < deadline and proc.poll() is None:
