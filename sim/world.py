@@ -195,9 +195,10 @@ class World:
                 n = self.body.n_nodes
                 start = (leading(self.body.x_prev, n), leading(self.solver.inertia.x_tilde, n))
             parent = self._separate_faces()  # the crack opens between rounds, as a crack
-            start = tuple(np.concatenate([a, a[parent]]) for a in start)
-            fill_leading(self.body.x_prev, start[0], start[0].dtype)
-            fill_leading(self.solver.inertia.x_tilde, start[1], start[1].dtype)
+            if parent.size:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
+                start = tuple(np.concatenate([a, a[parent]]) for a in start)
+                fill_leading(self.body.x_prev, start[0], start[0].dtype)
+                fill_leading(self.solver.inertia.x_tilde, start[1], start[1].dtype)
             step = self.step_index - 1
             self.solver.redo(step)
             self._check_energy(step, self.time)

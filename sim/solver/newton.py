@@ -197,7 +197,6 @@ class ImplicitEuler:
         return stats
 
     def _advance(self, time: float, dt: float, step_index: int, depth: int) -> StepStats:
-        s = self.settings
         n = self.body.n_nodes
         self.inertia.dt[None] = dt
         stats, stuck = self._solve_step(time)
@@ -210,10 +209,15 @@ class ImplicitEuler:
             first.add(second)
             first.substeps = first.substeps + second.substeps
             return first
-        vmax = self.finish_step(n)
-        if not vmax <= s.max_speed:
-            raise BlowUp(f"step {step_index} (t = {time + dt:.4f} s): node speed {vmax:.3g} m/s exceeds {s.max_speed:g} m/s")
+        self._finish(step_index, time + dt)
         return stats
+
+    def _finish(self, step_index: int, time_end: float) -> None:
+        """Velocities from the solved positions (finish_step); stops if a node is too fast."""
+        vmax = self.finish_step(self.body.n_nodes)
+        if not vmax <= self.settings.max_speed:
+            raise BlowUp(f"step {step_index} (t = {time_end:.4f} s): node speed {vmax:.3g} m/s exceeds "
+                         f"{self.settings.max_speed:g} m/s")
 
     def _solve_step(self, time: float) -> tuple[StepStats, bool]:
         """Predict and run Newton at the current dt; returns the stats and whether the line
@@ -236,10 +240,8 @@ class ImplicitEuler:
         # the step's end state is this solve's: it counts as unconverged if this one is
         self.unconverged_steps += int(not stats.converged) - int(not self.last_step_converged)
         self.last_step_converged = stats.converged
-        vmax = self.finish_step(self.body.n_nodes)
+        self._finish(step_index, time + dt)
         self.inertia.dt[None] = s.dt
-        if not vmax <= s.max_speed:
-            raise BlowUp(f"step {step_index} (t = {time + dt:.4f} s): node speed {vmax:.3g} m/s exceeds {s.max_speed:g} m/s")
         self.total_cg_iters += stats.cg_iters
         self.total_newton_iters += stats.newton_iters
         return stats
