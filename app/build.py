@@ -154,3 +154,12 @@ def build_inputs(spec) -> SimInputs:
                  for c in spec.colliders]
     return SimInputs(mesh, materials, constraints, solver, fracture, v0, colliders, spec.contact.pieces,
                      spec.contact.friction)
+
+
+def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None):
+    """The scene's World as `fissure run` steps it (the materials may be replaced, for studies)."""
+    from sim.world import World
+
+    return World(inputs.mesh, inputs.materials if materials is None else materials, inputs.constraints,
+                 inputs.solver, inputs.fracture, seed=spec.seed, initial_velocity=inputs.initial_velocity,
+                 colliders=inputs.colliders, piece_contact=inputs.piece_contact, piece_friction=inputs.piece_friction)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from app import checkpoint, look, outputs
 from render.atomic import write_json
-from app.build import build_inputs
+from app.build import build_inputs, build_world
 from app.collider_mesh import collider_frame
 from app.errors import RunFailed, Terminated, UserError
 from app.export import fragment_frame
@@ -29,15 +29,12 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False
     there needs `force`, and survives until this one is complete); with `resume`, continue the
     run whose checkpoint is there."""
     from sim.errors import BlowUp
-    from sim.world import World
 
     target = outputs.plan(out, force, resume)
     inputs = build_inputs(spec)  # bad meshes and constraints fail here, before anything is written
     for warning in inputs.mesh.warnings:
         print(f"fissure: warning: {warning}", file=sys.stderr)
-    world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture,
-                  seed=spec.seed, initial_velocity=inputs.initial_velocity, colliders=inputs.colliders,
-                  piece_contact=inputs.piece_contact, piece_friction=inputs.piece_friction)
+    world = build_world(spec, inputs)
     bend = _bend_tracker(spec, inputs.mesh)
     key = checkpoint.fingerprint(spec, runtime)
     first, summary, timings = 0, None, {"sim_s": 0.0, "render_s": 0.0, "wall_s": 0.0}

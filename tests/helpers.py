@@ -18,14 +18,12 @@ def interruptible() -> None:
 def scene_world(scene: str, preset: str = "golden"):
     """A built-in scene's World in process, as `fissure run` builds it: (spec, inputs, world);
     close the world when done."""
-    from app.build import build_inputs
+    from app.build import build_inputs, build_world
     from app.scene import load_scene
-    from sim.world import World
 
     spec = load_scene(scene).with_overrides(preset=preset)
     inputs = build_inputs(spec)
-    world = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture, seed=spec.seed,
-                  initial_velocity=inputs.initial_velocity, colliders=inputs.colliders)
+    world = build_world(spec, inputs)
     return spec, inputs, world
 
 

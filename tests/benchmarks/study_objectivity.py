@@ -23,10 +23,9 @@ import app  # noqa: E402,F401  (before numpy: one BLAS thread)
 def run(cell: float, frames: int, rounds: int | None = None) -> dict:
     import numpy as np
 
-    from app.build import build_inputs
+    from app.build import build_inputs, build_world
     from app.scene import load_scene
     from sim.topology import CRUMB_TETS
-    from sim.world import World
 
     spec = load_scene("slab").with_overrides(preset="")
     spec = dataclasses.replace(spec, objects=(dataclasses.replace(spec.objects[0], cell_size=cell),))
@@ -34,7 +33,7 @@ def run(cell: float, frames: int, rounds: int | None = None) -> dict:
         spec = dataclasses.replace(spec, fracture=dataclasses.replace(spec.fracture, redistribution_rounds=rounds))
     inputs = build_inputs(spec)
     started = time.perf_counter()
-    w = World(inputs.mesh, inputs.materials, inputs.constraints, inputs.solver, inputs.fracture, seed=spec.seed)
+    w = build_world(spec, inputs)
     try:
         for _ in range(frames * spec.substeps_per_frame):
             w.step()
