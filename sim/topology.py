@@ -64,9 +64,10 @@ CRUMB_TETS = 12  # pieces of at most this many tets, about one cell of the BCC l
 
 
 def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_come_loose: np.ndarray,
-                  anchor: np.ndarray | None = None) -> np.ndarray:
+                  anchor: np.ndarray | None = None, firmly_held: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Faces to keep glued so that no crumb (a fragment of at most CRUMB_TETS tets) is cut loose
-    unless its material lets it.
+    unless its material lets it, and the tets a constraint lets go of; returns (keep per face,
+    released per tet).
 
     A crumb that `sep` would cut off keeps one of the faces that separate now (not those of
     `before`, the separation so far, so faces never re-glue): the one to the largest neighbouring
@@ -79,26 +80,42 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
     (may_come_loose per tet: a crumb may when its lowest tet may). A crumb held by constraints
     (`anchor` per tet: which constraint motion holds one of its nodes, -1 for none) joins
     only a piece held by them, too: glued to another it would tie that piece to a constraint
-    through bonds that have all broken. When no neighbour is, it stays where its constraint
-    holds it."""
+    through bonds that have all broken. When no neighbour is, it stays where its constraint holds
+    it if one of its tets is held firmly (`firmly_held` per tet: a face of it in the constraint);
+    else the constraint lets go of it (released) and it joins its largest neighbour like any
+    crumb: a crack along a clamp's edge cuts off tets that the clamp holds by a corner or an edge
+    only, and left on the clamp they would hang there as one-tet fragments."""
     ft = graph.face_tets
     internal = ft[:, 1] >= 0
     a, b = ft[:, 0], np.maximum(ft[:, 1], 0)
     keep = np.zeros(len(sep), dtype=bool)
-    for _ in range(8):
+    anchor = np.full(graph.n_tets, -1, dtype=np.int64) if anchor is None else anchor.copy()
+    firm = np.zeros(graph.n_tets, dtype=bool) if firmly_held is None else firmly_held
+    released = np.zeros(graph.n_tets, dtype=bool)
+    for _ in range(16):
         frag = fragments(graph, sep & ~keep)
         sizes = np.bincount(frag)
         lowest = np.full(len(sizes), graph.n_tets, dtype=np.int64)
         np.minimum.at(lowest, frag, np.arange(graph.n_tets))
         crumb = (sizes <= CRUMB_TETS) & ~may_come_loose[lowest]
         held_by = np.zeros(len(sizes), dtype=np.int64)  # bit c: held by constraint c
-        if anchor is not None:
-            np.bitwise_or.at(held_by, frag, np.where(anchor >= 0, np.left_shift(1, np.clip(anchor, 0, 62)), 0))
+        np.bitwise_or.at(held_by, frag, np.where(anchor >= 0, np.left_shift(1, np.clip(anchor, 0, 62)), 0))
         open_now = internal & sep & ~before & ~keep & (frag[a] != frag[b])
         owner = np.concatenate([frag[a], frag[b]])
         other = np.concatenate([frag[b], frag[a]])
         face = np.tile(np.arange(len(sep)), 2)
-        pick = np.tile(open_now, 2) & crumb[owner] & (held_by[owner] & held_by[other] == held_by[owner])
+        candidate = np.tile(open_now, 2) & crumb[owner]
+        admissible = held_by[owner] & held_by[other] == held_by[owner]
+        stranded = np.zeros(len(sizes), dtype=bool)  # held crumbs with no neighbour held alike
+        stranded[owner[candidate]] = True
+        stranded[owner[candidate & admissible]] = False
+        stranded &= np.bincount(frag, weights=firm, minlength=len(sizes)) == 0  # a firmly held crumb stays
+        if stranded.any():
+            let_go = stranded[frag]
+            released |= let_go & (anchor >= 0)
+            anchor[let_go] = -1
+            continue
+        pick = candidate & admissible
         if not pick.any():
             break
         owner, other, face = owner[pick], other[pick], face[pick]
@@ -106,7 +123,7 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
         first = np.ones(len(order), dtype=bool)
         first[1:] = owner[order][1:] != owner[order][:-1]
         keep[face[order][first]] = True
-    return keep
+    return keep, released
 
 
 def split_nodes(T_cur: np.ndarray, n_nodes: int, T_ref: np.ndarray, ref_node_corners, links: CornerLinks,

@@ -26,7 +26,6 @@ from sim.strength import edge_strengths, face_strength_scale, slot_fibre_alignme
 # (a tet law's energy grows without bound under inversion or a degenerate rest shape), and the
 # speed guard (SolverSettings.max_speed) need not notice, as a tangled tet can sit still
 BLOW_UP_ENERGY_DENSITY = 10.0
-NO_NODES = np.zeros(0, dtype=np.int64)
 DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which tets may come loose
 
 
@@ -51,6 +50,24 @@ class FractureSettings:
     rigid_debris: bool = True  # loose failed tets fly as rigid bodies outside the solve (sim.debris)
     random_graph: bool = True  # impurities set the density of weak edges, not a uniform weakening (sim.strength)
     redistribution_rounds: int = 0  # a step whose edges broke is solved again, up to this many times (World.step)
+
+
+def _only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Per node: whether every tet that uses it is one of `tets` (a mask)."""
+    uses = np.bincount(T.reshape(-1), minlength=n_nodes)
+    inside = np.bincount(T.reshape(-1), weights=np.repeat(tets, 4).astype(np.float64), minlength=n_nodes)
+    return (uses > 0) & (inside == uses)
+
+
+@dataclass(frozen=True)
+class _StepStart:
+    """The topology a step started with (before its first split), which each of its
+    separations is decided from (World._separate_faces)."""
+
+    tets: np.ndarray
+    n_nodes: int
+    nodes: dict  # what a split node copies from its parent: rest position and boundary condition
+    face_separated: np.ndarray
 
 
 @dataclass
@@ -138,6 +155,7 @@ class World:
         self.links = topology.CornerLinks.build(mesh.T, self.graph)
         self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
         self.face_kept = np.zeros(self.graph.n_faces, dtype=bool)  # glued although broken (topology.keep_attached)
+        self._step_start = None  # the topology this step's separations are decided from (_separate_faces)
         debris = np.array([m.debris for m in materials])[mesh.tet_material]
         self.may_come_loose = np.random.default_rng([seed, DEBRIS_STREAM]).random(mesh.n_tets) < debris
         self.time = 0.0
@@ -157,6 +175,7 @@ class World:
         return self.body.n_nodes
 
     def step(self):
+        self._step_start = None
         stats = self.solver.step(self.time, self.step_index)
         self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
@@ -191,14 +210,13 @@ class World:
         for _ in range(fs.redistribution_rounds):
             if not last:
                 break
-            if start is None:  # x_n and x~ of the step, which every round solves for again
+            if start is None:  # x_n and x~ of the step's start nodes, which every round solves for again
                 n = self.body.n_nodes
                 start = (leading(self.body.x_prev, n), leading(self.solver.inertia.x_tilde, n))
             parent = self._separate_faces()  # the crack opens between rounds, as a crack
-            if parent.size:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
-                start = tuple(np.concatenate([a, a[parent]]) for a in start)
-                fill_leading(self.body.x_prev, start[0], start[0].dtype)
-                fill_leading(self.solver.inertia.x_tilde, start[1], start[1].dtype)
+            if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
+                for field, a in zip((self.body.x_prev, self.solver.inertia.x_tilde), start):
+                    fill_leading(field, np.concatenate([a, a[parent]]), a.dtype)
             step = self.step_index - 1
             self.solver.redo(step)
             self._check_energy(step, self.time)
@@ -220,6 +238,7 @@ class World:
     def cut(self, edges: np.ndarray) -> None:
         """Break these edges now (a scripted cut, a notch): their tets degrade (Mandal et al. 2022
         suppl. eq. 18 at the current stress) and faces with three broken edges separate."""
+        self._step_start = None
         before = int(self.fracture.broken_mask().sum())
         self.fracture.set_broken(edges)
         self.fracture.compute_stress(self.body.n_tets, self.fracture.n_edges)
@@ -237,37 +256,57 @@ class World:
             self.is_chip[new] = True
             self.solver.topology_changed()
 
-    def _separate_faces(self) -> np.ndarray:
-        """Separate the faces whose edges broke, splitting nodes; returns the parent of each new
-        node (new nodes are numbered after the old ones)."""
+    def _separate_faces(self) -> np.ndarray | None:
+        """Separate the faces whose edges broke, splitting nodes; returns the parent (a node of
+        the step's start) of each node numbered after the start's nodes, or None when the
+        topology did not change.
+
+        Every call of a step decides from the topology the step started with (_StepStart), not
+        from the last call's: the redistribution rounds open a step's crack piecemeal, and a
+        crumb must be able to keep any face the whole step opened, as it would if they had all
+        broken at once, so a face a round separated may be glued again by a later one."""
+        start = self._step_start or self._begin_step_topology()
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
-        T_cur = self.body.tets_numpy()
-        self.face_kept = topology.keep_attached(self.graph, sep, self.face_separated, self.may_come_loose,
-                                                self._tet_anchor(T_cur))
+        self.face_kept, released = topology.keep_attached(
+            self.graph, sep, start.face_separated, self.may_come_loose,
+            *self._tet_anchor(start.tets, start.nodes))
         sep &= ~self.face_kept
-        newly = sep & ~self.face_separated
-        self.face_separated = sep
-        if not newly.any():
-            return NO_NODES
+        if np.array_equal(sep, self.face_separated) and not released.any():
+            return None
+        newly = sep & ~start.face_separated
         if self.separated_at is None and np.bincount(topology.fragments(self.graph, sep)).max() < 0.95 * self.mesh.n_tets:
             self.separated_at = (self.step_index, self.time)
-        ref_vertices = np.unique(self.graph.faces[newly])
-        T_new, parent = topology.split_nodes(T_cur, self.body.n_nodes, self.mesh.T, self.graph.node_tets,
-                                             self.links, sep, ref_vertices)
-        if parent.size == 0:
-            return NO_NODES
-        nodes = self.body.nodes_numpy()
-        for key in ("x", "v", "rest", "bc", "bc_velocity", "bc_until"):
-            nodes[key] = np.concatenate([nodes[key], nodes[key][parent]])
-        n_new = len(nodes["x"])
+        T_new, parent = topology.split_nodes(start.tets, start.n_nodes, self.mesh.T, self.graph.node_tets,
+                                             self.links, sep, np.unique(self.graph.faces[newly]))
+        self.face_separated = sep
+        nodes = {key: np.concatenate([a, a[parent]]) for key, a in start.nodes.items()}
+        n_new = len(nodes["rest"])
+        nodes["bc"][_only_in(T_new, released, n_new)] = FREE  # the constraint let go of these crumbs
+        T_cur = self.body.tets_numpy()
+        if np.array_equal(T_new, T_cur) and np.array_equal(nodes["bc"], self.body.bc.to_numpy()[: self.body.n_nodes]):
+            return None
+        x, v = self.body.x.to_numpy().astype(np.float64), self.body.v.to_numpy().astype(np.float64)
+        ids, corner = np.unique(T_new.reshape(-1), return_index=True)
+        now = T_cur.reshape(-1)[corner]  # a node takes the state of its lowest corner's node now
+        nodes["x"] = np.concatenate([x[: start.n_nodes], x[parent]])
+        nodes["v"] = np.concatenate([v[: start.n_nodes], v[parent]])
+        nodes["x"][ids], nodes["v"][ids] = x[now], v[now]
         if n_new > self.body.node_capacity:
             raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet
         self.body.set_topology(T_new, n_new)
         nodes["mass"] = lumped_masses(T_new, self.tet_mass, n_new)
         self.body.set_nodes_numpy(nodes)
+        self.solver.topology_changed()  # a later round may glue and split again at the same node count
         self.splits += 1
         self._update_piece_surface()
         return parent
+
+    def _begin_step_topology(self) -> "_StepStart":
+        n = self.body.n_nodes
+        nodes = self.body.nodes_numpy()
+        kept = {key: a for key, a in nodes.items() if key not in ("x", "v", "mass")}  # what a split copies
+        self._step_start = _StepStart(self.body.tets_numpy(), n, kept, self.face_separated.copy())
+        return self._step_start
 
     def _update_piece_surface(self) -> None:
         """The surface that contact between pieces looks for pairs on (after every split)."""
@@ -280,18 +319,19 @@ class World:
         node_piece[T_cur.reshape(-1)] = np.repeat(tet_piece, 4)
         self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece)
 
-    def _tet_anchor(self, T_cur: np.ndarray) -> np.ndarray:
-        """Per tet, which motion holds one of its nodes now (-1: none): fixed nodes share one,
+    @staticmethod
+    def _tet_anchor(T_cur: np.ndarray, nodes: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Per tet, which motion holds one of its nodes (-1: none): fixed nodes share one,
         kinematic ones one per prescribed velocity (what matters is whether a crumb would tie
-        together things that move differently)."""
-        n = self.body.n_nodes
-        bc = self.body.bc.to_numpy()[:n]
+        together things that move differently); and whether it holds three or four of them
+        (a face of the tet is in the constraint's grip)."""
+        bc = nodes["bc"]
         held = np.isin(bc, (FIXED, KINEMATIC))
-        motion = np.column_stack([bc, self.body.bc_velocity.to_numpy()[:n]])[held]
+        motion = np.column_stack([bc, nodes["bc_velocity"]])[held]
         _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
-        anchor = np.full(n, -1, dtype=np.int64)
+        anchor = np.full(len(bc), -1, dtype=np.int64)
         anchor[held] = node_anchor.reshape(-1)
-        return anchor[T_cur].max(axis=1)
+        return anchor[T_cur].max(axis=1), held[T_cur].sum(axis=1) >= 3
 
     def frame_state(self) -> FrameState:
         nodes = self.body.nodes_numpy()

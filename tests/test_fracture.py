@@ -221,11 +221,11 @@ def test_a_crumb_of_two_tets_stays_on_the_larger_neighbouring_piece():
         sep[shared] = False  # the pair t, u cut off from the rest
         sep &= g.face_tets[:, 1] >= 0
         before = np.zeros(g.n_faces, bool)
-        keep = keep_attached(g, sep, before, np.zeros(g.n_tets, bool))
+        keep, _ = keep_attached(g, sep, before, np.zeros(g.n_tets, bool))
         assert keep.sum() == 1 and not keep[shared]
         assert topology.fragments(g, sep & ~keep).max() == 0  # one piece again
-        assert not keep_attached(g, sep, before, np.ones(g.n_tets, bool)).any()  # debris 1: it may go
-        assert not keep_attached(g, sep, sep, np.zeros(g.n_tets, bool)).any()  # cut off earlier: faces never re-glue
+        assert not keep_attached(g, sep, before, np.ones(g.n_tets, bool))[0].any()  # debris 1: it may go
+        assert not keep_attached(g, sep, sep, np.zeros(g.n_tets, bool))[0].any()  # cut off earlier: faces never re-glue
 
 
 def test_a_damaged_tet_stretched_past_the_limit_fails_and_an_intact_one_does_not():
@@ -243,3 +243,29 @@ def test_a_damaged_tet_stretched_past_the_limit_fails_and_an_intact_one_does_not
         assert w.fracture.mark_failures(m, 0.05, 1.5) == 5
         assert w.fracture.mark_failures(m, 0.05, 1.5) == 0  # each failure counts once
         assert np.array_equal(np.flatnonzero(w.fracture.failed_mask()), np.arange(5))
+
+
+def test_a_crumb_a_constraint_holds_by_a_corner_is_let_go_and_joins_its_piece():
+    """A tet cut off along a clamp's edge that the clamp holds (a node of it in the clamp) but no
+    neighbouring piece held by the clamp: the clamp lets go of it and it stays on its largest
+    neighbour; with a neighbour held by the same clamp it joins that one and stays held."""
+    from sim.topology import keep_attached
+
+    with world((0.3, 0.1, 0.1), material=GLASSY, fracture=True) as w:
+        g = w.graph
+        inner = np.flatnonzero((g.face_tets[g.tet_faces].min(axis=2) >= 0).all(axis=1))
+        t = int(inner[0])
+        sep = np.zeros(g.n_faces, bool)
+        sep[g.tet_faces[t]] = True  # t cut off on all four faces
+        before = np.zeros(g.n_faces, bool)
+        loose = np.zeros(g.n_tets, bool)
+        anchor = np.full(g.n_tets, -1)
+        anchor[t] = 0  # held by constraint 0, its neighbours are not
+        keep, released = keep_attached(g, sep, before, loose, anchor)
+        assert keep.sum() == 1 and keep[g.tet_faces[t]].any()
+        assert np.flatnonzero(released).tolist() == [t]
+        assert topology.fragments(g, sep & ~keep).max() == 0
+        neighbours = np.setdiff1d(g.face_tets[g.tet_faces[t]].ravel(), [t])
+        anchor[neighbours[0]] = 0  # the piece around it held by the same clamp: t joins it, still held
+        keep, released = keep_attached(g, sep, before, loose, anchor)
+        assert not released.any() and keep.sum() == 1 and keep[g.tet_faces[t]].any()

@@ -4,7 +4,7 @@ the flow never adds energy, and fracture still works on plastic tets."""
 import numpy as np
 import pytest
 
-from sim.body import FIXED, FREE
+from sim.body import FIXED, FREE, KINEMATIC
 from sim.material import Material
 from simkit import world
 
@@ -47,7 +47,7 @@ def _pull_and_release(material, steps_pull=40, steps_rest=160):
         X = w.mesh.X
         left, right = X[:, 0] < -0.2 + 1e-9, X[:, 0] > 0.2 - 1e-9
         v = 0.06 * 0.4 / (steps_pull * 5e-3)
-        bc = np.where(left, FIXED, np.where(right, 2, FREE)).astype(np.int32)
+        bc = np.where(left, FIXED, np.where(right, KINEMATIC, FREE)).astype(np.int32)
         vel = np.where(right[:, None], [v, 0.0, 0.0], 0.0)
         w.body.set_bc(bc, vel, np.where(right, steps_pull * 5e-3 - 1e-9, np.inf))
         for _ in range(steps_pull):
@@ -110,6 +110,16 @@ def test_plastic_flow_never_raises_the_stored_energy():
             assert np.abs(np.linalg.det(w.plastic.plastic_deformation(m)) - 1.0).max() < 1e-10
 
 
+def _pieces_held_at_both_ends(w) -> set:
+    """The pieces that hold a fixed node and a pulled one (a tet a clamp held by a corner only
+    may have been let go of as the crack ran along the clamp's edge: judge by the nodes now)."""
+    frag = w.frame_state().tet_fragment
+    T, bc = w.body.tets_numpy(), w.body.bc.to_numpy()[: w.n_nodes]
+    held = (bc[T] == FIXED).any(axis=1)
+    pulled = (bc[T] == KINEMATIC).any(axis=1)
+    return set(frag[held]) & set(frag[pulled])
+
+
 def test_plastic_tets_still_break_and_keep_their_state_through_node_splitting():
     """A hardening bar yields everywhere, its stress then rises with the hardening until edges
     break (perfectly plastic, K = 0, it would flow for ever below its strength), and it comes
@@ -119,10 +129,8 @@ def test_plastic_tets_still_break_and_keep_their_state_through_node_splitting():
     with world(size, material=hardening_metal, fracture=True, cg_tol=1e-6, newton_tol=1e-6) as w:
         X = w.mesh.X
         left, right = X[:, 0] < -0.2 + 1e-9, X[:, 0] > 0.2 - 1e-9
-        w.body.set_bc(np.where(left, FIXED, np.where(right, 2, FREE)).astype(np.int32),
+        w.body.set_bc(np.where(left, FIXED, np.where(right, KINEMATIC, FREE)).astype(np.int32),
                       np.where(right[:, None], [0.5, 0.0, 0.0], 0.0), np.full(len(X), np.inf))
-        T = w.mesh.T
-        held, pulled = left[T].any(axis=1), right[T].any(axis=1)
         splits = 0
         for _ in range(80):
             n_before = w.n_nodes
@@ -131,10 +139,9 @@ def test_plastic_tets_still_break_and_keep_their_state_through_node_splitting():
             if w.n_nodes > n_before:
                 splits += 1  # nodes split, tets did not: every tet's plastic state is still there
                 assert np.all(w.plastic.alpha.to_numpy()[: w.body.n_tets] >= alpha)
-            frag = w.frame_state().tet_fragment
-            if not set(frag[held]) & set(frag[pulled]):
+            if not _pieces_held_at_both_ends(w):
                 break
         state = w.frame_state()
         assert state.plastic_tets == w.body.n_tets, "the bar did not yield everywhere before breaking"
         assert splits > 0 and w.broken_edges > 0
-        assert not set(state.tet_fragment[held]) & set(state.tet_fragment[pulled]), "the bar did not come apart"
+        assert not _pieces_held_at_both_ends(w), "the bar did not come apart"
