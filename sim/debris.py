@@ -18,22 +18,11 @@ import numpy as np
 import taichi as ti
 
 from sim.body import FREE, RIGID, Body, fill_leading, leading
+from sim.rigid import rotation
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 CONTACT_SWEEPS = 32  # sequential-impulse passes over the four corners (a chip resting on a face needs ~16)
-
-
-@ti.func
-def rotation(w):
-    """exp([w]x), Rodrigues."""
-    theta = w.norm()
-    R = ti.Matrix.identity(float, 3)
-    if theta > 0:
-        k = w / theta
-        K = ti.Matrix([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        R += ti.sin(theta) * K + (1.0 - ti.cos(theta)) * (K @ K)
-    return R
 
 
 @ti.data_oriented
