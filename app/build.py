@@ -138,7 +138,8 @@ def build_inputs(spec) -> SimInputs:
         if not inside.any():
             raise UserError(f"{spec.source.name}: constraints[{i}] ({c.name}): region {list(c.region_min)} .. "
                             f"{list(c.region_max)} contains no mesh node")
-        constraints.append(Constraint(c.type, tuple(c.region_min), tuple(c.region_max), tuple(c.velocity), float(c.until)))
+        constraints.append(Constraint(c.type, tuple(c.region_min), tuple(c.region_max), tuple(c.velocity), float(c.until),
+                                      tuple(c.angular_velocity), None if c.pivot is None else tuple(c.pivot)))
     s, g = spec.solver, spec.ground
     solver = SolverSettings(dt=spec.dt, gravity=tuple(spec.gravity), newton_max_iters=s.newton_max_iters,
                             newton_tol=s.newton_tol, cg_max_iters=s.cg_max_iters, cg_tol=s.cg_tol,

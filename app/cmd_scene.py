@@ -25,6 +25,14 @@ def _vec(values) -> str:
     return "(" + ", ".join(format_value(v) for v in values) + ")"
 
 
+def _turn_text(c) -> str:
+    """A kinematic constraint's rotation, if it has one: rate, axis and pivot."""
+    if not any(c.angular_velocity):
+        return ""
+    pivot = "the region's centre" if c.pivot is None else _vec(c.pivot)
+    return f", turning at {_vec(c.angular_velocity)} rad/s about {pivot}"
+
+
 def _fibre_text(fibre) -> str:
     if fibre is None:
         return ""
@@ -169,7 +177,7 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
             lines.append(meshes[i])
     for c in spec.constraints:
         until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
-        motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s, {until}"
+        motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s{_turn_text(c)}, {until}"
         lines.append(f"constraint   {c.name}: {c.type}, region {_vec(c.region_min)} .. {_vec(c.region_max)}{motion}")
     for c in spec.colliders:
         motion = (f"keyframes {' '.join(_vec(k) for k in c.keyframes)}" if c.keyframes

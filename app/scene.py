@@ -399,7 +399,8 @@ def _constraint(r: Reader, table: dict, i: int) -> ConstraintSpec:
         r.fail(_join(path, "region_max"),
                f"must be > {_join(path, 'region_min')} = {format_value(lo)} in every component", hi)
     if values["type"] == "fixed":
-        r.only_for(table, ("velocity", "until"), path, 'type = "kinematic" (this constraint is "fixed")')
+        r.only_for(table, ("velocity", "until", "angular_velocity", "pivot"), path,
+                   'type = "kinematic" (this constraint is "fixed")')
     return ConstraintSpec(**values)
 
 

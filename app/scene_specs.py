@@ -276,7 +276,8 @@ class ObjectSpec:
 @dataclass(frozen=True, kw_only=True)
 class ConstraintSpec:
     """[[constraints]]: the nodes whose rest position lies in [region_min, region_max] are held
-    fixed, or moved at `velocity` until time `until` (then released)."""
+    fixed, or moved rigidly - at `velocity`, turning at `angular_velocity` about the axis
+    through `pivot` - until time `until` (then released)."""
 
     name: str = key("", Text(nonempty=True))
     type: str = key(rule=Choice(CONSTRAINT_TYPES), aliases=("kind",))
@@ -284,6 +285,8 @@ class ConstraintSpec:
     region_max: Vec3 = key(rule=_VEC3, aliases=("max", "box_max", "upper"))
     velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("speed", "v"))
     until: float = key(math.inf, Real(gt=0, allow_inf=True), ("release", "release_time", "t_release"))
+    angular_velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("omega", "spin", "angular_speed", "rotation_rate", "twist"))
+    pivot: Vec3 | None = key(None, _VEC3, ("axis_point", "origin", "center", "centre"))  # None: the region's centre
 
 
 @dataclass(frozen=True, kw_only=True)

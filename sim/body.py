@@ -31,6 +31,8 @@ class Body:
         self.mass = ti.field(float, nc)
         self.bc = ti.field(ti.i32, nc)  # FREE / FIXED / KINEMATIC / RIGID
         self.bc_velocity = ti.Vector.field(3, float, nc)
+        self.bc_angular_velocity = ti.Vector.field(3, float, nc)  # rad/s, kinematic nodes turn about
+        self.bc_pivot = ti.Vector.field(3, float, nc)  # ... the axis through this point at t = 0
         self.bc_until = ti.field(float, nc)  # kinematic nodes are released after this time
         self.tets = ti.Vector.field(4, ti.i32, m)
         self.Binv = ti.Matrix.field(3, 3, float, m)  # Dm^-1
@@ -89,10 +91,17 @@ class Body:
     def set_masses(self, mass: np.ndarray):
         self._set_node_scalars(self.mass, mass, np.float64)
 
-    def set_bc(self, kind: np.ndarray, velocity: np.ndarray, until: np.ndarray):
+    def set_bc(self, kind: np.ndarray, velocity: np.ndarray, until: np.ndarray,
+               angular_velocity: np.ndarray | None = None, pivot: np.ndarray | None = None):
+        """Per-node boundary conditions: a kinematic node with rest position X is at
+        pivot + velocity t + R(angular_velocity t) (X - pivot) until `until` (sim.energies.inertia);
+        no angular velocity (the default): it translates only."""
         self._set_node_scalars(self.bc, kind, np.int32)
         self._set_nodes(self.bc_velocity, velocity)
         self._set_node_scalars(self.bc_until, until, np.float64)
+        still = np.zeros((len(kind), 3))
+        self._set_nodes(self.bc_angular_velocity, still if angular_velocity is None else angular_velocity)
+        self._set_nodes(self.bc_pivot, still if pivot is None else pivot)
 
     def set_positions(self, x: np.ndarray):
         self._set_nodes(self.x, x)
@@ -110,6 +119,8 @@ class Body:
             "bc": self.bc.to_numpy()[:n],
             "bc_velocity": self.bc_velocity.to_numpy()[:n].astype(np.float64),
             "bc_until": self.bc_until.to_numpy()[:n].astype(np.float64),
+            "bc_angular_velocity": self.bc_angular_velocity.to_numpy()[:n].astype(np.float64),
+            "bc_pivot": self.bc_pivot.to_numpy()[:n].astype(np.float64),
         }
 
     def set_nodes_numpy(self, nodes: dict):
@@ -120,10 +131,10 @@ class Body:
         self._set_nodes(self.v, nodes["v"])
         self._set_nodes(self.rest, nodes["rest"])
         self.set_masses(nodes["mass"])
-        self.set_bc(nodes["bc"], nodes["bc_velocity"], nodes["bc_until"])
+        self.set_bc(nodes["bc"], nodes["bc_velocity"], nodes["bc_until"], nodes["bc_angular_velocity"], nodes["bc_pivot"])
 
     # -- checkpoints (sim.checkpoint) ------------------------------------------------------------
-    NODE_STATE = ("x", "v", "rest", "mass", "bc", "bc_velocity", "bc_until")
+    NODE_STATE = ("x", "v", "rest", "mass", "bc", "bc_velocity", "bc_until", "bc_angular_velocity", "bc_pivot")
     TET_STATE = ("Binv", "rest_volume", "degradation", "fibre_degradation")
 
     def snapshot(self) -> dict:

@@ -32,14 +32,23 @@ DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which
 
 @dataclass(frozen=True)
 class Constraint:
-    """Nodes whose rest position lies in [region_min, region_max] are fixed, or move with
-    `velocity` until time `until` (then released)."""
+    """Nodes whose rest position lies in [region_min, region_max] are fixed, or move rigidly
+    until time `until` (then released): a node with rest position X is at
+    pivot + velocity t + R(angular_velocity t) (X - pivot), R the rotation by |angular_velocity| t
+    about angular_velocity (right-handed)."""
 
     kind: str  # "fixed" | "kinematic"
     region_min: tuple
     region_max: tuple
     velocity: tuple = (0.0, 0.0, 0.0)
     until: float = float("inf")
+    angular_velocity: tuple = (0.0, 0.0, 0.0)  # rad/s
+    pivot: tuple | None = None  # a point of the axis at t = 0; None: the centre of the region
+
+    def pivot_point(self) -> np.ndarray:
+        if self.pivot is not None:
+            return np.asarray(self.pivot, dtype=np.float64)
+        return 0.5 * (np.asarray(self.region_min, dtype=np.float64) + np.asarray(self.region_max, dtype=np.float64))
 
 
 @dataclass(frozen=True)
@@ -73,17 +82,22 @@ class FrameState:
 
 
 def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
-    """Per-node bc kind, prescribed velocity and release time (later constraints win)."""
+    """Per-node bc kind, prescribed velocity, release time, angular velocity and pivot (later
+    constraints win): Body.set_bc's arguments."""
     n = len(X)
     kind = np.full(n, FREE, np.int32)
-    vel = np.zeros((n, 3))
+    vel, omega, pivot = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     until = np.full(n, np.inf)
     for c in constraints:
         inside = np.all((X >= np.asarray(c.region_min)) & (X <= np.asarray(c.region_max)), axis=1)
-        kind[inside] = FIXED if c.kind == "fixed" else KINEMATIC
-        vel[inside] = c.velocity if c.kind == "kinematic" else 0.0
-        until[inside] = c.until if c.kind == "kinematic" else np.inf
-    return kind, vel, until
+        moving = c.kind == "kinematic"
+        kind[inside] = KINEMATIC if moving else FIXED
+        vel[inside] = c.velocity if moving else 0.0
+        until[inside] = c.until if moving else np.inf
+        turning = moving and any(c.angular_velocity)
+        omega[inside] = c.angular_velocity if turning else 0.0
+        pivot[inside] = c.pivot_point() if turning else 0.0  # a translation has none
+    return kind, vel, until, omega, pivot
 
 
 class World:
@@ -116,8 +130,8 @@ class World:
         self.plastic.load(arrays)
         self.tet_mass = arrays["density"] * mesh.volumes()
         self.energy_density_limit = BLOW_UP_ENERGY_DENSITY * float((arrays["lam"] + 2 * arrays["mu"] + arrays["fibre_k"]).max())
-        kind, vel, until = constrained_nodes(mesh.X, constraints)
-        self.body.set_bc(kind, vel, until)
+        kind, vel, until, omega, pivot = constrained_nodes(mesh.X, constraints)
+        self.body.set_bc(kind, vel, until, omega, pivot)
         if initial_velocity is not None:
             v = np.where((kind == FREE)[:, None], initial_velocity, 0.0)
             self.body.set_velocities(v)
@@ -257,7 +271,7 @@ class World:
         if parent.size == 0:
             return NO_NODES
         nodes = self.body.nodes_numpy()
-        for key in ("x", "v", "rest", "bc", "bc_velocity", "bc_until"):
+        for key in ("x", "v", "rest", "bc", "bc_velocity", "bc_until", "bc_angular_velocity", "bc_pivot"):
             nodes[key] = np.concatenate([nodes[key], nodes[key][parent]])
         n_new = len(nodes["x"])
         if n_new > self.body.node_capacity:
@@ -282,12 +296,13 @@ class World:
 
     def _tet_anchor(self, T_cur: np.ndarray) -> np.ndarray:
         """Per tet, which motion holds one of its nodes now (-1: none): fixed nodes share one,
-        kinematic ones one per prescribed velocity (what matters is whether a crumb would tie
-        together things that move differently)."""
+        kinematic ones one per prescribed motion (velocity, angular velocity, pivot: what matters
+        is whether a crumb would tie together things that move differently)."""
         n = self.body.n_nodes
         bc = self.body.bc.to_numpy()[:n]
         held = np.isin(bc, (FIXED, KINEMATIC))
-        motion = np.column_stack([bc, self.body.bc_velocity.to_numpy()[:n]])[held]
+        motion = np.column_stack([bc, leading(self.body.bc_velocity, n), leading(self.body.bc_angular_velocity, n),
+                                  leading(self.body.bc_pivot, n)])[held]
         _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
         anchor = np.full(n, -1, dtype=np.int64)
         anchor[held] = node_anchor.reshape(-1)

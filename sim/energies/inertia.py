@@ -14,6 +14,7 @@ Inertia is the first term of every solve; it also owns the step's dt, gravity an
 import taichi as ti
 
 from sim.body import FREE, KINEMATIC
+from sim.rigid import rotation
 
 vec3 = ti.math.vec3
 
@@ -42,14 +43,41 @@ class Inertia:
             self.body.x_prev[i] = self.body.x[i]
             if self.body.bc[i] == KINEMATIC and time >= self.body.bc_until[i]:
                 self.body.bc[i] = FREE
-                self.body.v[i] = self.body.bc_velocity[i]
+                self.body.v[i] = self.held_velocity(i, time)
             if self.body.bc[i] == FREE:
                 self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * g
             elif self.body.bc[i] == KINEMATIC:
-                self.x_tilde[i] = self.body.x[i] + dt * self.body.bc_velocity[i]
+                self.x_tilde[i] = self.held_position(i, time, dt)
             else:
                 self.x_tilde[i] = self.body.x[i]
             self.body.x[i] = self.x_tilde[i]
+
+    @ti.func
+    def held_position(self, i, time, dt):
+        """Where kinematic node i is at time + dt: x(t) = p + u t + R(w t) (X - p) (a rigid motion:
+        R by Rodrigues' rotation formula, X the rest position, p the pivot), computed afresh from X
+        so a turning node does not drift off its path; a node that only translates steps on from
+        where it is, x + dt u (as it always has: the same bits)."""
+        u = self.body.bc_velocity[i]
+        w = self.body.bc_angular_velocity[i]
+        x = self.body.x[i] + dt * u
+        if w.norm_sqr() > 0:
+            t = time + dt
+            p = self.body.bc_pivot[i]
+            x = p + t * u + rotation(t * w) @ (self.body.rest[i] - p)
+        return x
+
+    @ti.func
+    def held_velocity(self, i, time):
+        """The rigid motion's velocity of kinematic node i at `time`: v = u + w x (x(t) - c(t)),
+        c(t) = p + u t the moving pivot, x(t) - c(t) = R(w t) (X - p)."""
+        u = self.body.bc_velocity[i]
+        w = self.body.bc_angular_velocity[i]
+        v = u
+        if w.norm_sqr() > 0:
+            p = self.body.bc_pivot[i]
+            v = u + w.cross(rotation(time * w) @ (self.body.rest[i] - p))
+        return v
 
     @ti.func
     def weight(self, i):
