@@ -53,6 +53,22 @@ def test_check_bad_arguments_are_one_line_exit_2(tmp_path):
     assert_one_line_error(run_fissure("check"), "check: the following arguments are required: FILE_OR_NAME")
 
 
+def test_check_prints_a_turning_constraint_and_refuses_a_turn_on_a_fixed_one(tmp_path):
+    """The twisted tube's grip is shown with its turn; a fixed constraint given one is an error
+    naming the key (exit 2, one line)."""
+    result = run_fissure("check", "tube")
+    assert result.returncode == 0, result.stderr
+    assert ("constraint   twist: kinematic, region (0.25, 0.1, -0.2) .. (0.4, 0.5, 0.2), velocity (0.1, 0.0, 0.0) m/s, "
+            "turning at (4.0, 0.0, 0.0) rad/s about (0.3, 0.3, 0.0), never released") in result.stdout
+    text = (ROOT / "assets" / "scenes" / "tube.toml").read_text()
+    held = 'type = "fixed"\n'
+    assert text.count(held) == 1
+    (tmp_path / "bad.toml").write_text(text.replace(held, held + "angular_velocity = [1.0, 0.0, 0.0]\n"))
+    assert_one_line_error(run_fissure("check", "bad.toml", cwd=tmp_path),
+                          'bad.toml: constraints[0].angular_velocity = [1.0, 0.0, 0.0]: only for type = "kinematic" '
+                          '(this constraint is "fixed")')
+
+
 def test_scenes_lists_the_built_ins():
     result = run_fissure("scenes")
     assert result.returncode == 0 and result.stderr == ""

@@ -15,25 +15,66 @@ def _main_fragment_of_rest_region(frame, lo, hi):
     return int(counts.argmax()), counts.max() / counts.sum()
 
 
-def test_tube_pulled_until_it_tears_comes_apart_between_its_ends(tmp_path):
-    """The tube held at its left end and pulled at its right: by the third frame of the golden
-    preset its wall has torn all the way round, so the held end and the pulled end are in
-    different pieces, each a large share of the tube (a tear, not a crumbled wall)."""
+HOLD = ((-0.4, 0.1, -0.2), (-0.25, 0.5, 0.2))  # tube.toml's constraints' regions
+TWIST = ((0.25, 0.1, -0.2), (0.4, 0.5, 0.2))
+TUBE_AXIS_YZ = np.array([0.3, 0.0])  # the tube's axis: along x through y = 0.3, z = 0
+
+
+def _crack_normal_in_tube_frame(frame, piece):
+    """The main direction of the crack faces' normals of `piece` (rest positions), in each face's
+    own frame (axial, radial, tangential): the eigenvector of the largest eigenvalue of the
+    area-weighted normal tensor sum a n n^T. One face's normal says little (a crack through tets
+    zig-zags: a circumferential tear's faces lean 50 degrees off the axis on average), their
+    tensor says which way the surface as a whole faces. Tangential = +x cross radial, the
+    direction a right-handed turn about +x moves the wall."""
+    sel = (frame.face_crack == 1) & (frame.face_fragment == piece)
+    tri = frame.rest[frame.faces[sel]].astype(np.float64)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(n, axis=1)
+    n /= 2 * area[:, None]
+    radial = tri.mean(axis=1)[:, 1:] - TUBE_AXIS_YZ
+    radial /= np.linalg.norm(radial, axis=1)[:, None]
+    local = np.column_stack([n[:, 0], (n[:, 1:] * radial).sum(axis=1), n[:, 2] * radial[:, 0] - n[:, 1] * radial[:, 1]])
+    main = np.linalg.eigh((local.T * area) @ local)[1][:, -1]
+    return main * np.sign(main[0])
+
+
+def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(tmp_path):
+    """The tube held at its left end and twisted at its right about its axis: the twist loads
+    its wall in shear, whose largest tension is at 45 degrees to the axis, so the brittle wall
+    tears along a helix. By the golden preset's last frame the held end and the twisted end are
+    in different pieces, each most of one end, the crack faces between them face (as a whole)
+    between 25 and 65 degrees off the axis, leaning the way the twist's sense makes them (the
+    tension of a right-handed twist about +x is along +x plus the tangential direction), the
+    held end has not moved and the twisted end is exactly where its grip turned it."""
+    from app.scene import load_scene
     from render.fragfile import read_fragments
 
     out = tmp_path / "tube"
-    done = run_fissure("run", "tube", "--preset", "golden", "--frames", "3", "--quiet", "--out", out)
+    done = run_fissure("run", "tube", "--preset", "golden", "--quiet", "--out", out)
     assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["per_frame"][0]["fragments"] == 1  # whole at rest
-    last = read_fragments(out / "fragments" / "0002.ply")
-    held, held_share = _main_fragment_of_rest_region(last, (-0.4, 0.1, -0.2), (-0.25, 0.5, 0.2))
-    pulled, pulled_share = _main_fragment_of_rest_region(last, (0.25, 0.1, -0.2), (0.4, 0.5, 0.2))
-    assert held_share > 0.8 and pulled_share > 0.8  # each end is (mostly) one piece
-    assert held != pulled  # torn through: nothing joins the two ends any more
+    frames = sorted((out / "fragments").glob("*.ply"))
+    last = read_fragments(frames[-1])
+    held, held_share = _main_fragment_of_rest_region(last, *HOLD)
+    twisted, twisted_share = _main_fragment_of_rest_region(last, *TWIST)
+    assert held_share > 0.8 and twisted_share > 0.8  # each end is (mostly) one piece
+    assert held != twisted  # torn through: nothing joins the two ends any more
     sizes = summary["per_frame"][-1]["largest_fragments"]
     assert sizes[0] + sizes[1] > 0.8 * summary["n_tets"]  # two big pieces hold most of the tube
-    # the pulled end's piece has gone with its grip: 0.15 m/s along x for 0.08 s
-    piece = last.fragment == pulled
-    moved = (last.positions[piece] - last.rest[piece])[:, 0].mean()
-    assert 0.5 * 0.15 * 0.08 < moved < 1.5 * 0.15 * 0.08
+    axial, radial, tangential = _crack_normal_in_tube_frame(last, held)
+    assert 25 < np.degrees(np.arccos(axial)) < 65  # a helix: neither a ring (0) nor a slit along the tube (90)
+    assert tangential > 0 and abs(radial) < 0.5  # its sense follows the twist's; a surface through the wall
+    # the held end stayed put; the twisted end went with its grip: x = p + u t + R(w t) (X - p)
+    in_hold = np.all((last.rest >= HOLD[0]) & (last.rest <= HOLD[1]), axis=1)
+    assert np.abs(last.positions[in_hold] - last.rest[in_hold]).max() < 1e-6
+    spec = load_scene("tube").with_overrides(preset="golden")
+    grip = next(c for c in spec.constraints if c.type == "kinematic")
+    angle = grip.angular_velocity[0] * last.time
+    R = np.array([[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]])
+    in_grip = np.all((last.rest >= grip.region_min) & (last.rest <= grip.region_max), axis=1)
+    pivot = np.asarray(grip.pivot)
+    target = pivot + last.time * np.asarray(grip.velocity) + (last.rest[in_grip] - pivot) @ R.T
+    assert np.abs(last.positions[in_grip] - target).max() < 1e-4
+    assert angle > 0.3  # it did turn, by more than the wall's shear strain at its strength needs
