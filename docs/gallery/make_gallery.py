@@ -13,7 +13,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-TELLING: dict[str, int] = {"slab": 6, "slab_impurities": 8, "steak": 4, "loaf": 6, "pizza": 4, "tube": 4, "gold_pure": 11, "gold_alloy": 12}  # scene -> frame (0-based) that shows what it is about
+TELLING: dict[str, int] = {"slab": 6, "slab_impurities": 8, "steak": 4, "loaf": 6, "pizza": 4, "tube": 3, "gold_pure": 11, "gold_alloy": 12}  # scene -> frame (0-based) that shows what it is about
 TILE = (320, 240)  # contact-sheet tile (width, height)
 
 
