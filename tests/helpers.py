@@ -29,6 +29,45 @@ def scene_world(scene: str, preset: str = "golden"):
     return spec, inputs, world
 
 
+def checkpoint_round_trip(make_world, before: int, after: int):
+    """Step a World from `make_world()` `before` steps, store its state (through an .npz, as
+    `fissure run` keeps it), step `after` more; restore the stored state into a second World and
+    step it `after` steps. Returns (stored, expected, got) world states (sim.checkpoint)."""
+    import io
+
+    import numpy as np
+
+    from sim.checkpoint import restore_world, world_state
+
+    first = make_world()
+    try:
+        for _ in range(before):
+            first.step()
+        stored = io.BytesIO()
+        np.savez(stored, **world_state(first))
+        for _ in range(after):
+            first.step()
+        expected = world_state(first)
+    finally:
+        first.close()
+    stored.seek(0)
+    saved = dict(np.load(stored))
+    second = make_world()  # in the first one's device buffers, which hold its last state
+    try:
+        restore_world(second, saved)
+        for _ in range(after):
+            second.step()
+        got = world_state(second)
+    finally:
+        second.close()
+    return saved, expected, got
+
+
+def differing_keys(expected: dict, got: dict) -> list:
+    """The keys of two world states whose arrays differ in shape or in any bit."""
+    return [k for k in expected if got[k].shape != expected[k].shape or got[k].tobytes() != expected[k].tobytes()]
+
+
 def run_fissure(*args, cwd=None, timeout=600, env=None):
     """Run the CLI in a fresh process; returns CompletedProcess with text stdout/stderr."""
     full_env = dict(os.environ)

@@ -77,36 +77,12 @@ def test_a_twisted_tube_restored_from_a_checkpoint_tears_on_bit_for_bit():
     """The twisted tube (golden preset) stored two steps before it tears and restored into a new
     World steps on through the tear bit for bit: the turn of every held node, split ones too, is
     in the checkpoint (Body.NODE_STATE) and copied to the nodes a split makes."""
-    import io
-
-    from helpers import scene_world
+    from helpers import checkpoint_round_trip, differing_keys, scene_world
     from sim.body import KINEMATIC
-    from sim.checkpoint import restore_world, world_state
 
-    _, _, first = scene_world("tube")
-    try:
-        for _ in range(10):
-            first.step()
-        stored = io.BytesIO()
-        np.savez(stored, **world_state(first))
-        for _ in range(8):
-            first.step()
-        expected = world_state(first)
-    finally:
-        first.close()
-    stored.seek(0)
-    saved = dict(np.load(stored))
+    saved, expected, got = checkpoint_round_trip(lambda: scene_world("tube")[2], 10, 8)
     assert int(expected["splits"]) > int(saved["splits"])  # it tore after the checkpoint
     turning = expected["body.bc"] == KINEMATIC
     assert np.all(expected["body.bc_angular_velocity"][turning] == (4.0, 0.0, 0.0))
     assert np.all(expected["body.bc_pivot"][turning] == (0.3, 0.3, 0.0))
-    _, _, second = scene_world("tube")
-    try:
-        restore_world(second, saved)
-        for _ in range(8):
-            second.step()
-        got = world_state(second)
-    finally:
-        second.close()
-    differ = [k for k in expected if got[k].shape != expected[k].shape or got[k].tobytes() != expected[k].tobytes()]
-    assert differ == []
+    assert differing_keys(expected, got) == []
