@@ -31,14 +31,23 @@ DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which
 
 @dataclass(frozen=True)
 class Constraint:
-    """Nodes whose rest position lies in [region_min, region_max] are fixed, or move with
-    `velocity` until time `until` (then released)."""
+    """Nodes whose rest position lies in [region_min, region_max] are fixed, or move rigidly
+    until time `until` (then released): a node with rest position X is at
+    pivot + velocity t + R(angular_velocity t) (X - pivot), R the rotation by |angular_velocity| t
+    about angular_velocity (right-handed)."""
 
     kind: str  # "fixed" | "kinematic"
     region_min: tuple
     region_max: tuple
     velocity: tuple = (0.0, 0.0, 0.0)
     until: float = float("inf")
+    angular_velocity: tuple = (0.0, 0.0, 0.0)  # rad/s
+    pivot: tuple | None = None  # a point of the axis at t = 0; None: the centre of the region
+
+    def pivot_point(self) -> np.ndarray:
+        if self.pivot is not None:
+            return np.asarray(self.pivot, dtype=np.float64)
+        return 0.5 * (np.asarray(self.region_min, dtype=np.float64) + np.asarray(self.region_max, dtype=np.float64))
 
 
 @dataclass(frozen=True)
@@ -90,17 +99,22 @@ class FrameState:
 
 
 def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
-    """Per-node bc kind, prescribed velocity and release time (later constraints win)."""
+    """Per-node bc kind, prescribed velocity, release time, angular velocity and pivot (later
+    constraints win): Body.set_bc's arguments."""
     n = len(X)
     kind = np.full(n, FREE, np.int32)
-    vel = np.zeros((n, 3))
+    vel, omega, pivot = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     until = np.full(n, np.inf)
     for c in constraints:
         inside = np.all((X >= np.asarray(c.region_min)) & (X <= np.asarray(c.region_max)), axis=1)
-        kind[inside] = FIXED if c.kind == "fixed" else KINEMATIC
-        vel[inside] = c.velocity if c.kind == "kinematic" else 0.0
-        until[inside] = c.until if c.kind == "kinematic" else np.inf
-    return kind, vel, until
+        moving = c.kind == "kinematic"
+        kind[inside] = KINEMATIC if moving else FIXED
+        vel[inside] = c.velocity if moving else 0.0
+        until[inside] = c.until if moving else np.inf
+        turning = moving and any(c.angular_velocity)
+        omega[inside] = c.angular_velocity if turning else 0.0
+        pivot[inside] = c.pivot_point() if turning else 0.0  # a translation has none
+    return kind, vel, until, omega, pivot
 
 
 class World:
@@ -133,8 +147,8 @@ class World:
         self.plastic.load(arrays)
         self.tet_mass = arrays["density"] * mesh.volumes()
         self.energy_density_limit = BLOW_UP_ENERGY_DENSITY * float((arrays["lam"] + 2 * arrays["mu"] + arrays["fibre_k"]).max())
-        kind, vel, until = constrained_nodes(mesh.X, constraints)
-        self.body.set_bc(kind, vel, until)
+        kind, vel, until, omega, pivot = constrained_nodes(mesh.X, constraints)
+        self.body.set_bc(kind, vel, until, omega, pivot)
         if initial_velocity is not None:
             v = np.where((kind == FREE)[:, None], initial_velocity, 0.0)
             self.body.set_velocities(v)
@@ -322,12 +336,12 @@ class World:
     @staticmethod
     def _tet_anchor(T_cur: np.ndarray, nodes: dict) -> tuple[np.ndarray, np.ndarray]:
         """Per tet, which motion holds one of its nodes (-1: none): fixed nodes share one,
-        kinematic ones one per prescribed velocity (what matters is whether a crumb would tie
-        together things that move differently); and whether it holds three or four of them
-        (a face of the tet is in the constraint's grip)."""
+        kinematic ones one per prescribed motion (velocity, angular velocity, pivot: what matters
+        is whether a crumb would tie together things that move differently); and whether it
+        holds three or four of them (a face of the tet is in the constraint's grip)."""
         bc = nodes["bc"]
         held = np.isin(bc, (FIXED, KINEMATIC))
-        motion = np.column_stack([bc, nodes["bc_velocity"]])[held]
+        motion = np.column_stack([bc, nodes["bc_velocity"], nodes["bc_angular_velocity"], nodes["bc_pivot"]])[held]
         _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
         anchor = np.full(len(bc), -1, dtype=np.int64)
         anchor[held] = node_anchor.reshape(-1)
