@@ -1,29 +1,31 @@
 """The quick slab torn to its last frame: every fragment a closed, consistently oriented surface
-over its own vertices enclosing exactly its tets' volume, and cracks instead of crumbs (at most
-1% of the tets end as one-tet fragments, and the only pieces smaller than a lattice cell are
-those a constraint holds); a material's `debris` share brings the chips back."""
+over its own vertices enclosing exactly its tets' volume, no piece inside another in any frame's
+fragment file, and cracks instead of crumbs (no one-tet fragment, no piece smaller than a lattice
+cell); a material's `debris` share brings the chips back."""
 import dataclasses
 
 import numpy as np
 import pytest
 
-from app.build import build_inputs
+from app.build import build_inputs, build_world
 from app.export import fragment_frame
 from app.scene import load_scene
 from render.fragfile import decode_fragments, encode_fragments
-from sim.world import World
 
 FRAMES = 24
 
 
-def _run_quick_slab(debris: float = 0.0, frames: int = FRAMES):
+def _run_quick_slab(debris: float = 0.0, frames: int = FRAMES, every_frame=None):
     spec = load_scene("slab").with_overrides(preset="quick")
     inputs = build_inputs(spec)
     materials = [dataclasses.replace(m, debris=debris) for m in inputs.materials]
-    w = World(inputs.mesh, materials, inputs.constraints, inputs.solver, inputs.fracture, seed=spec.seed)
+    w = build_world(spec, inputs, materials)
     try:
-        for _ in range(frames * spec.substeps_per_frame):
-            w.step()
+        for frame in range(frames):
+            for _ in range(spec.substeps_per_frame):
+                w.step()
+            if every_frame is not None:
+                every_frame(frame, w.frame_state(), w.body.tets_numpy())
         state = w.frame_state()
         T = w.body.tets_numpy()
     finally:
@@ -33,9 +35,46 @@ def _run_quick_slab(debris: float = 0.0, frames: int = FRAMES):
 
 @pytest.fixture(scope="module")
 def torn():
-    state, T = _run_quick_slab()
-    frame = decode_fragments(encode_fragments(fragment_frame(state, FRAMES - 1)))  # what the file holds
-    return state, T, frame
+    overlaps = []
+
+    def look_for_overlaps(frame, state, T):
+        file = decode_fragments(encode_fragments(fragment_frame(state, frame)))  # what the file holds
+        overlaps.extend((frame,) + pair for pair in _pieces_inside_others(file, state, T))
+
+    state, T = _run_quick_slab(every_frame=look_for_overlaps)
+    frame = decode_fragments(encode_fragments(fragment_frame(state, FRAMES - 1)))
+    return state, T, frame, overlaps
+
+
+def _winding_numbers(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Generalised winding number of a closed triangle surface (corners [k, 3, 3]) at each point:
+    1 inside, 0 outside (solid angles by Van Oosterom and Strackee 1983)."""
+    total = np.zeros(len(points))
+    for start in range(0, len(points), 256):
+        d = corners[None, :, :, :] - points[start:start + 256, None, None, :]
+        a, b, c = d[:, :, 0], d[:, :, 1], d[:, :, 2]
+        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+        det = np.einsum("pkj,pkj->pk", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("pkj,pkj->pk", a, b) * lc + np.einsum("pkj,pkj->pk", b, c) * la
+               + np.einsum("pkj,pkj->pk", c, a) * lb)
+        total[start:start + 256] = 2.0 * np.arctan2(det, den).sum(axis=1)
+    return total / (4.0 * np.pi)
+
+
+def _pieces_inside_others(file, state, T):
+    """(piece, other) for every tet centroid of a piece inside another's closed surface."""
+    x = state.positions.astype(np.float64)
+    centroid = x[T].mean(axis=1)
+    found = []
+    for f in range(file.n_fragments):
+        corners = file.positions[file.faces[file.face_fragment == f]].astype(np.float64)
+        lo, hi = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
+        near = np.flatnonzero((state.tet_fragment != f) & np.all((centroid > lo) & (centroid < hi), axis=1))
+        if near.size == 0:
+            continue
+        inside = _winding_numbers(centroid[near], corners) > 0.5
+        found.extend((int(state.tet_fragment[t]), f) for t in near[inside])
+    return found
 
 
 def _signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
@@ -44,8 +83,8 @@ def _signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
 
 
 def test_every_fragment_is_closed_oriented_and_uses_only_its_own_vertices(torn):
-    _state, _T, frame = torn
-    assert frame.n_fragments > 2
+    _state, _T, frame, _overlaps = torn
+    assert frame.n_fragments >= 2
     tri_fragment = frame.fragment[frame.faces]
     assert np.all(tri_fragment == tri_fragment[:, :1])  # a triangle's vertices: one fragment
     # closed and consistently oriented: every directed edge a -> b is matched by as many b -> a
@@ -62,7 +101,7 @@ def test_every_fragment_is_closed_oriented_and_uses_only_its_own_vertices(torn):
 
 
 def test_each_fragment_encloses_exactly_its_tets_volume(torn):
-    state, T, frame = torn
+    state, T, frame, _overlaps = torn
     x = state.positions.astype(np.float32).astype(np.float64)  # the file's precision
     d = x[T[:, 1:]] - x[T[:, :1]]
     tet_volume = np.linalg.det(d) / 6.0
@@ -76,15 +115,34 @@ def test_each_fragment_encloses_exactly_its_tets_volume(torn):
 def test_the_slab_cracks_instead_of_crumbling(torn):
     from sim.topology import CRUMB_TETS
 
-    state, T, _frame = torn
+    state, T, _frame, _overlaps = torn
     sizes = np.bincount(state.tet_fragment)
     assert (sizes == 1).sum() <= 0.01 * len(state.tet_fragment)  # the issue's rule; was 360 of 3,776
-    assert np.sort(sizes)[-2] > 100 and len(sizes) < 60  # it tore through: large pieces, few others (was 375)
-    # the crumbs left are held in the hinge or the grip (they stay where the constraint holds them)
-    x = state.rest[T][..., 0]
-    held = (x.min(axis=1) <= -0.42) | (x.max(axis=1) >= 0.42)  # a node in the hinge or the grip
-    held_pieces = np.bincount(state.tet_fragment, weights=held, minlength=len(sizes)) > 0
-    assert np.all(held_pieces[sizes <= CRUMB_TETS])
+    assert np.sort(sizes)[-2] > 100 and len(sizes) <= 4  # it tore through: large pieces, few others (was 375)
+    # no crumbs at all: a crack along the hinge's edge cuts off tets the hinge holds by a corner
+    # only, and the hinge lets go of them (sim.topology.keep_attached); they used to hang there
+    assert sizes.min() > CRUMB_TETS
+
+
+def test_no_piece_is_ever_inside_another(torn):
+    _state, _T, frame, overlaps = torn
+    assert frame.n_fragments >= 2
+    assert overlaps == []  # (frame, piece, other): a tet centroid of piece inside other's surface
+
+
+def test_the_inside_test_sees_a_piece_pushed_into_another():
+    state, T = _run_quick_slab(frames=4)
+    file = decode_fragments(encode_fragments(fragment_frame(state, 3)))
+    assert file.n_fragments >= 2 and _pieces_inside_others(file, state, T) == []
+    sizes = np.bincount(state.tet_fragment)
+    small = int(np.argsort(sizes)[-2])
+    x = state.positions.copy()
+    big_centre = x[T[state.tet_fragment == int(np.argmax(sizes))]].mean(axis=(0, 1))
+    moving = np.unique(T[state.tet_fragment == small])
+    x[moving] += big_centre - x[moving].mean(axis=0)  # the smaller piece moved into the middle of the larger
+    pushed = dataclasses.replace(state, positions=x)
+    file = decode_fragments(encode_fragments(fragment_frame(pushed, 3)))
+    assert any(p == small for p, _ in _pieces_inside_others(file, pushed, T))
 
 
 def test_debris_share_one_lets_the_chips_fly():
