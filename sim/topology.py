@@ -81,10 +81,10 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
     (`anchor` per tet: which constraint motion holds one of its nodes, -1 for none) joins
     only a piece held by them, too: glued to another it would tie that piece to a constraint
     through bonds that have all broken. When no neighbour is, it stays where its constraint holds
-    it if one of its tets is held firmly (`firmly_held` per tet: a face of it in the constraint);
-    else the constraint lets go of it (released) and it joins its largest neighbour like any
-    crumb: a crack along a clamp's edge cuts off tets that the clamp holds by a corner or an edge
-    only, and left on the clamp they would hang there as one-tet fragments."""
+    it, unless it is one tet that is not held firmly (`firmly_held` per tet: a face of it in the
+    constraint): then the constraint lets go of it (released) and it joins its largest neighbour
+    like any crumb. A crack along a clamp's edge cuts off tets that the clamp holds by a corner or
+    an edge only, and left on the clamp they would hang there as one-tet fragments."""
     ft = graph.face_tets
     internal = ft[:, 1] >= 0
     a, b = ft[:, 0], np.maximum(ft[:, 1], 0)
@@ -92,7 +92,7 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
     anchor = np.full(graph.n_tets, -1, dtype=np.int64) if anchor is None else anchor.copy()
     firm = np.zeros(graph.n_tets, dtype=bool) if firmly_held is None else firmly_held
     released = np.zeros(graph.n_tets, dtype=bool)
-    for _ in range(16):
+    for _ in range(8):
         frag = fragments(graph, sep & ~keep)
         sizes = np.bincount(frag)
         lowest = np.full(len(sizes), graph.n_tets, dtype=np.int64)
@@ -109,7 +109,7 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
         stranded = np.zeros(len(sizes), dtype=bool)  # held crumbs with no neighbour held alike
         stranded[owner[candidate]] = True
         stranded[owner[candidate & admissible]] = False
-        stranded &= np.bincount(frag, weights=firm, minlength=len(sizes)) == 0  # a firmly held crumb stays
+        stranded &= (sizes == 1) & (np.bincount(frag, weights=firm, minlength=len(sizes)) == 0)  # one tet, not firmly held
         if stranded.any():
             let_go = stranded[frag]
             released |= let_go & (anchor >= 0)

@@ -69,9 +69,8 @@ def _only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class _StepStart:
-    """The topology a step started with (before its first split), which each of its
-    separations is decided from (World._separate_faces)."""
+class _Topology:
+    """The topology a separation is decided from and split (World._separate_faces)."""
 
     tets: np.ndarray
     n_nodes: int
@@ -169,7 +168,6 @@ class World:
         self.links = topology.CornerLinks.build(mesh.T, self.graph)
         self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
         self.face_kept = np.zeros(self.graph.n_faces, dtype=bool)  # glued although broken (topology.keep_attached)
-        self._step_start = None  # the topology this step's separations are decided from (_separate_faces)
         debris = np.array([m.debris for m in materials])[mesh.tet_material]
         self.may_come_loose = np.random.default_rng([seed, DEBRIS_STREAM]).random(mesh.n_tets) < debris
         self.time = 0.0
@@ -189,7 +187,6 @@ class World:
         return self.body.n_nodes
 
     def step(self):
-        self._step_start = None
         stats = self.solver.step(self.time, self.step_index)
         self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
@@ -224,13 +221,14 @@ class World:
         for _ in range(fs.redistribution_rounds):
             if not last:
                 break
-            if start is None:  # x_n and x~ of the step's start nodes, which every round solves for again
+            if start is None:  # x_n and x~ of the step, which every round solves for again
                 n = self.body.n_nodes
                 start = (leading(self.body.x_prev, n), leading(self.solver.inertia.x_tilde, n))
             parent = self._separate_faces()  # the crack opens between rounds, as a crack
             if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
+                start = tuple(np.concatenate([a, a[parent]]) for a in start)
                 for field, a in zip((self.body.x_prev, self.solver.inertia.x_tilde), start):
-                    fill_leading(field, np.concatenate([a, a[parent]]), a.dtype)
+                    fill_leading(field, a, a.dtype)
             step = self.step_index - 1
             self.solver.redo(step)
             self._check_energy(step, self.time)
@@ -252,7 +250,6 @@ class World:
     def cut(self, edges: np.ndarray) -> None:
         """Break these edges now (a scripted cut, a notch): their tets degrade (Mandal et al. 2022
         suppl. eq. 18 at the current stress) and faces with three broken edges separate."""
-        self._step_start = None
         before = int(self.fracture.broken_mask().sum())
         self.fracture.set_broken(edges)
         self.fracture.compute_stress(self.body.n_tets, self.fracture.n_edges)
@@ -271,15 +268,10 @@ class World:
             self.solver.topology_changed()
 
     def _separate_faces(self) -> np.ndarray | None:
-        """Separate the faces whose edges broke, splitting nodes; returns the parent (a node of
-        the step's start) of each node numbered after the start's nodes, or None when the
-        topology did not change.
-
-        Every call of a step decides from the topology the step started with (_StepStart), not
-        from the last call's: the redistribution rounds open a step's crack piecemeal, and a
-        crumb must be able to keep any face the whole step opened, as it would if they had all
-        broken at once, so a face a round separated may be glued again by a later one."""
-        start = self._step_start or self._begin_step_topology()
+        """Separate the faces whose edges broke, splitting nodes; returns the parent of each new
+        node (new nodes are numbered after the old ones), or None when the topology did not
+        change. Faces never re-glue: each call decides from the separation so far."""
+        start = self._topology_now()
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
         self.face_kept, released = topology.keep_attached(
             self.graph, sep, start.face_separated, self.may_come_loose,
@@ -307,20 +299,20 @@ class World:
         nodes["x"][ids], nodes["v"][ids] = x[now], v[now]
         if n_new > self.body.node_capacity:
             raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet
+        same_count = n_new == self.body.n_nodes
         self.body.set_topology(T_new, n_new)
         nodes["mass"] = lumped_masses(T_new, self.tet_mass, n_new)
         self.body.set_nodes_numpy(nodes)
-        self.solver.topology_changed()  # a later round may glue and split again at the same node count
+        if same_count:  # (a new node count rebuilds the aggregates anyway: CoarseSpace.stale)
+            self.solver.topology_changed()  # a round glued again and split elsewhere, or a crumb was let go
         self.splits += 1
         self._update_piece_surface()
         return parent
 
-    def _begin_step_topology(self) -> "_StepStart":
-        n = self.body.n_nodes
+    def _topology_now(self) -> "_Topology":
         nodes = self.body.nodes_numpy()
         kept = {key: a for key, a in nodes.items() if key not in ("x", "v", "mass")}  # what a split copies
-        self._step_start = _StepStart(self.body.tets_numpy(), n, kept, self.face_separated.copy())
-        return self._step_start
+        return _Topology(self.body.tets_numpy(), self.body.n_nodes, kept, self.face_separated.copy())
 
     def _update_piece_surface(self) -> None:
         """The surface that contact between pieces looks for pairs on (after every split)."""

@@ -79,8 +79,9 @@ def test_the_loaf_comes_apart_in_two_halves_and_its_meat_core_tears_too(tmp_path
     _, _, area, crack = _crack_faces(frame)
     face_frag = frame.fragment[frame.faces[:, 0]]
     rest_x = frame.rest[frame.faces].mean(axis=1)[:, 0]
-    ids, counts = np.unique(face_frag, return_counts=True)
-    pieces = ids[np.argsort(counts)[::-1][:2]]
+    P = frame.positions[frame.faces].astype(np.float64)  # each piece is closed: its volume by the divergence theorem
+    volume = np.bincount(face_frag, weights=np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])) / 6.0)
+    pieces = np.argsort(volume)[::-1][:2]  # (not the pieces with the most faces: a jagged middle chunk has many)
     sides = [np.median(rest_x[face_frag == p]) for p in pieces]
     assert min(sides) < -0.02 and max(sides) > 0.02, sides
     meat = 1  # the second material of loaf.toml
