@@ -148,7 +148,8 @@ def build_inputs(spec) -> SimInputs:
     fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
                                  fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch,
                                  rigid_debris=spec.fracture.rigid_debris, random_graph=spec.fracture.random_graph,
-                                 redistribution_rounds=spec.fracture.redistribution_rounds)
+                                 redistribution_rounds=spec.fracture.redistribution_rounds,
+                                 nonlocal_length=spec.fracture.nonlocal_length)
     colliders = [Collider(c.shape, center=tuple(c.center), size=tuple(c.size or (0.0, 0.0, 0.0)),
                           rotation=tuple(c.rotation), velocity=tuple(c.velocity), keyframes=c.keyframes,
                           friction=c.friction, stiffness=c.stiffness, edge_radius=c.edge_radius)

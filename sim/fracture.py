@@ -66,6 +66,10 @@ class EdgeFracture:
         self.partial = ti.field(ti.i32, n_blocks(max(k, m)))
         self.tet_stretch = ti.field(float, m)  # largest principal stretch at the last stress pass
         self.tet_failed = ti.field(ti.i32, m)
+        self.tet_load = ti.field(float, m)  # mean load of a tet's intact edges (smooth_loads)
+        self.tet_intact = ti.field(ti.i32, m)
+        self.smoothed = ti.field(float, k)
+        self.smoothing_passes = 0  # set_nonlocal_length
 
     def load(self, graph: EdgeGraph, strength: np.ndarray, slot_fibre: np.ndarray | None = None,
              face_scale: np.ndarray | None = None) -> None:
@@ -120,6 +124,44 @@ class EdgeFracture:
             for j in range(self.edge_offsets[k], self.edge_offsets[k + 1]):
                 s = ti.max(s, self.slot_load[self.edge_slots[j]])
             self.stress[k] = s
+
+    def set_nonlocal_length(self, length: float, edge_length: float) -> None:
+        """Average each edge's load over about `length` of the intact edges around it before the
+        break test (0: the edge's own load). The smoothing is `passes` rounds of averaging with
+        the edges of the tets around each edge, a diffusion whose reach grows as edge_length
+        sqrt(passes), so passes = round((length / edge_length)^2) keeps it about `length` at any
+        resolution: a crack starting at a stress singularity (a clamp's edge, a notch) starts at
+        a load that converges as the mesh is refined, instead of the load of the one element at
+        the singularity, which rises with every refinement."""
+        self.smoothing_passes = int(round((length / edge_length) ** 2)) if length > 0 else 0
+
+    @ti.kernel
+    def smooth_loads(self, m: ti.i32, n_edges: ti.i32):
+        """One averaging pass (set_nonlocal_length): per tet the mean load of its intact loaded
+        edges, then per intact edge the mean of its tets' means."""
+        for t in range(m):
+            total, count = 0.0, 0
+            for e in ti.static(range(6)):
+                k = self.tet_edges[t][e]
+                if self.state[k] == INTACT and self.stress[k] > -1e29:
+                    total += self.stress[k]
+                    count += 1
+            self.tet_intact[t] = count
+            self.tet_load[t] = total / ti.max(count, 1)
+        for k in range(n_edges):
+            s = self.stress[k]
+            if self.state[k] == INTACT:
+                total, count = 0.0, 0
+                for j in range(self.edge_offsets[k], self.edge_offsets[k + 1]):
+                    t = self.edge_slots[j] // 6
+                    if self.tet_intact[t] > 0:
+                        total += self.tet_load[t]
+                        count += 1
+                if count > 0:
+                    s = total / count
+            self.smoothed[k] = s
+        for k in range(n_edges):
+            self.stress[k] = self.smoothed[k]
 
     @ti.kernel
     def break_overloaded(self, n_edges: ti.i32) -> ti.i32:
@@ -227,6 +269,8 @@ class EdgeFracture:
         after the stress has redistributed."""
         m = self.body.n_tets
         self.compute_stress(m, self.n_edges)
+        for _ in range(self.smoothing_passes):
+            self.smooth_loads(m, self.n_edges)
         if max_break_fraction >= 1.0:
             new = int(self.break_overloaded(self.n_edges))
         else:

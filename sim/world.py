@@ -59,6 +59,7 @@ class FractureSettings:
     rigid_debris: bool = True  # loose failed tets fly as rigid bodies outside the solve (sim.debris)
     random_graph: bool = True  # impurities set the density of weak edges, not a uniform weakening (sim.strength)
     redistribution_rounds: int = 0  # a step whose edges broke is solved again, up to this many times (World.step)
+    nonlocal_length: float = 0.0  # m: the edge loads are averaged over about this length (EdgeFracture.set_nonlocal_length)
 
 
 def _only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
@@ -163,6 +164,7 @@ class World:
         self.fracture = self.device.fracture
         strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
         self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))
+        self.fracture.set_nonlocal_length(fracture.nonlocal_length, self.mean_edge_length)
         self.chips = self.device.chips
         self.chips.reset()
         self.is_chip = np.zeros(mesh.n_tets, dtype=bool)

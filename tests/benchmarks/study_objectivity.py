@@ -6,8 +6,10 @@ between the two largest pieces), the fragment count, one-tet fragments, crumbs (
 most sim.topology.CRUMB_TETS tets), the crack area at rest, and the wall time.
 
     python tests/benchmarks/study_objectivity.py [--frames 8] [--cells 0.0625 0.045 0.0325 0.0215] [--rounds N]
+        [--nonlocal-length L] [--no-contact]
 
---rounds sets [fracture] redistribution_rounds (default: the scene's).
+--rounds sets [fracture] redistribution_rounds, --nonlocal-length [fracture] nonlocal_length (m),
+--no-contact turns [contact] pieces off (default: the scene's).
 """
 import argparse
 import dataclasses
@@ -20,7 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 import app  # noqa: E402,F401  (before numpy: one BLAS thread)
 
 
-def run(cell: float, frames: int, rounds: int | None = None) -> dict:
+def run(cell: float, frames: int, rounds: int | None = None, nonlocal_length: float | None = None,
+        contact: bool = True) -> dict:
     import numpy as np
 
     from app.build import build_inputs, build_world
@@ -31,6 +34,10 @@ def run(cell: float, frames: int, rounds: int | None = None) -> dict:
     spec = dataclasses.replace(spec, objects=(dataclasses.replace(spec.objects[0], cell_size=cell),))
     if rounds is not None:
         spec = dataclasses.replace(spec, fracture=dataclasses.replace(spec.fracture, redistribution_rounds=rounds))
+    if nonlocal_length is not None:
+        spec = dataclasses.replace(spec, fracture=dataclasses.replace(spec.fracture, nonlocal_length=nonlocal_length))
+    if not contact:
+        spec = dataclasses.replace(spec, contact=dataclasses.replace(spec.contact, pieces=False))
     inputs = build_inputs(spec)
     started = time.perf_counter()
     w = build_world(spec, inputs)
@@ -54,7 +61,7 @@ def run(cell: float, frames: int, rounds: int | None = None) -> dict:
                 "fragments": int(len(sizes)), "one_tet": int((sizes == 1).sum()), "crumbs": int((sizes <= CRUMB_TETS).sum()),
                 "crack_area_m2": round(float(area[w.face_separated].sum()), 4),
                 "unconverged_steps": int(w.solver.unconverged_steps),
-                "redistribution_solves": int(w.redistribution_solves), "wall_s": round(time.perf_counter() - started, 1)}
+                "redistribution_solves": int(w.redistribution_solves), "smoothing_passes": w.fracture.smoothing_passes, "wall_s": round(time.perf_counter() - started, 1)}
     finally:
         w.close()
 
@@ -64,15 +71,18 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--cells", type=float, nargs="+", default=[0.0625, 0.045, 0.0325, 0.0215])
     parser.add_argument("--rounds", type=int, default=None, help="[fracture] redistribution_rounds (default: the scene's)")
+    parser.add_argument("--nonlocal-length", type=float, default=None, help="[fracture] nonlocal_length, m (default: the scene's)")
+    parser.add_argument("--no-contact", action="store_true", help="[contact] pieces = false")
     args = parser.parse_args()
     from app.runtime import init_taichi
 
     init_taichi("cpu", None, "f32")
     rows = []
     for cell in args.cells:
-        rows.append(run(cell, args.frames, args.rounds))
+        rows.append(run(cell, args.frames, args.rounds, args.nonlocal_length, not args.no_contact))
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    print(json.dumps({"frames": args.frames, "rounds": args.rounds, "runs": rows}))
+    print(json.dumps({"frames": args.frames, "rounds": args.rounds, "nonlocal_length": args.nonlocal_length,
+                      "contact": not args.no_contact, "runs": rows}))
     return 0
 
 
