@@ -269,3 +269,42 @@ def test_a_crumb_a_constraint_holds_by_a_corner_is_let_go_and_joins_its_piece():
         anchor[neighbours[0]] = 0  # the piece around it held by the same clamp: t joins it, still held
         keep, released = keep_attached(g, sep, before, loose, anchor)
         assert not released.any() and keep.sum() == 1 and keep[g.tet_faces[t]].any()
+
+
+def test_nonlocal_loads_keep_a_uniform_load_spread_a_peak_and_skip_broken_edges():
+    """EdgeFracture.smooth_loads (the [fracture] nonlocal_length average): a uniform load is left
+    as it is, a single edge's peak is spread to its neighbours without exceeding the range it
+    started in, and a broken edge neither takes part nor changes; the number of passes keeps the
+    reach about the length at any resolution."""
+    from sim.body import fill_leading
+    from sim.fracture import BROKEN, INTACT
+
+    with world((0.3, 0.1, 0.1), material=GLASSY, fracture=True) as w:
+        f, g = w.fracture, w.graph
+        m, k = w.body.n_tets, g.n_edges
+
+        def smoothed(load, state):
+            fill_leading(f.stress, load)
+            fill_leading(f.state, state, np.int32)
+            f.smooth_loads(m, k)
+            return f.stress.to_numpy()[:k]
+
+        intact = np.full(k, INTACT)
+        assert np.allclose(smoothed(np.full(k, 3e5), intact), 3e5, rtol=1e-6)
+        peak = np.zeros(k)
+        e = int(np.argmax(np.bincount(g.tet_edges.ravel(), minlength=k)))  # an edge inside
+        peak[e] = 1e6
+        out = smoothed(peak, intact)
+        assert 0 < out[e] < 1e6 and out.max() <= 1e6 and out.min() >= 0.0
+        near = np.unique(g.tet_edges[np.any(g.tet_edges == e, axis=1)])
+        assert np.all(out[near] > 0) and np.count_nonzero(out) == len(near)  # one ring per pass
+        state = intact.copy()
+        state[e] = BROKEN
+        out = smoothed(peak, state)
+        assert out[e] == 1e6 and np.count_nonzero(out) == 1  # the broken edge is left out
+    f.set_nonlocal_length(0.04, 0.02)
+    assert f.smoothing_passes == 4
+    f.set_nonlocal_length(0.04, 0.08)
+    assert f.smoothing_passes == 0  # coarser than the length: the edge's own load
+    f.set_nonlocal_length(0.0, 0.02)
+    assert f.smoothing_passes == 0
