@@ -149,7 +149,8 @@ def build_inputs(spec) -> SimInputs:
                                  fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch,
                                  rigid_debris=spec.fracture.rigid_debris, random_graph=spec.fracture.random_graph,
                                  redistribution_rounds=spec.fracture.redistribution_rounds,
-                                 nonlocal_length=spec.fracture.nonlocal_length)
+                                 nonlocal_length=spec.fracture.nonlocal_length,
+                                 separation_per_step=spec.fracture.separation_per_step)
     colliders = [Collider(c.shape, center=tuple(c.center), size=tuple(c.size or (0.0, 0.0, 0.0)),
                           rotation=tuple(c.rotation), velocity=tuple(c.velocity), keyframes=c.keyframes,
                           friction=c.friction, stiffness=c.stiffness, edge_radius=c.edge_radius)

@@ -342,6 +342,7 @@ class FractureSpec:
     random_graph: bool = key(True, Boolean(), ("random", "stochastic_impurities"))
     redistribution_rounds: int = key(0, Integer(ge=0, le=1000), ("rounds", "redistribute"))
     nonlocal_length: float = key(0.0, Real(ge=0), ("nonlocal", "averaging_length", "characteristic_length"))
+    separation_per_step: bool = key(False, Boolean(), ("per_step_separation",))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -109,7 +109,7 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
         stranded = np.zeros(len(sizes), dtype=bool)  # held crumbs with no neighbour held alike
         stranded[owner[candidate]] = True
         stranded[owner[candidate & admissible]] = False
-        stranded &= (sizes == 1) & (np.bincount(frag, weights=firm, minlength=len(sizes)) == 0)  # one tet, not firmly held
+        stranded &= np.bincount(frag, weights=firm, minlength=len(sizes)) == 0  # not firmly held
         if stranded.any():
             let_go = stranded[frag]
             released |= let_go & (anchor >= 0)

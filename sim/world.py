@@ -60,6 +60,7 @@ class FractureSettings:
     random_graph: bool = True  # impurities set the density of weak edges, not a uniform weakening (sim.strength)
     redistribution_rounds: int = 0  # a step whose edges broke is solved again, up to this many times (World.step)
     nonlocal_length: float = 0.0  # m: the edge loads are averaged over about this length (EdgeFracture.set_nonlocal_length)
+    separation_per_step: bool = False  # decide a step's separation from its starting topology (World._separate_faces)
 
 
 def _only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
@@ -67,6 +68,20 @@ def _only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
     uses = np.bincount(T.reshape(-1), minlength=n_nodes)
     inside = np.bincount(T.reshape(-1), weights=np.repeat(tets, 4).astype(np.float64), minlength=n_nodes)
     return (uses > 0) & (inside == uses)
+
+
+def _node_states(T_new: np.ndarray, T_cur: np.ndarray, by_parent: np.ndarray, now: np.ndarray, merge: bool) -> np.ndarray:
+    """A node's state (x or v) after a split: its parent's, and where `merge` (faces may have
+    re-glued, joining nodes) the mean over its corners of their nodes' states now."""
+    if not merge:
+        return by_parent
+    new, cur = T_new.reshape(-1), T_cur.reshape(-1)
+    corners = np.bincount(new, minlength=len(by_parent)).astype(np.float64)
+    used = corners > 0
+    out = by_parent.copy()
+    for c in range(3):
+        out[used, c] = (np.bincount(new, weights=now[cur, c], minlength=len(by_parent)) / np.maximum(corners, 1))[used]
+    return out
 
 
 @dataclass(frozen=True)
@@ -170,6 +185,7 @@ class World:
         self.links = topology.CornerLinks.build(mesh.T, self.graph)
         self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
         self.face_kept = np.zeros(self.graph.n_faces, dtype=bool)  # glued although broken (topology.keep_attached)
+        self._step_start = None  # the topology the last separation was decided from (_separate_faces)
         debris = np.array([m.debris for m in materials])[mesh.tet_material]
         self.may_come_loose = np.random.default_rng([seed, DEBRIS_STREAM]).random(mesh.n_tets) < debris
         self.time = 0.0
@@ -189,6 +205,7 @@ class World:
         return self.body.n_nodes
 
     def step(self):
+        self._step_start = None
         stats = self.solver.step(self.time, self.step_index)
         self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
@@ -228,8 +245,10 @@ class World:
                 start = (leading(self.body.x_prev, n), leading(self.solver.inertia.x_tilde, n))
             parent = self._separate_faces()  # the crack opens between rounds, as a crack
             if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
-                start = tuple(np.concatenate([a, a[parent]]) for a in start)
-                for field, a in zip((self.body.x_prev, self.solver.inertia.x_tilde), start):
+                carried = tuple(np.concatenate([a, a[parent]]) for a in start)
+                if not fs.separation_per_step:  # parents are nodes of the last topology, not the step's start
+                    start = carried
+                for field, a in zip((self.body.x_prev, self.solver.inertia.x_tilde), carried):
                     fill_leading(field, a, a.dtype)
             step = self.step_index - 1
             self.solver.redo(step)
@@ -252,6 +271,7 @@ class World:
     def cut(self, edges: np.ndarray) -> None:
         """Break these edges now (a scripted cut, a notch): their tets degrade (Mandal et al. 2022
         suppl. eq. 18 at the current stress) and faces with three broken edges separate."""
+        self._step_start = None
         before = int(self.fracture.broken_mask().sum())
         self.fracture.set_broken(edges)
         self.fracture.compute_stress(self.body.n_tets, self.fracture.n_edges)
@@ -272,8 +292,14 @@ class World:
     def _separate_faces(self) -> np.ndarray | None:
         """Separate the faces whose edges broke, splitting nodes; returns the parent of each new
         node (new nodes are numbered after the old ones), or None when the topology did not
-        change. Faces never re-glue: each call decides from the separation so far."""
-        start = self._topology_now()
+        change. Each call decides from the separation so far (faces never re-glue), or, with
+        `separation_per_step`, every call of a step from the topology the step started with: the
+        redistribution rounds open a step's crack piecemeal, and then a crumb may keep any face
+        the whole step opened, as if they had all broken at once (the parents are then nodes of
+        the step's start)."""
+        per_step = self.fracture_settings.separation_per_step
+        start = (self._step_start if per_step else None) or self._topology_now()
+        self._step_start = start
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
         self.face_kept, released = topology.keep_attached(
             self.graph, sep, start.face_separated, self.may_come_loose,
@@ -294,11 +320,8 @@ class World:
         if np.array_equal(T_new, T_cur) and np.array_equal(nodes["bc"], self.body.bc.to_numpy()[: self.body.n_nodes]):
             return None
         x, v = self.body.x.to_numpy().astype(np.float64), self.body.v.to_numpy().astype(np.float64)
-        ids, corner = np.unique(T_new.reshape(-1), return_index=True)
-        now = T_cur.reshape(-1)[corner]  # a node takes the state of its lowest corner's node now
-        nodes["x"] = np.concatenate([x[: start.n_nodes], x[parent]])
-        nodes["v"] = np.concatenate([v[: start.n_nodes], v[parent]])
-        nodes["x"][ids], nodes["v"][ids] = x[now], v[now]
+        for key, a in (("x", x), ("v", v)):
+            nodes[key] = _node_states(T_new, T_cur, np.concatenate([a[: start.n_nodes], a[parent]]), a, per_step)
         if n_new > self.body.node_capacity:
             raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet
         same_count = n_new == self.body.n_nodes
