@@ -185,7 +185,7 @@ class World:
         self.links = topology.CornerLinks.build(mesh.T, self.graph)
         self.face_separated = np.zeros(self.graph.n_faces, dtype=bool)
         self.face_kept = np.zeros(self.graph.n_faces, dtype=bool)  # glued although broken (topology.keep_attached)
-        self._step_start = None  # the topology the last separation was decided from (_separate_faces)
+        self._step_start = None  # with separation_per_step: the topology this step's separations are decided from
         debris = np.array([m.debris for m in materials])[mesh.tet_material]
         self.may_come_loose = np.random.default_rng([seed, DEBRIS_STREAM]).random(mesh.n_tets) < debris
         self.time = 0.0
@@ -299,7 +299,8 @@ class World:
         the step's start)."""
         per_step = self.fracture_settings.separation_per_step
         start = (self._step_start if per_step else None) or self._topology_now()
-        self._step_start = start
+        if per_step:
+            self._step_start = start
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
         self.face_kept, released = topology.keep_attached(
             self.graph, sep, start.face_separated, self.may_come_loose,
