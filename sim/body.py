@@ -109,19 +109,20 @@ class Body:
     def set_velocities(self, v: np.ndarray):
         self._set_nodes(self.v, v)
 
-    def nodes_numpy(self) -> dict:
+    # what a node split copies from the parent node (sim.world): its rest position and constraint
+    SPLIT_COPIES = ("rest", "bc", "bc_velocity", "bc_until", "bc_angular_velocity", "bc_pivot")
+
+    def nodes_numpy(self, keys=None) -> dict:
+        """The node arrays (all, or those named in `keys`), float64 but for bc."""
         n = self.n_nodes
-        return {
-            "x": self.x.to_numpy()[:n].astype(np.float64),
-            "v": self.v.to_numpy()[:n].astype(np.float64),
-            "rest": self.rest.to_numpy()[:n].astype(np.float64),
-            "mass": self.mass.to_numpy()[:n].astype(np.float64),
-            "bc": self.bc.to_numpy()[:n],
-            "bc_velocity": self.bc_velocity.to_numpy()[:n].astype(np.float64),
-            "bc_until": self.bc_until.to_numpy()[:n].astype(np.float64),
-            "bc_angular_velocity": self.bc_angular_velocity.to_numpy()[:n].astype(np.float64),
-            "bc_pivot": self.bc_pivot.to_numpy()[:n].astype(np.float64),
-        }
+        fields = {"x": self.x, "v": self.v, "rest": self.rest, "mass": self.mass, "bc": self.bc,
+                  "bc_velocity": self.bc_velocity, "bc_until": self.bc_until,
+                  "bc_angular_velocity": self.bc_angular_velocity, "bc_pivot": self.bc_pivot}
+        out = {}
+        for key in fields if keys is None else keys:
+            a = fields[key].to_numpy()[:n]
+            out[key] = a if key == "bc" else a.astype(np.float64)
+        return out
 
     def set_nodes_numpy(self, nodes: dict):
         """Inverse of nodes_numpy (after a node split changed the node count)."""

@@ -81,10 +81,10 @@ def keep_attached(graph: EdgeGraph, sep: np.ndarray, before: np.ndarray, may_com
     (`anchor` per tet: which constraint motion holds one of its nodes, -1 for none) joins
     only a piece held by them, too: glued to another it would tie that piece to a constraint
     through bonds that have all broken. When no neighbour is, it stays where its constraint holds
-    it, unless it is one tet that is not held firmly (`firmly_held` per tet: a face of it in the
-    constraint): then the constraint lets go of it (released) and it joins its largest neighbour
-    like any crumb. A crack along a clamp's edge cuts off tets that the clamp holds by a corner or
-    an edge only, and left on the clamp they would hang there as one-tet fragments."""
+    it if one of its tets is held firmly (`firmly_held` per tet: a face of it in the constraint);
+    else the constraint lets go of it (released) and it joins its largest neighbour like any
+    crumb. A crack along a clamp's edge cuts off tets that the clamp holds by a corner or an edge
+    only, and left on the clamp they would hang there as one-tet fragments."""
     ft = graph.face_tets
     internal = ft[:, 1] >= 0
     a, b = ft[:, 0], np.maximum(ft[:, 1], 0)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import pool, topology
-from sim.body import FIXED, FREE, KINEMATIC, fill_leading, leading, lumped_masses
+from sim.body import FIXED, FREE, KINEMATIC, Body, fill_leading, leading, lumped_masses
 from sim.contact_pairs import PieceSurface
 from sim.debris import loose_chips
 from sim.errors import BlowUp, SimInputError
@@ -90,7 +90,7 @@ class _Topology:
 
     tets: np.ndarray
     n_nodes: int
-    nodes: dict  # what a split node copies from its parent: rest position and boundary condition
+    nodes: dict  # Body.SPLIT_COPIES of its nodes
     face_separated: np.ndarray
 
 
@@ -317,11 +317,11 @@ class World:
         nodes = {key: np.concatenate([a, a[parent]]) for key, a in start.nodes.items()}
         n_new = len(nodes["rest"])
         nodes["bc"][_only_in(T_new, released, n_new)] = FREE  # the constraint let go of these crumbs
-        T_cur = self.body.tets_numpy()
-        if np.array_equal(T_new, T_cur) and np.array_equal(nodes["bc"], self.body.bc.to_numpy()[: self.body.n_nodes]):
+        T_cur = self.body.tets_numpy() if per_step else start.tets  # (start is now unless per step)
+        bc_cur = self.body.bc.to_numpy()[: self.body.n_nodes] if per_step else start.nodes["bc"]
+        if np.array_equal(T_new, T_cur) and np.array_equal(nodes["bc"], bc_cur):
             return None
-        x, v = self.body.x.to_numpy().astype(np.float64), self.body.v.to_numpy().astype(np.float64)
-        for key, a in (("x", x), ("v", v)):
+        for key, a in self.body.nodes_numpy(("x", "v")).items():
             nodes[key] = _node_states(T_new, T_cur, np.concatenate([a[: start.n_nodes], a[parent]]), a, per_step)
         if n_new > self.body.node_capacity:
             raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet
@@ -336,9 +336,8 @@ class World:
         return parent
 
     def _topology_now(self) -> "_Topology":
-        nodes = self.body.nodes_numpy()
-        kept = {key: a for key, a in nodes.items() if key not in ("x", "v", "mass")}  # what a split copies
-        return _Topology(self.body.tets_numpy(), self.body.n_nodes, kept, self.face_separated.copy())
+        return _Topology(self.body.tets_numpy(), self.body.n_nodes, self.body.nodes_numpy(Body.SPLIT_COPIES),
+                         self.face_separated.copy())
 
     def _update_piece_surface(self) -> None:
         """The surface that contact between pieces looks for pairs on (after every split)."""
