@@ -56,6 +56,30 @@ def random_F(n, seed, scale=0.4, inverted=0):
     return F
 
 
+def test_energy_and_stress_are_the_textbook_stable_neohookean_forms_at_any_strain():
+    """The near-rest forms (no subtraction of numbers near 1) are the same functions as
+    mu/2 (I_C - 3) - mu (J - 1) + lam_s/2 (J - 1)^2 and mu F + (lam_s (J - 1) - mu) cof F, from
+    strains of 1e-7 to large, inverted deformations."""
+    F = np.concatenate([random_F(40, 7, inverted=10), random_F(20, 8, scale=1e-4), random_F(20, 9, scale=1e-7)])
+    J = np.linalg.det(F)
+    lam_s = LAM + MU
+    psi_textbook = 0.5 * MU * (np.einsum("nij,nij->n", F, F) - 3.0) - MU * (J - 1.0) + 0.5 * lam_s * (J - 1.0) ** 2
+    cof = J[:, None, None] * np.linalg.inv(F).transpose(0, 2, 1)
+    P_textbook = MU * F + (lam_s * (J - 1.0) - MU)[:, None, None] * cof
+    psi, P = energy_and_stress(F)
+    assert np.allclose(P, P_textbook, rtol=1e-9, atol=1e-9 * MU)
+    big = slice(0, 40)
+    assert np.allclose(psi[big], psi_textbook[big], rtol=1e-9, atol=1e-9 * MU)
+    # near rest the textbook form has lost digits to cancellation (~1e-16 MU absolute in f64), the
+    # near-rest one keeps its relative precision: compare with the quadratic (linear-elastic) limit
+    H = F[40:] - np.eye(3)
+    eps = 0.5 * (H + H.transpose(0, 2, 1))
+    tr = np.trace(eps, axis1=1, axis2=2)
+    linear = MU * np.einsum("nij,nij->n", eps, eps) + 0.5 * LAM * tr**2
+    scale = np.abs(H).max(axis=(1, 2))
+    assert np.all(np.abs(psi[40:] - linear) <= 20 * scale * linear + 1e-12 * linear)
+
+
 def test_stress_is_the_energy_gradient():
     F = random_F(40, 0, inverted=10)
     dF = np.random.default_rng(1).normal(size=F.shape)

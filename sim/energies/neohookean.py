@@ -27,18 +27,34 @@ PAIR_OF = {(0, 1): 0, (1, 0): 0, (0, 2): 1, (2, 0): 1, (1, 2): 2, (2, 1): 2}
 
 
 @ti.func
+def near_rest_invariants(F):
+    """H = F - I, i2(H) (the sum of its principal 2x2 minors), det H and J - 1 = tr H + i2 + det H
+    (the characteristic polynomial of H at -1): J - 1 and the energy without subtracting numbers
+    near 1. At the small strains of a solid about to crack, mu/2 (I_C - 3) - mu (J - 1) in f32
+    cancels to a few digits, and the line search then compares energies that differ by less than
+    their round-off (Newton stalls a few tolerances from convergence)."""
+    H = F - ti.Matrix.identity(float, 3)
+    i2 = (H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0] + H[0, 0] * H[2, 2] - H[0, 2] * H[2, 0]
+          + H[1, 1] * H[2, 2] - H[1, 2] * H[2, 1])
+    det_h = H.determinant()
+    return H, i2, det_h, H.trace() + i2 + det_h
+
+
+@ti.func
 def snh_energy(F, mu, lam):
-    """Stable neo-Hookean energy density (module docstring)."""
-    J = F.determinant()
-    lam_s = lam + mu
-    return 0.5 * mu * ((F * F).sum() - 3.0) - mu * (J - 1.0) + 0.5 * lam_s * (J - 1.0) ** 2
+    """Stable neo-Hookean energy density (module docstring), as
+    mu/2 |H|^2 - mu (i2 + det H) + lam_s/2 (J - 1)^2 (near_rest_invariants: the same function)."""
+    H, i2, det_h, j_minus_1 = near_rest_invariants(F)
+    return 0.5 * mu * (H * H).sum() - mu * (i2 + det_h) + 0.5 * (lam + mu) * j_minus_1**2
 
 
 @ti.func
 def snh_pk1(F, mu, lam):
-    """P = dPsi/dF = mu F + (lam_s (J - 1) - mu) cof(F)."""
-    J = F.determinant()
-    return mu * F + ((lam + mu) * (J - 1.0) - mu) * fem.cofactor(F)
+    """P = dPsi/dF = mu F + (lam_s (J - 1) - mu) cof(F), with F - cof(F) as
+    H + H^T - tr(H) I - cof(H) (cof(I + H) = I + tr(H) I - H^T + cof(H): no cancellation)."""
+    H, _i2, _det_h, j_minus_1 = near_rest_invariants(F)
+    shear = H + H.transpose() - H.trace() * ti.Matrix.identity(float, 3) - fem.cofactor(H)
+    return mu * shear + (lam + mu) * j_minus_1 * fem.cofactor(F)
 
 
 @ti.func

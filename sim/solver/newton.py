@@ -14,7 +14,10 @@ at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a step goes bel
 iterations instead of a full solve. Newton also stops when |g| has stalled (round-off) within
 10 cg_tol |g_0|, besides the usual max |dx| <= newton_tol * h (of the Newton step itself: one
 that a line-search cap or backtracking cut short proves nothing). A step whose line search finds no
-decrease is redone as two, then four, sub-steps."""
+decrease, or whose Newton solve has not converged in `newton_max_iters`, is redone as two, then
+four, sub-steps (a shorter step weighs inertia more against the stiff and switching terms, an
+impact or a fresh crack, and Newton converges again); a redistribution re-solve (redo) that has
+not converged goes on iterating once more from where it stopped."""
 
 import numpy as np
 import taichi as ti
@@ -180,8 +183,8 @@ class ImplicitEuler:
 
     def step(self, time: float, step_index: int) -> StepStats:
         """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
-        incremental potential any more (line search found no decrease) is redone as two half
-        steps, down to a quarter of dt, before it is accepted as it is. A step in which a
+        incremental potential any more (line search found no decrease) or has not converged is
+        redone as two half steps, down to a quarter of dt, before it is accepted as it is. A step in which a
         collider near the solids moves too far is solved in parts (sim.colliders.substeps)."""
         s = self.settings
         parts = self.colliders.substeps(self.body.n_nodes, time, s.dt) if self.colliders is not None else 1
@@ -200,7 +203,7 @@ class ImplicitEuler:
         n = self.body.n_nodes
         self.inertia.dt[None] = dt
         stats, stuck = self._solve_step(time)
-        if stuck and depth < MAX_STEP_SPLITS:
+        if (stuck or not stats.converged) and stats.finite and depth < MAX_STEP_SPLITS:
             self.restore_start(n)
             half = 0.5 * dt
             first = self._advance(time, half, step_index, depth + 1)
@@ -236,7 +239,11 @@ class ImplicitEuler:
         self.inertia.dt[None] = dt
         if self.coarse.stale(time + dt):
             self.coarse.rebuild()
-        stats, _stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
+        stats, stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
+        if not (stats.converged or stuck) and stats.finite:
+            more, _stuck = self._newton()
+            stats.add(more)
+            stats.converged = more.converged
         # the step's end state is this solve's: it counts as unconverged if this one is
         self.unconverged_steps += int(not stats.converged) - int(not self.last_step_converged)
         self.last_step_converged = stats.converged
@@ -266,7 +273,8 @@ class ImplicitEuler:
             stats.cg_iters += self.pcg.run(n, m, eta, floor, s.cg_max_iters, s.cg_check_every)
             max_dx = self.line_search(tol)
             if max_dx == line_search.NON_FINITE:
-                return stats, False  # nothing to retry: finish_step reports the blow-up
+                stats.finite = False  # nothing to retry: finish_step reports the blow-up
+                return stats, False
             if max_dx == line_search.STUCK:
                 return stats, True
             if max_dx <= tol and self.search.direction_size <= tol:

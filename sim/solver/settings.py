@@ -46,8 +46,10 @@ class StepStats:
     cg_iters: int = 0
     converged: bool = True  # every Newton solve of the step met its tolerance
     substeps: int = 1  # > 1 when a stuck solve was retried with smaller steps
+    finite: bool = True  # False when the state went NaN/inf (no retry: the step reports the blow-up)
 
     def add(self, other: "StepStats") -> None:
         self.newton_iters += other.newton_iters
         self.cg_iters += other.cg_iters
         self.converged = self.converged and other.converged
+        self.finite = self.finite and other.finite
