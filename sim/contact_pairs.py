@@ -1,5 +1,6 @@
 """Which surface node touches which surface triangle of another piece (host, numpy): the pairs of
-the piece-contact term (sim.pieces), found once per step.
+the piece-contact term (sim.pieces), found once per step. The steps find them on the device
+(sim.broad_phase, the same pairs bit for bit in f64); this is its reference.
 
 Every surface node of a piece gets at most one pair: the closest triangle of another piece within
 `radius` (exact point-triangle distance; ties go to the lower triangle id), with the barycentric
@@ -64,7 +65,8 @@ def closest_points(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -
 
 
 def _dot(u, v):
-    return np.einsum("ij,ij->i", u, v)
+    # summed x, y, z in turn, as a device dot product does (sim.broad_phase agrees bit for bit)
+    return (u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]) + u[:, 2] * v[:, 2]
 
 
 def _bary_edge(i: int, j: int, t: np.ndarray) -> np.ndarray:

@@ -2,9 +2,10 @@
 with the three nodes of a triangle of another piece; sim.solver.system gathers its slots over its
 own node->slot list, after the tets').
 
-For pair p = (node i, triangle abc) found at the start of the step (sim.contact_pairs), with the
-triangle's outward unit normal n_p and the barycentric coordinates beta of the closest point then
-(both held for the step), the gap is linear in x,
+For pair p = (node i, triangle abc) found at the start of the step (on the device: sim.broad_phase,
+whose host reference is sim.contact_pairs), with the triangle's outward unit normal n_p and the
+barycentric coordinates beta of the closest point then (both held for the step), the gap is
+linear in x,
 
     g_p(x) = n_p . (x_i - beta_a x_a - beta_b x_b - beta_c x_c),
 
@@ -32,12 +33,15 @@ import taichi as ti
 
 from sim import contact
 from sim.body import FREE, leading
+from sim.broad_phase import PairSearch, closest_point, exclusive_scan, point_triangle_distance, sort_rows
 from sim.colliders import ELASTIC_PENALTY
 from sim.contact import GROUND_PENALTY
 from sim.graph import csr_from_pairs, padded_offsets
-from sim.reduce import BLOCK, block_bounds
+from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
 
 vec3 = ti.math.vec3
+vec4 = ti.math.vec4
+ivec4 = ti.math.ivec4
 mat3 = ti.math.mat3
 THICKNESS = 0.1  # element sizes: the gap at which pieces start to push each other apart
 RAMP = 2.0  # thicknesses: the overlap over which the penalty's stiffness rises from 0 to k_p
@@ -70,6 +74,12 @@ class PieceContact:
         self.slot_vec = ti.Vector.field(3, float, 4 * cap)
         self.node_offsets = ti.field(ti.i32, cap + 1)
         self.node_slots = ti.field(ti.i32, 4 * cap)
+        self.search = PairSearch(cap)
+        self._kept = ti.field(ti.i32, cap)  # found pair q has a free node
+        self._kept_offset = ti.field(ti.i32, cap + 1)  # its slot among the kept ones
+        self._node_fill = ti.field(ti.i32, cap)  # slots per node, then the row's fill
+        self._partial = ti.field(ti.i32, n_blocks(cap + 1))
+        self._reach_partial = ti.field(float, n_blocks(cap))
         self.elastic_penalty = 0.0
         self.length_scale = 1.0
         self.friction = 0.0
@@ -255,8 +265,117 @@ class PieceContact:
     # -- pairs of the step -------------------------------------------------------------------
     def find(self, surface) -> int:
         """Pairs for the step from the body's x_prev (its x is the prediction) on `surface`
-        (sim.contact_pairs.PieceSurface); returns their number. Pairs whose four nodes are all
-        held (not free) are left out; a surface of one piece has none, and nothing is read back."""
+        (sim.contact_pairs.PieceSurface), on the device; returns their number. Pairs whose four
+        nodes are all held (not free) are left out; a surface of one piece has none. Read back:
+        the grid's size, the pairs' number and their stencils (sim.solver.coarse lays its blocks
+        out over them); a new surface object is uploaded first."""
+        if surface.one_piece:
+            if self._loaded:
+                self.clear()
+            return 0
+        body, h = self.body, self.length_scale
+        self.search.set_surface(surface)
+        self._search_radius(body.n_nodes, SEARCH_RADIUS * h)
+        self.search.run(body.x_prev, cell=h)
+        self._take_pairs(THICKNESS * h, RAMP * THICKNESS * h, self.elastic_penalty, self.friction)
+        self._node_slots(body.n_nodes)
+        p = int(self.count[None])
+        stencils = np.zeros((p, 4), np.int32)
+        if p:
+            self._copy_stencils(stencils)
+        self.stencils = stencils
+        self._loaded = p
+        return p
+
+    @ti.kernel
+    def _search_radius(self, n: ti.i32, base: float):
+        """base + twice the farthest a free node moves from x_prev to the prediction x (a pair
+        may close from both sides)."""
+        x0, x, bc = ti.static(self.body.x_prev, self.body.x, self.body.bc)
+        nb = (n + BLOCK - 1) // BLOCK
+        for blk in range(nb):
+            lo, hi = block_bounds(blk, n)
+            reach = 0.0
+            for i in range(lo, hi):
+                if bc[i] == FREE:
+                    reach = ti.max(reach, (x[i] - x0[i]).norm())
+            self._reach_partial[blk] = reach
+        self.search.radius[None] = base + 2.0 * serial_max(self._reach_partial, nb)
+
+    @ti.kernel
+    def _take_pairs(self, nominal: float, ramp: float, elastic_penalty: float, friction: float):
+        """The found pairs with a free node, compacted in their order, and their terms."""
+        bc = ti.static(self.body.bc)
+        n_found = self.search.count[None]
+        for q in range(n_found):
+            tri = self.search.pair_corners[q]
+            free = bc[self.search.pair_node[q]] == FREE or bc[tri[0]] == FREE or bc[tri[1]] == FREE or bc[tri[2]] == FREE
+            self._kept[q] = 1 if free else 0
+        exclusive_scan(self._kept, self._kept_offset, n_found, self._partial)
+        self.count[None] = self._kept_offset[n_found]
+        for q in range(n_found):
+            if self._kept[q]:
+                self._load_pair(self._kept_offset[q], q, nominal, ramp, elastic_penalty, friction)
+
+    @ti.func
+    def _load_pair(self, p, q, nominal, ramp, elastic_penalty, friction):
+        """Pair p from found pair q: the module docstring's n_p, beta, d_p, k_p and friction's
+        lagged normal force (the arithmetic of load and find_on_host, bit for bit in f64)."""
+        x0, rest, mass = ti.static(self.body.x_prev, self.body.rest, self.body.mass)
+        i, tri, beta = self.search.pair_node[q], self.search.pair_corners[q], self.search.pair_bary[q]
+        s = ivec4(i, tri[0], tri[1], tri[2])
+        a, b, c = x0[tri[0]], x0[tri[1]], x0[tri[2]]
+        normal = (b - a).cross(c - a)
+        length = normal.norm()
+        if length > 0:
+            normal = normal / length
+        w = vec4(1.0, -beta[0], -beta[1], -beta[2])
+        start_gap = normal.dot(w[0] * x0[s[0]] + w[1] * x0[s[1]] + w[2] * x0[s[2]] + w[3] * x0[s[3]])
+        ra, rb, rc = rest[tri[0]], rest[tri[1]], rest[tri[2]]
+        rest_distance = point_triangle_distance(rest[i], ra, rb, rc, closest_point(rest[i], ra, rb, rc))
+        thickness = ti.min(nominal, rest_distance)
+        if start_gap < 0:
+            thickness = start_gap  # an overlap found is held, not undone
+        dt = self.dt[None]
+        k = ti.max(GROUND_PENALTY * mass[i] / (dt * dt), elastic_penalty)
+        overlap = ti.min(ti.max(ti.max(thickness, 0.0) - start_gap, 0.0), ramp)
+        self.stencil[p] = s
+        self.weight[p] = w
+        self.normal[p] = normal
+        self.stiffness[p] = k
+        self.pair_thickness[p] = thickness
+        self.friction_weight[p] = friction * k * (overlap * overlap) / (2.0 * ramp)  # the penalty's force (ramp capped)
+
+    @ti.kernel
+    def _node_slots(self, n: ti.i32):
+        """The node->slot CSR of the pairs (slot 4p + a is node a of pair p): counts, prefix sum,
+        fill, each row then ascending (sim.graph.csr_from_pairs's order)."""
+        p = self.count[None]
+        for i in range(n):
+            self._node_fill[i] = 0
+        for q in range(p):
+            for a in ti.static(range(4)):
+                ti.atomic_add(self._node_fill[self.stencil[q][a]], 1)
+        exclusive_scan(self._node_fill, self.node_offsets, n, self._partial)
+        for i in range(n + 1, self.capacity + 1):
+            self.node_offsets[i] = self.node_offsets[n]
+        for i in range(n):
+            self._node_fill[i] = 0
+        for q in range(p):
+            for a in ti.static(range(4)):
+                node = self.stencil[q][a]
+                self.node_slots[self.node_offsets[node] + ti.atomic_add(self._node_fill[node], 1)] = 4 * q + a
+        sort_rows(self.node_offsets, self.node_slots, n)
+
+    @ti.kernel
+    def _copy_stencils(self, out: ti.types.ndarray(dtype=ti.i32, ndim=2)):
+        for p in range(out.shape[0]):
+            for a in ti.static(range(4)):
+                out[p, a] = self.stencil[p][a]
+
+    def find_on_host(self, surface) -> int:
+        """find on the host (numpy: sim.contact_pairs.find_pairs, then load): the reference the
+        device path is tested against."""
         if surface.one_piece:
             if self._loaded:
                 self.clear()
@@ -279,7 +398,10 @@ class PieceContact:
         normal = np.cross(b - a, c - a)
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
         weight = np.column_stack([np.ones(len(stencil)), -bary])
-        start_gap = np.einsum("pd,pd->p", normal, np.einsum("pa,pad->pd", weight, x_start[stencil]))
+        moved = weight[:, :1] * x_start[stencil[:, 0]]  # summed node after node, as on the device
+        for k in range(1, 4):
+            moved = moved + weight[:, k : k + 1] * x_start[stencil[:, k]]
+        start_gap = (normal[:, 0] * moved[:, 0] + normal[:, 1] * moved[:, 1]) + normal[:, 2] * moved[:, 2]
         nominal = np.minimum(THICKNESS * h, _rest_distance(rest, stencil))
         thickness = np.where(start_gap < 0.0, start_gap, nominal)  # an overlap found is held, not undone
         self.load(stencil, weight, normal, start_gap, thickness, mass, n)

@@ -49,3 +49,69 @@ def test_the_grid_finds_the_closest_triangle_of_another_piece_like_a_search_over
     got = {int(i): (int(t), float(d)) for i, t, d in zip(pairs.node, pairs.triangle, pairs.distance)}
     assert len(expected) > 50 and got.keys() == expected.keys()
     assert all(got[i][0] == expected[i][0] and abs(got[i][1] - expected[i][1]) < 1e-12 for i in got)
+
+
+def _device_pairs(x, triangles, triangle_piece, node_piece, radius, cell):
+    """sim.broad_phase.PairSearch on the same input, read back."""
+    import taichi as ti
+
+    from sim.broad_phase import PairSearch
+    from sim.contact_pairs import PieceSurface
+
+    positions = ti.Vector.field(3, float, len(x))
+    positions.from_numpy(np.asarray(x, dtype=np.float64))
+    search = PairSearch(len(x))
+    search.set_surface(PieceSurface(triangles, triangle_piece, node_piece))
+    search.radius[None] = radius
+    search.run(positions, cell)
+    first = search.pairs()
+    search.run(positions, cell)
+    return first, search.pairs()
+
+
+def _same_pairs(got, expected):
+    assert np.array_equal(got.node, expected.node) and np.array_equal(got.triangle, expected.triangle)
+    assert np.abs(got.bary - expected.bary).max() < 1e-12 and np.abs(got.distance - expected.distance).max() < 1e-12
+
+
+def _soup(seed):
+    rng = np.random.default_rng(seed)
+    k = 400  # triangles of about an element (0.1) at random places, each of one of three pieces
+    x = (rng.uniform(0.0, 1.0, size=(k, 1, 3)) + 0.06 * rng.normal(size=(k, 3, 3))).reshape(-1, 3)
+    triangle_piece = rng.integers(0, 3, size=k)
+    return x, np.arange(3 * k).reshape(k, 3), triangle_piece, np.repeat(triangle_piece, 3)
+
+
+def test_the_device_search_finds_the_host_searchs_pairs_bit_for_bit_on_a_triangle_soup():
+    x, triangles, triangle_piece, node_piece = _soup(1)
+    expected = find_pairs(x, triangles, triangle_piece, node_piece, 0.08, cell=0.1)
+    got, again = _device_pairs(x, triangles, triangle_piece, node_piece, 0.08, cell=0.1)
+    assert len(expected.node) > 500
+    _same_pairs(got, expected)
+    assert all(np.array_equal(getattr(got, f), getattr(again, f)) for f in ("node", "triangle", "bary", "distance"))
+    # cells far smaller than the radius: the grid is coarsened for the step, the pairs stay
+    fine, _ = _device_pairs(x, triangles, triangle_piece, node_piece, 0.08, cell=0.005)
+    _same_pairs(fine, expected)
+
+
+def test_the_device_search_breaks_ties_like_the_host_search():
+    """Nodes above the edges and corners of a triangulated square (each at the same distance from
+    two to six of its triangles): both keep the lowest triangle id."""
+    g = np.linspace(0.0, 1.0, 11)
+    gx, gz = np.meshgrid(g, g, indexing="ij")
+    grid = np.column_stack([gx.ravel(), np.zeros(gx.size), gz.ravel()])
+    ij = np.arange(121).reshape(11, 11)
+    a, b, c, d = ij[:-1, :-1].ravel(), ij[1:, :-1].ravel(), ij[1:, 1:].ravel(), ij[:-1, 1:].ravel()
+    floor = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    above = np.concatenate([grid, 0.5 * (grid[a] + grid[b]), 0.5 * (grid[a] + grid[c])]) + [0.0, 0.03, 0.0]
+    above = above[:, None] + np.array([[0.0, 0.0, 0.0], [0.01, 0.02, 0.0], [0.0, 0.02, 0.01]])  # a small triangle on each
+    x = np.concatenate([grid, above.reshape(-1, 3)])
+    top = 121 + np.arange(3 * len(above)).reshape(-1, 3)
+    triangles = np.concatenate([floor, top])
+    triangle_piece = np.r_[np.zeros(len(floor), int), np.ones(len(top), int)]
+    node_piece = np.r_[np.zeros(121, int), np.ones(3 * len(above), int)]
+    expected = find_pairs(x, triangles, triangle_piece, node_piece, 0.05, cell=0.1)
+    got, _ = _device_pairs(x, triangles, triangle_piece, node_piece, 0.05, cell=0.1)
+    over_the_floor = (expected.node >= 121) & (np.abs(expected.distance - 0.03) < 1e-15)
+    assert over_the_floor.sum() > 200  # each as far from every triangle at its vertex or edge
+    _same_pairs(got, expected)

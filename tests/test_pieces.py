@@ -129,3 +129,50 @@ def test_runs_with_contact_between_pieces_repeat_bit_for_bit_also_from_a_checkpo
     straight = run(8)
     resumed = run(4, start=run(4))
     assert all(straight[k].tobytes() == resumed[k].tobytes() for k in straight)
+
+
+def _loaded(pieces) -> dict:
+    """PieceContact's pairs as loaded: per-pair fields, the node->slot CSR and the host stencils."""
+    p = pieces.count[None]
+    out = {name: getattr(pieces, name).to_numpy()[:p]
+           for name in ("stencil", "weight", "normal", "stiffness", "pair_thickness", "friction_weight")}
+    out["node_offsets"] = pieces.node_offsets.to_numpy()
+    out["node_slots"] = pieces.node_slots.to_numpy()[: out["node_offsets"][-1]]
+    out["stencils"] = pieces.stencils.copy()
+    return out
+
+
+def test_the_device_pair_search_loads_what_the_host_search_loads_and_repeats_bit_for_bit():
+    """PieceContact.find (sim.broad_phase) against find_on_host (sim.contact_pairs.find_pairs,
+    then load) on the falling box: the same pairs, terms and node->slot lists bit for bit (f64),
+    and again the same bit for bit."""
+    from sim.body import FREE, leading
+    from sim.contact_pairs import find_pairs
+    from sim.pieces import SEARCH_RADIUS
+
+    w, _nb = _stack(0.152, cell=0.05)
+    try:
+        s, pieces, body = w.solver, w.solver.pieces, w.body
+        for _ in range(4):
+            s.begin_step(w.time)  # the prediction, then find
+            device = _loaded(pieces)
+            pairs = pieces.search.pairs()
+            x0, x = leading(body.x_prev, body.n_nodes), leading(body.x, body.n_nodes)
+            free = leading(body.bc, body.n_nodes) == FREE
+            radius = SEARCH_RADIUS * w.mean_edge_length + 2.0 * np.linalg.norm(x - x0, axis=1)[free].max()
+            assert pieces.search.radius[None] == radius
+            surf = s.piece_surface
+            expected = find_pairs(x0, surf.triangles, surf.triangle_piece, surf.node_piece, radius, w.mean_edge_length)
+            assert np.array_equal(pairs.node, expected.node) and np.array_equal(pairs.triangle, expected.triangle)
+            assert np.array_equal(pairs.bary, expected.bary) and np.array_equal(pairs.distance, expected.distance)
+
+            assert pieces.find_on_host(surf) == len(device["stencil"]) > 10
+            host = _loaded(pieces)
+            assert all(np.array_equal(device[k], host[k]) for k in device)
+
+            assert pieces.find(surf) == len(device["stencil"])
+            again = _loaded(pieces)
+            assert all(again[k].tobytes() == device[k].tobytes() for k in device)
+            w.step()
+    finally:
+        w.close()
