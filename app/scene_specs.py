@@ -323,7 +323,7 @@ class ContactSpec:
 
 @dataclass(frozen=True, kw_only=True)
 class SolverSpec:
-    newton_max_iters: int = key(8, Integer(ge=1), ("newton_iters", "max_newton_iters"))
+    newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"))
     newton_tol: float = key(1e-3, _POSITIVE, ("newton_tolerance",))
     cg_max_iters: int = key(500, Integer(ge=1), ("cg_iters", "max_cg_iters"))
     cg_tol: float = key(1e-4, Real(gt=0, lt=1), ("cg_tolerance",))

@@ -1,7 +1,8 @@
-"""Which surface node touches which surface triangle of another piece, on the device: the pairs
+"""Which surface node touches which surface triangle, on the device: the pairs
 sim.contact_pairs.find_pairs finds on the host (its reference), by the same rules (the closest
-triangle of another piece within the search radius, exact point-triangle distance, ties to the
-lower triangle id, pairs in ascending node order).
+triangle the node may touch within the search radius: another piece's, or one of its twin's
+crack 1-ring; exact point-triangle distance, ties to the lower triangle id, pairs in ascending
+node order).
 
 Per step: each triangle's bounding box, grown by the radius, is listed in every cell of a uniform
 grid it overlaps (cells hashed into buckets: a table sized from the surface, not from the space it
@@ -151,6 +152,7 @@ class PairSearch:
         self.pair_corners = ti.Vector.field(3, ti.i32, cap)
         self.pair_bary = ti.Vector.field(3, float, cap)
         self.pair_distance = ti.field(float, cap)
+        self.pair_within = ti.field(ti.i32, cap)  # 1: node and triangle of one piece (across a crack)
         self._cells = ti.field(ti.i32, 2)  # grid cells listed in all, and by the busiest triangle
         self.surface = None
         self.n_triangles = self.n_surface_nodes = 0
@@ -162,6 +164,7 @@ class PairSearch:
     def _triangle_buffers(self, k: int) -> None:
         self.triangles = _ndarray(ti.i32, k, 3)
         self.triangle_piece = _ndarray(ti.i32, k)
+        self.triangle_site = _ndarray(ti.i32, k, 3)  # a crack triangle's corner sites, else -1
         self.cell_lo = _ndarray(ti.i32, k, 3)  # the triangle's grown box, in cells
         self.cell_hi = _ndarray(ti.i32, k, 3)
         self.cell_partial = _ndarray(ti.i32, k // BLOCK + 1, 2)
@@ -169,6 +172,7 @@ class PairSearch:
     def _node_buffers(self, s: int) -> None:
         self.surface_node = _ndarray(ti.i32, s)  # ascending node ids
         self.surface_piece = _ndarray(ti.i32, s)
+        self.surface_site = _ndarray(ti.i32, s)  # the rest-mesh vertex the node was split from
         self.best_triangle = _ndarray(ti.i32, s)
         self.found = _ndarray(ti.i32, s)
         self.found_offset = _ndarray(ti.i32, s + 1)
@@ -197,6 +201,9 @@ class PairSearch:
         _upload(self.triangle_piece, np.asarray(surface.triangle_piece, dtype=np.int32))
         _upload(self.surface_node, nodes)
         _upload(self.surface_piece, np.asarray(surface.node_piece, dtype=np.int32)[nodes])
+        _upload(self.triangle_site, np.asarray(surface.triangle_site, dtype=np.int32).reshape(-1, 3))
+        site = surface.node_site if surface.node_site is not None else np.full(len(surface.node_piece), -2)
+        _upload(self.surface_site, np.asarray(site, dtype=np.int32)[nodes])
         self.n_triangles, self.n_surface_nodes = k, s
         self.surface = surface
 
@@ -219,9 +226,10 @@ class PairSearch:
             self._bucket_buffers(max(buckets, self.bucket_count.shape[0]), max(listed, self.bucket_triangle.shape[0]))
         self._bin(self.cell_lo, self.cell_hi, self.bucket_count, self.bucket_offset, self.bucket_partial,
                   self.bucket_triangle, k, buckets)
-        self._closest(x, cell, self.triangles, self.triangle_piece, self.cell_lo, self.cell_hi, self.bucket_offset,
-                      self.bucket_triangle, self.surface_node, self.surface_piece, self.best_triangle, self.found,
-                      self.found_offset, self.node_partial, self.n_surface_nodes, buckets)
+        self._closest(x, cell, self.triangles, self.triangle_piece, self.triangle_site, self.cell_lo, self.cell_hi,
+                      self.bucket_offset, self.bucket_triangle, self.surface_node, self.surface_piece,
+                      self.surface_site, self.best_triangle, self.found, self.found_offset, self.node_partial,
+                      self.n_surface_nodes, buckets)
 
     @ti.kernel
     def _cell_ranges(self, x: ti.template(), cell: float, triangles: ti.types.ndarray(dtype=ivec3, ndim=1),
@@ -292,18 +300,19 @@ class PairSearch:
 
     @ti.kernel
     def _closest(self, x: ti.template(), cell: float, triangles: ti.types.ndarray(dtype=ivec3, ndim=1),
-                 triangle_piece: ti.types.ndarray(dtype=ti.i32, ndim=1), cell_lo: ti.types.ndarray(dtype=ivec3, ndim=1),
-                 cell_hi: ti.types.ndarray(dtype=ivec3, ndim=1), bucket_offset: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 triangle_piece: ti.types.ndarray(dtype=ti.i32, ndim=1), triangle_site: ti.types.ndarray(dtype=ivec3, ndim=1),
+                 cell_lo: ti.types.ndarray(dtype=ivec3, ndim=1), cell_hi: ti.types.ndarray(dtype=ivec3, ndim=1), bucket_offset: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  bucket_triangle: ti.types.ndarray(dtype=ti.i32, ndim=1), surface_node: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 surface_piece: ti.types.ndarray(dtype=ti.i32, ndim=1), best_triangle: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 surface_piece: ti.types.ndarray(dtype=ti.i32, ndim=1), surface_site: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 best_triangle: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  found: ti.types.ndarray(dtype=ti.i32, ndim=1), found_offset: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  partial: ti.types.ndarray(dtype=ti.i32, ndim=1), n_surface: ti.i32, buckets: ti.i32):
-        """Each surface node's closest triangle of another piece within the radius (the smallest
+        """Each surface node's closest triangle it may touch within the radius (the smallest
         (distance, triangle id) over its cell's candidates), then the nodes that found one
         compacted in ascending order."""
         r = self.radius[None]
         for s in range(n_surface):
-            i = surface_node[s]
+            i, site = surface_node[s], surface_site[s]
             p = x[i]
             best, best_d = -1, 0.0
             cell_f = ti.floor(p / cell)
@@ -314,7 +323,8 @@ class PairSearch:
                     t = bucket_triangle[j]
                     tri = triangles[t]
                     listed = (home >= cell_lo[t]).all() and (home <= cell_hi[t]).all()
-                    other = triangle_piece[t] != surface_piece[s] and tri[0] != i and tri[1] != i and tri[2] != i
+                    twin = (triangle_site[t] == site).any()
+                    other = (triangle_piece[t] != surface_piece[s] or twin) and tri[0] != i and tri[1] != i and tri[2] != i
                     if listed and other:
                         a, bb, c = x[tri[0]], x[tri[1]], x[tri[2]]
                         d = point_triangle_distance(p, a, bb, c, closest_point(p, a, bb, c))
@@ -335,6 +345,7 @@ class PairSearch:
                 self.pair_corners[q] = tri
                 self.pair_bary[q] = bary
                 self.pair_distance[q] = point_triangle_distance(p, a, b, c, bary)
+                self.pair_within[q] = 1 if triangle_piece[t] == surface_piece[s] else 0
 
     # -- host views (tests, diagnostics) -----------------------------------------------------------
     def pairs(self):

@@ -184,6 +184,7 @@ class Colliders:
     def __init__(self, body, inertia):
         self.body = body
         self.dt = inertia.dt
+        self.majorise = inertia.majorise_friction
         c = MAX_COLLIDERS
         self.count = ti.field(ti.i32, ())
         self.kind = ti.field(ti.i32, c)
@@ -324,7 +325,8 @@ class Colliders:
             if d < 0:
                 K += self._penalty(c, i) * n.outer_product(n)
         u, w, n = self._friction(i)
-        return K + contact.friction_hessian(u, n, w, contact.FRICTION_SLIP_VELOCITY * self.dt[None])
+        return K + contact.friction_hessian(u, n, w, contact.FRICTION_SLIP_VELOCITY * self.dt[None],
+                                          self.majorise[None] != 0)
 
     @ti.func
     def product(self, i, v):

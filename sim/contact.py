@@ -51,21 +51,27 @@ def friction_gradient(u, w, eps):
 
 
 @ti.func
-def friction_hessian(u, n, w, eps):
-    """Exact and PSD: w/eps [f1/y (P - uu^T) + f1' uu^T] in the tangent plane P = I - n n^T of
-    the unit normal n (u-hat = u / |u|, f1 = f0', f1' >= 0)."""
+def friction_hessian(u, n, w, eps, majorise):
+    """The friction potential's curvature for Newton (`majorise`, runtime, as a solve uses it):
+    w/eps f1(y)/y P in the tangent plane P = I - n n^T of the unit normal n (y = |u| / eps,
+    f1 = f0'), the exact curvature across the slip and more than the exact one (f1', 0 when
+    kinetic) along it. It is the quadratic that majorises D about u (iteratively reweighted least
+    squares: f1(y)/y falls with y), so a Newton step does not carry a sliding node past the point
+    where it stops: with the exact curvature, zero along the slip, the steps of a node coming to
+    rest swing it back and forth across the static regime, eps = FRICTION_SLIP_VELOCITY dt wide,
+    far below the Newton tolerance, and Newton does not converge. Without `majorise`: the exact
+    Hessian w/eps [f1/y (P - uu^T) + f1' uu^T] (u-hat = u / |u|; finite-difference tests)."""
     K = mat3(0.0)
     if w > 0:
         y = u.norm() / eps
-        along = 0.0  # f1'(y)
-        if y < 1.0:
-            along = 2.0 - 2.0 * y
-        uu = mat3(0.0)
-        if y > 0:
-            uhat = u / u.norm()
-            uu = uhat.outer_product(uhat)
         P = ti.Matrix.identity(float, 3) - n.outer_product(n)
-        K = w / eps * (_force_factor(y) * (P - uu) + along * uu)
+        K = w / eps * _force_factor(y) * P
+        if not majorise and y > 0:
+            uhat = u / u.norm()
+            along = 0.0  # f1'(y)
+            if y < 1.0:
+                along = 2.0 - 2.0 * y
+            K += w / eps * (along - _force_factor(y)) * uhat.outer_product(uhat)
     return K
 
 
@@ -78,6 +84,7 @@ class Ground:
     def __init__(self, body, inertia):
         self.body = body
         self.dt = inertia.dt
+        self.majorise = inertia.majorise_friction
         self.enabled = ti.field(ti.i32, ())
         self.height = ti.field(float, ())
         self.stiffness = ti.field(float, ())
@@ -133,7 +140,7 @@ class Ground:
     @ti.func
     def block(self, i):
         w = self.friction[None] * self.normal_force[i]
-        return self.penalty(i) * UP.outer_product(UP) + friction_hessian(self._slip(i), UP, w, self._eps())
+        return self.penalty(i) * UP.outer_product(UP) + friction_hessian(self._slip(i), UP, w, self._eps(), self.majorise[None] != 0)
 
     @ti.func
     def product(self, i, v):

@@ -1,10 +1,13 @@
-"""Which surface node touches which surface triangle of another piece (host, numpy): the pairs of
-the piece-contact term (sim.pieces), found once per step. The steps find them on the device
+"""Which surface node touches which surface triangle (host, numpy): the pairs of the
+piece-contact term (sim.pieces), found once per step. The steps find them on the device
 (sim.broad_phase, the same pairs bit for bit in f64); this is its reference.
 
-Every surface node of a piece gets at most one pair: the closest triangle of another piece within
-`radius` (exact point-triangle distance; ties go to the lower triangle id), with the barycentric
-coordinates of the closest point. Candidates come from a uniform grid: each triangle is listed in
+Every surface node gets at most one pair: the closest triangle it may touch within `radius`
+(exact point-triangle distance; ties go to the lower triangle id), with the barycentric
+coordinates of the closest point. A node may touch any triangle of another piece, and, across a
+crack that has not (yet) cut its piece in two, the crack triangles of its own piece that have a
+corner split from the node's own rest-mesh vertex (its twin's crack 1-ring: the other flank, near
+the node; the rest of its own piece's surface it meets through the elastic tets, not by contact). Candidates come from a uniform grid: each triangle is listed in
 every cell its bounding box, grown by `radius`, overlaps; a node looks in its own cell. Sorted
 keys and stable sorts throughout: the same input gives the same pairs in the same order."""
 from __future__ import annotations
@@ -18,15 +21,50 @@ import numpy as np
 @dataclass
 class PieceSurface:
     """The surface the pairs are looked for on: triangles (node ids, outward), each one's piece,
-    and each node's piece."""
+    and each node's piece; for self-contact across a crack, each node's site (the rest-mesh
+    vertex it was split from) and which triangles are crack faces (both None: pieces only)."""
 
     triangles: np.ndarray  # int [K, 3]
     triangle_piece: np.ndarray  # int [K]
     node_piece: np.ndarray  # int [n]
+    node_site: np.ndarray | None = None  # int [n]
+    triangle_crack: np.ndarray | None = None  # bool [K]
 
     @cached_property
     def one_piece(self) -> bool:
         return len(np.unique(self.triangle_piece)) < 2
+
+    @cached_property
+    def cracked_nodes(self) -> np.ndarray:
+        """The surface nodes that share their site with another node (ascending ids)."""
+        if self.node_site is None or self.triangle_crack is None:
+            return np.zeros(0, np.int64)
+        nodes = np.unique(self.triangles[self.triangle_crack])
+        sites, count = np.unique(self.node_site, return_counts=True)
+        shared = sites[count > 1]
+        return nodes[np.isin(self.node_site[nodes], shared)]
+
+    @cached_property
+    def pairless(self) -> bool:
+        """No node can touch anything: one piece and no node split off its site by a crack."""
+        return self.one_piece and self.cracked_nodes.size == 0
+
+    @cached_property
+    def triangle_site(self) -> np.ndarray:
+        """int [K, 3]: the sites of a crack triangle's corners, -1 for every other triangle."""
+        out = np.full(self.triangles.shape, -1, np.int64)
+        if self.node_site is not None and self.triangle_crack is not None:
+            out[self.triangle_crack] = self.node_site[self.triangles[self.triangle_crack]]
+        return out
+
+    def may_touch(self, node: np.ndarray, triangle: np.ndarray) -> np.ndarray:
+        """bool per (node, triangle) candidate: the module docstring's rule (never a triangle of
+        the node itself)."""
+        corners = self.triangles[triangle]
+        other = self.triangle_piece[triangle] != self.node_piece[node]
+        if self.node_site is not None:
+            other |= np.any(self.triangle_site[triangle] == self.node_site[node][:, None], axis=1)
+        return other & np.all(corners != node[:, None], axis=1)
 
 
 @dataclass
@@ -103,13 +141,22 @@ def _near_other_pieces(x, triangles, triangle_piece, node_piece, radius):
 
 
 def find_pairs(x: np.ndarray, triangles: np.ndarray, triangle_piece: np.ndarray, node_piece: np.ndarray,
-               radius: float, cell: float) -> Pairs:
-    """The closest triangle of another piece within `radius` of every surface node (module
-    docstring); `cell` is the grid's cell size (about an element)."""
+               radius: float, cell: float, node_site: np.ndarray | None = None,
+               triangle_crack: np.ndarray | None = None) -> Pairs:
+    """The closest triangle each surface node may touch within `radius` (module docstring);
+    `cell` is the grid's cell size (about an element); node_site and triangle_crack as in
+    PieceSurface (None: pieces only)."""
+    surface = PieceSurface(np.asarray(triangles), np.asarray(triangle_piece), np.asarray(node_piece), node_site,
+                           triangle_crack)
     empty = Pairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
-    if len(triangles) == 0 or len(np.unique(triangle_piece)) < 2:
-        return empty  # (callers with a PieceSurface ask one_piece first)
+    if len(triangles) == 0 or surface.pairless:
+        return empty  # (callers with a PieceSurface ask pairless first)
     nodes, triangles_kept = _near_other_pieces(x, triangles, triangle_piece, node_piece, radius)
+    cracked = surface.cracked_nodes
+    if cracked.size:  # self-contact: the split nodes and the crack triangles they may touch
+        nodes = np.union1d(nodes, cracked)
+        twin_ring = np.flatnonzero(np.isin(surface.triangle_site, node_site[cracked]).any(axis=1))
+        triangles_kept = np.union1d(triangles_kept, twin_ring)
     if nodes.size == 0 or triangles_kept.size == 0:
         return empty
     corners = x[triangles[triangles_kept]]
@@ -143,8 +190,8 @@ def find_pairs(x: np.ndarray, triangles: np.ndarray, triangle_piece: np.ndarray,
     cand_node = np.repeat(nodes, count)
     first = np.repeat(start - np.concatenate([[0], np.cumsum(count)[:-1]]), count)
     cand_tri = tri_ids[first + np.arange(count.sum())]
-    other = (triangle_piece[cand_tri] != node_piece[cand_node]) & np.all(triangles[cand_tri] != cand_node[:, None], axis=1)
-    cand_node, cand_tri = cand_node[other], cand_tri[other]
+    allowed = surface.may_touch(cand_node, cand_tri)
+    cand_node, cand_tri = cand_node[allowed], cand_tri[allowed]
     if cand_node.size == 0:
         return empty
     a, b, c = (x[triangles[cand_tri, k]] for k in range(3))

@@ -10,9 +10,15 @@ nodes become RIGID, a Dirichlet condition there) and moves as a rigid body:
 
     v += g dt;  omega = I^-1 L;  c += v dt;  r_a = exp(omega dt) r_a      (L conserved in flight)
 
-with the ground handled first, by speculative sequential impulses at the four corners (a corner
-may come down no faster than it reaches the surface within the step): no restitution, Coulomb
-friction, no energy put in by position corrections. Each chip is one serial loop of its own, so the
+with the ground and the pieces handled first, by speculative sequential impulses at the four
+corners (a corner may come down no faster than it reaches the surface within the step): no
+restitution, Coulomb friction, no energy put in by position corrections. A corner that the
+piece-contact search (sim.pieces) paired with a triangle of a piece at the step's start meets that
+triangle as a moving plane: its normal held for the step, its point and velocity those of the
+closest point after the solve. The pieces feel the chip through the same pair (its corner is a
+moving Dirichlet node of their penalty), so chips no longer pass through pieces; a chip's corner
+against a piece held fixed or moved by a constraint is not paired (the search keeps pairs with a
+free node), nor chip against chip. Each chip is one serial loop of its own, so the
 result does not depend on the thread count."""
 import numpy as np
 import taichi as ti
@@ -33,6 +39,12 @@ class RigidChips:
         self.tet = ti.field(ti.i32, m)
         self.v = ti.Vector.field(3, float, m)  # centre-of-mass velocity
         self.L = ti.Vector.field(3, float, m)  # angular momentum about the centre of mass
+        n = body.node_capacity
+        # a corner's plane of contact with a piece (sim.pieces.PieceContact.chip_corner_planes)
+        self.has_plane = ti.field(ti.i32, n)
+        self.plane_normal = ti.Vector.field(3, float, n)
+        self.plane_gap = ti.field(float, n)  # the corner's gap to the plane now, past the pair's thickness
+        self.plane_velocity = ti.Vector.field(3, float, n)
         self.n_chips = 0
 
     def reset(self) -> None:
@@ -101,17 +113,17 @@ class RigidChips:
         return inertia.inverse() @ self.L[c]
 
     @ti.func
-    def impulse_at(self, c, M, Iinv, ra, gap_rate, friction, lam_n, lam_t):
-        """Sequential impulse at one corner on its accumulated normal impulse lam_n >= 0 and
-        tangential impulse lam_t (|lam_t| <= friction lam_n: Coulomb). The normal condition is
-        speculative: the corner's downward speed may not exceed gap_rate = gap / dt, so it reaches
-        the ground by the end of the step at the most, and no impulse acts on a corner that
-        would not get there. Returns both impulses updated."""
-        u = self.v[c] + (Iinv @ self.L[c]).cross(ra)
-        n = vec3(0.0, 1.0, 0.0)
+    def impulse_at(self, c, M, Iinv, ra, n, surface_velocity, gap_rate, friction, lam_n, lam_t):
+        """Sequential impulse at one corner against a surface of normal n moving at
+        surface_velocity, on its accumulated normal impulse lam_n >= 0 and tangential impulse
+        lam_t (|lam_t| <= friction lam_n: Coulomb). The normal condition is speculative: the
+        corner may approach the surface no faster than gap_rate = gap / dt, so it reaches it by
+        the end of the step at the most, and no impulse acts on a corner that would not get
+        there. Returns both impulses updated."""
+        u = self.v[c] + (Iinv @ self.L[c]).cross(ra) - surface_velocity
         k_n = 1.0 / M + n.dot((Iinv @ ra.cross(n)).cross(ra))
         new_n = ti.max(lam_n - (u.dot(n) + gap_rate) / k_n, 0.0)
-        ut = vec3(u[0], 0.0, u[2])
+        ut = u - u.dot(n) * n
         speed = ut.norm()
         new_t = lam_t
         if speed > 0:
@@ -127,31 +139,42 @@ class RigidChips:
         return new_n, new_t
 
     @ti.func
-    def ground_impulses(self, c, M, centre, r, inertia, dt, height, friction):
-        """Contact impulses at the four corners before the move (speculative contact)."""
+    def contact_impulses(self, c, T, M, centre, r, inertia, dt, ground, height, friction, piece_friction):
+        """Contact impulses at the four corners before the move (speculative contact): the
+        ground's, and each paired corner's against its piece."""
         Iinv = inertia.inverse()
-        lam_n = ti.Vector([0.0, 0.0, 0.0, 0.0])
-        lam_t = ti.Matrix.zero(float, 4, 3)
+        up = vec3(0.0, 1.0, 0.0)
+        lam_n = ti.Matrix.zero(float, 2, 4)  # ground, piece
+        lam_t = ti.Matrix.zero(float, 8, 3)  # row 2a: corner a's on the ground, 2a + 1: on its piece
         for _ in range(CONTACT_SWEEPS):
             for a in ti.static(range(4)):
                 ra = vec3(r[a, 0], r[a, 1], r[a, 2])
-                gap = ti.max(centre[1] + ra[1] - height, 0.0)
-                lt = vec3(lam_t[a, 0], lam_t[a, 1], lam_t[a, 2])
-                ln, lt2 = self.impulse_at(c, M, Iinv, ra, gap / dt, friction, lam_n[a], lt)
-                lam_n[a] = ln
-                for k in ti.static(range(3)):
-                    lam_t[a, k] = lt2[k]
+                if ground != 0:
+                    gap = ti.max(centre[1] + ra[1] - height, 0.0)
+                    lt = vec3(lam_t[2 * a, 0], lam_t[2 * a, 1], lam_t[2 * a, 2])
+                    ln, lt = self.impulse_at(c, M, Iinv, ra, up, vec3(0.0), gap / dt, friction, lam_n[0, a], lt)
+                    lam_n[0, a] = ln
+                    for k in ti.static(range(3)):
+                        lam_t[2 * a, k] = lt[k]
+                node = T[a]
+                if self.has_plane[node] != 0:
+                    gap = ti.max(self.plane_gap[node], 0.0)
+                    lt = vec3(lam_t[2 * a + 1, 0], lam_t[2 * a + 1, 1], lam_t[2 * a + 1, 2])
+                    ln, lt = self.impulse_at(c, M, Iinv, ra, self.plane_normal[node], self.plane_velocity[node],
+                                             gap / dt, piece_friction, lam_n[1, a], lt)
+                    lam_n[1, a] = ln
+                    for k in ti.static(range(3)):
+                        lam_t[2 * a + 1, k] = lt[k]
 
     @ti.kernel
     def advance(self, n: ti.i32, dt: float, gx: float, gy: float, gz: float, ground: ti.i32, height: float,
-                friction: float):
-        """One explicit rigid step of chips 0..n-1, ground included; writes their nodes' x and v."""
+                friction: float, piece_friction: float):
+        """One explicit rigid step of chips 0..n-1, contact included; writes their nodes' x and v."""
         for c in range(n):
             T = self.body.tets[self.tet[c]]
             M, centre, r, inertia = self.centre_and_inertia(c)
             self.v[c] += dt * vec3(gx, gy, gz)
-            if ground != 0:
-                self.ground_impulses(c, M, centre, r, inertia, dt, height, friction)
+            self.contact_impulses(c, T, M, centre, r, inertia, dt, ground, height, friction, piece_friction)
             R = rotation(dt * self.omega(c, inertia))
             centre += dt * self.v[c]
             lowest = centre[1]
@@ -168,10 +191,16 @@ class RigidChips:
                 self.body.x[T[a]] = centre + ra
                 self.body.v[T[a]] = self.v[c] + w.cross(ra)
 
-    def step(self, dt: float, gravity, ground: bool, height: float, friction: float) -> None:
+    def clear_planes(self) -> None:
+        self.has_plane.fill(0)
+
+    def step(self, dt: float, gravity, ground: bool, height: float, friction: float,
+             piece_friction: float = 0.0) -> None:
+        """Planes of contact with pieces are those set since the last clear_planes."""
         if self.n_chips == 0:
             return
-        self.advance(self.n_chips, dt, gravity[0], gravity[1], gravity[2], int(ground), height, friction)
+        self.advance(self.n_chips, dt, gravity[0], gravity[1], gravity[2], int(ground), height, friction,
+                     piece_friction)
 
 
 def loose_chips(T: np.ndarray, bc: np.ndarray, candidates: np.ndarray) -> np.ndarray:

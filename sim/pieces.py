@@ -1,5 +1,5 @@
 """Contact between pieces: a stencil term of the implicit solve (each pair couples a surface node
-with the three nodes of a triangle of another piece; sim.solver.system gathers its slots over its
+with the three nodes of a triangle of another piece, or of its own across a crack; sim.solver.system gathers its slots over its
 own node->slot list, after the tets').
 
 For pair p = (node i, triangle abc) found at the start of the step (on the device: sim.broad_phase,
@@ -17,9 +17,15 @@ and the energy a penalty on a gap below the pair's contact thickness d_p:
 piece, except across a fresh crack: there the node and its closest point were one point of the
 rest mesh, and d_p = the node's distance to the triangle at rest (0), so the crack's faces only may
 not pass each other
-(a thickness would push them apart with energy the tear never had). A pair found overlapping (limp
-broken tets fold into the other side before the crack opens) keeps its overlap as its d_p: it may
-not get deeper, and is not thrown apart. Friction's normal force is the penalty's at the start of
+(a thickness would push them apart with energy the tear never had). The same holds across a crack
+that has not cut its piece in two (self-contact: a node meets its twin's crack 1-ring,
+sim.contact_pairs). A pair found overlapping by more than the ramp (limp broken tets fold into the
+other side before the crack opens) keeps its overlap as its d_p: it may not get deeper, and is not
+thrown apart. Within one piece only an overlap deeper than the ramp is held, a shallower one keeps
+the nominal d_p and is pushed back out: holding every overlap found ratchets, a pair sinking a
+little each step and keeping it, and the flanks of a slit pushed shut passed each other by 0.58
+of an element. Between pieces every overlap is held (pushing limp folded tets and chips back out
+made the quick slab with debris 9x slower: 266 s against 29 s). Friction's normal force is the penalty's at the start of
 the step, its overlap capped at the ramp.
 
 (the colliders' stiffness: sim.colliders). Its Hessian k_p w w^T (w = (n, -beta_a n, ...)) is
@@ -32,7 +38,7 @@ import numpy as np
 import taichi as ti
 
 from sim import contact
-from sim.body import FREE, leading
+from sim.body import FREE, RIGID, leading
 from sim.broad_phase import PairSearch, closest_point, exclusive_scan, point_triangle_distance, sort_rows
 from sim.colliders import ELASTIC_PENALTY
 from sim.contact import GROUND_PENALTY
@@ -60,6 +66,7 @@ class PieceContact:
     def __init__(self, body, inertia):
         self.body = body
         self.dt = inertia.dt
+        self.majorise = inertia.majorise_friction
         cap = body.node_capacity  # at most one pair per node
         self.capacity = cap
         self.count = ti.field(ti.i32, ())
@@ -162,7 +169,8 @@ class PieceContact:
 
     @ti.func
     def friction_matrix(self, p):
-        return contact.friction_hessian(self.slip(p), self.normal[p], self.friction_weight[p], self.eps())
+        return contact.friction_hessian(self.slip(p), self.normal[p], self.friction_weight[p], self.eps(),
+                                         self.majorise[None] != 0)
 
     @ti.func
     def penalty(self, p):
@@ -262,14 +270,31 @@ class PieceContact:
                 cap = ti.min(cap, (g - floor) / (-dg))
         return cap
 
+    # -- chips (sim.debris) ------------------------------------------------------------------------
+    @ti.kernel
+    def chip_corner_planes(self, has: ti.template(), normal: ti.template(), gap: ti.template(),
+                           velocity: ti.template()):
+        """Each paired chip corner (a RIGID node) after the solve: the pair's normal, the corner's
+        gap to its closest point past the pair's thickness, and that point's velocity (the plane
+        sim.debris.RigidChips meets it on)."""
+        x, v, bc = ti.static(self.body.x, self.body.v, self.body.bc)
+        for p in range(self.count[None]):
+            s, w = self.stencil[p], self.weight[p]
+            if bc[s[0]] == RIGID:
+                has[s[0]] = 1
+                normal[s[0]] = self.normal[p]
+                gap[s[0]] = self.gap(p, x) - self.pair_thickness[p]
+                velocity[s[0]] = -(w[1] * v[s[1]] + w[2] * v[s[2]] + w[3] * v[s[3]])
+
     # -- pairs of the step -------------------------------------------------------------------
     def find(self, surface) -> int:
         """Pairs for the step from the body's x_prev (its x is the prediction) on `surface`
         (sim.contact_pairs.PieceSurface), on the device; returns their number. Pairs whose four
-        nodes are all held (not free) are left out; a surface of one piece has none. Read back:
-        the grid's size, the pairs' number and their stencils (sim.solver.coarse lays its blocks
-        out over them); a new surface object is uploaded first."""
-        if surface.one_piece:
+        nodes are all held (not free) are left out; a pairless surface (one piece, no crack in
+        it) has none. Read back: the grid's size, the pairs' number and their stencils
+        (sim.solver.coarse lays its blocks out over them); a new surface object is uploaded
+        first."""
+        if surface.pairless:
             if self._loaded:
                 self.clear()
             return 0
@@ -289,9 +314,10 @@ class PieceContact:
 
     @ti.kernel
     def _search_radius(self, n: ti.i32, base: float):
-        """base + twice the farthest a free node moves from x_prev to the prediction x (a pair
-        may close from both sides)."""
-        x0, x, bc = ti.static(self.body.x_prev, self.body.x, self.body.bc)
+        """base + twice the farthest a free node moves from x_prev to the prediction x, or a
+        chip's corner (RIGID) at its speed over the step (a pair may close from both sides)."""
+        x0, x, v, bc = ti.static(self.body.x_prev, self.body.x, self.body.v, self.body.bc)
+        dt = self.dt[None]
         nb = (n + BLOCK - 1) // BLOCK
         for blk in range(nb):
             lo, hi = block_bounds(blk, n)
@@ -299,6 +325,8 @@ class PieceContact:
             for i in range(lo, hi):
                 if bc[i] == FREE:
                     reach = ti.max(reach, (x[i] - x0[i]).norm())
+                elif bc[i] == RIGID:  # a chip, which moves after the solve (sim.debris)
+                    reach = ti.max(reach, v[i].norm() * dt)
             self._reach_partial[blk] = reach
         self.search.radius[None] = base + 2.0 * serial_max(self._reach_partial, nb)
 
@@ -334,8 +362,9 @@ class PieceContact:
         ra, rb, rc = rest[tri[0]], rest[tri[1]], rest[tri[2]]
         rest_distance = point_triangle_distance(rest[i], ra, rb, rc, closest_point(rest[i], ra, rb, rc))
         thickness = ti.min(nominal, rest_distance)
-        if start_gap < 0:
-            thickness = start_gap  # an overlap found is held, not undone
+        deepest_pushed = 0.0 if self.search.pair_within[q] == 0 else thickness - ramp
+        if start_gap < deepest_pushed:
+            thickness = start_gap  # an overlap found is held, not undone (module docstring)
         dt = self.dt[None]
         k = ti.max(GROUND_PENALTY * mass[i] / (dt * dt), elastic_penalty)
         overlap = ti.min(ti.max(ti.max(thickness, 0.0) - start_gap, 0.0), ramp)
@@ -376,7 +405,7 @@ class PieceContact:
     def find_on_host(self, surface) -> int:
         """find on the host (numpy: sim.contact_pairs.find_pairs, then load): the reference the
         device path is tested against."""
-        if surface.one_piece:
+        if surface.pairless:
             if self._loaded:
                 self.clear()
             return 0
@@ -385,11 +414,15 @@ class PieceContact:
         n, body = self.body.n_nodes, self.body
         x_start, x_predicted, rest, mass = (leading(f, n).astype(np.float64)
                                             for f in (body.x_prev, body.x, body.rest, body.mass))
-        free = leading(body.bc, n) == FREE
-        reach = float(np.linalg.norm(x_predicted - x_start, axis=1)[free].max()) if free.any() else 0.0
+        bc = leading(body.bc, n)
+        free = bc == FREE
+        moves = np.concatenate([np.linalg.norm(x_predicted - x_start, axis=1)[free],
+                                np.linalg.norm(leading(body.v, n).astype(np.float64), axis=1)[bc == RIGID] * float(self.dt[None])])
+        reach = float(moves.max()) if moves.size else 0.0
         h = self.length_scale
         pairs = find_pairs(x_start, surface.triangles, surface.triangle_piece, surface.node_piece,
-                           SEARCH_RADIUS * h + 2.0 * reach, cell=h)
+                           SEARCH_RADIUS * h + 2.0 * reach, cell=h, node_site=surface.node_site,
+                           triangle_crack=surface.triangle_crack)
         tri = surface.triangles[pairs.triangle]
         stencil = np.column_stack([pairs.node, tri]).astype(np.int32)
         moving = free[stencil].any(axis=1)
@@ -403,7 +436,9 @@ class PieceContact:
             moved = moved + weight[:, k : k + 1] * x_start[stencil[:, k]]
         start_gap = (normal[:, 0] * moved[:, 0] + normal[:, 1] * moved[:, 1]) + normal[:, 2] * moved[:, 2]
         nominal = np.minimum(THICKNESS * h, _rest_distance(rest, stencil))
-        thickness = np.where(start_gap < 0.0, start_gap, nominal)  # an overlap found is held, not undone
+        within = surface.triangle_piece[pairs.triangle] == surface.node_piece[pairs.node]
+        deepest_pushed = np.where(within[moving], nominal - RAMP * THICKNESS * h, 0.0)
+        thickness = np.where(start_gap < deepest_pushed, start_gap, nominal)  # an overlap found is held
         self.load(stencil, weight, normal, start_gap, thickness, mass, n)
         return len(stencil)
 

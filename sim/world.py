@@ -211,7 +211,7 @@ class World:
         st = self.settings
         if self.plastic.active:
             self.plastic.flow(self.body.n_tets, st.dt)
-        self.chips.step(st.dt, st.gravity, st.ground, st.ground_height, st.friction)
+        self._chips_step()
         self.time += st.dt
         self.step_index += 1
         fs = self.fracture_settings
@@ -226,6 +226,19 @@ class World:
                 if fs.rigid_debris:
                     self._make_chips_rigid()
         return stats
+
+    def _chips_step(self) -> None:
+        """The rigid chips move after the solve, meeting the ground and the pieces they were
+        paired with at the step's start (sim.debris)."""
+        if not self.chips.n_chips:
+            return
+        st, pieces = self.settings, self.solver.pieces
+        self.chips.clear_planes()
+        if pieces is not None and pieces.count[None]:
+            pieces.chip_corner_planes(self.chips.has_plane, self.chips.plane_normal, self.chips.plane_gap,
+                                      self.chips.plane_velocity)
+        self.chips.step(st.dt, st.gravity, st.ground, st.ground_height, st.friction,
+                        pieces.friction if pieces is not None else 0.0)
 
     def _break_and_redistribute(self, fs: FractureSettings) -> int:
         """Break the overloaded edges; while some broke, solve the step again with their tets
@@ -348,7 +361,9 @@ class World:
         surf = topology.surface(self.graph, T_cur, self.face_separated)
         node_piece = np.zeros(self.body.n_nodes, dtype=np.int64)
         node_piece[T_cur.reshape(-1)] = np.repeat(tet_piece, 4)
-        self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece)
+        node_site = np.zeros(self.body.n_nodes, dtype=np.int64)
+        node_site[T_cur.reshape(-1)] = self.mesh.T.reshape(-1)
+        self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece, node_site, surf.crack)
 
     @staticmethod
     def _tet_anchor(T_cur: np.ndarray, nodes: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -19,13 +19,12 @@ def _wedged_block():
     wedge = Collider("wedge", center=(0.0, 0.14, 0.0), size=(0.16, 0.06, 0.04), rotation=(0.0, 90.0, 0.0),
                      velocity=(0.0, -0.5, 0.0), friction=0.2)
     material = Material(E=1e7, nu=0.3, density=1e3, strength=3e5, weibull_shape=6, yield_stress=2e5, debris=0.5)
-    settings = SolverSettings(dt=2e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5, cg_tol=1e-6,
-                              newton_tol=1e-6, coarse_refresh_steps=3)
+    settings = SolverSettings(dt=2e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5, coarse_refresh_steps=3)
     return World(mesh, [material], [], settings, FractureSettings(enabled=True), colliders=[wedge], seed=1)
 
 
 def test_a_restored_world_steps_on_bit_for_bit():
-    saved, expected, got = checkpoint_round_trip(_wedged_block, 47, 12)
+    saved, expected, got = checkpoint_round_trip(_wedged_block, 46, 12)
     # the stored state holds what makes this hard: split nodes, chips, plastic flow, contacts
     # with their lagged friction data, and a coarse matrix two steps old
     assert len(saved["body.x"]) > 600 > _wedged_mesh().n_vertices and len(saved["chips.tet"]) > 10

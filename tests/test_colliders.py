@@ -114,10 +114,12 @@ def test_a_wedge_splits_a_block():
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.05, 0.0), 0.025, 0.15, seed=0)
     wedge = Collider("wedge", center=(0.0, 0.14, 0.0), size=(0.16, 0.06, 0.04), rotation=(0.0, 90.0, 0.0),
                      velocity=(0.0, -0.5, 0.0), friction=0.2)  # its edge along z, over the middle
+    # the scenes' tolerances: while the wedge grinds into the split, friction on its flanks keeps
+    # Newton from a tighter one (then every step is redone in parts, 1.5 s a step)
     w = _world(mesh, Material(E=1e7, nu=0.3, density=1e3, strength=3e5, weibull_shape=6), [wedge], fracture=True,
-               dt=2e-3, ground=True)
+               dt=2e-3, ground=True, newton_tol=1e-3, cg_tol=1e-4)
     try:
-        for _ in range(110):
+        for _ in range(90):  # split by step 89 (halves of 1,096 and 735 tets)
             w.step()
         state = w.frame_state()
     finally:

@@ -1,8 +1,12 @@
-"""Ground contact with friction inside the implicit solve: the friction potential's gradient and
-Hessian against finite differences, and a box sliding on the ground stops where Coulomb's law
+"""Ground contact with friction inside the implicit solve: the friction potential's gradient
+against finite differences and its Newton curvature (exact across the slip, a majoriser along
+it), and a box sliding on the ground stops where Coulomb's law
 says, at every resolution (friction acts over the whole contact patch through the solve)."""
 import numpy as np
 import pytest
+import taichi as ti
+
+from sim import contact
 
 from sim.contact import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
 from sim.material import Material
@@ -28,7 +32,7 @@ def _ground_solver(dt=5e-3, friction=MU):
     return bare_solver(mesh, rubber, SolverSettings(dt=dt, gravity=(0.0, -G, 0.0), ground=True, friction=friction))
 
 
-def test_friction_gradient_and_hessian_match_finite_differences(ground_solver):
+def test_friction_gradient_and_hessian_across_the_slip_match_finite_differences(ground_solver):
     solver, body, x0 = ground_solver
     solver.ground.friction[None] = MU
     body.set_positions(x0)
@@ -43,7 +47,13 @@ def test_friction_gradient_and_hessian_match_finite_differences(ground_solver):
     # slips in the static (smoothed) regime, at its edge and far in the kinetic one
     slip[:, [0, 2]] = rng.normal(size=(len(x0), 2)) * rng.choice([0.3 * eps, 0.9 * eps, 50 * eps], (len(x0), 1))
     x = x0 + slip
-    for direction in (rng.normal(size=x0.shape), np.where(contact[:, None], [1.0, 0.0, 0.0], 0.0)):
+    # the curvature is exact across each node's slip and along the normal (along the slip it is
+    # the majoriser's: test_friction_curvature_majorises_the_friction_potential)
+    across = np.cross(slip, [0.0, 1.0, 0.0])
+    across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-300)
+    random = rng.normal(size=x0.shape)
+    random -= np.einsum("ij,ij->i", random, slip)[:, None] * slip / np.maximum(np.einsum("ij,ij->i", slip, slip), 1e-300)[:, None]
+    for direction in (random, np.where(contact[:, None], across, 0.0)):
         v = direction * eps * 1e-3
         body.set_positions(x + v)
         e_plus, g_plus = solver.energy(), solver.gradient()
@@ -54,6 +64,40 @@ def test_friction_gradient_and_hessian_match_finite_differences(ground_solver):
         hv = solver.hessian_product(v)
         assert (e_plus - e_minus) / 2 == pytest.approx(np.sum(g * v), rel=1e-5)
         assert np.allclose((g_plus - g_minus) / 2, hv, rtol=1e-4, atol=1e-6 * np.abs(hv).max())
+
+
+@ti.kernel
+def _friction_terms(u: ti.types.ndarray(dtype=ti.math.vec3, ndim=1), du: ti.types.ndarray(dtype=ti.math.vec3, ndim=1),
+                    out: ti.types.ndarray(ndim=2), eps: float):
+    n = ti.math.vec3(0.0, 1.0, 0.0)
+    for i in u:
+        K = contact.friction_hessian(u[i], n, 1.0, eps, True)
+        out[i, 0] = contact.friction_energy(u[i], 1.0, eps)
+        out[i, 1] = contact.friction_energy(u[i] + du[i], 1.0, eps)
+        out[i, 2] = contact.friction_gradient(u[i], 1.0, eps).dot(du[i])
+        out[i, 3] = du[i].dot(K @ du[i])
+
+
+def test_friction_curvature_majorises_the_friction_potential():
+    """D(u + du) <= D(u) + g . du + du K du / 2 for any slip u and change du in the tangent plane
+    (so a Newton step never carries a sliding node past where it stops), with equality to second
+    order across the slip."""
+    eps = 1e-5
+    rng = np.random.default_rng(3)
+    k = 4000
+    u = np.zeros((k, 3))
+    u[:, [0, 2]] = rng.normal(size=(k, 2)) * rng.choice([0.2 * eps, 0.9 * eps, 3 * eps, 100 * eps], (k, 1))
+    du = np.zeros((k, 3))
+    du[:, [0, 2]] = rng.normal(size=(k, 2)) * eps * rng.choice([0.01, 1.0, 30.0], (k, 1))
+    out = np.zeros((k, 4))
+    _friction_terms(u, du, out, eps)
+    model = out[:, 0] + out[:, 2] + 0.5 * out[:, 3]
+    assert np.all(out[:, 1] <= model + 1e-12 * eps)
+    small = np.zeros((k, 3))  # across the slip, to second order
+    small[:, [0, 2]] = np.column_stack([-u[:, 2], u[:, 0]]) / np.linalg.norm(u, axis=1, keepdims=True) * 1e-4 * eps
+    _friction_terms(u, small, out, eps)
+    third = 1e-10 * eps  # |du|^3 / eps^2 scale of the cubic remainder
+    assert np.allclose(out[:, 1], out[:, 0] + out[:, 2] + 0.5 * out[:, 3], rtol=0, atol=third)
 
 
 def test_sliding_nodes_feel_mu_times_their_normal_force(ground_solver):

@@ -122,3 +122,37 @@ def test_a_chip_sliding_on_its_base_stops_where_coulomb_friction_says():
         assert np.allclose(x[:, 1], base[:, 1], atol=1e-9) and np.allclose((x - base)[:, 2], 0.0, atol=1e-9)
     finally:
         w.close()
+
+
+def test_a_chip_dropped_on_a_piece_comes_to_rest_on_it_not_inside_it():
+    """A rigid chip thrown down onto a block (contact between pieces on) lands on the block's top
+    and stays there: its corners meet the block's surface triangles as moving planes; with the
+    pieces' contact off it falls through the block to the ground."""
+    from sim.mesh import box_bcc, merge
+
+    def drop(piece_contact):
+        block = box_bcc((0.2, 0.05, 0.2), (0.0, 0.025, 0.0), 0.025, 0.15, seed=0)
+        chip = TetMesh(CORNERS + [-0.01, 0.08, -0.01], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
+        settings = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5)
+        w = World(merge([block, chip]), [STONE], [], settings, piece_contact=piece_contact, piece_friction=0.5)
+        try:
+            corners = block.n_vertices + np.arange(4)
+            v = np.zeros((w.body.n_nodes, 3))
+            v[corners] = [0.3, -2.0, 0.0]
+            w.body.set_velocities(v)
+            w.chips.add(np.array([block.n_tets]))
+            w.is_chip[block.n_tets] = True
+            lowest = []
+            for _ in range(60):
+                w.step()
+                lowest.append(w.body.nodes_numpy()["x"][corners, 1].min())
+            nodes = w.body.nodes_numpy()
+            return np.array(lowest), np.abs(nodes["v"][corners]).max()
+        finally:
+            w.close()
+
+    lowest, speed = drop(True)
+    assert lowest.min() > 0.05 - 0.1 * 0.025  # never more than a tenth of an element into the block
+    assert lowest[-1] < 0.05 + 0.01 and speed < 0.05  # at rest on its top
+    lowest, _ = drop(False)
+    assert lowest[-1] < 0.01  # through the block, down to the ground

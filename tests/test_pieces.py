@@ -176,3 +176,96 @@ def test_the_device_pair_search_loads_what_the_host_search_loads_and_repeats_bit
             w.step()
     finally:
         w.close()
+
+
+def _kuhn_box(size, cell) -> "TetMesh":
+    """A box of cubes, each cut into the six tets about its main diagonal (Kuhn): the grid's
+    planes are planes of faces, so a slit can be cut along one."""
+    from itertools import permutations
+
+    from sim.mesh import TetMesh
+
+    n = np.rint(np.asarray(size) / cell).astype(int)
+    axes = [np.linspace(-s / 2, s / 2, k + 1) for s, k in zip(size, n)]
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    index = np.arange(len(X)).reshape(n + 1)
+    corner = np.stack(np.meshgrid(*(np.arange(k) for k in n), indexing="ij"), axis=-1).reshape(-1, 3)
+    tets = []
+    for order in permutations(range(3)):
+        path = [corner.copy()]
+        for axis in order:
+            step = path[-1].copy()
+            step[:, axis] += 1
+            path.append(step)
+        tets.append(np.stack([index[tuple(p.T)] for p in path], axis=1))
+    T = np.concatenate(tets).astype(np.int32)
+    a, b, c, d = (X[T[:, k]] for k in range(4))
+    flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) < 0
+    T[flip, 2], T[flip, 3] = T[flip, 3], T[flip, 2].copy()
+    return TetMesh(X, T, np.zeros(len(T), np.int32))
+
+
+def _slit_bar(piece_contact: bool) -> float:
+    """A bar slit across its upper 60% (faces in the plane x = 0 cut: one piece, a crack in it),
+    its -x end held, its +x end pushed 0.02 m (an element) towards it in 30 steps; returns the
+    worst overlap of the crack's flanks (how far a node of the +x flank has passed its twin on
+    the -x flank along x) in elements. With contact, the device pairs are checked against the
+    host reference on the way."""
+    from sim.world import Constraint
+
+    cell, speed, steps = 0.02, 0.02 / 0.03, 30
+    mesh = _kuhn_box((0.28, 0.1, 0.1), cell)
+    held = [Constraint("fixed", (-0.15, -1.0, -1.0), (-0.135, 1.0, 1.0)),
+            Constraint("kinematic", (0.135, -1.0, -1.0), (0.15, 1.0, 1.0), velocity=(-speed, 0.0, 0.0), until=0.03)]
+    settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6,
+                              newton_max_iters=20)
+    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False), piece_contact=piece_contact)
+    try:
+        X, edges = mesh.X, w.graph.edges
+        in_slit = (np.abs(X[:, 0]) < 1e-9) & (X[:, 1] > -0.021)
+        w.cut(in_slit[edges].all(axis=1))
+        T = w.body.tets_numpy()
+        site = np.zeros(w.body.n_nodes, np.int64)
+        site[T.reshape(-1)] = mesh.T.reshape(-1)
+        side = np.zeros((2, w.body.n_nodes), bool)  # a node of a -x tet, of a +x tet
+        for k, tets in enumerate((mesh.centroids()[:, 0] < 0, mesh.centroids()[:, 0] > 0)):
+            side[k, T[tets].reshape(-1)] = True
+        left = np.flatnonzero(side[0] & ~side[1] & in_slit[site])  # (the slit's front stays whole)
+        right = np.flatnonzero(side[1] & ~side[0] & in_slit[site])
+        order = np.argsort(site[right])
+        twin = right[order][np.searchsorted(site[right][order], site[left])]
+        assert np.array_equal(site[twin], site[left]) and len(left) == 18  # the slit's nodes are split in two
+        worst = 0.0
+        for k in range(steps):
+            if piece_contact and k in (0, 15):
+                _check_device_pairs_against_host(w)
+            w.step()
+            x = leading_positions(w)
+            worst = max(worst, float((x[left, 0] - x[twin, 0]).max()) / cell)
+        if piece_contact:
+            assert w.solver.pieces.count[None] >= 18
+        return worst
+    finally:
+        w.close()
+
+
+def leading_positions(w) -> np.ndarray:
+    return w.body.x.to_numpy()[: w.body.n_nodes]
+
+
+def _check_device_pairs_against_host(w) -> None:
+    s, pieces = w.solver, w.solver.pieces
+    s.begin_step(w.time)
+    device = _loaded(pieces)
+    assert pieces.find_on_host(s.piece_surface) == len(device["stencil"]) > 0
+    host = _loaded(pieces)
+    assert all(np.array_equal(device[k], host[k]) for k in device)
+    pieces.find(s.piece_surface)
+
+
+def test_the_flanks_of_a_crack_inside_one_piece_do_not_pass_each_other():
+    """Self-contact: pushed together, the two faces of a slit that leaves its bar in one piece
+    stay apart (a node meets its twin's crack 1-ring); without contact they pass each other by
+    most of the push."""
+    assert _slit_bar(piece_contact=True) < 0.06  # 0.033 when written
+    assert _slit_bar(piece_contact=False) > 0.5  # 1.11

@@ -119,7 +119,7 @@ def test_defaults_are_the_documented_ones(load):
     assert (spec.ground.enabled, spec.ground.height, spec.ground.stiffness, spec.ground.friction) == (True, 0.0, 1.0, 0.5)
     s = spec.solver
     assert (s.newton_max_iters, s.newton_tol, s.cg_max_iters, s.cg_tol, s.cg_check_every, s.line_search) == (
-        8, 1e-3, 500, 1e-4, 8, True)
+        16, 1e-3, 500, 1e-4, 8, True)
     assert (spec.fracture.enabled, spec.fracture.max_break_fraction) == (True, 1.0)
     assert (spec.camera.position, spec.camera.target, spec.camera.up, spec.camera.fov) == (
         (0.0, 1.0, 3.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0)

@@ -28,6 +28,9 @@ class Inertia:
         self.x_tilde = ti.Vector.field(3, float, body.node_capacity)
         self.dt = ti.field(float, ())
         self.gravity = ti.Vector.field(3, float, ())
+        # friction terms' Newton curvature: their majoriser (1) or exact Hessian (0; sim.contact)
+        self.majorise_friction = ti.field(ti.i32, ())
+        self.majorise_friction[None] = 1
 
     def configure(self, dt: float, gravity) -> None:
         self.dt[None] = dt

@@ -17,12 +17,12 @@ that a line-search cap or backtracking cut short proves nothing). A step whose l
 decrease, or whose Newton solve has not converged in `newton_max_iters`, is redone as two, then
 four, sub-steps (a shorter step weighs inertia more against the stiff and switching terms, an
 impact or a fresh crack, and Newton converges again); a redistribution re-solve (redo) that has
-not converged goes on iterating once more from where it stopped."""
+not converged solves the step again from its start in the same halves."""
 
 import numpy as np
 import taichi as ti
 
-from sim.body import Body, fill_leading
+from sim.body import FREE, Body, fill_leading
 from sim.checkpoint import nested, subset
 from sim.colliders import Colliders
 from sim.contact import Ground
@@ -66,6 +66,9 @@ class ImplicitEuler:
         self.search = LineSearch(self.system, self.pcg)
         self.coarse = CoarseSpace(self.pre)
         self.partial = ti.field(float, n_blocks(body.node_capacity))
+        # a redo solved in parts keeps the whole step's x_n and x~ here for the rounds after it
+        self.kept_x_prev = ti.Vector.field(3, float, body.node_capacity)
+        self.kept_x_tilde = ti.Vector.field(3, float, body.node_capacity)
         self.configure(settings, length_scale)
 
     def configure(self, settings: SolverSettings, length_scale: float) -> None:
@@ -80,10 +83,12 @@ class ImplicitEuler:
             self.pieces.configure(length_scale, 0.0)
             self.piece_surface = None
         self.system.project[None] = 1
+        self.inertia.majorise_friction[None] = 1
         self.total_cg_iters = 0
         self.total_newton_iters = 0
         self.unconverged_steps = 0  # steps whose Newton solve missed its tolerance
         self.last_step_converged = True
+        self.last_step_substepped = False
         self.last_advance = (0.0, settings.dt)  # (start time, dt) of the last solve's step part
         self.substepped_steps = 0  # steps redone as sub-steps
         self.coarse.configure(settings, length_scale)
@@ -123,6 +128,26 @@ class ImplicitEuler:
         """Positions back to the start of the step (before retrying it in smaller steps)."""
         for i in range(n):
             self.body.x[i] = self.body.x_prev[i]
+
+    @ti.kernel
+    def rewind_step(self, n: ti.i32):
+        """Back to the start of the step for solving it again in parts: keep x_n and x~, recover
+        v_n = (x~ - x_n) / dt - dt g of the free nodes (x~ = x_n + dt v_n + dt^2 g), x = x_n."""
+        dt = self.inertia.dt[None]
+        g = self.inertia.gravity[None]
+        for i in range(n):
+            self.kept_x_prev[i] = self.body.x_prev[i]
+            self.kept_x_tilde[i] = self.inertia.x_tilde[i]
+            if self.body.bc[i] == FREE:
+                self.body.v[i] = (self.inertia.x_tilde[i] - self.body.x_prev[i]) / dt - dt * g
+            self.body.x[i] = self.body.x_prev[i]
+
+    @ti.kernel
+    def keep_step_start(self, n: ti.i32):
+        """x_n and x~ of the whole step again (after rewind_step and the parts)."""
+        for i in range(n):
+            self.body.x_prev[i] = self.kept_x_prev[i]
+            self.inertia.x_tilde[i] = self.kept_x_tilde[i]
 
     @ti.kernel
     def finish_step(self, n: ti.i32) -> float:
@@ -197,6 +222,7 @@ class ImplicitEuler:
         self.unconverged_steps += int(not stats.converged)
         self.last_step_converged = stats.converged
         self.substepped_steps += int(stats.substeps > 1)
+        self.last_step_substepped = stats.substeps > 1
         return stats
 
     def _advance(self, time: float, dt: float, step_index: int, depth: int) -> StepStats:
@@ -233,17 +259,18 @@ class ImplicitEuler:
         """Solve the step just taken (its last part) again, from where it ended and for the same
         x~ (the same x_n, v_n and forces), after fracture weakened tets: the load a step's
         breaks shed reaches the neighbours within that step, as the stress waves that carry it
-        cross a body in a small fraction of dt (sim.world's redistribution rounds)."""
+        cross a body in a small fraction of dt (sim.world's redistribution rounds). A re-solve that
+        does not converge solves the step again from its start in parts (_solve_in_parts)."""
         s = self.settings
         time, dt = self.last_advance
         self.inertia.dt[None] = dt
         if self.coarse.stale(time + dt):
             self.coarse.rebuild()
-        stats, stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
-        if not (stats.converged or stuck) and stats.finite:
-            more, _stuck = self._newton()
-            stats.add(more)
-            stats.converged = more.converged
+        stats, _stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
+        if not stats.converged and stats.finite:
+            parts = self._solve_in_parts(time, dt, step_index)
+            stats.add(parts)
+            stats.converged = parts.converged
         # the step's end state is this solve's: it counts as unconverged if this one is
         self.unconverged_steps += int(not stats.converged) - int(not self.last_step_converged)
         self.last_step_converged = stats.converged
@@ -251,6 +278,22 @@ class ImplicitEuler:
         self.inertia.dt[None] = s.dt
         self.total_cg_iters += stats.cg_iters
         self.total_newton_iters += stats.newton_iters
+        return stats
+
+    def _solve_in_parts(self, time: float, dt: float, step_index: int) -> StepStats:
+        """The step from its start again as two halves (each split again if it must), with the
+        weakened tets; then x_n, x~ and dt of the whole step again, so that the next round's redo
+        and the World's carried start (sim.world) see the step they expect."""
+        n = self.body.n_nodes
+        self.rewind_step(n)
+        half = 0.5 * dt
+        stats = self._advance(time, half, step_index, depth=1)
+        stats.add(self._advance(time + half, half, step_index, depth=1))
+        self.keep_step_start(n)
+        self.inertia.dt[None] = dt
+        self.last_advance = (time, dt)
+        self.substepped_steps += int(not self.last_step_substepped)
+        self.last_step_substepped = True
         return stats
 
     def _newton(self, refresh: bool = False) -> tuple[StepStats, bool]:
@@ -322,6 +365,7 @@ class ImplicitEuler:
     def exact_hessian(self, exact: bool = True) -> None:
         """Products with the unprojected Hessian (finite-difference tests), or the projected one."""
         self.system.project[None] = 0 if exact else 1
+        self.inertia.majorise_friction[None] = 0 if exact else 1
 
     def precondition(self, r: np.ndarray, smooth: float = 1.0) -> np.ndarray:
         """z = smooth * D^-1 r + P A_c^-1 P^T r (smooth = 0: the coarse correction alone)."""

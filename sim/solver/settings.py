@@ -13,7 +13,7 @@ FORCINGS = ("eisenstat_walker", "fixed")
 class SolverSettings:
     dt: float = 5e-3
     gravity: tuple = (0.0, -9.81, 0.0)
-    newton_max_iters: int = 8
+    newton_max_iters: int = 16  # a hard step (an impact, a fresh crack) may need more than the usual 2-6
     newton_tol: float = 1e-3  # max |dx| below newton_tol * mean edge length -> converged
     cg_max_iters: int = 500
     cg_tol: float = 1e-4  # tightest relative (M^-1-norm) residual of a solve; Newton stops at cg_tol |g_0|
