@@ -29,6 +29,7 @@ class SimInputs:
     colliders: list[Collider]
     piece_contact: bool = False
     piece_friction: float = 0.0
+    piece_self_contact: bool = False
 
 
 def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
@@ -156,7 +157,7 @@ def build_inputs(spec) -> SimInputs:
                           friction=c.friction, stiffness=c.stiffness, edge_radius=c.edge_radius)
                  for c in spec.colliders]
     return SimInputs(mesh, materials, constraints, solver, fracture, v0, colliders, spec.contact.pieces,
-                     spec.contact.friction)
+                     spec.contact.friction, spec.contact.across_cracks)
 
 
 def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None):
@@ -165,4 +166,5 @@ def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None
 
     return World(inputs.mesh, inputs.materials if materials is None else materials, inputs.constraints,
                  inputs.solver, inputs.fracture, seed=spec.seed, initial_velocity=inputs.initial_velocity,
-                 colliders=inputs.colliders, piece_contact=inputs.piece_contact, piece_friction=inputs.piece_friction)
+                 colliders=inputs.colliders, piece_contact=inputs.piece_contact, piece_friction=inputs.piece_friction,
+                 piece_self_contact=inputs.piece_self_contact)

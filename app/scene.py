@@ -493,6 +493,8 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     r.unique_names(colliders, "colliders")
     plain = {name: cls(**r.fields(cls, r.table(raw, name), name)) for name, cls in PLAIN_TABLES.items()}
     _check_camera(r, plain["camera"])
+    if plain["contact"].across_cracks and not plain["contact"].pieces:
+        r.fail("contact.across_cracks", "needs contact.pieces = true (it is contact of a piece with itself)", True)
     presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, _join("presets", name)))
                for name, t in r.named_tables(raw, "presets", required=False).items()}
     for name, p in presets.items():

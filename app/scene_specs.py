@@ -317,8 +317,9 @@ class GroundSpec:
 class ContactSpec:
     """[contact]: contact between the pieces a solid breaks into (and separate objects)."""
 
-    pieces: bool = key(False, Boolean(), ("fragments", "self_contact"))
+    pieces: bool = key(False, Boolean(), ("fragments",))
     friction: float = key(0.0, Real(ge=0), ("mu",))
+    across_cracks: bool = key(False, Boolean(), ("self_contact", "crack_contact"))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -136,8 +136,9 @@ class World:
     def __init__(self, mesh: TetMesh, materials: list[Material], constraints: list[Constraint],
                  settings: SolverSettings, fracture: FractureSettings = FractureSettings(), seed: int = 0,
                  initial_velocity: np.ndarray | None = None, colliders=(), piece_contact: bool = False,
-                 piece_friction: float = 0.0):
+                 piece_friction: float = 0.0, piece_self_contact: bool = False):
         self.mesh = mesh
+        self.piece_self_contact = piece_self_contact  # contact across cracks within a piece (sim.contact_pairs)
         self.settings = settings
         self.fracture_settings = fracture
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
@@ -361,6 +362,9 @@ class World:
         surf = topology.surface(self.graph, T_cur, self.face_separated)
         node_piece = np.zeros(self.body.n_nodes, dtype=np.int64)
         node_piece[T_cur.reshape(-1)] = np.repeat(tet_piece, 4)
+        if not self.piece_self_contact:
+            self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece)
+            return
         node_site = np.zeros(self.body.n_nodes, dtype=np.int64)
         node_site[T_cur.reshape(-1)] = self.mesh.T.reshape(-1)
         self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece, node_site, surf.crack)

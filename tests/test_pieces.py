@@ -219,7 +219,8 @@ def _slit_bar(piece_contact: bool) -> float:
             Constraint("kinematic", (0.135, -1.0, -1.0), (0.15, 1.0, 1.0), velocity=(-speed, 0.0, 0.0), until=0.03)]
     settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6,
                               newton_max_iters=20)
-    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False), piece_contact=piece_contact)
+    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False), piece_contact=piece_contact,
+              piece_self_contact=piece_contact)
     try:
         X, edges = mesh.X, w.graph.edges
         in_slit = (np.abs(X[:, 0]) < 1e-9) & (X[:, 1] > -0.021)

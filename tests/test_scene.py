@@ -137,6 +137,10 @@ BAD = [
     # unknown key: a synonym, a misspelling, and no close match
     (("E = 1e8", "youngs = 1e8"), "slab.toml: materials.slab.youngs = 1e8: unknown key (did you mean 'E'?)"),
     (("E = 1e8", "E = 1e8\ndensty = 2"), "slab.toml: materials.slab.densty = 2: unknown key (did you mean 'density'?)"),
+    (("[camera]", "[contact]\nacross_cracks = true\n[camera]"),
+     "slab.toml: contact.across_cracks = true: needs contact.pieces = true (it is contact of a piece with itself)"),
+    (("[camera]", "[contact]\npieces = true\nacross_cracks = 1\n[camera]"),
+     "slab.toml: contact.across_cracks = 1: expected true or false"),
     (("[camera]", "[camera]\nzoom = 2"),
      "slab.toml: camera.zoom = 2: unknown key (allowed: position, target, up, fov)"),
     (("[scene]", "frames = 3\n[scene]"), "slab.toml: frames = 3: unknown key (did you mean 'scene.frames'?)"),
