@@ -4,10 +4,11 @@ piece-contact term (sim.pieces), found once per step. The steps find them on the
 
 Every surface node gets at most one pair: the closest triangle it may touch within `radius`
 (exact point-triangle distance; ties go to the lower triangle id), with the barycentric
-coordinates of the closest point. A node may touch any triangle of another piece, and, across a
-crack that has not (yet) cut its piece in two, the crack triangles of its own piece that have a
-corner split from the node's own rest-mesh vertex (its twin's crack 1-ring: the other flank, near
-the node; the rest of its own piece's surface it meets through the elastic tets, not by contact). Candidates come from a uniform grid: each triangle is listed in
+coordinates of the closest point. A node may touch any triangle of another piece, and, given the
+nodes' sites (self-contact), across a crack that has not cut its piece in two the crack triangles
+of its own piece that have a corner split from the node's own rest-mesh vertex (its twin's crack
+1-ring: the other flank, near the node; the rest of its own piece's surface it meets through the
+elastic tets, not by contact). Candidates come from a uniform grid: each triangle is listed in
 every cell its bounding box, grown by `radius`, overlaps; a node looks in its own cell. Sorted
 keys and stable sorts throughout: the same input gives the same pairs in the same order."""
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Contact between pieces: a stencil term of the implicit solve (each pair couples a surface node
-with the three nodes of a triangle of another piece, or of its own across a crack; sim.solver.system gathers its slots over its
-own node->slot list, after the tets').
+with the three nodes of a triangle of another piece, or of its own across a crack;
+sim.solver.system gathers its slots over its own node->slot list, after the tets').
 
 For pair p = (node i, triangle abc) found at the start of the step (on the device: sim.broad_phase,
 whose host reference is sim.contact_pairs), with the triangle's outward unit normal n_p and the
@@ -16,16 +16,16 @@ and the energy a penalty on a gap below the pair's contact thickness d_p:
 (made C2 at the kink). d_p = THICKNESS h, so a node rests a tenth of an element off the other
 piece, except across a fresh crack: there the node and its closest point were one point of the
 rest mesh, and d_p = the node's distance to the triangle at rest (0), so the crack's faces only may
-not pass each other
-(a thickness would push them apart with energy the tear never had). The same holds across a crack
-that has not cut its piece in two (self-contact: a node meets its twin's crack 1-ring,
-sim.contact_pairs). A pair found overlapping by more than the ramp (limp broken tets fold into the
-other side before the crack opens) keeps its overlap as its d_p: it may not get deeper, and is not
-thrown apart. Within one piece only an overlap deeper than the ramp is held, a shallower one keeps
-the nominal d_p and is pushed back out: holding every overlap found ratchets, a pair sinking a
-little each step and keeping it, and the flanks of a slit pushed shut passed each other by 0.58
-of an element. Between pieces every overlap is held (pushing limp folded tets and chips back out
-made the quick slab with debris 9x slower: 266 s against 29 s). Friction's normal force is the penalty's at the start of
+not pass each other (a thickness would push them apart with energy the tear never had). The same
+holds across a crack that has not cut its piece in two (self-contact, World's
+piece_self_contact: a node meets its twin's crack 1-ring, sim.contact_pairs). A pair found
+overlapping between pieces (limp broken tets fold into the other side before the crack opens)
+keeps its overlap as its d_p: it may not get deeper, and is not thrown apart (pushing limp folded
+tets and chips back out made the quick slab with debris 9x slower: 266 s against 29 s). Within
+one piece only an overlap deeper than the ramp is held; a shallower one keeps the nominal d_p and
+is pushed back out: holding every overlap found ratchets, a pair sinking a little each step and
+keeping it, and the flanks of a slit pushed shut passed each other by 0.58 of an element.
+Friction's normal force is the penalty's at the start of
 the step, its overlap capped at the ramp.
 
 (the colliders' stiffness: sim.colliders). Its Hessian k_p w w^T (w = (n, -beta_a n, ...)) is
