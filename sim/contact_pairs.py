@@ -149,6 +149,13 @@ def find_pairs(x: np.ndarray, triangles: np.ndarray, triangle_piece: np.ndarray,
     PieceSurface (None: pieces only)."""
     surface = PieceSurface(np.asarray(triangles), np.asarray(triangle_piece), np.asarray(node_piece), node_site,
                            triangle_crack)
+    return surface_pairs(x, surface, radius, cell)
+
+
+def surface_pairs(x: np.ndarray, surface: PieceSurface, radius: float, cell: float) -> Pairs:
+    """find_pairs on a PieceSurface (its cached rule arrays reused from step to step)."""
+    triangles, triangle_piece, node_piece = surface.triangles, surface.triangle_piece, surface.node_piece
+    node_site = surface.node_site
     empty = Pairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
     if len(triangles) == 0 or surface.pairless:
         return empty  # (callers with a PieceSurface ask pairless first)

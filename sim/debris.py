@@ -139,32 +139,37 @@ class RigidChips:
         return new_n, new_t
 
     @ti.func
+    def _surface(self, kind: ti.template(), node, centre, ra, ground, height, friction, piece_friction):
+        """(active, normal, velocity, gap, friction) of the surface a corner meets: kind 0 the
+        ground, kind 1 the piece its pair found (sim.pieces.PieceContact.chip_corner_planes)."""
+        active, n, surface_velocity, gap, mu = 0, vec3(0.0, 1.0, 0.0), vec3(0.0), 0.0, friction
+        if ti.static(kind == 0):
+            active, gap = ground, ti.max(centre[1] + ra[1] - height, 0.0)
+        else:
+            active, n, surface_velocity = self.has_plane[node], self.plane_normal[node], self.plane_velocity[node]
+            gap, mu = ti.max(self.plane_gap[node], 0.0), piece_friction
+        return active, n, surface_velocity, gap, mu
+
+    @ti.func
     def contact_impulses(self, c, T, M, centre, r, inertia, dt, ground, height, friction, piece_friction):
         """Contact impulses at the four corners before the move (speculative contact): the
         ground's, and each paired corner's against its piece."""
         Iinv = inertia.inverse()
-        up = vec3(0.0, 1.0, 0.0)
         lam_n = ti.Matrix.zero(float, 2, 4)  # ground, piece
-        lam_t = ti.Matrix.zero(float, 8, 3)  # row 2a: corner a's on the ground, 2a + 1: on its piece
+        lam_t = ti.Matrix.zero(float, 8, 3)  # row 2a + kind: corner a's on the ground (0), on its piece (1)
         for _ in range(CONTACT_SWEEPS):
             for a in ti.static(range(4)):
                 ra = vec3(r[a, 0], r[a, 1], r[a, 2])
-                if ground != 0:
-                    gap = ti.max(centre[1] + ra[1] - height, 0.0)
-                    lt = vec3(lam_t[2 * a, 0], lam_t[2 * a, 1], lam_t[2 * a, 2])
-                    ln, lt = self.impulse_at(c, M, Iinv, ra, up, vec3(0.0), gap / dt, friction, lam_n[0, a], lt)
-                    lam_n[0, a] = ln
-                    for k in ti.static(range(3)):
-                        lam_t[2 * a, k] = lt[k]
-                node = T[a]
-                if self.has_plane[node] != 0:
-                    gap = ti.max(self.plane_gap[node], 0.0)
-                    lt = vec3(lam_t[2 * a + 1, 0], lam_t[2 * a + 1, 1], lam_t[2 * a + 1, 2])
-                    ln, lt = self.impulse_at(c, M, Iinv, ra, self.plane_normal[node], self.plane_velocity[node],
-                                             gap / dt, piece_friction, lam_n[1, a], lt)
-                    lam_n[1, a] = ln
-                    for k in ti.static(range(3)):
-                        lam_t[2 * a + 1, k] = lt[k]
+                for kind in ti.static(range(2)):
+                    active, n, surface_velocity, gap, mu = self._surface(kind, T[a], centre, ra, ground, height,
+                                                                         friction, piece_friction)
+                    if active != 0:
+                        row = 2 * a + kind
+                        lt = vec3(lam_t[row, 0], lam_t[row, 1], lam_t[row, 2])
+                        ln, lt = self.impulse_at(c, M, Iinv, ra, n, surface_velocity, gap / dt, mu, lam_n[kind, a], lt)
+                        lam_n[kind, a] = ln
+                        for k in ti.static(range(3)):
+                            lam_t[row, k] = lt[k]
 
     @ti.kernel
     def advance(self, n: ti.i32, dt: float, gx: float, gy: float, gz: float, ground: ti.i32, height: float,

@@ -403,13 +403,13 @@ class PieceContact:
                 out[p, a] = self.stencil[p][a]
 
     def find_on_host(self, surface) -> int:
-        """find on the host (numpy: sim.contact_pairs.find_pairs, then load): the reference the
+        """find on the host (numpy: sim.contact_pairs.surface_pairs, then load): the reference the
         device path is tested against."""
         if surface.pairless:
             if self._loaded:
                 self.clear()
             return 0
-        from sim.contact_pairs import find_pairs
+        from sim.contact_pairs import surface_pairs
 
         n, body = self.body.n_nodes, self.body
         x_start, x_predicted, rest, mass = (leading(f, n).astype(np.float64)
@@ -420,9 +420,7 @@ class PieceContact:
                                 np.linalg.norm(leading(body.v, n).astype(np.float64), axis=1)[bc == RIGID] * float(self.dt[None])])
         reach = float(moves.max()) if moves.size else 0.0
         h = self.length_scale
-        pairs = find_pairs(x_start, surface.triangles, surface.triangle_piece, surface.node_piece,
-                           SEARCH_RADIUS * h + 2.0 * reach, cell=h, node_site=surface.node_site,
-                           triangle_crack=surface.triangle_crack)
+        pairs = surface_pairs(x_start, surface, SEARCH_RADIUS * h + 2.0 * reach, cell=h)
         tri = surface.triangles[pairs.triangle]
         stencil = np.column_stack([pairs.node, tri]).astype(np.int32)
         moving = free[stencil].any(axis=1)

@@ -234,7 +234,8 @@ class World:
         if not self.chips.n_chips:
             return
         st, pieces = self.settings, self.solver.pieces
-        self.chips.clear_planes()
+        if pieces is not None:  # (without, no plane is ever set)
+            self.chips.clear_planes()
         if pieces is not None and pieces.count[None]:
             pieces.chip_corner_planes(self.chips.has_plane, self.chips.plane_normal, self.chips.plane_gap,
                                       self.chips.plane_velocity)

@@ -211,6 +211,7 @@ def _slit_bar(piece_contact: bool) -> float:
     worst overlap of the crack's flanks (how far a node of the +x flank has passed its twin on
     the -x flank along x) in elements. With contact, the device pairs are checked against the
     host reference on the way."""
+    from sim.body import leading
     from sim.world import Constraint
 
     cell, speed, steps = 0.02, 0.02 / 0.03, 30
@@ -241,17 +242,13 @@ def _slit_bar(piece_contact: bool) -> float:
             if piece_contact and k in (0, 15):
                 _check_device_pairs_against_host(w)
             w.step()
-            x = leading_positions(w)
+            x = leading(w.body.x, w.body.n_nodes)
             worst = max(worst, float((x[left, 0] - x[twin, 0]).max()) / cell)
         if piece_contact:
             assert w.solver.pieces.count[None] >= 18
         return worst
     finally:
         w.close()
-
-
-def leading_positions(w) -> np.ndarray:
-    return w.body.x.to_numpy()[: w.body.n_nodes]
 
 
 def _check_device_pairs_against_host(w) -> None:
