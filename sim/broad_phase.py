@@ -79,6 +79,18 @@ def point_triangle_distance(p, a, b, c, bary):
 
 
 @ti.func
+def facing(a, b, c, n):
+    """How squarely triangle abc faces a node whose crack normal is n: its unit normal's
+    component along n (sim.contact_pairs.facing)."""
+    normal = (b - a).cross(c - a)
+    length = normal.norm()
+    out = 0.0
+    if length > 0:
+        out = (normal / length).dot(n)
+    return out
+
+
+@ti.func
 def exclusive_scan(count: ti.template(), offset: ti.template(), n, partial: ti.template()):
     """offset[i] = count[0] + ... + count[i - 1] for i = 0..n (integers: exact in any order; the
     blocks make it parallel). Call it at kernel top level; partial holds n // BLOCK + 1 entries."""
@@ -159,6 +171,7 @@ class PairSearch:
         self._triangle_buffers(1)
         self._node_buffers(1)
         self._bucket_buffers(MIN_BUCKETS, 1)
+        self._crack_buffers(1)
 
     # -- buffers ---------------------------------------------------------------------------------
     def _triangle_buffers(self, k: int) -> None:
@@ -177,6 +190,11 @@ class PairSearch:
         self.found = _ndarray(ti.i32, s)
         self.found_offset = _ndarray(ti.i32, s + 1)
         self.node_partial = _ndarray(ti.i32, s // BLOCK + 1)
+        self.crack_offset = _ndarray(ti.i32, s + 1)  # each surface node's crack faces (PieceSurface.crack_rows)
+        self.crack_normal = _ndarray(float, s, 3)  # ... and their normal at the step's x (PieceSurface.crack_normals)
+
+    def _crack_buffers(self, m: int) -> None:
+        self.crack_face = _ndarray(ti.i32, m)
 
     def _bucket_buffers(self, buckets: int, entries: int) -> None:
         self.bucket_count = _ndarray(ti.i32, buckets)
@@ -204,6 +222,11 @@ class PairSearch:
         _upload(self.triangle_site, np.asarray(surface.triangle_site, dtype=np.int32).reshape(-1, 3))
         site = surface.node_site if surface.node_site is not None else np.full(len(surface.node_piece), -2)
         _upload(self.surface_site, np.asarray(site, dtype=np.int32)[nodes])
+        crack_offset, crack_face = surface.crack_rows
+        if len(crack_face) > self.crack_face.shape[0]:
+            self._crack_buffers(len(crack_face))
+        _upload(self.crack_offset, crack_offset.astype(np.int32))
+        _upload(self.crack_face, crack_face.astype(np.int32))
         self.n_triangles, self.n_surface_nodes = k, s
         self.surface = surface
 
@@ -226,10 +249,12 @@ class PairSearch:
             self._bucket_buffers(max(buckets, self.bucket_count.shape[0]), max(listed, self.bucket_triangle.shape[0]))
         self._bin(self.cell_lo, self.cell_hi, self.bucket_count, self.bucket_offset, self.bucket_partial,
                   self.bucket_triangle, k, buckets)
+        self._crack_normals(x, self.triangles, self.crack_offset, self.crack_face, self.crack_normal,
+                            self.n_surface_nodes)
         self._closest(x, cell, self.triangles, self.triangle_piece, self.triangle_site, self.cell_lo, self.cell_hi,
                       self.bucket_offset, self.bucket_triangle, self.surface_node, self.surface_piece,
-                      self.surface_site, self.best_triangle, self.found, self.found_offset, self.node_partial,
-                      self.n_surface_nodes, buckets)
+                      self.surface_site, self.crack_normal, self.best_triangle, self.found, self.found_offset,
+                      self.node_partial, self.n_surface_nodes, buckets)
 
     @ti.kernel
     def _cell_ranges(self, x: ti.template(), cell: float, triangles: ti.types.ndarray(dtype=ivec3, ndim=1),
@@ -304,17 +329,17 @@ class PairSearch:
                  cell_lo: ti.types.ndarray(dtype=ivec3, ndim=1), cell_hi: ti.types.ndarray(dtype=ivec3, ndim=1), bucket_offset: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  bucket_triangle: ti.types.ndarray(dtype=ti.i32, ndim=1), surface_node: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  surface_piece: ti.types.ndarray(dtype=ti.i32, ndim=1), surface_site: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 best_triangle: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 crack_normal: ti.types.ndarray(dtype=vec3, ndim=1), best_triangle: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  found: ti.types.ndarray(dtype=ti.i32, ndim=1), found_offset: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  partial: ti.types.ndarray(dtype=ti.i32, ndim=1), n_surface: ti.i32, buckets: ti.i32):
         """Each surface node's closest triangle it may touch within the radius (the smallest
-        (distance, triangle id) over its cell's candidates), then the nodes that found one
-        compacted in ascending order."""
+        (distance, -facing, triangle id) over its cell's candidates), then the nodes that found
+        one compacted in ascending order."""
         r = self.radius[None]
         for s in range(n_surface):
-            i, site = surface_node[s], surface_site[s]
+            i, site, n_i = surface_node[s], surface_site[s], crack_normal[s]
             p = x[i]
-            best, best_d = -1, 0.0
+            best, best_d, best_facing = -1, 0.0, 0.0
             cell_f = ti.floor(p / cell)
             if (ti.abs(cell_f) < CELL_LIMIT).all():
                 home = ti.cast(cell_f, ti.i32)
@@ -328,8 +353,12 @@ class PairSearch:
                     if listed and other:
                         a, bb, c = x[tri[0]], x[tri[1]], x[tri[2]]
                         d = point_triangle_distance(p, a, bb, c, closest_point(p, a, bb, c))
-                        if d <= r and (best < 0 or d < best_d or (d == best_d and t < best)):
-                            best, best_d = t, d
+                        if d <= r and (best < 0 or d < best_d):
+                            best, best_d, best_facing = t, d, facing(a, bb, c, n_i)
+                        elif d <= r and d == best_d:  # a tie: the node's twin's 1-ring about it, say
+                            f = facing(a, bb, c, n_i)
+                            if f > best_facing or (f == best_facing and t < best):
+                                best, best_facing = t, f
             best_triangle[s] = best
             found[s] = 1 if best >= 0 else 0
         exclusive_scan(found, found_offset, n_surface, partial)
@@ -346,6 +375,24 @@ class PairSearch:
                 self.pair_bary[q] = bary
                 self.pair_distance[q] = point_triangle_distance(p, a, b, c, bary)
                 self.pair_within[q] = 1 if triangle_piece[t] == surface_piece[s] else 0
+
+    @ti.kernel
+    def _crack_normals(self, x: ti.template(), triangles: ti.types.ndarray(dtype=ivec3, ndim=1),
+                       crack_offset: ti.types.ndarray(dtype=ti.i32, ndim=1), crack_face: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                       crack_normal: ti.types.ndarray(dtype=vec3, ndim=1), n_surface: ti.i32):
+        """Each surface node's crack normal: its crack faces' cross products gathered in row
+        order, normalised and negated (PieceSurface.crack_normals, bit for bit in f64)."""
+        for s in range(n_surface):
+            total = vec3(0.0)
+            for j in range(crack_offset[s], crack_offset[s + 1]):
+                tri = triangles[crack_face[j]]
+                a, b, c = x[tri[0]], x[tri[1]], x[tri[2]]
+                total += (b - a).cross(c - a)
+            length = total.norm()
+            normal = vec3(0.0)
+            if length > 0:
+                normal = -(total / length)
+            crack_normal[s] = normal
 
     # -- host views (tests, diagnostics) -----------------------------------------------------------
     def pairs(self):

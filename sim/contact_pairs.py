@@ -3,8 +3,12 @@ piece-contact term (sim.pieces), found once per step. The steps find them on the
 (sim.broad_phase, the same pairs bit for bit in f64); this is its reference.
 
 Every surface node gets at most one pair: the closest triangle it may touch within `radius`
-(exact point-triangle distance; ties go to the lower triangle id), with the barycentric
-coordinates of the closest point. A node may touch any triangle of another piece, and, given the
+(exact point-triangle distance), with the barycentric coordinates of the closest point. Ties go
+to the triangle that faces the node most squarely (the largest component of its unit normal along
+the node's crack normal, PieceSurface.crack_normals), then to the lower triangle id: across a
+fresh crack a node sits on its twin, every triangle of the twin's 1-ring is at the same distance,
+and the lowest id is as often an outer face or a step of a jagged crack as the face across from
+the node. A node may touch any triangle of another piece, and, given the
 nodes' sites (self-contact), across a crack that has not cut its piece in two the crack triangles
 of its own piece that have a corner split from the node's own rest-mesh vertex (its twin's crack
 1-ring: the other flank, near the node; the rest of its own piece's surface it meets through the
@@ -22,8 +26,9 @@ import numpy as np
 @dataclass
 class PieceSurface:
     """The surface the pairs are looked for on: triangles (node ids, outward), each one's piece,
-    and each node's piece; for self-contact across a crack, each node's site (the rest-mesh
-    vertex it was split from) and which triangles are crack faces (both None: pieces only)."""
+    and each node's piece; which triangles are crack faces (for the crack normals; None: none);
+    for self-contact across a crack, each node's site (the rest-mesh vertex it was split from;
+    None: pieces only)."""
 
     triangles: np.ndarray  # int [K, 3]
     triangle_piece: np.ndarray  # int [K]
@@ -57,6 +62,40 @@ class PieceSurface:
         if self.node_site is not None and self.triangle_crack is not None:
             out[self.triangle_crack] = self.node_site[self.triangles[self.triangle_crack]]
         return out
+
+    @cached_property
+    def crack_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each surface node's crack faces (surface nodes in ascending id, the faces of each in
+        ascending triangle id) as a CSR list: offsets [S + 1], triangle ids."""
+        nodes = np.unique(self.triangles)
+        if self.triangle_crack is None:
+            return np.zeros(len(nodes) + 1, np.int64), np.zeros(0, np.int64)
+        faces = np.flatnonzero(self.triangle_crack)
+        corner_node = self.triangles[faces].reshape(-1)
+        corner_face = np.repeat(faces, 3)
+        order = np.lexsort((corner_face, corner_node))
+        rows = np.searchsorted(nodes, corner_node[order])
+        offsets = np.zeros(len(nodes) + 1, np.int64)
+        np.add.at(offsets, rows + 1, 1)
+        return np.cumsum(offsets), corner_face[order]
+
+    def crack_normals(self, x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """[len(nodes), 3]: the way a node across a crack faces the other flank, the negated
+        area-weighted mean of the outward normals of its own crack faces at x (0 for a node on no
+        crack face). Summed face by face in the rows'
+        order, as on the device (sim.broad_phase, bit for bit in f64)."""
+        offsets, faces = self.crack_rows
+        row = np.searchsorted(np.unique(self.triangles), nodes)
+        start, count = offsets[row], offsets[row + 1] - offsets[row]
+        total = np.zeros((len(nodes), 3))
+        for k in range(int(count.max()) if len(nodes) else 0):
+            on = count > k
+            tri = self.triangles[faces[start[on] + k]]
+            a, b, c = (x[tri[:, j]] for j in range(3))
+            total[on] = total[on] + np.cross(b - a, c - a)
+        length = np.sqrt((total[:, 0] * total[:, 0] + total[:, 1] * total[:, 1]) + total[:, 2] * total[:, 2])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(length[:, None] > 0, -total / length[:, None], 0.0)
 
     def may_touch(self, node: np.ndarray, triangle: np.ndarray) -> np.ndarray:
         """bool per (node, triangle) candidate: the module docstring's rule (never a triangle of
@@ -101,6 +140,16 @@ def closest_points(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -
     for where, bary in regions:
         out[where] = bary[where]
     return out
+
+
+def facings(corners: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """[K]: each triangle's (corners [K, 3, 3]) unit normal's component along `normal` [K, 3] (0
+    for a degenerate triangle; sim.broad_phase.facing, bit for bit in f64)."""
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    cross = np.cross(b - a, c - a)
+    length = np.sqrt(_dot(cross, cross))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(length > 0, _dot(cross / length[:, None], normal), 0.0)
 
 
 def _dot(u, v):
@@ -210,7 +259,9 @@ def surface_pairs(x: np.ndarray, surface: PieceSurface, radius: float, cell: flo
     cand_node, cand_tri, bary, dist = cand_node[near], cand_tri[near], bary[near], dist[near]
     if cand_node.size == 0:
         return empty
-    best = np.lexsort((cand_tri, dist, cand_node))
+    crack_normal = surface.crack_normals(x, nodes)[np.searchsorted(nodes, cand_node)]
+    facing = facings(x[triangles[cand_tri]], crack_normal)
+    best = np.lexsort((cand_tri, -facing, dist, cand_node))
     first_of_node = np.r_[True, cand_node[best][1:] != cand_node[best][:-1]]
     pick = best[first_of_node]
     return Pairs(cand_node[pick], cand_tri[pick], bary[pick], dist[pick])

@@ -16,7 +16,10 @@ and the energy a penalty on a gap below the pair's contact thickness d_p:
 (made C2 at the kink). d_p = THICKNESS h, so a node rests a tenth of an element off the other
 piece, except across a fresh crack: there the node and its closest point were one point of the
 rest mesh, and d_p = the node's distance to the triangle at rest (0), so the crack's faces only may
-not pass each other (a thickness would push them apart with energy the tear never had). The same
+not pass each other (a thickness would push them apart with energy the tear never had). There
+the node sits on its twin, every triangle of the twin's 1-ring is at the same distance, and the
+tie goes to the one that faces the node most squarely (sim.contact_pairs), not to an outer face
+or a step of a jagged crack, whose normal would read shear along the crack as penetration. The same
 holds across a crack that has not cut its piece in two (self-contact, World's
 piece_self_contact: a node meets its twin's crack 1-ring, sim.contact_pairs). A pair found
 overlapping between pieces (limp broken tets fold into the other side before the crack opens)
@@ -357,10 +360,10 @@ class PieceContact:
         length = normal.norm()
         if length > 0:
             normal = normal / length
-        w = vec4(1.0, -beta[0], -beta[1], -beta[2])
-        start_gap = normal.dot(w[0] * x0[s[0]] + w[1] * x0[s[1]] + w[2] * x0[s[2]] + w[3] * x0[s[3]])
         ra, rb, rc = rest[tri[0]], rest[tri[1]], rest[tri[2]]
         rest_distance = point_triangle_distance(rest[i], ra, rb, rc, closest_point(rest[i], ra, rb, rc))
+        w = vec4(1.0, -beta[0], -beta[1], -beta[2])
+        start_gap = normal.dot(w[0] * x0[s[0]] + w[1] * x0[s[1]] + w[2] * x0[s[2]] + w[3] * x0[s[3]])
         thickness = ti.min(nominal, rest_distance)
         deepest_pushed = 0.0 if self.search.pair_within[q] == 0 else thickness - ramp
         if start_gap < deepest_pushed:
@@ -428,12 +431,13 @@ class PieceContact:
         a, b, c = (x_start[tri[:, k]] for k in range(3))
         normal = np.cross(b - a, c - a)
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        rest_distance = _rest_distance(rest, stencil)
         weight = np.column_stack([np.ones(len(stencil)), -bary])
         moved = weight[:, :1] * x_start[stencil[:, 0]]  # summed node after node, as on the device
         for k in range(1, 4):
             moved = moved + weight[:, k : k + 1] * x_start[stencil[:, k]]
         start_gap = (normal[:, 0] * moved[:, 0] + normal[:, 1] * moved[:, 1]) + normal[:, 2] * moved[:, 2]
-        nominal = np.minimum(THICKNESS * h, _rest_distance(rest, stencil))
+        nominal = np.minimum(THICKNESS * h, rest_distance)
         within = surface.triangle_piece[pairs.triangle] == surface.node_piece[pairs.node]
         deepest_pushed = np.where(within[moving], nominal - RAMP * THICKNESS * h, 0.0)
         thickness = np.where(start_gap < deepest_pushed, start_gap, nominal)  # an overlap found is held

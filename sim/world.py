@@ -364,7 +364,8 @@ class World:
         node_piece = np.zeros(self.body.n_nodes, dtype=np.int64)
         node_piece[T_cur.reshape(-1)] = np.repeat(tet_piece, 4)
         if not self.piece_self_contact:
-            self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece)
+            self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece,
+                                                     triangle_crack=surf.crack)
             return
         node_site = np.zeros(self.body.n_nodes, dtype=np.int64)
         node_site[T_cur.reshape(-1)] = self.mesh.T.reshape(-1)

@@ -267,3 +267,33 @@ def test_the_flanks_of_a_crack_inside_one_piece_do_not_pass_each_other():
     most of the push."""
     assert _slit_bar(piece_contact=True) < 0.06  # 0.033 when written
     assert _slit_bar(piece_contact=False) > 0.5  # 1.11
+
+
+def test_a_node_across_a_fresh_cut_meets_the_face_across_from_it_not_a_tied_side_face():
+    """A bar cut clean through at x = 0 (two pieces): every node of the cut sits on its twin, at
+    distance 0 from every triangle of the twin's 1-ring, which holds faces of the bar's sides too
+    (the lowest id among them often one). Each node meets a crack face across from it, so its
+    pair's normal is +-x; and the device's terms are the host's."""
+    from sim.world import Constraint
+
+    mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)
+    settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6)
+    held = [Constraint("fixed", (-0.07, -1.0, -1.0), (-0.055, 1.0, 1.0))]
+    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False), piece_contact=True)
+    try:
+        X, edges = mesh.X, w.graph.edges
+        w.cut((np.abs(X[:, 0]) < 1e-9)[edges].all(axis=1))
+        _check_device_pairs_against_host(w)
+        pieces, surf = w.solver.pieces, w.solver.piece_surface
+        loaded = _loaded(pieces)
+        stencil, weight, normal = loaded["stencil"], loaded["weight"], loaded["normal"]
+        rest = w.body.rest.to_numpy()[: w.body.n_nodes]
+        on_cut = np.flatnonzero(np.abs(rest[stencil[:, 0], 0]) < 1e-9)
+        twin = stencil[on_cut, 1 + np.argmin(weight[on_cut, 1:], axis=1)]  # the corner at the closest point
+        assert len(on_cut) == 32 and np.array_equal(rest[twin], rest[stencil[on_cut, 0]])  # 4 x 4 sites, split in two
+        minus_x = surf.node_piece[stencil[on_cut, 0]] == surf.node_piece[np.argmin(rest[:, 0])]
+        assert np.array_equal(normal[on_cut], np.where(minus_x, -1.0, 1.0)[:, None] * np.array([[1.0, 0.0, 0.0]]))
+        lowest = np.array([np.flatnonzero((surf.triangles == j).any(axis=1)).min() for j in twin])
+        assert (~surf.triangle_crack[lowest]).sum() >= 8  # the lowest id of the 1-ring: a side face
+    finally:
+        w.close()
