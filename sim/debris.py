@@ -16,9 +16,11 @@ restitution, Coulomb friction, no energy put in by position corrections. A corne
 piece-contact search (sim.pieces) paired with a triangle of a piece at the step's start meets that
 triangle as a moving plane: its normal held for the step, its point and velocity those of the
 closest point after the solve. The pieces feel the chip through the same pair (its corner is a
-moving Dirichlet node of their penalty), so chips no longer pass through pieces; a chip's corner
-against a piece held fixed or moved by a constraint is not paired (the search keeps pairs with a
-free node), nor chip against chip. Each chip is one serial loop of its own, so the
+moving Dirichlet node of their penalty), so chips no longer pass through pieces. A piece that a
+constraint holds and another chip are met the same way (their pairs are kept for the chip's
+corner though no node of theirs is free); another chip's plane stands still for the step (its
+nodes are at rest within the solve), so two chips meet one-way each, corner against face, which
+for two alike swaps their approach velocities. Each chip is one serial loop of its own, so the
 result does not depend on the thread count."""
 import numpy as np
 import taichi as ti

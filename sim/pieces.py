@@ -85,7 +85,7 @@ class PieceContact:
         self.node_offsets = ti.field(ti.i32, cap + 1)
         self.node_slots = ti.field(ti.i32, 4 * cap)
         self.search = PairSearch(cap)
-        self._kept = ti.field(ti.i32, cap)  # found pair q has a free node
+        self._kept = ti.field(ti.i32, cap)  # found pair q has a free node or a chip's corner
         self._kept_offset = ti.field(ti.i32, cap + 1)  # its slot among the kept ones
         self._node_fill = ti.field(ti.i32, cap)  # slots per node, then the row's fill
         self._partial = ti.field(ti.i32, n_blocks(cap + 1))
@@ -293,7 +293,8 @@ class PieceContact:
     def find(self, surface) -> int:
         """Pairs for the step from the body's x_prev (its x is the prediction) on `surface`
         (sim.contact_pairs.PieceSurface), on the device; returns their number. Pairs whose four
-        nodes are all held (not free) are left out; a pairless surface (one piece, no crack in
+        nodes are all held (not free) are left out, but for a chip's corner (RIGID: it meets a
+        held piece or another chip as a moving plane, chip_corner_planes); a pairless surface (one piece, no crack in
         it) has none. Read back: the grid's size, the pairs' number and their stencils
         (sim.solver.coarse lays its blocks out over them); a new surface object is uploaded
         first."""
@@ -335,13 +336,15 @@ class PieceContact:
 
     @ti.kernel
     def _take_pairs(self, nominal: float, ramp: float, elastic_penalty: float, friction: float):
-        """The found pairs with a free node, compacted in their order, and their terms."""
+        """The found pairs with a free node or a chip's corner, compacted in their order, and
+        their terms."""
         bc = ti.static(self.body.bc)
         n_found = self.search.count[None]
         for q in range(n_found):
             tri = self.search.pair_corners[q]
-            free = bc[self.search.pair_node[q]] == FREE or bc[tri[0]] == FREE or bc[tri[1]] == FREE or bc[tri[2]] == FREE
-            self._kept[q] = 1 if free else 0
+            node_bc = bc[self.search.pair_node[q]]
+            free = node_bc == FREE or bc[tri[0]] == FREE or bc[tri[1]] == FREE or bc[tri[2]] == FREE
+            self._kept[q] = 1 if free or node_bc == RIGID else 0
         exclusive_scan(self._kept, self._kept_offset, n_found, self._partial)
         self.count[None] = self._kept_offset[n_found]
         for q in range(n_found):
@@ -426,7 +429,7 @@ class PieceContact:
         pairs = surface_pairs(x_start, surface, SEARCH_RADIUS * h + 2.0 * reach, cell=h)
         tri = surface.triangles[pairs.triangle]
         stencil = np.column_stack([pairs.node, tri]).astype(np.int32)
-        moving = free[stencil].any(axis=1)
+        moving = free[stencil].any(axis=1) | (bc[stencil[:, 0]] == RIGID)
         stencil, bary, tri = stencil[moving], pairs.bary[moving], tri[moving]
         a, b, c = (x_start[tri[:, k]] for k in range(3))
         normal = np.cross(b - a, c - a)
