@@ -148,6 +148,7 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
 
     camera, light, style, res = look_settings
     t0 = time.perf_counter()
+    counts = _solver_counts(world)
     if frame > 0:
         for _ in range(spec.substeps_per_frame):
             world.step()
@@ -165,11 +166,19 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
                                                                fields=fields))
     t2 = time.perf_counter()
     extra = {} if bend is None else {"bend_angle": round(bend.angle(state), 4)}
+    extra.update({k: v - counts[k] for k, v in _solver_counts(world).items()})
     return {"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
             "broken_edges": state.broken_edges, "plastic_tets": state.plastic_tets, "nodes": world.n_nodes,
             "largest_fragments": _largest(state.tet_fragment),
             "collider_centers": [c.center_at(state.time).round(9).tolist() for c in inputs.colliders],
             **extra, "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)}
+
+
+def _solver_counts(world) -> dict:
+    """The solver's running counts that a frame's record gives its own share of."""
+    s = world.solver
+    return {"newton_iters": s.total_newton_iters, "cg_iters": s.total_cg_iters,
+            "unconverged_steps": s.unconverged_steps, "substepped_steps": s.substepped_steps}
 
 
 def _largest(tet_fragment, count: int = 5) -> list[int]:

@@ -53,6 +53,18 @@ class Spring:
         return cap
 
 
+@ti.data_oriented
+class NotFiniteCurvature(Spring):
+    """The spring with a NaN Hessian block (an overflowed term) and a finite gradient."""
+
+    name = "not_finite_curvature"
+
+    @ti.func
+    def block(self, i):
+        nan = ti.sqrt(-self.body.x[i][1] - 1.0)  # (positions are above -1: NaN, not a constant)
+        return nan * ti.Matrix.identity(float, 3)
+
+
 def _solver(extra):
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.1, 0.0), 0.05, 0.15, seed=0)
     rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
@@ -88,3 +100,38 @@ def test_a_node_term_from_outside_joins_energy_gradient_hessian_and_caps_the_ste
     assert body.nodes_numpy()["x"][:, 1].min() == pytest.approx(WALL + 0.1 * gap.min(), rel=1e-9)
     plain.line_search_along(dx)  # without the cap the full step is taken (it lowers the energy)
     assert plain_body.nodes_numpy()["x"][:, 1].min() < WALL
+
+
+def test_a_tet_that_has_lost_its_stiffness_adds_nothing_however_far_it_is_stretched():
+    """A fully degraded tet (degradation 0) stretched 1e60 times: its law would overflow there
+    (energy ~ lam J^2, J ~ 1e180), and weight 0 times inf is NaN, which read as a converged Newton
+    step (CG stops at once). It adds exactly nothing: the energy, gradient and Hessian are the
+    inertia's alone."""
+    from sim.mesh import TetMesh
+
+    X = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.05]])
+    mesh = TetMesh(X, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
+    rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
+    solver, body = bare_solver(mesh, rubber, SolverSettings(gravity=(0.0, 0.0, 0.0), ground=False))
+    body.degradation[0] = 0.0
+    solver.begin_step(0.0)  # x~ = x (at rest)
+    x = X * 1e60
+    body.set_positions(x)
+    m = body.nodes_numpy()["mass"]
+    dt = solver.settings.dt
+    inertia = 0.5 * np.sum(m[:, None] * (x - X) ** 2) / dt**2
+    assert solver.energy() == pytest.approx(inertia, rel=1e-12)
+    assert np.allclose(solver.gradient(), m[:, None] * (x - X) / dt**2, rtol=1e-12)
+    v = np.random.default_rng(1).normal(size=(4, 3))
+    assert np.allclose(solver.hessian_product(v), m[:, None] * v / dt**2, rtol=1e-12)
+
+
+def test_a_newton_system_that_is_not_finite_stops_the_run_with_where_and_when():
+    """A NaN in the Newton matrix (its gradient finite) read as a converged step: CG stopped at
+    once and dx was 0, so the solids froze until a tet's energy tripped the guard steps later.
+    Now the step stops with a BlowUp naming it."""
+    from sim.errors import BlowUp
+
+    solver, _body = _solver([NotFiniteCurvature])
+    with pytest.raises(BlowUp, match=r"step 7 \(t = 0.0000 s\): the Newton system is not finite"):
+        solver.step(0.0, 7)

@@ -35,6 +35,17 @@ def canonical(names) -> tuple[str, ...]:
     return tuple(name for name in TET_TERMS if name in set(names))
 
 
+@ti.func
+def _where_weighted(w, F):
+    """F where the term has weight, else the rest state: a term a tet has lost (degradation 0)
+    adds exactly nothing, however far its limp tet is stretched (at F ~ 1e3 its f32 Hessian
+    overflows, and 0 x inf is NaN)."""
+    out = F
+    if w <= 0:
+        out = ti.Matrix.identity(float, 3)
+    return out
+
+
 @ti.data_oriented
 class TetLaw:
     def __init__(self, body, names):
@@ -51,9 +62,11 @@ class TetLaw:
     @ti.func
     def energy(self, t, F):
         """sum_k w_k Psi_k(F): the tet's share of the incremental potential."""
-        e = self.terms[0].weight(t) * self.terms[0].energy(t, F)
+        w = self.terms[0].weight(t)
+        e = w * self.terms[0].energy(t, _where_weighted(w, F))
         for k in ti.static(range(1, len(self.terms))):
-            e += self.terms[k].weight(t) * self.terms[k].energy(t, F)
+            wk = self.terms[k].weight(t)
+            e += wk * self.terms[k].energy(t, _where_weighted(wk, F))
         return e
 
     @ti.func
@@ -70,12 +83,12 @@ class TetLaw:
         gradients b_a), summed over the terms, with the terms' product data stored."""
         b = fem.shape_gradients(self.body.Binv[t])
         w = self.terms[0].weight(t)
-        P, K0, K1, K2, K3 = self.terms[0].assemble(t, F, w, project)
+        P, K0, K1, K2, K3 = self.terms[0].assemble(t, _where_weighted(w, F), w, project)
         g0, g1, g2, g3 = w * (P @ b[0]), w * (P @ b[1]), w * (P @ b[2]), w * (P @ b[3])
         K0, K1, K2, K3 = w * K0, w * K1, w * K2, w * K3
         for k in ti.static(range(1, len(self.terms))):
             wk = self.terms[k].weight(t)
-            Pk, L0, L1, L2, L3 = self.terms[k].assemble(t, F, wk, project)
+            Pk, L0, L1, L2, L3 = self.terms[k].assemble(t, _where_weighted(wk, F), wk, project)
             g0 += wk * (Pk @ b[0])
             g1 += wk * (Pk @ b[1])
             g2 += wk * (Pk @ b[2])

@@ -69,6 +69,7 @@ class ImplicitEuler:
         # a redo solved in parts keeps the whole step's x_n and x~ here for the rounds after it
         self.kept_x_prev = ti.Vector.field(3, float, body.node_capacity)
         self.kept_x_tilde = ti.Vector.field(3, float, body.node_capacity)
+        self.step_index = 0  # of the step being solved (for messages)
         self.configure(settings, length_scale)
 
     def configure(self, settings: SolverSettings, length_scale: float) -> None:
@@ -212,6 +213,7 @@ class ImplicitEuler:
         redone as two half steps, down to a quarter of dt, before it is accepted as it is. A step in which a
         collider near the solids moves too far is solved in parts (sim.colliders.substeps)."""
         s = self.settings
+        self.step_index = step_index
         parts = self.colliders.substeps(self.body.n_nodes, time, s.dt) if self.colliders is not None else 1
         stats = self._advance(time, s.dt / parts, step_index, depth=0)
         for k in range(1, parts):
@@ -262,6 +264,7 @@ class ImplicitEuler:
         cross a body in a small fraction of dt (sim.world's redistribution rounds). A re-solve that
         does not converge solves the step again from its start in parts (_solve_in_parts)."""
         s = self.settings
+        self.step_index = step_index
         time, dt = self.last_advance
         self.inertia.dt[None] = dt
         if self.coarse.stale(time + dt):
@@ -306,6 +309,9 @@ class ImplicitEuler:
         for k in range(s.newton_max_iters):
             stats.newton_iters += 1
             rz0 = self.prepare_solve(refresh and k == 0)
+            if not np.isfinite(rz0):  # (a NaN would read as converged: CG stops at once, dx = 0)
+                raise BlowUp(f"step {self.step_index} (t = {self.last_advance[0]:.4f} s): the Newton system is not "
+                             f"finite (a tet's or a contact's Hessian overflowed)")
             if k > 0 and (rz0 <= floor or (rz0 > STALL * rz0_prev and rz0 <= STALL_FLOOR * floor)):
                 stats.converged = True  # |g_k| <= cg_tol |g_0|, or stalled at round-off near it
                 break
