@@ -84,6 +84,33 @@ def sym3_eigenvector(A, lam):
 
 
 @ti.func
+def spd_inverse3(A):
+    """Inverse of a symmetric positive definite 3x3 by its Cholesky factor, A^-1 = L^-T L^-1:
+    the cofactor inverse divides by a determinant that, for a light node pressed by a stiff
+    contact (7.7 I plus 4.6e5 n n^T: a condition of 6e4), f32 loses entirely to cancellation
+    (0, so the inverse is inf), while the factor keeps about cond x eps. Not positive definite:
+    the cofactor inverse."""
+    out = A.inverse()
+    l00 = ti.sqrt(ti.max(A[0, 0], 0.0))
+    if l00 > 0:
+        l10, l20 = A[1, 0] / l00, A[2, 0] / l00
+        d11 = A[1, 1] - l10 * l10
+        if d11 > 0:
+            l11 = ti.sqrt(d11)
+            l21 = (A[2, 1] - l20 * l10) / l11
+            d22 = A[2, 2] - l20 * l20 - l21 * l21
+            if d22 > 0:
+                l22 = ti.sqrt(d22)
+                m00, m11, m22 = 1.0 / l00, 1.0 / l11, 1.0 / l22
+                m10 = -l10 * m00 * m11
+                m21 = -l21 * m11 * m22
+                m20 = -(l20 * m00 + l21 * m10) * m22
+                M = ti.Matrix([[m00, 0.0, 0.0], [m10, m11, 0.0], [m20, m21, m22]])
+                out = M.transpose() @ M
+    return out
+
+
+@ti.func
 def is_positive_definite3(A):
     """Sylvester's criterion on a symmetric 3x3."""
     m2 = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]

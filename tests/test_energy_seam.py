@@ -133,5 +133,5 @@ def test_a_newton_system_that_is_not_finite_stops_the_run_with_where_and_when():
     from sim.errors import BlowUp
 
     solver, _body = _solver([NotFiniteCurvature])
-    with pytest.raises(BlowUp, match=r"step 7 \(t = 0.0000 s\): the Newton system is not finite"):
+    with pytest.raises(BlowUp, match=r"step 7 \(t = 0.0050 s\): the Newton system is not finite"):
         solver.step(0.0, 7)

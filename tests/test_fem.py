@@ -141,3 +141,33 @@ def test_sym3_projection_matches_eigen_clamp_including_repeated_eigenvalues():
     _project(A, out)
     expected = np.einsum("nij,nj,nkj->nik", Q, np.maximum(w, 0), Q)
     assert np.allclose(out, expected, atol=1e-9)
+
+
+@ti.kernel
+def _inverses(A: ti.types.ndarray(dtype=mat3, ndim=1), spd: ti.types.ndarray(dtype=mat3, ndim=1),
+              cofactor: ti.types.ndarray(dtype=mat3, ndim=1)):
+    for i in A:
+        spd[i] = fem.spd_inverse3(A[i])
+        cofactor[i] = A[i].inverse()
+
+
+def test_the_spd_inverse_holds_where_the_cofactor_inverse_loses_the_determinant():
+    """A node's diagonal block: its inertia plus a stiff contact along one normal, m I + k n n^T.
+    At k/m = 1e12 (in f64; 6e4 was enough in f32) the cofactor inverse divides by a determinant
+    lost to cancellation; the Cholesky one is still the inverse. On well-conditioned SPD blocks
+    both agree."""
+    rng = np.random.default_rng(7)
+    n = rng.normal(size=(20, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    stiff = np.eye(3) + 1e12 * np.einsum("ni,nj->nij", n, n)
+    Q = np.linalg.qr(rng.normal(size=(20, 3, 3)))[0]
+    plain = np.einsum("nij,nj,nkj->nik", Q, rng.uniform(0.5, 5.0, size=(20, 3)), Q)
+    A = np.concatenate([stiff, plain])
+    spd, cofactor = np.zeros_like(A), np.zeros_like(A)
+    _inverses(A, spd, cofactor)
+    residual = np.abs(np.einsum("nij,njk->nik", spd, A) - np.eye(3)).max(axis=(1, 2))
+    assert residual.max() < 1e-3
+    bad = ~np.isfinite(cofactor[:20]).all(axis=(1, 2)) | (np.abs(np.einsum("nij,njk->nik", cofactor[:20], stiff)
+                                                               - np.eye(3)).max(axis=(1, 2)) > 0.1)
+    assert bad.sum() >= 10  # the cofactor inverse fails on most of the stiff blocks
+    assert np.allclose(spd[20:], np.linalg.inv(plain), rtol=1e-12, atol=1e-12)

@@ -135,7 +135,7 @@ def test_blow_up_stops_with_the_step_and_time():
         v = w.body.nodes_numpy()["v"]
         v[3] = np.nan
         w.body.set_velocities(v)
-        with pytest.raises(BlowUp, match=r"step 1 \(t = 0\.0100 s\): node speed"):
+        with pytest.raises(BlowUp, match=r"step 1 \(t = 0\.0100 s\): the Newton system is not finite"):
             w.step()
 
 

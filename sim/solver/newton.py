@@ -310,8 +310,8 @@ class ImplicitEuler:
             stats.newton_iters += 1
             rz0 = self.prepare_solve(refresh and k == 0)
             if not np.isfinite(rz0):  # (a NaN would read as converged: CG stops at once, dx = 0)
-                raise BlowUp(f"step {self.step_index} (t = {self.last_advance[0]:.4f} s): the Newton system is not "
-                             f"finite (a tet's or a contact's Hessian overflowed)")
+                raise BlowUp(f"step {self.step_index} (t = {sum(self.last_advance):.4f} s): the Newton system is not "
+                             f"finite (a NaN or an overflow in its gradient or its Hessian)")
             if k > 0 and (rz0 <= floor or (rz0 > STALL * rz0_prev and rz0 <= STALL_FLOOR * floor)):
                 stats.converged = True  # |g_k| <= cg_tol |g_0|, or stalled at round-off near it
                 break

@@ -136,7 +136,7 @@ class IncrementalPotential:
                 for k in ti.static(range(len(self.stencil_terms))):
                     g += self.stencil_terms[k].gather(i)
                     K += self.stencil_terms[k].block(i)
-                Kinv = K.inverse()
+                Kinv = fem.spd_inverse3(K)
             self.grad[i] = g
             self.block_inv[i] = Kinv
 
