@@ -207,7 +207,7 @@ class PairSearch:
         if surface is self.surface:
             return
         tri = np.asarray(surface.triangles, dtype=np.int32).reshape(-1, 3)
-        nodes = np.unique(tri).astype(np.int32)
+        nodes = surface.nodes.astype(np.int32)
         k, s = len(tri), len(nodes)
         if s > self.capacity:
             raise ValueError(f"{s} surface nodes: at most {self.capacity}")

@@ -37,6 +37,11 @@ class PieceSurface:
     triangle_crack: np.ndarray | None = None  # bool [K]
 
     @cached_property
+    def nodes(self) -> np.ndarray:
+        """The surface nodes, ascending."""
+        return np.unique(self.triangles)
+
+    @cached_property
     def one_piece(self) -> bool:
         return len(np.unique(self.triangle_piece)) < 2
 
@@ -67,7 +72,7 @@ class PieceSurface:
     def crack_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """Each surface node's crack faces (surface nodes in ascending id, the faces of each in
         ascending triangle id) as a CSR list: offsets [S + 1], triangle ids."""
-        nodes = np.unique(self.triangles)
+        nodes = self.nodes
         if self.triangle_crack is None:
             return np.zeros(len(nodes) + 1, np.int64), np.zeros(0, np.int64)
         faces = np.flatnonzero(self.triangle_crack)
@@ -85,7 +90,7 @@ class PieceSurface:
         crack face). Summed face by face in the rows'
         order, as on the device (sim.broad_phase, bit for bit in f64)."""
         offsets, faces = self.crack_rows
-        row = np.searchsorted(np.unique(self.triangles), nodes)
+        row = np.searchsorted(self.nodes, nodes)
         start, count = offsets[row], offsets[row + 1] - offsets[row]
         total = np.zeros((len(nodes), 3))
         for k in range(int(count.max()) if len(nodes) else 0):

@@ -119,7 +119,9 @@ def test_a_wedge_splits_a_block():
     w = _world(mesh, Material(E=1e7, nu=0.3, density=1e3, strength=3e5, weibull_shape=6), [wedge], fracture=True,
                dt=2e-3, ground=True, newton_tol=1e-3, cg_tol=1e-4)
     try:
-        for _ in range(90):  # split by step 89 (halves of 1,096 and 735 tets)
+        # split by step 99 into halves of 706 and 619 tets (by step 89 into 1,096 and 735 before the
+        # Cholesky block inverse of 2026-12-24 changed the numerics)
+        for _ in range(100):
             w.step()
         state = w.frame_state()
     finally:
