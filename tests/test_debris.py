@@ -124,53 +124,17 @@ def test_a_chip_sliding_on_its_base_stops_where_coulomb_friction_says():
         w.close()
 
 
-def test_a_chip_dropped_on_a_piece_comes_to_rest_on_it_not_inside_it():
-    """A rigid chip thrown down onto a block (contact between pieces on) lands on the block's top
-    and stays there: its corners meet the block's surface triangles as moving planes; with the
-    pieces' contact off it falls through the block to the ground."""
+SETTLE = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5)
+
+
+def _throw_chip_onto_block(piece_contact: bool, held=()):
+    """A chip thrown down at 2 m/s onto a 5 cm block (its nodes held by `held`), 60 steps: the
+    chip's lowest corner height at every step and its corners' last speed."""
     from sim.mesh import box_bcc, merge
-
-    def drop(piece_contact):
-        block = box_bcc((0.2, 0.05, 0.2), (0.0, 0.025, 0.0), 0.025, 0.15, seed=0)
-        chip = TetMesh(CORNERS + [-0.01, 0.08, -0.01], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
-        settings = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5)
-        w = World(merge([block, chip]), [STONE], [], settings, piece_contact=piece_contact, piece_friction=0.5)
-        try:
-            corners = block.n_vertices + np.arange(4)
-            v = np.zeros((w.body.n_nodes, 3))
-            v[corners] = [0.3, -2.0, 0.0]
-            w.body.set_velocities(v)
-            w.chips.add(np.array([block.n_tets]))
-            w.is_chip[block.n_tets] = True
-            lowest = []
-            for _ in range(60):
-                w.step()
-                lowest.append(w.body.nodes_numpy()["x"][corners, 1].min())
-            nodes = w.body.nodes_numpy()
-            return np.array(lowest), np.abs(nodes["v"][corners]).max()
-        finally:
-            w.close()
-
-    lowest, speed = drop(True)
-    assert lowest.min() > 0.05 - 0.1 * 0.025  # never more than a tenth of an element into the block
-    assert lowest[-1] < 0.05 + 0.01 and speed < 0.05  # at rest on its top
-    lowest, _ = drop(False)
-    assert lowest[-1] < 0.01  # through the block, down to the ground
-
-
-def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
-    """A chip's corner meets a piece that a constraint holds, and another chip, as it meets a free
-    piece: thrown onto a block held fixed it comes to rest on the block's top; dropped onto a big
-    chip resting on the ground no corner of it is ever inside the big one, which without contact
-    between pieces it falls through."""
-    from sim.mesh import box_bcc, merge
-    from sim.world import Constraint
 
     block = box_bcc((0.2, 0.05, 0.2), (0.0, 0.025, 0.0), 0.025, 0.15, seed=0)
     chip = TetMesh(CORNERS + [-0.01, 0.08, -0.01], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
-    settings = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5)
-    held = [Constraint("fixed", (-0.2, -0.1, -0.2), (0.2, 0.06, 0.2))]
-    w = World(merge([block, chip]), [STONE], held, settings, piece_contact=True, piece_friction=0.5)
+    w = World(merge([block, chip]), [STONE], list(held), SETTLE, piece_contact=piece_contact, piece_friction=0.5)
     try:
         corners = block.n_vertices + np.arange(4)
         v = np.zeros((w.body.n_nodes, 3))
@@ -182,17 +146,39 @@ def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
         for _ in range(60):
             w.step()
             lowest.append(w.body.nodes_numpy()["x"][corners, 1].min())
-        speed = np.abs(w.body.nodes_numpy()["v"][corners]).max()
+        return np.array(lowest), np.abs(w.body.nodes_numpy()["v"][corners]).max()
     finally:
         w.close()
-    assert min(lowest) > 0.05 - 0.1 * 0.025 and lowest[-1] < 0.05 + 0.01 and speed < 0.05
+
+
+def test_a_chip_dropped_on_a_piece_comes_to_rest_on_it_not_inside_it():
+    """A rigid chip thrown down onto a block (contact between pieces on) lands on the block's top
+    and stays there: its corners meet the block's surface triangles as moving planes; with the
+    pieces' contact off it falls through the block to the ground."""
+    lowest, speed = _throw_chip_onto_block(True)
+    assert lowest.min() > 0.05 - 0.1 * 0.025  # never more than a tenth of an element into the block
+    assert lowest[-1] < 0.05 + 0.01 and speed < 0.05  # at rest on its top
+    lowest, _ = _throw_chip_onto_block(False)
+    assert lowest[-1] < 0.01  # through the block, down to the ground
+
+
+def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
+    """A chip's corner meets a piece that a constraint holds, and another chip, as it meets a free
+    piece: thrown onto a block held fixed it comes to rest on the block's top; dropped onto a big
+    chip resting on the ground no corner of it is ever inside the big one, which without contact
+    between pieces it falls through."""
+    from sim.mesh import merge
+    from sim.world import Constraint
+
+    lowest, speed = _throw_chip_onto_block(True, [Constraint("fixed", (-0.2, -0.1, -0.2), (0.2, 0.06, 0.2))])
+    assert lowest.min() > 0.05 - 0.1 * 0.025 and lowest[-1] < 0.05 + 0.01 and speed < 0.05
 
     def drop(piece_contact):
         big = TetMesh(4.0 * CORNERS, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
         centroid = big.X.mean(axis=0)
         small = TetMesh(CORNERS - CORNERS.mean(axis=0) + centroid + [0.0, 0.06, 0.0], np.array([[0, 1, 2, 3]], np.int32),
                         np.zeros(1, np.int32))
-        w = World(merge([big, small]), [STONE], [], settings, piece_contact=piece_contact, piece_friction=0.5)
+        w = World(merge([big, small]), [STONE], [], SETTLE, piece_contact=piece_contact, piece_friction=0.5)
         try:
             w.chips.add(np.array([0, 1]))
             w.is_chip[[0, 1]] = True
