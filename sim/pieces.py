@@ -27,7 +27,10 @@ keeps its overlap as its d_p: it may not get deeper, and is not thrown apart (pu
 tets and chips back out made the quick slab with debris 9x slower: 266 s against 29 s). Within
 one piece only an overlap deeper than the ramp is held; a shallower one keeps the nominal d_p and
 is pushed back out: holding every overlap found ratchets, a pair sinking a little each step and
-keeping it, and the flanks of a slit pushed shut passed each other by 0.58 of an element.
+keeping it, and the flanks of a slit pushed shut passed each other by 0.58 of an element. Such a
+pair whose node only limp tets hold (degradation 0 in all of them) gets no elastic floor on k_p:
+nothing elastic holds the node, and E h against its inertia m / dt^2 (2e6 against 9 N/m on the
+full slab) flung it out of a shallow overlap at 1,000 m/s.
 Friction's normal force is the penalty's at the start of
 the step, its overlap capped at the ramp.
 
@@ -111,9 +114,10 @@ class PieceContact:
         self.stencils = np.zeros((0, 4), np.int32)  # the pairs' node ids on the host (coarse layout)
 
     def load(self, stencil: np.ndarray, weight: np.ndarray, normal: np.ndarray, start_gap: np.ndarray,
-             thickness: np.ndarray, mass: np.ndarray, n_nodes: int) -> None:
+             thickness: np.ndarray, mass: np.ndarray, n_nodes: int, limp: np.ndarray | None = None) -> None:
         """The step's pairs (stencil [P, 4] node ids, weight [P, 4], normal [P, 3], their gaps at
-        the start of the step and their thickness d_p)."""
+        the start of the step and their thickness d_p; `limp`: pairs whose node only limp tets
+        hold, which get no elastic floor on their stiffness)."""
         p = len(stencil)
         if p > self.capacity:
             raise ValueError(f"{p} contact pairs: at most {self.capacity}")
@@ -121,7 +125,8 @@ class PieceContact:
         self._loaded = p
         self.stencils = np.ascontiguousarray(stencil, dtype=np.int32)
         dt = float(self.dt[None])
-        stiffness = np.maximum(GROUND_PENALTY * mass[stencil[:, 0]] / dt**2, self.elastic_penalty)
+        floor = np.where(limp, 0.0, self.elastic_penalty) if limp is not None else self.elastic_penalty
+        stiffness = np.maximum(GROUND_PENALTY * mass[stencil[:, 0]] / dt**2, floor)
         ramp = RAMP * THICKNESS * self.length_scale
         overlap = np.clip(np.maximum(thickness, 0.0) - start_gap, 0.0, ramp)
         lagged = self.friction * stiffness * overlap**2 / (2.0 * ramp)  # the penalty's force (ramp capped)
@@ -372,7 +377,10 @@ class PieceContact:
         if start_gap < deepest_pushed:
             thickness = start_gap  # an overlap found is held, not undone (module docstring)
         dt = self.dt[None]
-        k = ti.max(GROUND_PENALTY * mass[i] / (dt * dt), elastic_penalty)
+        floor = elastic_penalty
+        if self.search.pair_within[q] != 0 and self._stiffness_share(i) <= 0:
+            floor = 0.0  # a node of limp tets only: nothing elastic holds it (module docstring)
+        k = ti.max(GROUND_PENALTY * mass[i] / (dt * dt), floor)
         overlap = ti.min(ti.max(ti.max(thickness, 0.0) - start_gap, 0.0), ramp)
         self.stencil[p] = s
         self.weight[p] = w
@@ -380,6 +388,14 @@ class PieceContact:
         self.stiffness[p] = k
         self.pair_thickness[p] = thickness
         self.friction_weight[p] = friction * k * (overlap * overlap) / (2.0 * ramp)  # the penalty's force (ramp capped)
+
+    @ti.func
+    def _stiffness_share(self, i):
+        """The largest degradation over node i's tets (0: only limp tets hold it)."""
+        out = 0.0
+        for j in range(self.body.node_offsets[i], self.body.node_offsets[i + 1]):
+            out = ti.max(out, self.body.degradation[self.body.node_slots[j] // 4])
+        return out
 
     @ti.kernel
     def _node_slots(self, n: ti.i32):
@@ -444,8 +460,18 @@ class PieceContact:
         within = surface.triangle_piece[pairs.triangle] == surface.node_piece[pairs.node]
         deepest_pushed = np.where(within[moving], nominal - RAMP * THICKNESS * h, 0.0)
         thickness = np.where(start_gap < deepest_pushed, start_gap, nominal)  # an overlap found is held
-        self.load(stencil, weight, normal, start_gap, thickness, mass, n)
+        limp = within[moving] & (_stiffness_share(body, n)[stencil[:, 0]] <= 0)
+        self.load(stencil, weight, normal, start_gap, thickness, mass, n, limp)
         return len(stencil)
+
+
+def _stiffness_share(body, n: int) -> np.ndarray:
+    """PieceContact._stiffness_share of every node (host)."""
+    T = body.tets_numpy()
+    degradation = leading(body.degradation, len(T))
+    out = np.zeros(n)
+    np.maximum.at(out, T.reshape(-1), np.repeat(degradation, 4))
+    return out
 
 
 def _rest_distance(rest: np.ndarray, stencil: np.ndarray) -> np.ndarray:
