@@ -297,3 +297,38 @@ def test_a_node_across_a_fresh_cut_meets_the_face_across_from_it_not_a_tied_side
         assert (~surf.triangle_crack[lowest]).sum() >= 8  # the lowest id of the 1-ring: a side face
     finally:
         w.close()
+
+
+def test_a_node_that_only_limp_tets_hold_gets_no_elastic_floor_across_a_crack():
+    """Within one piece (self-contact), a pair whose node only limp tets hold (degradation 0)
+    gets the inertia's penalty alone, GROUND_PENALTY m / dt^2, not the elastic floor E h that flung
+    such nodes at 1,000 m/s; the others keep it; device and host agree bit for bit."""
+    from sim.contact import GROUND_PENALTY
+    from sim.world import Constraint
+
+    mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)
+    settings = SolverSettings(dt=5e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6)
+    held = [Constraint("fixed", (-0.07, -1.0, -1.0), (-0.055, 1.0, 1.0))]
+    stiff = Material(E=1e8, nu=0.3, density=1e3, strength=1e12)  # the elastic floor binds: E h >> m / dt^2
+    w = World(mesh, [stiff], held, settings, FractureSettings(enabled=False), piece_contact=True,
+              piece_self_contact=True)
+    try:
+        X, edges = mesh.X, w.graph.edges
+        w.cut(((np.abs(X[:, 0]) < 1e-9) & (X[:, 1] > -0.011))[edges].all(axis=1))  # a slit: one piece
+        T = w.body.tets_numpy()
+        w.solver.begin_step(w.time)
+        stencil = w.solver.pieces.stencils
+        node = int(stencil[0, 0])
+        degradation = w.body.degradation.to_numpy()
+        degradation[np.flatnonzero((T == node).any(axis=1))] = 0.0
+        w.body.degradation.from_numpy(degradation)
+        _check_device_pairs_against_host(w)
+        loaded = _loaded(w.solver.pieces)
+        mass = w.body.mass.to_numpy()
+        limp = loaded["stencil"][:, 0] == node
+        assert limp.sum() == 1 and len(limp) > 4
+        assert loaded["stiffness"][limp][0] == GROUND_PENALTY * mass[node] / settings.dt**2
+        assert np.all(loaded["stiffness"][~limp] >= w.solver.pieces.elastic_penalty)
+        assert w.solver.pieces.elastic_penalty > 100 * loaded["stiffness"][limp][0]
+    finally:
+        w.close()
