@@ -114,7 +114,7 @@ class PieceContact:
         self.stencils = np.zeros((0, 4), np.int32)  # the pairs' node ids on the host (coarse layout)
 
     def load(self, stencil: np.ndarray, weight: np.ndarray, normal: np.ndarray, start_gap: np.ndarray,
-             thickness: np.ndarray, mass: np.ndarray, n_nodes: int, limp: np.ndarray | None = None) -> None:
+             thickness: np.ndarray, mass: np.ndarray, n_nodes: int, limp: np.ndarray) -> None:
         """The step's pairs (stencil [P, 4] node ids, weight [P, 4], normal [P, 3], their gaps at
         the start of the step and their thickness d_p; `limp`: pairs whose node only limp tets
         hold, which get no elastic floor on their stiffness)."""
@@ -125,8 +125,7 @@ class PieceContact:
         self._loaded = p
         self.stencils = np.ascontiguousarray(stencil, dtype=np.int32)
         dt = float(self.dt[None])
-        floor = np.where(limp, 0.0, self.elastic_penalty) if limp is not None else self.elastic_penalty
-        stiffness = np.maximum(GROUND_PENALTY * mass[stencil[:, 0]] / dt**2, floor)
+        stiffness = np.maximum(GROUND_PENALTY * mass[stencil[:, 0]] / dt**2, np.where(limp, 0.0, self.elastic_penalty))
         ramp = RAMP * THICKNESS * self.length_scale
         overlap = np.clip(np.maximum(thickness, 0.0) - start_gap, 0.0, ramp)
         lagged = self.friction * stiffness * overlap**2 / (2.0 * ramp)  # the penalty's force (ramp capped)
