@@ -172,3 +172,30 @@ def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
         assert w.solver.energy() == e0
         assert w.solver.line_search_along(-step) > 0  # downhill is accepted
         assert w.solver.energy() < e0
+
+
+@pytest.mark.parametrize("fail_all", [False, True])
+def test_a_step_redone_in_halves_counts_by_the_halves_that_it_keeps(monkeypatch, fail_all):
+    """A step whose whole-dt Newton solve misses its tolerance is solved again as two halves; the
+    halves' end state is the one kept, so the step is unconverged only if a kept part is."""
+    with world((0.2, 0.1, 0.1), gravity=(0.0, -9.81, 0.0)) as w:
+        solver = w.solver
+        real_newton = solver._newton
+        dts = []
+
+        def newton(refresh=False):
+            stats, stuck = real_newton(refresh)
+            dts.append(solver.inertia.dt[None])
+            if fail_all or len(dts) == 1:  # the whole-dt solve (or every solve) misses
+                stats.converged = False
+            return stats, stuck
+
+        monkeypatch.setattr(solver, "_newton", newton)
+        w.step()
+        dt = solver.settings.dt
+        if fail_all:  # 1 + 2 + 4: every part split down to a quarter of dt
+            assert dts == pytest.approx([dt] + [dt / 2, dt / 4, dt / 4] * 2)
+        else:
+            assert dts == pytest.approx([dt, dt / 2, dt / 2])
+        assert solver.substepped_steps == 1
+        assert solver.unconverged_steps == int(fail_all)

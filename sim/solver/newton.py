@@ -236,8 +236,10 @@ class ImplicitEuler:
             half = 0.5 * dt
             first = self._advance(time, half, step_index, depth + 1)
             second = self._advance(time + half, half, step_index, depth + 1)
+            accepted = first.converged and second.converged  # the halves' end state is the step's
             first.add(stats)
             first.add(second)
+            first.converged = accepted
             first.substeps = first.substeps + second.substeps
             return first
         self._finish(step_index, time + dt)

@@ -44,7 +44,7 @@ class SolverSettings:
 class StepStats:
     newton_iters: int = 0
     cg_iters: int = 0
-    converged: bool = True  # every Newton solve of the step met its tolerance
+    converged: bool = True  # the step's accepted state met the Newton tolerance (a solve redone in parts counts by its parts)
     substeps: int = 1  # > 1 when a stuck solve was retried with smaller steps
     finite: bool = True  # False when the state went NaN/inf (no retry: the step reports the blow-up)
 
