@@ -178,6 +178,8 @@ def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
 def test_a_step_redone_in_halves_counts_by_the_halves_that_it_keeps(monkeypatch, fail_all):
     """A step whose whole-dt Newton solve misses its tolerance is solved again as two halves; the
     halves' end state is the one kept, so the step is unconverged only if a kept part is."""
+    from sim.solver.newton import MAX_STEP_SPLITS
+
     with world((0.2, 0.1, 0.1), gravity=(0.0, -9.81, 0.0)) as w:
         solver = w.solver
         real_newton = solver._newton
@@ -193,8 +195,11 @@ def test_a_step_redone_in_halves_counts_by_the_halves_that_it_keeps(monkeypatch,
         monkeypatch.setattr(solver, "_newton", newton)
         w.step()
         dt = solver.settings.dt
-        if fail_all:  # 1 + 2 + 4: every part split down to a quarter of dt
-            assert dts == pytest.approx([dt] + [dt / 2, dt / 4, dt / 4] * 2)
+        if fail_all:  # every part split again, down to MAX_STEP_SPLITS halvings
+            def tried(step, depth):
+                return [step] + ([] if depth == MAX_STEP_SPLITS else 2 * tried(step / 2, depth + 1))
+
+            assert dts == pytest.approx(tried(dt, 0)) and min(dts) == pytest.approx(dt / 8)
         else:
             assert dts == pytest.approx([dt, dt / 2, dt / 2])
         assert solver.substepped_steps == 1

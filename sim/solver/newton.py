@@ -14,8 +14,8 @@ at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a step goes bel
 iterations instead of a full solve. Newton also stops when |g| has stalled (round-off) within
 10 cg_tol |g_0|, besides the usual max |dx| <= newton_tol * h (of the Newton step itself: one
 that a line-search cap or backtracking cut short proves nothing). A step whose line search finds no
-decrease, or whose Newton solve has not converged in `newton_max_iters`, is redone as two, then
-four, sub-steps (a shorter step weighs inertia more against the stiff and switching terms, an
+decrease, or whose Newton solve has not converged in `newton_max_iters`, is redone as two, four,
+then eight sub-steps (a shorter step weighs inertia more against the stiff and switching terms, an
 impact or a fresh crack, and Newton converges again); a redistribution re-solve (redo) that has
 not converged solves the step again from its start in the same halves."""
 
@@ -42,7 +42,7 @@ EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
 # terms) when |g| no longer halves while already within 10 cg_tol |g_0|
 STALL, STALL_FLOOR = 0.25, 100.0
-MAX_STEP_SPLITS = 2  # a stuck step is retried as 2, then 4 sub-steps
+MAX_STEP_SPLITS = 3  # a stuck step is retried as 2, then 4, then 8 sub-steps
 
 
 @ti.data_oriented
@@ -210,7 +210,7 @@ class ImplicitEuler:
     def step(self, time: float, step_index: int) -> StepStats:
         """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
         incremental potential any more (line search found no decrease) or has not converged is
-        redone as two half steps, down to a quarter of dt, before it is accepted as it is. A step in which a
+        redone as two half steps, down to an eighth of dt, before it is accepted as it is. A step in which a
         collider near the solids moves too far is solved in parts (sim.colliders.substeps)."""
         s = self.settings
         self.step_index = step_index
