@@ -64,7 +64,21 @@ def run_command(args) -> int:
 
         print(f"{spec.name}: {summary['frames_written']} frames, {summary['fragments']} fragments, "
               f"{summary['broken_edges']} broken edges, {summary['wall_s']:.1f} s -> {out}", file=sys.stderr)
+        missed = _unconverged_warning(spec.name, summary)
+        if missed:
+            print(missed, file=sys.stderr)
     return 0
+
+
+def _unconverged_warning(name: str, summary: dict, shown: int = 8) -> str:
+    """One line naming the frames whose steps ended above the Newton tolerance ('' if none): the
+    frames are then less accurate than the solver settings ask, which a user should not miss."""
+    if not summary["unconverged_steps"]:
+        return ""
+    frames = [f["frame"] for f in summary["per_frame"] if f["unconverged_steps"]]
+    listed = ", ".join(map(str, frames[:shown])) + (", ..." if len(frames) > shown else "")
+    return (f"{name}: warning: {summary['unconverged_steps']} of {summary['steps']} steps ended above the Newton "
+            f"tolerance (frames {listed}; more [solver] newton_max_iters or a smaller dt helps)")
 
 
 def render_command(args) -> int:

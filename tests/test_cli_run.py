@@ -64,6 +64,20 @@ def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_d
     assert set(read_fragments(ma / "fragments" / "0002.ply").face_material.tolist()) == {0, 1}
 
 
+def test_a_run_whose_steps_miss_the_newton_tolerance_says_so_and_names_the_frames(tmp_path):
+    """One Newton iteration a solve (split down to an eighth of dt) cannot meet a tight
+    tolerance: every step ends above it, the summary counts them and the run's last line says so."""
+    scene = tmp_path / "tiny_one_newton.toml"
+    scene.write_text(TINY.read_text() + "\n[solver]\nnewton_max_iters = 1\nnewton_tol = 1e-9\n")
+    done = run_fissure("run", scene, "--out", tmp_path / "out", "--frames", "2")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["unconverged_steps"] == summary["steps"] == 8  # frame 1's 8 steps
+    last = done.stderr.strip().splitlines()[-1]
+    assert last == ("tiny_one_newton: warning: 8 of 8 steps ended above the Newton tolerance (frames 1; "
+                    "more [solver] newton_max_iters or a smaller dt helps)")
+
+
 def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_path):
     run_dir = tmp_path / "copy"
     shutil.copytree(tiny_runs["a"], run_dir)
