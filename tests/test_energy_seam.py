@@ -102,6 +102,27 @@ def test_a_node_term_from_outside_joins_energy_gradient_hessian_and_caps_the_ste
     assert plain_body.nodes_numpy()["x"][:, 1].min() < WALL
 
 
+def test_a_direction_that_a_term_caps_at_nothing_is_stuck_at_once_and_moves_nothing():
+    """The body's lowest nodes on the spring's wall, the direction down: the cap allows no step at
+    all, so the search is stuck (the Newton policy splits the step) and x stays where it was."""
+    from sim.solver.line_search import STUCK
+
+    solver, body = _solver([Spring])
+    n = body.n_nodes
+    body.set_velocities(np.zeros((n, 3)))
+    solver.begin_step(0.0)
+    x = body.nodes_numpy()["x"]
+    x[:, 1] += WALL - x[:, 1].min()  # the lowest nodes touch the wall
+    body.set_positions(x)
+    solver.gradient()
+    dx = np.zeros((n, 3))
+    dx[:, 1] = -0.01
+    assert solver.line_search_along(dx) == STUCK
+    assert np.array_equal(body.nodes_numpy()["x"], x)
+    dx[:, 1] = 0.01  # away from the wall: not capped
+    assert solver.line_search_along(dx) > 0
+
+
 def test_a_tet_that_has_lost_its_stiffness_adds_nothing_however_far_it_is_stretched():
     """A fully degraded tet (degradation 0) stretched 1e60 times: its law would overflow there
     (energy ~ lam J^2, J ~ 1e180), and weight 0 times inf is NaN, which read as a converged Newton

@@ -4,7 +4,8 @@ The first trial step is the full step, or the largest fraction of it that every 
 energy term allows (sim.solver.system.max_step: a barrier keeps its iterates feasible). A step is
 accepted when E(x + alpha dx) <= E(x) + 1e-4 alpha grad.dx; otherwise alpha halves, up to
 HALVINGS times. It never accepts an energy increase: when no step lowers E, x goes back where it
-was."""
+was. A direction that a term caps at nothing (a collider's node at its depth limit, heading deeper)
+is stuck at once: the Newton policy then splits the step, not 16 Newton iterations that each move nothing."""
 import numpy as np
 import taichi as ti
 
@@ -68,6 +69,8 @@ class LineSearch:
         if not (np.isfinite(e0) and np.isfinite(slope)):
             return NON_FINITE
         alpha, full = self.first_step(n), None
+        if not alpha > 0:  # a term allows no step along dx at all (a node at its depth limit
+            return STUCK   # heading deeper): Newton would repeat this direction to no end
         for _ in range(HALVINGS if slope < 0 else 1):
             max_dx = self.set_trial(n, alpha)
             if full is None:
