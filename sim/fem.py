@@ -90,7 +90,8 @@ def spd_inverse3(A):
     contact (7.7 I plus 4.6e5 n n^T: a condition of 6e4), f32 loses entirely to cancellation
     (0, so the inverse is inf), while the factor keeps about cond x eps. Not positive definite:
     the cofactor inverse."""
-    out = A.inverse()
+    out = ti.Matrix.zero(float, 3, 3)
+    factored = False
     l00 = ti.sqrt(ti.max(A[0, 0], 0.0))
     if l00 > 0:
         l10, l20 = A[1, 0] / l00, A[2, 0] / l00
@@ -107,6 +108,9 @@ def spd_inverse3(A):
                 m20 = -(l20 * m00 + l21 * m10) * m22
                 M = ti.Matrix([[m00, 0.0, 0.0], [m10, m11, 0.0], [m20, m21, m22]])
                 out = M.transpose() @ M
+                factored = True
+    if not factored:
+        out = A.inverse()
     return out
 
 
