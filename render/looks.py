@@ -4,22 +4,29 @@ sample's rest position, so a crack face shows the inside of the material at that
 
     plain      the material's flat colour and interior colour (Style.material_colors), tinted per
                fragment: the default, and exactly the renderer as it was before looks
-    wood       rings about an axis through `origin` (`ring_spacing`, `ring_contrast`, wobbling by
-               `ring_noise`), grain streaks along the axis (`grain`, `grain_scale`), heartwood
-               (`heart_color`) within `heart_radius` of the axis
-    steak      muscle red with streaks along the fibres (`axis`, `streak`, `streak_scale`) and
-               white fat (`fat_color`) where a rest-space field supplied with the frame is 1 (app
-               supplies the impurity image that weakens the steak: the same projection)
+    wood       rings of earlywood (`color`) and latewood (`ring_color`) about the `axis` through
+               `origin` (`ring_spacing`, `ring_contrast`, wobbling by `ring_noise`), grain streaks
+               along the axis (`grain`, `grain_scale`), heartwood (`heart_color`) within
+               `heart_radius` of the axis
+    steak      muscle red (`color`) with streaks along the fibres (`axis`, `streak`,
+               `streak_scale`) and white fat (`fat_color`) where a rest-space field supplied with
+               the frame is above `fat_threshold` (blended over +- `fat_softness`; app supplies the
+               impurity image that weakens the steak: the same projection)
     gold       metal: specular and environment reflection tinted by `color` (Schlick Fresnel),
                reflections of a sky/ground gradient (the style's background and ground)
     alloy      a redder gold with `speckle_color` (copper) speckles (`speckle`, `speckle_scale`)
-    porcelain  glossy white glaze on the outer faces (sharp white highlight, clear-coat
+    porcelain  glossy white glaze (`color`) on the outer faces (sharp white highlight, clear-coat
                reflection); crack faces show the matte body (`interior_color`)
     bread      golden-brown crust (`crust_color`) on the outer faces and within `crust_depth` of the
-               rest bounds, pale crumb (`color`) with pores (`pores`, `pore_scale`) inside
+               rest bounds (`bounds_min`, `bounds_max`), pale crumb (`color`) with pores (`pores`,
+               `pore_scale`) inside
 
-Pure numpy (app imports it to validate and record looks); parameters are packed into one f32 row
-per material for the kernels (`pack`)."""
+Every kind but plain also has `specular`, `shininess`, `reflection` (how much of the environment
+it mirrors), `tint` (how much its fragments' brightness varies) and `seed` (of its noise).
+
+Pure numpy (app imports it to validate and record looks). For the kernels each material's look is
+one f32 row (`pack`): a header (`kind`, `has_field`) then the kind's own parameters by name, at the
+offsets LAYOUT[kind] gives (`tint` stays on the host)."""
 from __future__ import annotations
 
 import math
@@ -137,54 +144,67 @@ class Look:
         return Look(kind=d.get("kind", "plain"), params=dict(d.get("params", {})))
 
 
-# The packed row the kernels read (render.texture): slots of LookRow.
-ROW = ("kind", "color", "color_b", "color_c", "axis", "origin", "lo", "hi",
-       "scale_a", "scale_b", "amount_a", "amount_b", "amount_c", "amount_d",
-       "specular", "shininess", "reflection", "seed", "has_field", "crack_color")
-_WIDTH = {"color": 3, "color_b": 3, "color_c": 3, "axis": 3, "origin": 3, "lo": 3, "hi": 3, "crack_color": 3}
-OFFSET = {}
-_at = 0
-for _name in ROW:
-    OFFSET[_name] = _at
-    _at += _WIDTH.get(_name, 1)
-ROW_WIDTH = _at
-del _at, _name
+# The row the kernels read (render.texture), one per material: f32[ROW_WIDTH]. The header is the
+# same for every kind; after it come the kind's own parameters in PARAMS order, so each kind has
+# its own layout and the shader reads a parameter by its name (LAYOUT[kind][name] is its offset).
+HEADER = ("kind", "has_field")  # has_field: 1 when a rest-space field is supplied with the frame
+HOST_ONLY = ("tint",)  # applied on the host, to the faces' colours (render.style.look_tints)
+UNSET = {"origin": (0.0, 0.0, 0.0), "bounds_min": (-0.5, -0.5, -0.5), "bounds_max": (0.5, 0.5, 0.5)}
 
-# which parameter goes to which slot, per kind (slots not listed stay 0)
-_SLOTS = {
-    "wood": {"color": "color", "color_b": "ring_color", "color_c": "heart_color", "axis": "axis", "origin": "origin",
-             "scale_a": "ring_spacing", "scale_b": "grain_scale", "amount_a": "ring_contrast", "amount_b": "ring_noise",
-             "amount_c": "grain", "amount_d": "heart_radius"},
-    "steak": {"color": "color", "color_b": "fat_color", "axis": "axis", "scale_a": "streak_scale",
-              "amount_a": "streak", "amount_b": "fat_threshold", "amount_c": "fat_softness"},
-    "gold": {"color": "color"},
-    "alloy": {"color": "color", "color_b": "speckle_color", "scale_a": "speckle_scale", "amount_a": "speckle"},
-    "porcelain": {"color": "color", "crack_color": "interior_color"},
-    "bread": {"color": "color", "color_b": "crust_color", "lo": "bounds_min", "hi": "bounds_max",
-              "scale_a": "pore_scale", "amount_a": "crust_depth", "amount_b": "pores"},
-}
+
+def width_of(name: str) -> int:
+    """How many f32 slots parameter `name` takes in a row."""
+    return 3 if name in COLOURS or name in VECTORS else 1
+
+
+def packed_keys(kind: str) -> tuple[str, ...]:
+    """The parameters of `kind` that its row carries, in row order (after the header)."""
+    return tuple(k for k in keys_of(kind) if k not in HOST_ONLY)
+
+
+def _layout(kind: str) -> dict[str, int]:
+    at = {name: i for i, name in enumerate(HEADER)}
+    end = len(HEADER)
+    for name in packed_keys(kind):
+        at[name] = end
+        end += width_of(name)
+    return at
+
+
+LAYOUT: dict[str, dict[str, int]] = {kind: _layout(kind) for kind in KINDS}
+ROW_WIDTH = max(len(HEADER) + sum(width_of(k) for k in packed_keys(kind)) for kind in KINDS)
 
 
 def pack(looks, material: int, has_field: bool = False) -> np.ndarray:
-    """f32[ROW_WIDTH] row of material `material`'s look (plain past the end of `looks`)."""
+    """f32[ROW_WIDTH] row of material `material`'s look (plain past the end of `looks`); slots
+    past the end of its kind's layout are 0."""
     row = np.zeros(ROW_WIDTH, np.float64)
     look = looks[material] if material < len(looks) else Look()
-    row[OFFSET["kind"]] = KIND_ID[look.kind]
+    at = LAYOUT[look.kind]
+    row[at["kind"]] = KIND_ID[look.kind]
     if look.plain:
         return row.astype(np.float32)
-    p = look.params
-    for slot, name in _SLOTS[look.kind].items():
-        value = p.get(name)
+    for name in packed_keys(look.kind):
+        value = look.params.get(name)
         if value is None:  # origin / bounds the caller did not fill in: the rest-space origin, a unit box
-            value = {"lo": (-0.5, -0.5, -0.5), "hi": (0.5, 0.5, 0.5)}.get(slot, (0.0, 0.0, 0.0))
-        if slot == "axis":
+            value = UNSET[name]
+        if name == "axis":
             value = np.asarray(value, float) / np.linalg.norm(value)
-        width = _WIDTH.get(slot, 1)
-        row[OFFSET[slot]:OFFSET[slot] + width] = value
-    for name in ("specular", "shininess", "reflection", "seed"):
-        row[OFFSET[name]] = p[name]
-    row[OFFSET["has_field"]] = 1.0 if has_field else 0.0
+        row[at[name]:at[name] + width_of(name)] = value
+    row[at["has_field"]] = 1.0 if has_field else 0.0
     return row.astype(np.float32)
+
+
+def unpack(row: np.ndarray) -> tuple[str, dict]:
+    """(kind, {name: value}) of a packed row: the numpy twin of the shader's reads (a 3-vector
+    as a tuple, each as the f32 the shader sees, widened to float)."""
+    kind = KINDS[int(row[0])]
+    at = LAYOUT[kind]
+    values = {}
+    for name in HEADER[1:] + packed_keys(kind):
+        got = row[at[name]:at[name] + width_of(name)].astype(float)
+        values[name] = tuple(float(x) for x in got) if width_of(name) == 3 else float(got[0])
+    return kind, values
 
 
 def pack_all(looks, n_materials: int, field_materials=()) -> np.ndarray:

@@ -1,243 +1,321 @@
 """Solid textures (render.looks says what each look is): per-sample colour fields of the rest
 position and the reflectance that goes with them, as Taichi functions the shading pass calls.
 
-Noise is value noise and cellular (Worley) noise over an integer lattice, each lattice point's
-value a 32-bit integer hash of its coordinates and the look's seed: the same on every run and
-every machine, with no random state. As in raster.py and shade.py, everything is ti.f32 and every
-float literal is wrapped."""
+One function per look kind (wood_surface, ...), each reading its own parameters by name from its
+material's row (render.looks.LAYOUT) and returning the finished Surface; look_surface picks one
+by the row's kind. A new kind is its PARAMS entries, its function and its line in look_surface.
+The noise is render.noise. As in raster.py and shade.py, everything is ti.f32 and every float
+literal is wrapped."""
 
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
-from render.looks import KIND_ID, OFFSET
+from render.looks import KIND_ID, LAYOUT
+from render.noise import cells, f32, fbm, hash3, mix, smooth, unit_of, value_noise
 from render.raster import vec3
 
 Surface = ti.types.struct(albedo=vec3, spec=vec3, shininess=ti.f32, refl=vec3)
 
 PLAIN, WOOD, STEAK, GOLD, ALLOY, PORCELAIN, BREAD = (KIND_ID[k] for k in (
     "plain", "wood", "steak", "gold", "alloy", "porcelain", "bread"))
-INV_2_24 = 1.0 / 16777216.0
-# the environment seen in reflections: the sky, mostly desaturated (a blue sky tints gold green)
+KIND_AT = LAYOUT["plain"]["kind"]  # the header: at the same offset in every kind's row
+# Lengths the shader divides by never go below this (Look accepts 0); gold's crack grain reads it
+# as its (absent) speckle scale.
+MIN_SCALE = 1e-6
+# A look's noise seed: its `seed` spread by a prime, plus its kind, so two looks of different
+# kinds with the same seed do not draw the same noise.
+SEED_STRIDE = 977
+SCHLICK_POWER = 5.0
+
+# Wood. The rings wobble slowly around and along the log: the wobble noise's features are
+# WOOD_WOBBLE_SIZE ring spacings across and WOOD_WOBBLE_STRETCH times longer along the axis, and
+# ring_noise = 1 moves a ring by up to WOOD_WOBBLE_RINGS spacings either way.
+WOOD_WOBBLE_SIZE, WOOD_WOBBLE_STRETCH, WOOD_WOBBLE_OCTAVES, WOOD_WOBBLE_RINGS = 2.5, 30.0, 2, 2.0
+# Each ring turns from earlywood to latewood at its own point of the ring (hashed per ring):
+# between WOOD_LATE_START and WOOD_LATE_START + WOOD_LATE_SPREAD, fully latewood by WOOD_LATE_END.
+WOOD_LATE_START, WOOD_LATE_SPREAD, WOOD_LATE_END = 0.45, 0.3, 0.97
+# Heartwood fades out between these fractions of heart_radius; its latewood is darker too.
+WOOD_HEART_INNER, WOOD_HEART_OUTER, WOOD_HEART_LATE_DARKEN = 0.75, 1.25, 0.3
+# Grain: streaks far longer along the fibres (the axis) than across them.
+WOOD_GRAIN_STRETCH, WOOD_GRAIN_OCTAVES = 60.0, 3
+# Torn fibres on a crack face: a little lighter and rougher than a planed face.
+WOOD_CRACK_LIGHTEN, WOOD_CRACK_SHINE = 1.06, 0.5
+WOOD_RING_SEED, WOOD_GRAIN_SEED = 3, 11
+
+# Steak: coarse streaks STEAK_FIBRE_STRETCH times longer along the fibres than across, and a fine
+# texture (STEAK_FINE_SIZE streak scales across, STEAK_FINE_STRETCH along) at STEAK_FINE_STREAK
+# of the streak strength, which also mottles the fat.
+STEAK_FIBRE_STRETCH, STEAK_COARSE_OCTAVES = 12.0, 3
+STEAK_FINE_SIZE, STEAK_FINE_STRETCH, STEAK_FINE_STREAK = 0.3, 5.0, 0.5
+STEAK_FAT_LOW, STEAK_FAT_SPAN = 0.94, 0.12  # the fat's brightness: 0.94 to 1.06
+STEAK_FAT_SHINE = 0.6  # fat is less glossy than wet muscle
+STEAK_FINE_SEED = 5
+
+# Gold and alloy. A metal's diffuse is a small share of its Fresnel colour: nearly all of its
+# light is the highlight and the reflection.
+METAL_DIFFUSE = 0.06
+ALLOY_SPECK_IN, ALLOY_SPECK_OUT = 0.32, 0.42  # a speckle's solid radius and where its soft edge ends, in cells
+# A crack face: grainy (grains METAL_CRACK_GRAIN of the speckle scale, plus METAL_CRACK_GRAIN_MIN
+# metres; its colour scaled by METAL_CRACK_SHADE_LOW to LOW + SPAN) and duller than the polished
+# outside.
+METAL_CRACK_GRAIN, METAL_CRACK_GRAIN_MIN = 0.25, 0.0005
+METAL_CRACK_SHADE_LOW, METAL_CRACK_SHADE_SPAN = 0.8, 0.2
+METAL_CRACK_SHINE, METAL_CRACK_REFLECTION = 0.25, 0.55
+METAL_CRACK_SEED = 9
+
+# Porcelain: the glaze's Fresnel reflectance at normal incidence (a glass of index ~1.5); a crack
+# shows the unglazed body: matte, faintly granular (grains PORCELAIN_BODY_GRAIN metres, +- 5 %).
+PORCELAIN_GLAZE_F0 = 0.04
+PORCELAIN_BODY_GRAIN, PORCELAIN_BODY_LOW, PORCELAIN_BODY_SPAN = 0.0015, 0.95, 0.1
+PORCELAIN_BODY_SPECULAR, PORCELAIN_BODY_SHININESS = 0.03, 8.0
+
+# Bread. On a crack the crust is full within BREAD_CRUST_FULL of crust_depth of the rest bounds
+# and gone at crust_depth; it browns unevenly (patches BREAD_BROWN_SIZE metres) and blisters
+# (BREAD_BLISTER_SIZE), and lightens towards the crumb (by BREAD_CRUST_LIGHTEN, towards
+# BREAD_CRUST_INNER of the crumb's colour).
+BREAD_CRUST_FULL = 0.55
+BREAD_BROWN_SIZE, BREAD_BROWN_OCTAVES, BREAD_BROWN_LOW, BREAD_BROWN_SPAN = 0.03, 3, 0.8, 0.45
+BREAD_BLISTER_SIZE, BREAD_BLISTER_LOW, BREAD_BLISTER_SPAN = 0.004, 0.9, 0.2
+BREAD_CRUST_INNER, BREAD_CRUST_LIGHTEN = 0.9, 0.6
+# Pores: one about each cell's feature point (cells of pore_scale; only the nearest point is
+# read, so BREAD_PORE_DENSITY, the marked share, does not matter); radius (in cells) from
+# BREAD_PORE_MIN at pores = 0 to BREAD_PORE_MIN + BREAD_PORE_SPAN at pores = 1, its edge soft
+# from BREAD_PORE_EDGE of it. Inside a pore the crumb is in shadow: BREAD_PORE_SHADE darker.
+BREAD_PORE_DENSITY, BREAD_PORE_MIN, BREAD_PORE_SPAN, BREAD_PORE_EDGE, BREAD_PORE_SHADE = 1.0, 0.25, 0.35, 0.7, 0.5
+# The crumb's own texture, at half the pore scale: brightness 0.92 to 1.08.
+BREAD_CRUMB_GRAIN, BREAD_CRUMB_LOW, BREAD_CRUMB_SPAN = 0.5, 0.92, 0.16
+BREAD_BROWN_SEED, BREAD_PORE_SEED, BREAD_CRUMB_SEED, BREAD_BLISTER_SEED = 1, 2, 4, 6
+
+# The environment seen in reflections: the sky, mostly desaturated (a blue sky tints gold green)
 # and a little brighter than the background; the ground in the ambient light only (it is in the
-# shadow of what reflects it, mostly), so a metal's faces read light above and dark below
+# shadow of what reflects it, mostly), so a metal's faces read light above and dark below.
 ENV_DESATURATE, ENV_SKY_GAIN, ENV_GROUND_GAIN = 0.7, 1.15, 0.25
-# a wide, soft horizon: a flat face's reflections change across it with the view direction
+# A wide, soft horizon: a flat face's reflections change across it with the view direction.
 ENV_HORIZON_LOW, ENV_HORIZON_HIGH = -0.55, 0.3
 
 
 @ti.func
-def f32(x):
-    return ti.cast(x, ti.f32)
+def param(looks: ti.template(), m, kind: ti.template(), name: ti.template()):
+    """Number `name` of material row m, whose look is a `kind`."""
+    return looks[m, ti.static(LAYOUT[kind][name])]
 
 
 @ti.func
-def hash3(i, j, k, seed):
-    """A well-mixed u32 of three i32 lattice coordinates and a u32 seed."""
-    h = ti.bit_cast(i, ti.u32) * ti.u32(0x8DA6B343)
-    h ^= ti.bit_cast(j, ti.u32) * ti.u32(0xD8163841)
-    h ^= ti.bit_cast(k, ti.u32) * ti.u32(0xCB1AB31F)
-    h ^= seed * ti.u32(0x27D4EB2F) + ti.u32(0x165667B1)
-    h ^= h >> ti.u32(16)
-    h *= ti.u32(0x7FEB352D)
-    h ^= h >> ti.u32(15)
-    h *= ti.u32(0x846CA68B)
-    h ^= h >> ti.u32(16)
-    return h
-
-
-@ti.func
-def unit_of(h):
-    """u32 -> [0, 1) from its top 24 bits."""
-    return f32(h >> ti.u32(8)) * f32(INV_2_24)
-
-
-@ti.func
-def smooth(e0, e1, x):
-    """smoothstep; a step at e0 when e1 <= e0."""
-    out = f32(0.0)
-    if e1 > e0:
-        t = ti.min(ti.max((x - e0) / (e1 - e0), f32(0.0)), f32(1.0))
-        out = t * t * (f32(3.0) - f32(2.0) * t)
-    else:
-        out = ti.select(x >= e0, f32(1.0), f32(0.0))
-    return out
-
-
-@ti.func
-def value_noise(p, seed):
-    """Smoothly interpolated lattice values in [0, 1)."""
-    fl = ti.floor(p)
-    f = p - fl
-    s = f * f * (f32(3.0) - f32(2.0) * f)
-    ix, iy, iz = ti.cast(fl.x, ti.i32), ti.cast(fl.y, ti.i32), ti.cast(fl.z, ti.i32)
-    acc = f32(0.0)
-    for c in range(8):  # a loop, not unrolled: keeps the shading kernel quick to compile
-        ox, oy, oz = (c >> 2) & 1, (c >> 1) & 1, c & 1
-        wx = f32(1 - ox) + f32(2 * ox - 1) * s.x  # s.x at the upper corner, 1 - s.x at the lower
-        wy = f32(1 - oy) + f32(2 * oy - 1) * s.y
-        wz = f32(1 - oz) + f32(2 * oz - 1) * s.z
-        acc += wx * wy * wz * unit_of(hash3(ix + ox, iy + oy, iz + oz, seed))
-    return acc
-
-
-@ti.func
-def fbm(p, seed, octaves):
-    """Octaves of value noise, each twice the frequency and half the amplitude; in [0, 1)."""
-    total, norm, amp, q = f32(0.0), f32(0.0), f32(1.0), p
-    for o in range(octaves):
-        total += amp * value_noise(q, seed + ti.u32(7919) * ti.cast(o, ti.u32))
-        norm += amp
-        amp *= f32(0.5)
-        q = q * f32(2.0) + vec3(f32(17.3), f32(-9.1), f32(5.7))
-    return total / norm
-
-
-@ti.func
-def cells(p, seed, density):
-    """Cellular noise: (distance from p to the nearest feature point, in cell units; the same over
-    only the cells whose hash falls below `density`). One feature point per lattice cell."""
-    fl = ti.floor(p)
-    ix, iy, iz = ti.cast(fl.x, ti.i32), ti.cast(fl.y, ti.i32), ti.cast(fl.z, ti.i32)
-    best, best_marked = f32(9.0), f32(9.0)
-    for n in range(27):
-        dx, dy, dz = n // 9 - 1, (n // 3) % 3 - 1, n % 3 - 1
-        h = hash3(ix + dx, iy + dy, iz + dz, seed)
-        g = hash3(ix + dx, iy + dy, iz + dz, seed + ti.u32(0x9E37))
-        point = vec3(f32(ix + dx) + unit_of(h), f32(iy + dy) + unit_of(g),
-                     f32(iz + dz) + unit_of(hash3(ix + dx, iy + dy, iz + dz, seed + ti.u32(0x85EB))))
-        d = (point - p).norm()
-        best = ti.min(best, d)
-        if unit_of(hash3(iz + dz, ix + dx, iy + dy, seed + ti.u32(0xC2B2))) < density:
-            best_marked = ti.min(best_marked, d)
-    return vec3(best, best_marked, f32(0.0))
-
-
-@ti.func
-def row3(looks: ti.template(), m, at: ti.template()):
+def param3(looks: ti.template(), m, kind: ti.template(), name: ti.template()):
+    """Colour or vector `name` of material row m, whose look is a `kind`."""
+    at = ti.static(LAYOUT[kind][name])
     return vec3(looks[m, at], looks[m, at + 1], looks[m, at + 2])
 
 
 @ti.func
-def mix(a, b, t):
-    return a + (b - a) * t
+def scale_param(looks: ti.template(), m, kind: ti.template(), name: ti.template()):
+    """Length `name`, kept off 0: the shader divides by it."""
+    return ti.max(param(looks, m, kind, name), f32(MIN_SCALE))
 
 
 @ti.func
-def axial(looks: ti.template(), m, rest):
-    """(offset from the axis through the look's origin, distance along the axis)."""
-    axis = row3(looks, m, OFFSET["axis"])
-    d = rest - row3(looks, m, OFFSET["origin"])
+def look_seed(looks: ti.template(), m, kind: ti.template()):
+    """The u32 seed of the look's noise (SEED_STRIDE)."""
+    return ti.cast(param(looks, m, kind, "seed"), ti.u32) * ti.u32(SEED_STRIDE) + ti.u32(KIND_ID[kind])
+
+
+@ti.func
+def split_along(d, axis):
+    """(the part of d across the unit axis, the distance along it)."""
     along = d.dot(axis)
     return d - along * axis, along
 
 
 @ti.func
 def schlick(f0, cos_theta):
-    k = ti.pow(f32(1.0) - ti.min(ti.max(cos_theta, f32(0.0)), f32(1.0)), f32(5.0))
+    k = ti.pow(f32(1.0) - ti.min(ti.max(cos_theta, f32(0.0)), f32(1.0)), f32(SCHLICK_POWER))
     return f0 + (vec3(1.0, 1.0, 1.0) - f0) * k
+
+
+@ti.func
+def dielectric(looks: ti.template(), m, kind: ti.template(), albedo, shininess):
+    """A surface with the kind's white highlight and no reflection."""
+    return Surface(albedo=albedo, spec=param(looks, m, kind, "specular") * vec3(1.0, 1.0, 1.0), shininess=shininess,
+                   refl=vec3(0.0, 0.0, 0.0))
+
+
+@ti.func
+def plain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Black, no highlight: never drawn (the shader lights plain faces without a look)."""
+    return Surface(albedo=vec3(0.0, 0.0, 0.0), spec=vec3(0.0, 0.0, 0.0), shininess=f32(0.0),
+                   refl=vec3(0.0, 0.0, 0.0))
+
+
+@ti.func
+def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Growth rings about the axis, latewood in each, heartwood near the axis, grain along it."""
+    seed = look_seed(looks, m, "wood")
+    axis = param3(looks, m, "wood", "axis")
+    radial, along = split_along(rest - param3(looks, m, "wood", "origin"), axis)
+    r = radial.norm()
+    spacing = scale_param(looks, m, "wood", "ring_spacing")
+    wobble = fbm(radial / (f32(WOOD_WOBBLE_SIZE) * spacing) + axis * (along / (f32(WOOD_WOBBLE_STRETCH) * spacing)),
+                 seed, WOOD_WOBBLE_OCTAVES)
+    shift = param(looks, m, "wood", "ring_noise") * spacing * f32(WOOD_WOBBLE_RINGS) * (wobble - f32(0.5)) * f32(2.0)
+    phase = (r + shift) / spacing
+    ring = ti.floor(phase)
+    t = phase - ring
+    start = f32(WOOD_LATE_START) + f32(WOOD_LATE_SPREAD) * unit_of(
+        hash3(ti.cast(ring, ti.i32), 0, 0, seed + ti.u32(WOOD_RING_SEED)))
+    late = smooth(start, f32(WOOD_LATE_END), t)
+    late = late * late
+    heart_r = param(looks, m, "wood", "heart_radius")
+    heart = f32(1.0) - smooth(f32(WOOD_HEART_INNER) * heart_r, f32(WOOD_HEART_OUTER) * heart_r, r)
+    early = mix(param3(looks, m, "wood", "color"), param3(looks, m, "wood", "heart_color"), heart)
+    latewood = param3(looks, m, "wood", "ring_color") * (f32(1.0) - f32(WOOD_HEART_LATE_DARKEN) * heart)
+    albedo = mix(early, latewood, param(looks, m, "wood", "ring_contrast") * late)
+    grain_scale = scale_param(looks, m, "wood", "grain_scale")
+    g = fbm(radial / grain_scale + axis * (along / (f32(WOOD_GRAIN_STRETCH) * grain_scale)),
+            seed + ti.u32(WOOD_GRAIN_SEED), WOOD_GRAIN_OCTAVES)
+    albedo *= f32(1.0) + param(looks, m, "wood", "grain") * (f32(2.0) * g - f32(1.0))
+    shininess = param(looks, m, "wood", "shininess")
+    if crack:
+        albedo *= f32(WOOD_CRACK_LIGHTEN)
+        shininess *= f32(WOOD_CRACK_SHINE)
+    return dielectric(looks, m, "wood", albedo * tint, shininess)
+
+
+@ti.func
+def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Muscle streaked along the fibres; fat where the supplied field is above fat_threshold."""
+    seed = look_seed(looks, m, "steak")
+    axis = param3(looks, m, "steak", "axis")
+    radial, along = split_along(rest, axis)  # no origin: the noise is about the rest-space origin
+    scale = scale_param(looks, m, "steak", "streak_scale")
+    coarse = fbm(radial / scale + axis * (along / (f32(STEAK_FIBRE_STRETCH) * scale)), seed, STEAK_COARSE_OCTAVES)
+    fine = value_noise(radial / (f32(STEAK_FINE_SIZE) * scale) + axis * (along / (f32(STEAK_FINE_STRETCH) * scale)),
+                       seed + ti.u32(STEAK_FINE_SEED))
+    streak = param(looks, m, "steak", "streak")
+    muscle = param3(looks, m, "steak", "color") * (f32(1.0) + streak * (f32(2.0) * coarse - f32(1.0))
+                                                    + f32(STEAK_FINE_STREAK) * streak * (f32(2.0) * fine - f32(1.0)))
+    threshold, softness = param(looks, m, "steak", "fat_threshold"), param(looks, m, "steak", "fat_softness")
+    fat = smooth(threshold - softness, threshold + softness, field_value)
+    fat *= param(looks, m, "steak", "has_field")
+    fat_colour = param3(looks, m, "steak", "fat_color") * (f32(STEAK_FAT_LOW) + f32(STEAK_FAT_SPAN) * fine)
+    shininess = param(looks, m, "steak", "shininess")
+    shininess = mix(shininess, shininess * f32(STEAK_FAT_SHINE), fat)
+    return dielectric(looks, m, "steak", mix(muscle, fat_colour, fat) * tint, shininess)
+
+
+@ti.func
+def metal(looks: ti.template(), m, kind: ti.template(), f0, grain_scale, seed, rest, crack, tint, cos_view):
+    """Gold and alloy from their Fresnel colour f0 (the tint goes into it): Schlick Fresnel
+    tints the highlight and the reflection; a crack face is grainy and duller."""
+    f = f0
+    shininess = param(looks, m, kind, "shininess")
+    reflection = param(looks, m, kind, "reflection")
+    if crack:
+        grain = value_noise(rest / (f32(METAL_CRACK_GRAIN) * grain_scale + f32(METAL_CRACK_GRAIN_MIN)),
+                            seed + ti.u32(METAL_CRACK_SEED))
+        f *= f32(METAL_CRACK_SHADE_LOW) + f32(METAL_CRACK_SHADE_SPAN) * grain
+        shininess *= f32(METAL_CRACK_SHINE)
+        reflection *= f32(METAL_CRACK_REFLECTION)
+    f *= tint
+    fresnel = schlick(f, cos_view)
+    return Surface(albedo=f32(METAL_DIFFUSE) * f, spec=param(looks, m, kind, "specular") * fresnel,
+                   shininess=shininess, refl=reflection * fresnel)
+
+
+@ti.func
+def gold_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Polished gold."""
+    return metal(looks, m, "gold", param3(looks, m, "gold", "color"), f32(MIN_SCALE), look_seed(looks, m, "gold"),
+                 rest, crack, tint, cos_view)
+
+
+@ti.func
+def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Gold with speckles of speckle_color about the points of a `speckle` share of the cells of
+    speckle_scale."""
+    seed = look_seed(looks, m, "alloy")
+    scale = scale_param(looks, m, "alloy", "speckle_scale")
+    c = cells(rest / scale, seed, param(looks, m, "alloy", "speckle"))
+    speck = f32(1.0) - smooth(f32(ALLOY_SPECK_IN), f32(ALLOY_SPECK_OUT), c.y)
+    f0 = mix(param3(looks, m, "alloy", "color"), param3(looks, m, "alloy", "speckle_color"), speck)
+    return metal(looks, m, "alloy", f0, scale, seed, rest, crack, tint, cos_view)
+
+
+@ti.func
+def porcelain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Glaze (white highlight, clear-coat reflection); a crack face shows the matte body."""
+    surface = dielectric(looks, m, "porcelain", param3(looks, m, "porcelain", "color"),
+                         param(looks, m, "porcelain", "shininess"))
+    if crack:
+        grain = value_noise(rest / f32(PORCELAIN_BODY_GRAIN), look_seed(looks, m, "porcelain"))
+        surface.albedo = param3(looks, m, "porcelain", "interior_color") * (
+            f32(PORCELAIN_BODY_LOW) + f32(PORCELAIN_BODY_SPAN) * grain)
+        surface.spec = f32(PORCELAIN_BODY_SPECULAR) * vec3(1.0, 1.0, 1.0)
+        surface.shininess = f32(PORCELAIN_BODY_SHININESS)
+    else:
+        fresnel = f32(PORCELAIN_GLAZE_F0) + f32(1.0 - PORCELAIN_GLAZE_F0) * ti.pow(
+            f32(1.0) - ti.min(ti.max(cos_view, f32(0.0)), f32(1.0)), f32(SCHLICK_POWER))
+        surface.refl = param(looks, m, "porcelain", "reflection") * fresnel * vec3(1.0, 1.0, 1.0)
+    surface.albedo *= tint
+    return surface
+
+
+@ti.func
+def bread_crust(looks: ti.template(), m, rest, seed, depth):
+    """The crust's colour at `depth` inside the rest bounds: browned, blistered, paler inside."""
+    brown = fbm(rest / f32(BREAD_BROWN_SIZE), seed + ti.u32(BREAD_BROWN_SEED), BREAD_BROWN_OCTAVES)
+    blister = value_noise(rest / f32(BREAD_BLISTER_SIZE), seed + ti.u32(BREAD_BLISTER_SEED))
+    colour = param3(looks, m, "bread", "crust_color") * (f32(BREAD_BROWN_LOW) + f32(BREAD_BROWN_SPAN) * brown) * (
+        f32(BREAD_BLISTER_LOW) + f32(BREAD_BLISTER_SPAN) * blister)
+    inner = param3(looks, m, "bread", "color") * f32(BREAD_CRUST_INNER)
+    toward = smooth(f32(0.0), param(looks, m, "bread", "crust_depth"), depth)
+    return mix(colour, inner, f32(BREAD_CRUST_LIGHTEN) * toward)
+
+
+@ti.func
+def bread_crumb(looks: ti.template(), m, rest, seed):
+    """The crumb's colour: pale, with pores (cells of pore_scale) in shadow."""
+    scale = scale_param(looks, m, "bread", "pore_scale")
+    c = cells(rest / scale, seed + ti.u32(BREAD_PORE_SEED), f32(BREAD_PORE_DENSITY))
+    size = f32(BREAD_PORE_MIN) + f32(BREAD_PORE_SPAN) * param(looks, m, "bread", "pores")
+    hole = f32(1.0) - smooth(size * f32(BREAD_PORE_EDGE), size, c.x)
+    crumb = param3(looks, m, "bread", "color") * (f32(BREAD_CRUMB_LOW) + f32(BREAD_CRUMB_SPAN) * value_noise(
+        rest / (f32(BREAD_CRUMB_GRAIN) * scale), seed + ti.u32(BREAD_CRUMB_SEED)))
+    return crumb * (f32(1.0) - f32(BREAD_PORE_SHADE) * hole)
+
+
+@ti.func
+def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+    """Crust on the outer faces and near the rest bounds, crumb inside."""
+    seed = look_seed(looks, m, "bread")
+    lo, hi = param3(looks, m, "bread", "bounds_min"), param3(looks, m, "bread", "bounds_max")
+    inside = ti.min(rest - lo, hi - rest)
+    depth = ti.max(ti.min(inside.x, ti.min(inside.y, inside.z)), f32(0.0))
+    crust_depth = param(looks, m, "bread", "crust_depth")
+    crust = f32(1.0)
+    if crack:
+        crust = f32(1.0) - smooth(f32(BREAD_CRUST_FULL) * crust_depth, crust_depth, depth)
+    albedo = mix(bread_crumb(looks, m, rest, seed), bread_crust(looks, m, rest, seed, depth), crust)
+    return dielectric(looks, m, "bread", albedo * tint, param(looks, m, "bread", "shininess"))
 
 
 @ti.func
 def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
     """The look of material row m at rest point `rest` (crack: 1 on a crack face; field_value:
     the supplied field there, 0 without one; tint: the fragment's tint; cos_view: normal . -view)."""
-    kind = ti.cast(looks[m, OFFSET["kind"]], ti.i32)
-    seed = ti.cast(looks[m, OFFSET["seed"]], ti.u32) * ti.u32(977) + ti.cast(kind, ti.u32)
-    base = row3(looks, m, OFFSET["color"])
-    color_b = row3(looks, m, OFFSET["color_b"])
-    scale_a = ti.max(looks[m, OFFSET["scale_a"]], f32(1e-6))
-    amount_a, amount_b = looks[m, OFFSET["amount_a"]], looks[m, OFFSET["amount_b"]]
-    specular = looks[m, OFFSET["specular"]]
-    shininess = looks[m, OFFSET["shininess"]]
-    reflection = looks[m, OFFSET["reflection"]]
-    white = vec3(1.0, 1.0, 1.0)
-    tinted = tint
-    albedo = base
-    spec = specular * white
-    refl = vec3(0.0, 0.0, 0.0)
+    kind = ti.cast(looks[m, KIND_AT], ti.i32)
+    surface = plain_surface(looks, m, rest, crack, field_value, tint, cos_view)
     if kind == WOOD:
-        radial, along = axial(looks, m, rest)
-        axis = row3(looks, m, OFFSET["axis"])
-        r = radial.norm()
-        spacing = scale_a
-        # rings wobble slowly around and along the log; each ring has its own latewood share
-        wobble = fbm(radial / (f32(2.5) * spacing) + axis * (along / (f32(30.0) * spacing)), seed, 2)
-        phase = (r + amount_b * spacing * f32(2.0) * (wobble - f32(0.5)) * f32(2.0)) / spacing
-        ring = ti.floor(phase)
-        t = phase - ring
-        start = f32(0.45) + f32(0.3) * unit_of(hash3(ti.cast(ring, ti.i32), 0, 0, seed + ti.u32(3)))
-        late = smooth(start, f32(0.97), t)
-        late = late * late
-        heart_r = looks[m, OFFSET["amount_d"]]
-        heart = f32(1.0) - smooth(f32(0.75) * heart_r, f32(1.25) * heart_r, r)
-        early = mix(base, row3(looks, m, OFFSET["color_c"]), heart)
-        latewood = color_b * (f32(1.0) - f32(0.3) * heart)
-        albedo = mix(early, latewood, amount_a * late)
-        grain_scale = ti.max(looks[m, OFFSET["scale_b"]], f32(1e-6))
-        g = fbm(radial / grain_scale + axis * (along / (f32(60.0) * grain_scale)), seed + ti.u32(11), 3)
-        albedo *= f32(1.0) + looks[m, OFFSET["amount_c"]] * (f32(2.0) * g - f32(1.0))
-        if crack:  # torn fibres: a little rougher and lighter than a planed face
-            albedo *= f32(1.06)
-            shininess *= f32(0.5)
+        surface = wood_surface(looks, m, rest, crack, field_value, tint, cos_view)
     elif kind == STEAK:
-        radial, along = axial(looks, m, rest)
-        axis = row3(looks, m, OFFSET["axis"])
-        coarse = fbm(radial / scale_a + axis * (along / (f32(12.0) * scale_a)), seed, 3)
-        fine = value_noise(radial / (f32(0.3) * scale_a) + axis * (along / (f32(5.0) * scale_a)), seed + ti.u32(5))
-        muscle = base * (f32(1.0) + amount_a * (f32(2.0) * coarse - f32(1.0))
-                         + f32(0.5) * amount_a * (f32(2.0) * fine - f32(1.0)))
-        softness = looks[m, OFFSET["amount_c"]]
-        fat = smooth(amount_b - softness, amount_b + softness, field_value)
-        fat *= looks[m, OFFSET["has_field"]]
-        fat_colour = color_b * (f32(0.94) + f32(0.12) * fine)
-        albedo = mix(muscle, fat_colour, fat)
-        shininess = mix(shininess, shininess * f32(0.6), fat)
-    elif kind == GOLD or kind == ALLOY:
-        f0 = base
-        if kind == ALLOY:
-            c = cells(rest / scale_a, seed, amount_a)
-            speck = f32(1.0) - smooth(f32(0.32), f32(0.42), c.y)
-            f0 = mix(base, color_b, speck)
-        if crack:  # a fracture surface: grainy and duller than the polished outside
-            grain = value_noise(rest / (f32(0.25) * scale_a + f32(0.0005)), seed + ti.u32(9))
-            f0 *= f32(0.8) + f32(0.2) * grain
-            shininess *= f32(0.25)
-            reflection *= f32(0.55)
-        f0 *= tint
-        fresnel = schlick(f0, cos_view)
-        albedo = f32(0.06) * f0
-        spec = specular * fresnel
-        refl = reflection * fresnel
-        tinted = white  # already in f0
+        surface = steak_surface(looks, m, rest, crack, field_value, tint, cos_view)
+    elif kind == GOLD:
+        surface = gold_surface(looks, m, rest, crack, field_value, tint, cos_view)
+    elif kind == ALLOY:
+        surface = alloy_surface(looks, m, rest, crack, field_value, tint, cos_view)
     elif kind == PORCELAIN:
-        if crack:  # the unglazed body: matte, faintly granular
-            grain = value_noise(rest / f32(0.0015), seed)
-            albedo = row3(looks, m, OFFSET["crack_color"]) * (f32(0.95) + f32(0.1) * grain)
-            spec = f32(0.03) * white
-            shininess = f32(8.0)
-        else:
-            fresnel = f32(0.04) + f32(0.96) * ti.pow(f32(1.0) - ti.min(ti.max(cos_view, f32(0.0)), f32(1.0)),
-                                                 f32(5.0))
-            refl = reflection * fresnel * white
+        surface = porcelain_surface(looks, m, rest, crack, field_value, tint, cos_view)
     elif kind == BREAD:
-        lo, hi = row3(looks, m, OFFSET["lo"]), row3(looks, m, OFFSET["hi"])
-        inside = ti.min(rest - lo, hi - rest)
-        depth = ti.max(ti.min(inside.x, ti.min(inside.y, inside.z)), f32(0.0))
-        crust_depth = amount_a
-        crust = f32(1.0)
-        if crack:
-            crust = f32(1.0) - smooth(f32(0.55) * crust_depth, crust_depth, depth)
-        brown = fbm(rest / f32(0.03), seed + ti.u32(1), 3)
-        blister = value_noise(rest / f32(0.004), seed + ti.u32(6))
-        crust_colour = color_b * (f32(0.8) + f32(0.45) * brown) * (f32(0.9) + f32(0.2) * blister)
-        # the crust lightens towards the crumb
-        crust_colour = mix(crust_colour, base * f32(0.9), f32(0.6) * smooth(f32(0.0), crust_depth, depth))
-        c = cells(rest / scale_a, seed + ti.u32(2), f32(1.0))
-        size = f32(0.25) + f32(0.35) * amount_b
-        hole = f32(1.0) - smooth(size * f32(0.7), size, c.x)
-        crumb = base * (f32(0.92) + f32(0.16) * value_noise(rest / (f32(0.5) * scale_a), seed + ti.u32(4)))
-        crumb = crumb * (f32(1.0) - f32(0.5) * hole)
-        albedo = mix(crumb, crust_colour, crust)
-    return Surface(albedo=albedo * tinted, spec=spec, shininess=shininess, refl=refl)
+        surface = bread_surface(looks, m, rest, crack, field_value, tint, cos_view)
+    return surface
 
 
 @ti.func

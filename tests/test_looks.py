@@ -189,6 +189,96 @@ def test_porcelain_cracks_are_matte_and_bread_cracks_are_crumb_inside_a_crust_ri
     assert rim < 0.8 * middle  # dark crust 12 mm inside the edge of the cut, pale crumb in the middle
 
 
+
+def _distinct_looks():
+    """One look per kind (plain included), every parameter set to a value no other slot holds."""
+    from render.looks import COLOURS, INTEGERS, VECTORS, keys_of
+
+    looks, n = [], 0
+    for kind in KINDS:
+        params = {}
+        for name in keys_of(kind):
+            n += 1
+            if name in COLOURS or name in VECTORS:
+                params[name] = (n / 300.0, n / 300.0 + 0.1, n / 300.0 + 0.2)
+            else:
+                params[name] = n if name in INTEGERS else n / 64.0
+        looks.append(Look(kind, params))
+    return looks
+
+
+def _expected(look, name):
+    value = np.asarray(look.get(name), float)
+    if name == "axis":
+        value = value / np.linalg.norm(value)
+    return value.astype(np.float32)
+
+
+def test_each_kind_packs_its_own_parameters_at_their_own_offsets():
+    from render.looks import HEADER, HOST_ONLY, LAYOUT, PARAMS, ROW_WIDTH, pack, unpack, width_of
+
+    for kind in KINDS:
+        at = LAYOUT[kind]
+        own = {name for name, per in PARAMS.items() if kind in per and name not in HOST_ONLY}
+        assert set(at) == set(HEADER) | own, kind  # every parameter has an offset, and nothing else does
+        assert all(at[name] == LAYOUT["plain"][name] for name in HEADER)
+        spans = sorted((at[name], at[name] + width_of(name)) for name in at)
+        assert all(end <= start for (_, end), (start, _) in zip(spans, spans[1:])), kind  # no two overlap
+        assert spans[0][0] == 0 and spans[-1][1] <= ROW_WIDTH
+    looks = _distinct_looks()
+    for m, look in enumerate(looks):
+        row = pack(looks, m, has_field=True)
+        assert row.shape == (ROW_WIDTH,) and row.dtype == np.float32
+        at = LAYOUT[look.kind]
+        kind, values = unpack(row)
+        assert kind == look.kind and set(values) == set(at) - {"kind"}
+        assert values["has_field"] == (0.0 if look.plain else 1.0)
+        for name in at.keys() - set(HEADER):
+            got = row[at[name]:at[name] + width_of(name)]
+            assert np.array_equal(got, np.atleast_1d(_expected(look, name))), (kind, name)
+            assert np.array_equal(np.float32(values[name]), _expected(look, name)), (kind, name)
+    bread = pack((Look("bread"),), 0)  # bounds the caller did not fill in: a unit box
+    assert unpack(bread)[1]["bounds_min"] == (-0.5, -0.5, -0.5) and unpack(bread)[1]["bounds_max"] == (0.5, 0.5, 0.5)
+
+
+def test_the_shader_reads_each_parameter_by_its_name():
+    """render.texture.param / param3 read back, in a kernel, exactly what pack wrote."""
+    import taichi as ti
+
+    from render.looks import LAYOUT, pack_all, width_of
+    from render.texture import param, param3
+
+    looks = _distinct_looks()
+    rows = pack_all(looks, len(looks))
+    reads = [(m, look.kind, name) for m, look in enumerate(looks) for name in LAYOUT[look.kind]]
+    starts = np.cumsum([0] + [width_of(name) for _, _, name in reads]).tolist()
+    plan = [(starts[i], m, kind, name, width_of(name) == 3) for i, (m, kind, name) in enumerate(reads)]
+
+    def reader(steps):  # one kernel per kind: each unrolls only that kind's reads
+        @ti.kernel
+        def read(table: ti.types.ndarray(dtype=ti.f32, ndim=2), out: ti.types.ndarray(dtype=ti.f32, ndim=1)):
+            for start, m, kind, name, vector in ti.static(steps):
+                if ti.static(vector):
+                    v = param3(table, m, kind, name)
+                    for c in ti.static(range(3)):
+                        out[start + c] = v[c]
+                else:
+                    out[start] = param(table, m, kind, name)
+        return read
+
+    out = np.zeros(starts[-1], np.float32)
+    for kind in KINDS:
+        reader([step for step in plan if step[2] == kind])(rows, out)
+    for i, (m, kind, name) in enumerate(reads):
+        got = out[starts[i]:starts[i + 1]]
+        if name == "kind":
+            assert got[0] == KINDS.index(kind)
+        elif name == "has_field":
+            assert got[0] == 0.0
+        else:
+            assert np.array_equal(got, np.atleast_1d(_expected(looks[m], name))), (kind, name)
+
+
 # --- scene keys and render.json ---------------------------------------------------------------
 
 SCENE = """
