@@ -8,13 +8,13 @@ import numpy as np
 from app.errors import UserError
 from app.images import channel_values, direction_pixels, read_image, read_volume
 from sim.errors import MeshError, SimInputError
-from sim.fibres import FibreField, fibre_directions
-from sim.impurity import Binding, Layer, Projection, axis_vector
-from sim.material import Material
-from sim.mesh import TetMesh, merge
-from sim.regions import Region, region_materials
+from sim.model.fibre_field import FibreField, fibre_directions
+from sim.model.impurity import Binding, Layer, Projection, axis_vector
+from sim.model.material import Material
+from sim.model.mesh import TetMesh, merge
+from sim.model.regions import Region, region_materials
 
-# sim.colliders, sim.solver and sim.world (Taichi) are imported by build_inputs only, so that
+# sim.terms.contact.colliders, sim.solver and sim.world (Taichi) are imported by build_inputs only, so that
 # build_mesh (and `fissure check`, which meshes the scene) never loads Taichi
 
 
@@ -122,8 +122,8 @@ def _impurity(obj, part: TetMesh, i: int, seed: int, base_dir) -> list[Binding]:
 
 
 def build_inputs(spec) -> SimInputs:
-    from sim.colliders import Collider
     from sim.solver import SolverSettings
+    from sim.terms.contact.colliders import Collider
     from sim.world import Constraint, FractureSettings
 
     mesh, v0 = build_mesh(spec)

@@ -1,5 +1,5 @@
 """checkpoint.npz: what `fissure run --resume` continues from. One file, written atomically after
-a frame: the World's state (sim.checkpoint), the summary so far, and a fingerprint of everything
+a frame: the World's state (sim.world.checkpoint), the summary so far, and a fingerprint of everything
 that decides the result (the scene with the contents of the files it names, the overrides, the
 code, Taichi, arch and precision), so a resumed run is bit for bit the run that was never
 interrupted, and a resume against anything else is refused."""
@@ -30,7 +30,7 @@ class Checkpoint:
     fingerprint: str
     summary: dict
     timings: dict  # sim_s, render_s, wall_s so far
-    state: dict  # sim.checkpoint.world_state
+    state: dict  # sim.world.checkpoint.world_state
 
 
 def fingerprint(spec, runtime) -> str:
@@ -47,7 +47,7 @@ def fingerprint(spec, runtime) -> str:
 
 def save(path: Path, frame: int, world, summary: dict, timings: dict, key: str) -> None:
     """Write the checkpoint after frame `frame` (atomically: a kill leaves the previous one)."""
-    from sim.checkpoint import world_state
+    from sim.world.checkpoint import world_state
 
     meta = {"frame": frame, "fingerprint": key, "summary": summary, "timings": timings}
     arrays = world_state(world)

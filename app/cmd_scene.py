@@ -106,7 +106,7 @@ def _edge_count(T) -> int:
 
 
 def _qualities(parts) -> list[dict]:
-    from sim.quality import mesh_quality
+    from sim.model.quality import mesh_quality
 
     out = []
     for part in parts:
@@ -189,13 +189,10 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
 
 
 def run_check(args) -> int:
-    from app.scene import load_scene
-
-    from app.images import check_images
-
-    from app.guards import check_resources, parse_memory
-
     from app.build import build_parts
+    from app.guards import check_resources, parse_memory
+    from app.images import check_images
+    from app.scene import load_scene
 
     spec = load_scene(args.scene).with_overrides(preset=args.preset)
     limit = parse_memory(args.max_memory) if args.max_memory is not None else None

@@ -18,7 +18,7 @@ def _flat(points, faces):
 
 
 def _wedge(length, height, width):
-    """The wedge of sim.colliders in its local frame: edge along x at y = -height/2."""
+    """The wedge of sim.terms.contact.colliders in its local frame: edge along x at y = -height/2."""
     hx, hy, hz = 0.5 * length, 0.5 * height, 0.5 * width
     p = np.array([[-hx, -hy, 0], [hx, -hy, 0], [-hx, hy, -hz], [hx, hy, -hz], [-hx, hy, hz], [hx, hy, hz]], float)
     faces = [(2, 4, 5), (2, 5, 3),  # back (+y)

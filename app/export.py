@@ -9,7 +9,7 @@ from sim.world import FrameState
 
 def fragment_frame(state: FrameState, frame: int) -> FragmentFrame:
     """One vertex per node the surface uses. A node belongs to one fragment (nodes split by the
-    face-connected groups of tets around them, sim.topology), so each fragment is a closed
+    face-connected groups of tets around them, sim.fracture.topology), so each fragment is a closed
     surface over its own vertices; crack flag and material go on the triangles."""
     used, faces = np.unique(state.triangles.reshape(-1), return_inverse=True)
     vertex_fragment = np.zeros(len(used), dtype=np.int32)

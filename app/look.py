@@ -3,7 +3,7 @@ record in the run folder (render.json) so `fissure render DIR` can re-render wit
 the simulation.
 
 A look that draws a field of rest space the scene defines (a steak's fat: the impurity layer that
-weakens it) gets it from here as a function of rest points: the layer rebuilt as sim.impurity
+weakens it) gets it from here as a function of rest points: the layer rebuilt as sim.model.impurity
 builds it for the physics (same image, channel, projection, bounds), so the fat drawn is where the
 edges are weak. render.json records the layer by the path of its image(s) and their sha256, not
 the pixels: an impurity image may be 16k pixels on a side, and the record stays small and
@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from render.atomic import write_json
 from app.errors import UserError
+from render.atomic import write_json
 from render.camera import Camera, Light
 from render.looks import Look
 from render.style import Style
@@ -27,7 +27,7 @@ RENDER_JSON = "render.json"
 
 
 def render_settings(spec, mesh=None) -> tuple[Camera, Light, Style, tuple[int, int]]:
-    """`mesh` (the scene's merged rest mesh, sim.mesh.TetMesh) gives the looks their rest-space
+    """`mesh` (the scene's merged rest mesh, sim.model.mesh.TetMesh) gives the looks their rest-space
     defaults (a wood's axis origin, a bread's bounds: the material's rest bounding box); without
     it they come from the generated objects' boxes."""
     first = next(iter(spec.materials.values()))
@@ -88,7 +88,7 @@ def material_looks(spec, mesh=None) -> tuple[Look, ...]:
 
 def field_records(spec, mesh) -> dict[int, dict]:
     """{material id: record of the impurity layer its look draws (steak fat)}, for the materials
-    whose look names one. The layer is the one the physics uses (mesh.impurity, sim.impurity)."""
+    whose look names one. The layer is the one the physics uses (mesh.impurity, sim.model.impurity)."""
     out = {}
     bindings = list(mesh.impurity) if mesh is not None else []
     start = 0
@@ -109,7 +109,7 @@ def field_records(spec, mesh) -> dict[int, dict]:
 
 
 def _record(layer_spec, layer, base_dir: Path) -> dict:
-    """What layer_field needs to rebuild a sim.impurity.Layer's values."""
+    """What layer_field needs to rebuild a sim.model.impurity.Layer's values."""
     if layer.image is None:
         keys = {"gaussian_band": ("center", "axis", "width"), "noise": ("scale", "octaves", "seed")}[layer.procedural]
         record = {"procedural": layer.procedural}
@@ -141,9 +141,9 @@ def _sha256(*paths) -> str:
 
 def layer_field(record: dict, what: str = "render.json fields"):
     """A function of rest points f64[n, 3] -> values [n] in [0, 1]: the impurity layer `record`
-    describes, evaluated by sim.impurity exactly as for the physics."""
+    describes, evaluated by sim.model.impurity exactly as for the physics."""
     from app.images import channel_values, read_image, read_volume
-    from sim.impurity import Layer, Projection
+    from sim.model.impurity import Layer, Projection
 
     if "procedural" in record:
         kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in record.items()}

@@ -14,7 +14,7 @@ import numpy as np
 from render.atomic import atomic_path
 
 # the code that decides a mesh: a change in any of these makes new keys
-MESHER_SOURCES = ("sim/stuffing.py", "sim/sdf.py", "sim/outline.py", "sim/surface.py", "app/shapes.py",
+MESHER_SOURCES = ("sim/meshing/stuffing.py", "sim/meshing/sdf.py", "sim/meshing/outline.py", "sim/meshing/surface.py", "app/shapes.py",
                   "app/outline_image.py", "app/surface_file.py")
 _SOURCE_DIGEST: str | None = None
 

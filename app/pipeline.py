@@ -12,12 +12,12 @@ import time
 from pathlib import Path
 
 from app import checkpoint, look, outputs
-from render.atomic import write_json
 from app.build import build_inputs, build_world
 from app.collider_mesh import collider_frame
 from app.errors import RunFailed, Terminated, UserError
 from app.export import fragment_frame
 from app.progress import Progress, long_run_warning
+from render.atomic import write_json
 
 FRAME_PNG = "frames/{:04d}.png"
 FRAGMENT_PLY = "fragments/{:04d}.ply"
@@ -109,7 +109,7 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False
 
 def _resume(path: Path, key: str, world) -> tuple[int, dict, dict]:
     """Put `world` where the checkpoint left it; (next frame, summary so far, timings)."""
-    from sim.checkpoint import restore_world
+    from sim.world.checkpoint import restore_world
 
     saved = checkpoint.load(path)
     if saved.fingerprint != key:

@@ -4,7 +4,7 @@ a section plane, with the fibre directions as short strokes, a legend, and a one
 
 A face's colour is the normal traction it can take: the lowest strength of its three edges (the
 edge that would break first) times the face's relative strength for its direction to the fibres
-(sim.strength; 1 without fibres), on
+(sim.model.strength; 1 without fibres), on
 the viridis scale from 0 to the 99th percentile of the edge strengths (at least the largest material
 strength, so an impurity never stretches the scale); the section plane shows
 the tets on its low side (coordinate below the value), so the cut face looks into the body."""
@@ -95,8 +95,8 @@ def render_preview(spec, res, cut: Cut | None = None):
     from app import look
     from app.build import build_inputs
     from render.renderer import render_frame
-    from sim.graph import EdgeGraph, OUTWARD_FACES
-    from sim.strength import edge_strengths, face_strength_scale
+    from sim.model.graph import OUTWARD_FACES, EdgeGraph
+    from sim.model.strength import edge_strengths, face_strength_scale
 
     inputs = build_inputs(spec)
     mesh = inputs.mesh

@@ -55,7 +55,7 @@ def check_extrusion(r, table: dict, values: dict, path: str) -> None:
 
 def check_jitter(r, table: dict, obj: ObjectSpec, path: str) -> None:
     """Stuffed shapes and surfaces take less jitter than the box mesher's 0.3."""
-    from sim.stuffing import MAX_JITTER
+    from sim.meshing.stuffing import MAX_JITTER
 
     if obj.generated and obj.shape != "box" and obj.jitter >= MAX_JITTER:
         r.fail(f"{path}.jitter", f"must be < {MAX_JITTER} for a {obj.kind} (more can fold its jittered tets)",
@@ -63,7 +63,7 @@ def check_jitter(r, table: dict, obj: ObjectSpec, path: str) -> None:
 
 
 def check_dimensions(r, table: dict, obj: ObjectSpec, path: str) -> None:
-    """Keys that contradict each other (sim.sdf's `problems()` of the shape)."""
+    """Keys that contradict each other (sim.meshing.sdf's `problems()` of the shape)."""
     from app.shapes import sdf_shape
 
     if obj.shape == "box" or obj.outline_image is not None:

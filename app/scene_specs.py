@@ -10,8 +10,20 @@ from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 
 from app.errors import UserError
-from app.scene_rules import (Axis, Boolean, Choice, Integer, Invalid, Keyframes, Outline, Real, Text, Vector,
-                              format_value, suggest)
+from app.scene_rules import (
+    Axis,
+    Boolean,
+    Choice,
+    Integer,
+    Invalid,
+    Keyframes,
+    Outline,
+    Real,
+    Text,
+    Vector,
+    format_value,
+    suggest,
+)
 
 MATERIAL_MODELS = ("stable_neohookean",)
 FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh", "image")
@@ -21,7 +33,7 @@ CHANNELS = ("luminance", "r", "g", "b", "a")
 REGION_SHAPES = ("box", "sphere", "cylinder")
 SHAPES = ("box", "rounded_box", "sphere", "cylinder", "tube", "disc", "column", "ingot", "extrusion")
 CONSTRAINT_TYPES = ("fixed", "kinematic")
-COLLIDER_SHAPES = ("plane", "box", "sphere", "cylinder", "wedge")  # sim.colliders.SHAPES
+COLLIDER_SHAPES = ("plane", "box", "sphere", "cylinder", "wedge")  # sim.terms.contact.colliders.SHAPES
 PRECONDITIONERS = ("two_level", "block_jacobi")
 MESH_SUFFIXES = (".msh", ".vtu", ".vtk")
 LOOK_KINDS = ("plain", "wood", "steak", "gold", "alloy", "porcelain", "bread")  # render.looks.KINDS
@@ -291,7 +303,7 @@ class ConstraintSpec:
 
 @dataclass(frozen=True, kw_only=True)
 class ColliderSpec:
-    """[[colliders]]: a rigid shape moving along a prescribed path (sim.colliders)."""
+    """[[colliders]]: a rigid shape moving along a prescribed path (sim.terms.contact.colliders)."""
 
     name: str = key("", Text(nonempty=True))
     shape: str = key(rule=Choice(COLLIDER_SHAPES), aliases=("type", "kind"))

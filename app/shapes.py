@@ -1,18 +1,18 @@
-"""An [[objects]] table's shape as a tet mesh: `shape = "box"` by sim.mesh.box_bcc (unchanged,
+"""An [[objects]] table's shape as a tet mesh: `shape = "box"` by sim.model.mesh.box_bcc (unchanged,
 so the slab goldens keep their bytes), every other shape and every `surface` file by isosurface
-stuffing (sim.stuffing) in the shape's own frame, cached (app/mesh_cache.py), then placed at
+stuffing (sim.meshing.stuffing) in the shape's own frame, cached (app/mesh_cache.py), then placed at
 the object's centre along its axis."""
 from __future__ import annotations
 
 import numpy as np
 
 from app.errors import UserError
-from sim import sdf
-from sim.mesh import TetMesh, box_bcc, box_bcc_tet_count, face_connected_pieces, load_tet_mesh
+from sim.meshing import sdf
+from sim.model.mesh import TetMesh, box_bcc, box_bcc_tet_count, face_connected_pieces, load_tet_mesh
 
 
 def sdf_shape(obj, loops=None) -> sdf.Shape:
-    """The sim.sdf shape of a shape object (an extrusion's loops from its outline, else as given)."""
+    """The sim.meshing.sdf shape of a shape object (an extrusion's loops from its outline, else as given)."""
     o = obj
     if o.shape == "box":
         return sdf.Box(tuple(o.size))
@@ -48,14 +48,14 @@ def _extrusion_loops(obj, what: str):
 
 
 def solid(obj, what: str):
-    """(implicit for sim.stuffing, its frame in the world, what decides its mesh: the record for
+    """(implicit for sim.meshing.stuffing, its frame in the world, what decides its mesh: the record for
     the cache key) of a shape or surface object."""
-    from sim.stuffing import SDFImplicit
+    from sim.meshing.stuffing import SDFImplicit
 
     if obj.surface is not None:
         from app.mesh_cache import file_digest
         from app.surface_file import read_surface
-        from sim.surface import TriangleSurface
+        from sim.meshing.surface import TriangleSurface
 
         V, F = read_surface(obj.surface, f"{what}.surface", obj.scale)
         return TriangleSurface(V, F), np.eye(3), {"surface": file_digest(obj.surface), "scale": obj.scale}
@@ -70,7 +70,7 @@ def object_mesh(obj, seed: int, material: int, what: str) -> TetMesh:
     if obj.shape == "box":
         return box_bcc(obj.size, obj.center, obj.cell_size, obj.jitter, seed=seed, material=material)
     from app.mesh_cache import cached
-    from sim.stuffing import placed, stuff
+    from sim.meshing.stuffing import placed, stuff
 
     implicit, frame, record = solid(obj, what)
     record.update(cell_size=obj.cell_size, jitter=obj.jitter, seed=seed)
@@ -88,13 +88,13 @@ def object_mesh(obj, seed: int, material: int, what: str) -> TetMesh:
 def estimated_tets(obj, what: str = "object") -> int:
     """About how many tets a generated object makes, without meshing it (exact for boxes);
     a surface file is read for its volume and area."""
-    from sim.stuffing import tets_estimate
+    from sim.meshing.stuffing import tets_estimate
 
     if obj.shape == "box":
         return box_bcc_tet_count(obj.size, obj.cell_size)
     if obj.surface is not None:
         from app.surface_file import read_surface
-        from sim.surface import TriangleSurface
+        from sim.meshing.surface import TriangleSurface
 
         s = TriangleSurface(*read_surface(obj.surface, f"{what}.surface", obj.scale))
         return tets_estimate(s.volume, s.area, obj.cell_size)

@@ -1,6 +1,6 @@
-"""Closed surface files (OBJ, PLY, STL, GLB) read with trimesh into arrays for sim.surface.
+"""Closed surface files (OBJ, PLY, STL, GLB) read with trimesh into arrays for sim.meshing.surface.
 Every problem is one UserError line naming the file: unreadable, empty, open, not manifold,
-self-intersecting (sim.surface.closed_surface_problem)."""
+self-intersecting (sim.meshing.surface.closed_surface_problem)."""
 from __future__ import annotations
 
 import functools
@@ -22,7 +22,7 @@ def read_surface(path: Path, what: str, scale: float = 1.0) -> tuple[np.ndarray,
 
 @functools.lru_cache(maxsize=8)
 def _checked_surface(path: Path, mtime_ns: int, size: int, scale: float, what: str):
-    from sim.surface import closed_surface_problem
+    from sim.meshing.surface import closed_surface_problem
 
     V, F = _load(path, what)
     V = V * scale

@@ -1,6 +1,6 @@
 """Element math for linear tets shared by every energy term: deformation gradient, cofactor,
 Cauchy stress from PK1, symmetric 3x3 eigenvalues and PSD projection, shape gradients. The
-constitutive laws themselves are energy terms (sim.energies)."""
+constitutive laws themselves are energy terms (sim.terms)."""
 import taichi as ti
 
 vec3 = ti.math.vec3

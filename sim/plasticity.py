@@ -1,7 +1,7 @@
 """Plastic flow (Mandal et al. 2022 suppl. Sec. 5, after Bargteil et al. 2007), applied between
 steps to tets whose stress passes their yield stress.
 
-F = F_e F_p with det F_p = 1. The body keeps the elastic rest shape Dm^-1 F_p^-1 (sim.body's
+F = F_e F_p with det F_p = 1. The body keeps the elastic rest shape Dm^-1 F_p^-1 (sim.model.body's
 Binv), so every energy term sees F_e = Ds Dm^-1 F_p^-1 without knowing about plasticity, and
 F_p = (Dm Binv)^-1 is never stored. After a converged step, for a tet with F_e = U Sigma V^T:
 
@@ -27,7 +27,7 @@ import numpy as np
 import taichi as ti
 
 from sim import fem
-from sim.body import fill_leading, leading
+from sim.model.body import fill_leading, leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -66,7 +66,7 @@ class PlasticFlow:
             self._remember_rest(len(per_tet["yield_stress"]))
 
     def snapshot(self) -> dict:
-        """The accumulated flow (sim.checkpoint); the flowed rest shape is the body's Binv."""
+        """The accumulated flow (sim.world.checkpoint); the flowed rest shape is the body's Binv."""
         return {"alpha": leading(self.alpha, self.body.n_tets)}
 
     def restore(self, state: dict) -> None:

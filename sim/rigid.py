@@ -1,5 +1,5 @@
-"""Rigid rotations on the device, shared by the rigid chips of debris (sim.debris) and the
-kinematic constraints that turn their nodes (sim.energies.inertia)."""
+"""Rigid rotations on the device, shared by the rigid chips of debris (sim.fracture.chips) and the
+kinematic constraints that turn their nodes (sim.terms.inertia)."""
 import taichi as ti
 
 

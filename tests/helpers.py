@@ -30,12 +30,12 @@ def scene_world(scene: str, preset: str = "golden"):
 def checkpoint_round_trip(make_world, before: int, after: int):
     """Step a World from `make_world()` `before` steps, store its state (through an .npz, as
     `fissure run` keeps it), step `after` more; restore the stored state into a second World and
-    step it `after` steps. Returns (stored, expected, got) world states (sim.checkpoint)."""
+    step it `after` steps. Returns (stored, expected, got) world states (sim.world.checkpoint)."""
     import io
 
     import numpy as np
 
-    from sim.checkpoint import restore_world, world_state
+    from sim.world.checkpoint import restore_world, world_state
 
     first = make_world()
     try:

@@ -3,9 +3,9 @@ import contextlib
 
 import numpy as np
 
+from sim.model.material import Material
+from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
-from sim.material import Material
-from sim.mesh import box_bcc
 from sim.world import Constraint, FractureSettings, World
 
 RUBBER = Material(E=1e6, nu=0.45, density=1e3, strength=1e9, weibull_shape=8.0)
@@ -60,10 +60,10 @@ def snh_cauchy(F, mu, lam):
 def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05):
     """An ImplicitEuler on its own Body (no World, no fracture): (solver, body). Each call
     compiles the solver's kernels for the new Body, so share one per module."""
-    from sim.body import Body
-    from sim.energies.law import TetLaw
-    from sim.material import per_tet
+    from sim.model.body import Body
+    from sim.model.material import per_tet
     from sim.solver import ImplicitEuler
+    from sim.terms.elastic.law import TetLaw
 
     body = Body(512, 2048)
     arrays = per_tet([material], mesh.tet_material)

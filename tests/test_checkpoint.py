@@ -1,11 +1,12 @@
-"""Checkpoints (sim.checkpoint): a World put back into a stored state steps on bit for bit as
+"""Checkpoints (sim.world.checkpoint): a World put back into a stored state steps on bit for bit as
 the World that was never stopped, through fracture, node splitting, rigid chips, plastic flow,
 collider and ground contact with friction, and a coarse matrix refreshed only every few steps."""
 from helpers import checkpoint_round_trip, differing_keys
-from sim.colliders import Collider
-from sim.material import Material
-from sim.mesh import box_bcc
+
+from sim.model.material import Material
+from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
+from sim.terms.contact.colliders import Collider
 from sim.world import FractureSettings, World
 
 

@@ -5,7 +5,6 @@ import shutil
 
 import numpy as np
 import pytest
-
 from helpers import ROOT, interruptible, run_fissure
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
@@ -290,7 +289,7 @@ def test_a_mesh_with_inverted_tets_is_run_with_a_warning(tmp_path):
 def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
     huge = tmp_path / "huge.toml"
     huge.write_text(TINY.read_text().replace("cell_size = 0.05", "cell_size = 0.0001"))
-    from sim.mesh import box_bcc, box_bcc_tet_count
+    from sim.model.mesh import box_bcc, box_bcc_tet_count
 
     done = run_fissure("check", huge)
     assert done.returncode == 2 and done.stderr.count("\n") == 1

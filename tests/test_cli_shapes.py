@@ -236,7 +236,7 @@ def test_the_mesh_cache(tmp_path, mesh_cache, monkeypatch):
                  'cell_size = 0.04\n')
     first = build_parts(load_scene(str(path)))[0]
     assert len(list(mesh_cache.glob("*.npz"))) == 1
-    monkeypatch.setattr("sim.stuffing.stuff", lambda *a, **k: pytest.fail("meshed again instead of reading the cache"))
+    monkeypatch.setattr("sim.meshing.stuffing.stuff", lambda *a, **k: pytest.fail("meshed again instead of reading the cache"))
     again = build_parts(load_scene(str(path)))[0]
     assert np.array_equal(first.X, again.X) and np.array_equal(first.T, again.T)
     monkeypatch.undo()
@@ -252,7 +252,7 @@ def test_box_is_still_box_bcc(tmp_path):
     """`shape = "box"` keeps its exact output (the slab goldens) and makes no cache entry."""
     from app.build import build_parts
     from app.scene import load_scene
-    from sim.mesh import box_bcc
+    from sim.model.mesh import box_bcc
 
     path = scene(tmp_path, '[[objects]]\nmaterial = "wax"\nsize = [0.4, 0.1, 0.2]\ncell_size = 0.05\n'
                  'center = [0, 0.1, 0]\n')

@@ -1,13 +1,13 @@
-"""Kinematic colliders (sim.colliders): exact distances of the shapes, a box on an incline slides
+"""Kinematic colliders (sim.terms.contact.colliders): exact distances of the shapes, a box on an incline slides
 or holds as Coulomb says, a fast ball never lets a plate through, a wedge splits a block."""
 import numpy as np
 import pytest
 import taichi as ti
 
-from sim.colliders import Collider, PENETRATION_LIMIT
-from sim.material import Material
-from sim.mesh import box_bcc
+from sim.model.material import Material
+from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
+from sim.terms.contact.colliders import PENETRATION_LIMIT, Collider
 from sim.world import FractureSettings, World
 
 G = 9.81

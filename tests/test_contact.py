@@ -5,15 +5,14 @@ says, at every resolution (friction acts over the whole contact patch through th
 import numpy as np
 import pytest
 import taichi as ti
-
-from sim import contact
-
-from sim.contact import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
-from sim.material import Material
-from sim.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.world import FractureSettings, World
 from simkit import bare_solver
+
+from sim.model.material import Material
+from sim.model.mesh import box_bcc
+from sim.solver import SolverSettings
+from sim.terms.contact import ground as contact
+from sim.terms.contact.ground import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
+from sim.world import FractureSettings, World
 
 G, MU, V0 = 9.81, 0.5, 1.0
 

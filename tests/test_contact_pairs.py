@@ -1,8 +1,8 @@
-"""Contact pairs between pieces (sim.contact_pairs): exact closest points on triangles, and the
+"""Contact pairs between pieces (sim.collision.host_pairs): exact closest points on triangles, and the
 grid search finds what a search over all node-triangle pairs finds."""
 import numpy as np
 
-from sim.contact_pairs import closest_points, find_pairs
+from sim.collision.host_pairs import closest_points, find_pairs
 
 
 def test_closest_points_are_on_the_triangle_and_no_point_of_it_is_closer():
@@ -52,11 +52,11 @@ def test_the_grid_finds_the_closest_triangle_of_another_piece_like_a_search_over
 
 
 def _device_pairs(x, triangles, triangle_piece, node_piece, radius, cell):
-    """sim.broad_phase.PairSearch on the same input, read back."""
+    """sim.collision.pair_search.PairSearch on the same input, read back."""
     import taichi as ti
 
-    from sim.broad_phase import PairSearch
-    from sim.contact_pairs import PieceSurface
+    from sim.collision.host_pairs import PieceSurface
+    from sim.collision.pair_search import PairSearch
 
     positions = ti.Vector.field(3, float, len(x))
     positions.from_numpy(np.asarray(x, dtype=np.float64))

@@ -1,14 +1,14 @@
-"""Rigid chips of debris (sim.debris): exact rigid motion, conserved momenta in flight, coming to
+"""Rigid chips of debris (sim.fracture.chips): exact rigid motion, conserved momenta in flight, coming to
 rest on the ground without sinking or bouncing, and loose failed tets leaving the solve."""
 import numpy as np
 import pytest
-
-from sim.body import RIGID
-from sim.solver import SolverSettings
-from sim.material import Material
-from sim.mesh import TetMesh
-from sim.world import World
 from simkit import world
+
+from sim.model.body import RIGID
+from sim.model.material import Material
+from sim.model.mesh import TetMesh
+from sim.solver import SolverSettings
+from sim.world import World
 
 STONE = Material(E=1e8, nu=0.3, density=1e3, strength=1e9)
 CORNERS = np.array([[0.0, 0.0, 0.0], [0.03, 0.004, 0.0], [0.006, 0.02, 0.002], [0.004, 0.002, 0.025]])
@@ -130,7 +130,7 @@ SETTLE = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, frictio
 def _throw_chip_onto_block(piece_contact: bool, held=()):
     """A chip thrown down at 2 m/s onto a 5 cm block (its nodes held by `held`), 60 steps: the
     chip's lowest corner height at every step and its corners' last speed."""
-    from sim.mesh import box_bcc, merge
+    from sim.model.mesh import box_bcc, merge
 
     block = box_bcc((0.2, 0.05, 0.2), (0.0, 0.025, 0.0), 0.025, 0.15, seed=0)
     chip = TetMesh(CORNERS + [-0.01, 0.08, -0.01], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
@@ -167,7 +167,7 @@ def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
     piece: thrown onto a block held fixed it comes to rest on the block's top; dropped onto a big
     chip resting on the ground no corner of it is ever inside the big one, which without contact
     between pieces it falls through."""
-    from sim.mesh import merge
+    from sim.model.mesh import merge
     from sim.world import Constraint
 
     lowest, speed = _throw_chip_onto_block(True, [Constraint("fixed", (-0.2, -0.1, -0.2), (0.2, 0.06, 0.2))])

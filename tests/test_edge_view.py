@@ -1,11 +1,12 @@
 """The edge view of Mandal et al. 2022 Sec. 2: C from the six squared edge stretches (Theorem 2.1), and
 nodal forces as a sum of six edge tensions."""
+import edge_view
 import numpy as np
 import taichi as ti
 
-from sim import edge_view, fem
-from sim.energies import neohookean as snh
-from sim.material import lame
+from sim import fem
+from sim.model.material import lame
+from sim.terms.elastic import neohookean as snh
 
 vec3, mat3 = ti.math.vec3, ti.math.mat3
 

@@ -1,15 +1,15 @@
-"""The energy seam (sim.energies, sim.solver.system): a node term added from outside the solver
+"""The energy seam (sim.terms, sim.solver.system): a node term added from outside the solver
 joins the energy, gradient, Hessian and line search through the interface alone, and its step cap
 keeps the line search's iterates feasible."""
 import numpy as np
 import pytest
 import taichi as ti
-
-from sim.body import FREE
-from sim.material import Material
-from sim.mesh import box_bcc
-from sim.solver import SolverSettings
 from simkit import bare_solver
+
+from sim.model.body import FREE
+from sim.model.material import Material
+from sim.model.mesh import box_bcc
+from sim.solver import SolverSettings
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -128,7 +128,7 @@ def test_a_tet_that_has_lost_its_stiffness_adds_nothing_however_far_it_is_stretc
     (energy ~ lam J^2, J ~ 1e180), and weight 0 times inf is NaN, which read as a converged Newton
     step (CG stops at once). It adds exactly nothing: the energy, gradient and Hessian are the
     inertia's alone."""
-    from sim.mesh import TetMesh
+    from sim.model.mesh import TetMesh
 
     X = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.05]])
     mesh = TetMesh(X, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))

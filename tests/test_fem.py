@@ -5,8 +5,8 @@ import pytest
 import taichi as ti
 
 from sim import fem
-from sim.energies import neohookean as snh
-from sim.material import lame
+from sim.model.material import lame
+from sim.terms.elastic import neohookean as snh
 
 MU, LAM = lame(1e6, 0.45)
 mat3 = ti.math.mat3

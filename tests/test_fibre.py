@@ -1,13 +1,13 @@
 """The fibre term (Mandal et al. 2022 suppl. eq. 7, Kim, de Goes & Iben 2019): I4 from the six
 edge lengths (suppl. Theorem 2.2), stress and Hessian by finite differences, PSD after projection,
 rotation invariance, inversion, and the stiffness of a block pulled along and across its fibres."""
+import edge_view
 import numpy as np
 import pytest
 import taichi as ti
-
 from helpers import crack_measures
-from sim import edge_view
-from sim.energies import fibre
+
+from sim.terms.elastic import fibre
 
 mat3, vec3 = ti.math.mat3, ti.math.vec3
 K = 2.5e6  # fibre_stiffness * mu
@@ -53,7 +53,7 @@ def polar_stretch(F):
 
 
 def test_I4_from_the_six_edge_lengths_is_the_polar_stretch_of_F():
-    """Theorem 2.2 of the supplement, via S = C(edge lengths)^(1/2) (sim.edge_view explains why
+    """Theorem 2.2 of the supplement, via S = C(edge lengths)^(1/2) (tests.edge_view explains why
     its eq. 9-11, linear in S, do not hold)."""
     rng = np.random.default_rng(0)
     F_all, a_all = random_cases(30, 1)
@@ -129,8 +129,8 @@ def _pulled_plate(strength_across, seed=0):
     both ends (8 cm each) and pulled apart slowly, with a 4 cm notch across the pull in the middle
     of one long edge; runs until it is in two pieces (at most 250 steps). Returns the crack faces
     (rest positions), the fibre and the run's World."""
-    from sim.material import Material
-    from sim.mesh import box_bcc
+    from sim.model.material import Material
+    from sim.model.mesh import box_bcc
     from sim.solver import SolverSettings
     from sim.world import Constraint, FractureSettings, World
 
@@ -168,7 +168,7 @@ def _crack_measures(tri, fibre, grips_at=0.28):
 
 
 def test_a_plate_pulled_at_45_degrees_to_its_fibres_cracks_along_them():
-    """Ten times weaker across its fibres, the plate splits along them (sim.strength): its crack
+    """Ten times weaker across its fibres, the plate splits along them (sim.model.strength): its crack
     runs nearer the fibres' direction (45 degrees to the pull) than across the pull (90), by a
     clear margin, and most of its faces lie in the fibres' plane; with the same fibres but one
     strength in every direction it runs across the pull. (Over seeds 0-3: 44-59 degrees with
@@ -182,7 +182,7 @@ def test_a_plate_pulled_at_45_degrees_to_its_fibres_cracks_along_them():
 
 
 def test_strength_law_meets_the_along_the_fibres_condition():
-    from sim.strength import strength_at_angle
+    from sim.model.strength import strength_at_angle
 
     beta = np.radians(np.linspace(0.0, 90.0, 91))
     s = strength_at_angle(10.0, 1.0, 8.0, np.cos(beta))
@@ -198,7 +198,7 @@ def test_strength_law_meets_the_along_the_fibres_condition():
 
 
 def _fibre_material(**kw):
-    from sim.material import Material
+    from sim.model.material import Material
 
     return Material(**{"E": 1e6, "nu": 0.3, "density": 1e3, "strength": 1e9, "fibre_stiffness": 3.0, **kw})
 
@@ -238,8 +238,9 @@ def _stretched_energy(fibre_direction, strain=1e-3):
     """Elastic energy of a bar whose end faces are clamped at a uniform axial strain (x), solved
     statically (negligible mass). With nu = 0 the uniaxial state has no lateral stress, so the
     clamps do not disturb it and E_eff = 2 W / (strain^2 V) exactly for a linear material."""
-    from sim.body import FIXED
     from simkit import world
+
+    from sim.model.body import FIXED
 
     size = (0.4, 0.1, 0.1)
     mat = _fibre_material(nu=0.0, density=1e-3)
@@ -276,7 +277,7 @@ def test_fibre_fields_from_a_scene_and_from_mesh_cell_data(tmp_path):
     from app.build import build_mesh
     from app.errors import UserError
     from app.scene import load_scene
-    from sim.mesh import box_bcc
+    from sim.model.mesh import box_bcc
 
     cube = box_bcc((0.2, 0.2, 0.2), (0.0, 0.0, 0.0), 0.1, 0.0)
     rng = np.random.default_rng(0)

@@ -113,7 +113,7 @@ def test_each_fragment_encloses_exactly_its_tets_volume(torn):
 
 
 def test_the_slab_cracks_instead_of_crumbling(torn):
-    from sim.topology import CRUMB_TETS
+    from sim.fracture.topology import CRUMB_TETS
 
     state, T, _frame, _overlaps = torn
     sizes = np.bincount(state.tet_fragment)
@@ -121,7 +121,7 @@ def test_the_slab_cracks_instead_of_crumbling(torn):
     assert np.sort(sizes)[-2] > 100 and len(sizes) <= 6  # it tore through: large pieces, few others (was 375)
     # the only crumbs are held with a face in the hinge or the grip: a crack along a clamp's edge
     # cuts off tets the clamp holds by a corner or an edge only, and the clamp lets go of them
-    # (sim.topology.keep_attached); they used to hang there as one-tet fragments
+    # (sim.fracture.topology.keep_attached); they used to hang there as one-tet fragments
     x = state.rest[T][..., 0]
     face_held = (np.sort(x, axis=1)[:, 2] <= -0.42) | (np.sort(x, axis=1)[:, 1] >= 0.42)  # three nodes in a clamp
     held_pieces = np.bincount(state.tet_fragment, weights=face_held, minlength=len(sizes)) > 0

@@ -1,4 +1,4 @@
-"""Impurity maps (sim.impurity, app.images): every projection maps a known image to known values,
+"""Impurity maps (sim.model.impurity, app.images): every projection maps a known image to known values,
 images keep their precision and channels, bad images are refused in one line, the random graph is
 seeded, and the slab with a band of impurity (Mandal et al. 2022 suppl. Fig. 4) tears at the band
 with the random graph and not without it."""
@@ -10,7 +10,7 @@ import pytest
 
 from app.errors import UserError
 from app.images import MAX_SIDE, channel_values, read_image, read_volume
-from sim.impurity import Projection, gaussian_band, value_noise
+from sim.model.impurity import Projection, gaussian_band, value_noise
 
 LO, HI = (-0.5, -0.25, -0.1), (0.5, 0.25, 0.1)  # a box 1 x 0.5 x 0.2 m
 
@@ -52,7 +52,7 @@ def test_a_ramp_on_a_cylinder_is_the_angle_and_rows_run_down_its_axis():
     ramp = np.tile(np.linspace(0.0, 1.0, 361), (11, 1))  # value = u = angle / 2 pi
     p = Projection("cylindrical", "y", LO, HI)
     angles = np.radians([10.0, 90.0, 200.0, 300.0])
-    # the angle's zero is fixed by the axis (sim.impurity._perpendicular): for y it is +z ... x
+    # the angle's zero is fixed by the axis (sim.model.impurity._perpendicular): for y it is +z ... x
     e1 = np.array([0.0, 0.0, 1.0])
     e1 = np.cross(e1, [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
@@ -166,8 +166,8 @@ def test_slices_stack_in_natural_order(tmp_path):
 def _strengths(scene, random_graph, seed, impurity=True):
     from app.build import build_inputs
     from app.scene import load_scene
-    from sim.graph import EdgeGraph
-    from sim.strength import edge_strengths
+    from sim.model.graph import EdgeGraph
+    from sim.model.strength import edge_strengths
 
     spec = load_scene(scene).with_overrides(seed=seed)
     inputs = build_inputs(spec)
@@ -256,8 +256,8 @@ def _edge_ratios(tmp_path, layer, fibre="0"):
     """Edge strengths with the layer over those without, and the edges' rest midpoints."""
     from app.build import build_inputs
     from app.scene import load_scene
-    from sim.graph import EdgeGraph
-    from sim.strength import edge_strengths
+    from sim.model.graph import EdgeGraph
+    from sim.model.strength import edge_strengths
 
     (tmp_path / "box.toml").write_text(BOX_SCENE.replace("LAYER", layer).replace("FIBRE", fibre))
     spec = load_scene(str(tmp_path / "box.toml"))
@@ -290,7 +290,7 @@ def test_a_ramp_wrapped_around_an_axis_gives_the_angle(tmp_path):
     cv2.imwrite(str(tmp_path / "ramp.png"), ramp)
     ratio, mid, _ = _edge_ratios(tmp_path, '[[objects.impurity]]\nimage = "ramp.png"\nprojection = "cylindrical"\n'
                                            'axis = "y"\nstrength_scale = 0.5')
-    from sim.impurity import cylindrical_uv
+    from sim.model.impurity import cylindrical_uv
 
     u, _ = cylindrical_uv(mid + [0.0, 0.5, 0.0], "y", (-0.4, 0.45, -0.2), (0.4, 0.55, 0.2))
     away = (u > 0.01) & (u < 0.99)  # not at the seam, where the ramp jumps from 1 to 0
@@ -317,7 +317,7 @@ def test_a_slice_stack_grades_the_strength_through_the_body_and_stiffness_follow
                                                 'axis = "z"\nstrength_scale = 0.5\nstiffness_scale = 0.25')
     depth = (mid[:, 2] + 0.2) / 0.4  # 0 at the first slice, 1 at the last
     assert np.allclose(ratio, 1.0 - 0.5 * depth, atol=2e-3)  # 8-bit slices: 1/255 steps
-    from sim.impurity import tet_stiffness
+    from sim.model.impurity import tet_stiffness
 
     stiff = tet_stiffness(inputs.mesh.n_tets, inputs.mesh.centroids(), inputs.mesh.impurity)
     z = (inputs.mesh.centroids()[:, 2] + 0.2) / 0.4

@@ -1,9 +1,9 @@
 """Kinematic constraints that turn their nodes: a node with rest position X is at
 pivot + velocity t + R(angular_velocity t) (X - pivot) while held, and leaves with the rigid
-motion's velocity when released (sim.energies.inertia)."""
+motion's velocity when released (sim.terms.inertia)."""
 import numpy as np
-
 from simkit import RUBBER, world
+
 from sim.world import Constraint
 
 SIZE = (0.2, 0.1, 0.1)
@@ -78,7 +78,8 @@ def test_a_twisted_tube_restored_from_a_checkpoint_tears_on_bit_for_bit():
     World steps on through the tear bit for bit: the turn of every held node, split ones too, is
     in the checkpoint (Body.NODE_STATE) and copied to the nodes a split makes."""
     from helpers import checkpoint_round_trip, differing_keys, scene_world
-    from sim.body import KINEMATIC
+
+    from sim.model.body import KINEMATIC
 
     saved, expected, got = checkpoint_round_trip(lambda: scene_world("tube")[2], 10, 8)
     assert int(expected["splits"]) > int(saved["splits"])  # it tore after the checkpoint

@@ -4,10 +4,10 @@ crack starts, once the damage a step's breaks shed is redistributed within that 
 import dataclasses
 
 import numpy as np
-
-from sim.material import Material
-from sim.world import FractureSettings
 from simkit import fixed_end, pulled_end, snh_cauchy, world
+
+from sim.model.material import Material
+from sim.world import FractureSettings
 
 SIZE = (0.5, 0.05, 0.05)  # issue 8's bar
 CELL = 0.025

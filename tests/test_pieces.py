@@ -1,10 +1,10 @@
-"""Contact between pieces (sim.pieces): the pair term's gradient and Hessian by finite
+"""Contact between pieces (sim.terms.contact.pieces): the pair term's gradient and Hessian by finite
 differences, two boxes dropped on each other come to rest stacked without a vertex of one ever
 inside the other, and runs with contact are bit-for-bit repeatable (from a checkpoint too)."""
 import numpy as np
 
-from sim.material import Material
-from sim.mesh import box_bcc, merge
+from sim.model.material import Material
+from sim.model.mesh import box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import MODES
 from sim.world import FractureSettings, World
@@ -90,7 +90,7 @@ def test_the_coarse_matrix_couples_pieces_in_contact_exactly():
 def test_two_boxes_dropped_on_each_other_come_to_rest_stacked_never_inside_each_other():
     w, nb = _stack(0.165)
     try:
-        from sim import topology
+        from sim.fracture import topology
 
         T = w.body.tets_numpy()
         surf = topology.surface(w.graph, T, w.face_separated)
@@ -112,7 +112,7 @@ def test_two_boxes_dropped_on_each_other_come_to_rest_stacked_never_inside_each_
 
 
 def test_runs_with_contact_between_pieces_repeat_bit_for_bit_also_from_a_checkpoint():
-    from sim.checkpoint import restore_world, world_state
+    from sim.world.checkpoint import restore_world, world_state
 
     def run(steps, start=None):
         w, _nb = _stack(0.152, cell=0.05)
@@ -143,12 +143,12 @@ def _loaded(pieces) -> dict:
 
 
 def test_the_device_pair_search_loads_what_the_host_search_loads_and_repeats_bit_for_bit():
-    """PieceContact.find (sim.broad_phase) against find_on_host (sim.contact_pairs.find_pairs,
+    """PieceContact.find (sim.collision.pair_search) against find_on_host (sim.collision.host_pairs.find_pairs,
     then load) on the falling box: the same pairs, terms and node->slot lists bit for bit (f64),
     and again the same bit for bit."""
-    from sim.body import FREE, leading
-    from sim.contact_pairs import find_pairs
-    from sim.pieces import SEARCH_RADIUS
+    from sim.collision.host_pairs import find_pairs
+    from sim.model.body import FREE, leading
+    from sim.terms.contact.pieces import SEARCH_RADIUS
 
     w, _nb = _stack(0.152, cell=0.05)
     try:
@@ -183,7 +183,7 @@ def _kuhn_box(size, cell) -> "TetMesh":
     planes are planes of faces, so a slit can be cut along one."""
     from itertools import permutations
 
-    from sim.mesh import TetMesh
+    from sim.model.mesh import TetMesh
 
     n = np.rint(np.asarray(size) / cell).astype(int)
     axes = [np.linspace(-s / 2, s / 2, k + 1) for s, k in zip(size, n)]
@@ -211,7 +211,7 @@ def _slit_bar(piece_contact: bool) -> float:
     worst overlap of the crack's flanks (how far a node of the +x flank has passed its twin on
     the -x flank along x) in elements. With contact, the device pairs are checked against the
     host reference on the way."""
-    from sim.body import leading
+    from sim.model.body import leading
     from sim.world import Constraint
 
     cell, speed, steps = 0.02, 0.02 / 0.03, 30
@@ -303,7 +303,7 @@ def test_a_node_that_only_limp_tets_hold_gets_no_elastic_floor_across_a_crack():
     """Within one piece (self-contact), a pair whose node only limp tets hold (degradation 0)
     gets the inertia's penalty alone, GROUND_PENALTY m / dt^2, not the elastic floor E h that flung
     such nodes at 1,000 m/s; the others keep it; device and host agree bit for bit."""
-    from sim.contact import GROUND_PENALTY
+    from sim.terms.contact.ground import GROUND_PENALTY
     from sim.world import Constraint
 
     mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)

@@ -3,10 +3,10 @@ set after yield (none when elastic), det F_p = 1, hardening raises the stress fo
 the flow never adds energy, and fracture still works on plastic tets."""
 import numpy as np
 import pytest
-
-from sim.body import FIXED, FREE, KINEMATIC
-from sim.material import Material
 from simkit import world
+
+from sim.model.body import FIXED, FREE, KINEMATIC
+from sim.model.material import Material
 
 E = 1e6
 YIELD = 2e4  # Pa: a uniaxial strain of 2 % reaches it

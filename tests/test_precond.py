@@ -5,15 +5,15 @@ it needs several times fewer iterations than block Jacobi on a thin slab, result
 bit-identical run to run, and the inexact Newton solve lands where a tight solve does."""
 import numpy as np
 import pytest
+from simkit import RUBBER, fixed_end, world
 
-from sim.body import FREE
-from sim.graph import component_labels
+from sim.model.body import FREE
+from sim.model.graph import component_labels
+from sim.model.material import Material
+from sim.model.mesh import TetMesh, box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
-from sim.material import Material
-from sim.mesh import TetMesh, box_bcc, merge
 from sim.world import Constraint, FractureSettings, World
-from simkit import RUBBER, fixed_end, world
 
 SLAB = Material(E=1e8, nu=0.45, density=1e3, strength=1e12)  # the slab scene's material
 

@@ -1,10 +1,10 @@
-"""sim.random_field: Weibull law of Kosteski et al. 2024 Table 1 / eq. 17, translation fields, correlation."""
+"""sim.model.random_field: Weibull law of Kosteski et al. 2024 Table 1 / eq. 17, translation fields, correlation."""
 import math
 
 import numpy as np
 import pytest
 
-from sim import random_field as rf
+from sim.model import random_field as rf
 
 
 def weibull_mean_cv(beta, gamma):

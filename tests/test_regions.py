@@ -4,9 +4,9 @@ own colour, carried by the fragment files."""
 import numpy as np
 import pytest
 
-from sim.body import FIXED
-from sim.material import Material
-from sim.regions import Region, region_materials
+from sim.model.body import FIXED
+from sim.model.material import Material
+from sim.model.regions import Region, region_materials
 
 STIFF = Material(E=1e6, nu=0.3, density=1e-3, strength=1e12)
 SOFT = Material(E=1e5, nu=0.3, density=1e-3, strength=1e12)
@@ -24,7 +24,7 @@ def test_regions_pick_the_last_region_that_holds_a_centroid():
 def _core_strain(core_material):
     """Mean axial strain of the core tets (the middle fifth) of a bar clamped at both ends and
     stretched by 1 % (statically: negligible mass), and of the rest of it."""
-    from sim.mesh import box_bcc
+    from sim.model.mesh import box_bcc
     from sim.solver import SolverSettings
     from sim.world import FractureSettings, World
 

@@ -6,7 +6,6 @@ set, needs several times the dry log's opening before its halves part, also thro
 tears more raggedly. Each steps its quick preset in process, stopping a few steps after the split."""
 import numpy as np
 import pytest
-
 from helpers import scene_world
 
 SPEED = 0.02  # m/s: the lifted plate's speed in both scene files (checked below)
@@ -17,7 +16,7 @@ CELL = 0.04   # m: the quick preset's cell size (checked below)
 def _split(scene, max_steps=40, after=2):
     """Step the quick preset until the log has come apart (sim.world's separated_at: the largest
     piece holds under 95 % of the tets), then `after` steps more. Returns what the tests measure."""
-    from sim import topology
+    from sim.fracture import topology
 
     spec, inputs, w = scene_world(scene, "quick")
     try:

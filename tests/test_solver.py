@@ -2,11 +2,11 @@
 differences, the patch test, stiff stability at dt = 5e-3, momentum conservation."""
 import numpy as np
 import pytest
-
-from sim.body import FREE
-from sim.graph import LOCAL_EDGES
-from sim.material import Material
 from simkit import RUBBER, fixed_end, snh_cauchy, world
+
+from sim.model.body import FREE
+from sim.model.graph import LOCAL_EDGES
+from sim.model.material import Material
 
 
 def _free_direction(w, seed):

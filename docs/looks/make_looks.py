@@ -22,7 +22,7 @@ RES = (320, 240)
 
 def fat_image(path: Path) -> None:
     """A marbling map: white where there is fat (a cap along one edge, veins through the meat)."""
-    from sim.impurity import value_noise
+    from sim.model.impurity import value_noise
 
     h = w = 128
     v, u = np.mgrid[0:h, 0:w] / (h - 1.0)

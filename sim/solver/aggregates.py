@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.graph import component_labels
+from sim.model.graph import component_labels
 
 MODES = 6  # rigid-body modes per aggregate
 LOCAL_PAIRS = [(a, b) for a in range(4) for b in range(a, 4)]

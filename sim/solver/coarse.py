@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 
-from sim.body import FREE, KINEMATIC, fill_leading, leading
+from sim.model.body import FREE, KINEMATIC, fill_leading, leading
 from sim.reduce import BLOCK
 from sim.solver.aggregates import MODES, CoarseLayout, aggregate_grid, coarse_layout, node_aggregates
 from sim.solver.precond import TwoLevel
@@ -20,7 +20,7 @@ class CoarseSpace:
         self.body = pre.system.body
         self.refreshes = 0
         self._raw = np.zeros(0, np.int64)  # raw aggregate labels of the last rebuild
-        self._coupled = 0  # pairs in the layout (sim.pieces)
+        self._coupled = 0  # pairs in the layout (sim.terms.contact.pieces)
         self.invalidate()
 
     def configure(self, settings, length_scale: float) -> None:
@@ -98,7 +98,7 @@ class CoarseSpace:
         self._coupled = 0
         return plain if plain is not None else coarse_layout(self._raw, T, free)
 
-    # -- checkpoints (sim.checkpoint) ------------------------------------------------------------
+    # -- checkpoints (sim.world.checkpoint) ------------------------------------------------------------
     def snapshot(self) -> dict:
         """The policy's counters and, once built, the layout with the coarse matrix of the last
         refresh (A_c is refreshed only every few steps, from the positions of then)."""

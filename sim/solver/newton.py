@@ -22,13 +22,8 @@ not converged solves the step again from its start in the same halves."""
 import numpy as np
 import taichi as ti
 
-from sim.body import FREE, Body, fill_leading
-from sim.checkpoint import nested, subset
-from sim.colliders import Colliders
-from sim.contact import Ground
-from sim.energies.inertia import Inertia
 from sim.errors import BlowUp
-from sim.pieces import PieceContact
+from sim.model.body import FREE, Body, fill_leading
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
 from sim.solver import line_search
 from sim.solver.coarse import CoarseSpace
@@ -37,6 +32,11 @@ from sim.solver.pcg import PCG
 from sim.solver.precond import TwoLevel
 from sim.solver.settings import SolverSettings, StepStats
 from sim.solver.system import IncrementalPotential
+from sim.state import nested, subset
+from sim.terms.contact.colliders import Colliders
+from sim.terms.contact.ground import Ground
+from sim.terms.contact.pieces import PieceContact
+from sim.terms.inertia import Inertia
 
 EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
@@ -49,9 +49,9 @@ MAX_STEP_SPLITS = 3  # a stuck step is retried as 2, then 4, then 8 sub-steps
 class ImplicitEuler:
     def __init__(self, body: Body, law, extra_node_terms=(), settings: SolverSettings = SolverSettings(),
                  length_scale: float = 1.0, colliders: bool = False, pieces: bool = False):
-        """`law` is the body's tet law (sim.energies.law); `extra_node_terms` are classes built
+        """`law` is the body's tet law (sim.terms.elastic.law); `extra_node_terms` are classes built
         as cls(body, inertia) and added after the ground and, with `colliders`, the kinematic
-        colliders (sim.colliders); with `pieces`, contact between pieces (sim.pieces). Without
+        colliders (sim.terms.contact.colliders); with `pieces`, contact between pieces (sim.terms.contact.pieces). Without
         them their kernels are not compiled."""
         self.body = body
         self.inertia = Inertia(body)
@@ -59,7 +59,7 @@ class ImplicitEuler:
         self.colliders = Colliders(body, self.inertia) if colliders else None
         terms = [self.ground] + ([self.colliders] if colliders else []) + [cls(body, self.inertia) for cls in extra_node_terms]
         self.pieces = PieceContact(body, self.inertia) if pieces else None
-        self.piece_surface = None  # sim.contact_pairs.PieceSurface, set by the World
+        self.piece_surface = None  # sim.collision.host_pairs.PieceSurface, set by the World
         self.system = IncrementalPotential(body, law, self.inertia, terms, [self.pieces] if pieces else [])
         self.pre = TwoLevel(self.system)
         self.pcg = PCG(self.system, self.pre)
@@ -103,7 +103,7 @@ class ImplicitEuler:
     COUNTERS = ("total_cg_iters", "total_newton_iters", "unconverged_steps", "substepped_steps")
 
     def snapshot(self) -> dict:
-        """Counters, the coarse space's policy and the node terms' lagged data (sim.checkpoint)."""
+        """Counters, the coarse space's policy and the node terms' lagged data (sim.world.checkpoint)."""
         out = {name: getattr(self, name) for name in self.COUNTERS}
         for prefix, part in self._stateful_parts():
             out.update(nested(prefix, part.snapshot()))
@@ -211,7 +211,7 @@ class ImplicitEuler:
         """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
         incremental potential any more (line search found no decrease) or has not converged is
         redone as two half steps, down to an eighth of dt, before it is accepted as it is. A step in which a
-        collider near the solids moves too far is solved in parts (sim.colliders.substeps)."""
+        collider near the solids moves too far is solved in parts (sim.terms.contact.colliders.substeps)."""
         s = self.settings
         self.step_index = step_index
         parts = self.colliders.substeps(self.body.n_nodes, time, s.dt) if self.colliders is not None else 1

@@ -19,8 +19,8 @@ kernels: restriction P^T r and prolongation P y loop over each aggregate's node 
 import numpy as np
 import taichi as ti
 
+from sim.model.body import fill_leading
 from sim.solver.aggregates import MODES, CoarseLayout, component_matrices, invert_components, rigid_basis
-from sim.body import fill_leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

@@ -1,7 +1,7 @@
-"""Assembly of the incremental potential from its energy terms (sim.energies):
+"""Assembly of the incremental potential from its energy terms (sim.terms):
 
     E(x) = E_inertia(x) + sum_t f_t V_t Psi_t(F_t) + sum of the other node terms (ground, ...)
-           + sum of the stencil terms (contact between pieces: sim.pieces)
+           + sum of the stencil terms (contact between pieces: sim.terms.contact.pieces)
 
 with Psi_t the body's tet law (the sum of its tet terms) at the elastic deformation gradient F_t
 and f_t the tet's degradation (Mandal et al. 2022 suppl. eq. 18; each term weights itself). The Hessian is never
@@ -15,7 +15,7 @@ import numpy as np
 import taichi as ti
 
 from sim import fem
-from sim.body import FREE, Body
+from sim.model.body import FREE, Body
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_min, serial_sum
 
 vec3 = ti.math.vec3

@@ -42,7 +42,7 @@ import app  # noqa: E402,F401  (before numpy: one BLAS thread)
 def slab_spec(target_tets: int):
     """The slab scene with its object's cell size set to give about target_tets tets."""
     from app.scene import load_scene
-    from sim.mesh import box_bcc
+    from sim.model.mesh import box_bcc
 
     spec = load_scene("slab").with_overrides(preset="")
     obj = spec.objects[0]

@@ -3,7 +3,7 @@
 the tet count, the step and time of complete separation (the first step after which the largest
 piece holds less than 95 % of the tets), the main crack's position (mean rest x of the faces
 between the two largest pieces), the fragment count, one-tet fragments, crumbs (pieces of at
-most sim.topology.CRUMB_TETS tets), the crack area at rest, and the wall time.
+most sim.fracture.topology.CRUMB_TETS tets), the crack area at rest, and the wall time.
 
     python tests/benchmarks/study_objectivity.py [--frames 8] [--cells 0.0625 0.045 0.0325 0.0215] [--rounds N]
         [--nonlocal-length L] [--no-contact]
@@ -28,7 +28,7 @@ def run(cell: float, frames: int, rounds: int | None = None, nonlocal_length: fl
 
     from app.build import build_inputs, build_world
     from app.scene import load_scene
-    from sim.topology import CRUMB_TETS
+    from sim.fracture.topology import CRUMB_TETS
 
     spec = load_scene("slab").with_overrides(preset="")
     spec = dataclasses.replace(spec, objects=(dataclasses.replace(spec.objects[0], cell_size=cell),))

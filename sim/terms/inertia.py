@@ -1,0 +1,105 @@
+"""The inertia node term of backward Euler's incremental potential:
+
+    E_inertia(x) = sum_i m_i / (2 dt^2) |x_i - x~_i|^2,   x~ = x_n + dt v_n + dt^2 g
+
+A node term is a `@ti.data_oriented` class whose ti.funcs act on one free node i:
+    energy(i) -> float, gradient(i) -> vec3, block(i) -> mat3 (its whole Hessian: node terms are
+    node-local), product(i, v) -> vec3 (= block(i) v)
+and optionally
+    finish_velocity(i, v) -> vec3   applied to v_{n+1} after the step (contact terms record their
+                                    normal forces there for the next step's friction)
+    max_step(i, dx) -> float        the largest fraction of the step dx_i the line search may take
+                                    at node i (a barrier keeps its iterates feasible)
+Inertia is the first term of every solve; it also owns the step's dt, gravity and prediction."""
+import taichi as ti
+
+from sim.model.body import FREE, KINEMATIC
+from sim.rigid import rotation
+
+vec3 = ti.math.vec3
+
+
+@ti.data_oriented
+class Inertia:
+    name = "inertia"
+
+    def __init__(self, body):
+        self.body = body
+        self.x_tilde = ti.Vector.field(3, float, body.node_capacity)
+        self.dt = ti.field(float, ())
+        self.gravity = ti.Vector.field(3, float, ())
+        # friction terms' Newton curvature: their majoriser (1) or exact Hessian (0; sim.terms.contact.ground)
+        self.majorise_friction = ti.field(ti.i32, ())
+        self.majorise_friction[None] = 1
+
+    def configure(self, dt: float, gravity) -> None:
+        self.dt[None] = dt
+        self.gravity[None] = ti.Vector(list(gravity))
+
+    @ti.kernel
+    def predict(self, n: ti.i32, time: float):
+        """x~ = x + dt v + dt^2 g for free nodes; Dirichlet nodes go to their prescribed place;
+        kinematic nodes whose time is up are released with their prescribed velocity."""
+        dt = self.dt[None]
+        g = self.gravity[None]
+        for i in range(n):
+            self.body.x_prev[i] = self.body.x[i]
+            if self.body.bc[i] == KINEMATIC and time >= self.body.bc_until[i]:
+                self.body.bc[i] = FREE
+                self.body.v[i] = self.held_velocity(i, time)
+            if self.body.bc[i] == FREE:
+                self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * g
+            elif self.body.bc[i] == KINEMATIC:
+                self.x_tilde[i] = self.held_position(i, time, dt)
+            else:
+                self.x_tilde[i] = self.body.x[i]
+            self.body.x[i] = self.x_tilde[i]
+
+    @ti.func
+    def held_position(self, i, time, dt):
+        """Where kinematic node i is at time + dt: x(t) = p + u t + R(w t) (X - p) (a rigid motion:
+        R by Rodrigues' rotation formula, X the rest position, p the pivot), computed afresh from X
+        so a turning node does not drift off its path; a node that only translates steps on from
+        where it is, x + dt u (as it always has: the same bits)."""
+        u = self.body.bc_velocity[i]
+        w = self.body.bc_angular_velocity[i]
+        x = self.body.x[i] + dt * u
+        if w.norm_sqr() > 0:
+            t = time + dt
+            p = self.body.bc_pivot[i]
+            x = p + t * u + rotation(t * w) @ (self.body.rest[i] - p)
+        return x
+
+    @ti.func
+    def held_velocity(self, i, time):
+        """The rigid motion's velocity of kinematic node i at `time`: v = u + w x (x(t) - c(t)),
+        c(t) = p + u t the moving pivot, x(t) - c(t) = R(w t) (X - p)."""
+        u = self.body.bc_velocity[i]
+        w = self.body.bc_angular_velocity[i]
+        v = u
+        if w.norm_sqr() > 0:
+            p = self.body.bc_pivot[i]
+            v = u + w.cross(rotation(time * w) @ (self.body.rest[i] - p))
+        return v
+
+    @ti.func
+    def weight(self, i):
+        dt = self.dt[None]
+        return self.body.mass[i] / (dt * dt)
+
+    @ti.func
+    def energy(self, i):
+        d = self.body.x[i] - self.x_tilde[i]
+        return 0.5 * self.weight(i) * d.dot(d)
+
+    @ti.func
+    def gradient(self, i):
+        return self.weight(i) * (self.body.x[i] - self.x_tilde[i])
+
+    @ti.func
+    def block(self, i):
+        return self.weight(i) * ti.Matrix.identity(float, 3)
+
+    @ti.func
+    def product(self, i, v):
+        return self.weight(i) * v
