@@ -10,26 +10,25 @@ from app.images import channel_values, direction_pixels, read_image, read_volume
 from sim.errors import MeshError, SimInputError
 from sim.model.fibre_field import FibreField, fibre_directions
 from sim.model.impurity import Binding, Layer, Projection, axis_vector
+from sim.fracture.settings import FractureSettings
 from sim.model.material import Material
 from sim.model.mesh import TetMesh, merge
 from sim.model.regions import Region, region_materials
+from sim.solver.settings import SolverSettings
 
-# sim.terms.contact.colliders, sim.solver and sim.world (Taichi) are imported by build_inputs only, so that
-# build_mesh (and `fissure check`, which meshes the scene) never loads Taichi
+# sim.world (Taichi) is imported by build_inputs only, so that build_mesh (and `fissure check`, which
+# meshes the scene) never loads Taichi
 
 
 @dataclass
 class SimInputs:
     mesh: TetMesh
     materials: list[Material]
-    constraints: list[Constraint]
+    constraints: list  # sim.world.Constraint
     solver: SolverSettings
     fracture: FractureSettings
     initial_velocity: np.ndarray
-    colliders: list[Collider]
-    piece_contact: bool = False
-    piece_friction: float = 0.0
-    piece_self_contact: bool = False
+    terms: dict  # registry name -> settings of the node and stencil terms (sim.terms.registry)
 
 
 def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
@@ -122,17 +121,11 @@ def _impurity(obj, part: TetMesh, i: int, seed: int, base_dir) -> list[Binding]:
 
 
 def build_inputs(spec) -> SimInputs:
-    from sim.solver import SolverSettings
-    from sim.terms.contact.colliders import Collider
-    from sim.world import Constraint, FractureSettings
+    """The scene's simulation inputs: its settings are the simulation's own (sim.keys), so only the
+    mesh and the constraints are built here."""
+    from sim.world import Constraint
 
     mesh, v0 = build_mesh(spec)
-    materials = [Material(E=m.E, nu=m.nu, density=m.density, strength=m.strength, weibull_shape=m.weibull_shape,
-                          strength_correlation_length=m.strength_correlation_length, fibre_stiffness=m.fibre_stiffness,
-                          strength_across=m.strength_across, strength_exponent=m.strength_exponent,
-                          yield_stress=m.yield_stress, flow_rate=m.flow_rate, hardening=m.hardening,
-                          debris=m.debris)
-                 for m in spec.materials.values()]
     constraints = []
     for i, c in enumerate(spec.constraints):
         inside = np.all((mesh.X >= c.region_min) & (mesh.X <= c.region_max), axis=1)
@@ -141,23 +134,8 @@ def build_inputs(spec) -> SimInputs:
                             f"{list(c.region_max)} contains no mesh node")
         constraints.append(Constraint(c.type, tuple(c.region_min), tuple(c.region_max), tuple(c.velocity), float(c.until),
                                       tuple(c.angular_velocity), None if c.pivot is None else tuple(c.pivot)))
-    s, g = spec.solver, spec.ground
-    solver = SolverSettings(dt=spec.dt, gravity=tuple(spec.gravity), newton_max_iters=s.newton_max_iters,
-                            newton_tol=s.newton_tol, cg_max_iters=s.cg_max_iters, cg_tol=s.cg_tol,
-                            cg_check_every=s.cg_check_every, line_search=s.line_search, preconditioner=s.preconditioner, ground=g.enabled,
-                            ground_height=g.height, ground_stiffness=g.stiffness, friction=g.friction)
-    fracture = FractureSettings(enabled=spec.fracture.enabled, max_break_fraction=spec.fracture.max_break_fraction,
-                                 fail_below=spec.fracture.fail_below, fail_stretch=spec.fracture.fail_stretch,
-                                 rigid_debris=spec.fracture.rigid_debris, random_graph=spec.fracture.random_graph,
-                                 redistribution_rounds=spec.fracture.redistribution_rounds,
-                                 nonlocal_length=spec.fracture.nonlocal_length,
-                                 separation_per_step=spec.fracture.separation_per_step)
-    colliders = [Collider(c.shape, center=tuple(c.center), size=tuple(c.size or (0.0, 0.0, 0.0)),
-                          rotation=tuple(c.rotation), velocity=tuple(c.velocity), keyframes=c.keyframes,
-                          friction=c.friction, stiffness=c.stiffness, edge_radius=c.edge_radius)
-                 for c in spec.colliders]
-    return SimInputs(mesh, materials, constraints, solver, fracture, v0, colliders, spec.contact.pieces,
-                     spec.contact.friction, spec.contact.across_cracks)
+    materials = [m.physics() for m in spec.materials.values()]
+    return SimInputs(mesh, materials, constraints, spec.solver, spec.fracture, v0, dict(spec.terms))
 
 
 def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None):
@@ -166,5 +144,4 @@ def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None
 
     return World(inputs.mesh, inputs.materials if materials is None else materials, inputs.constraints,
                  inputs.solver, inputs.fracture, seed=spec.seed, initial_velocity=inputs.initial_velocity,
-                 colliders=inputs.colliders, piece_contact=inputs.piece_contact, piece_friction=inputs.piece_friction,
-                 piece_self_contact=inputs.piece_self_contact)
+                 terms=inputs.terms)

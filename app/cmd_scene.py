@@ -20,7 +20,7 @@ def register(subparsers) -> None:
 
 
 def _vec(values) -> str:
-    from app.scene_rules import format_value
+    from sim.keys import format_value
 
     return "(" + ", ".join(format_value(v) for v in values) + ")"
 
@@ -44,7 +44,7 @@ def _fibre_text(fibre) -> str:
 
 
 def _impurity_text(layer) -> str:
-    from app.scene_rules import format_value as f
+    from sim.keys import format_value as f
 
     if layer.source == "image":
         what = f"image {layer.image.name}, {layer.projection} projection"
@@ -61,7 +61,7 @@ def _impurity_text(layer) -> str:
 
 def _made_text(o) -> str:
     """What an object is made from, e.g. `cylinder radius 0.5 m, height 1.0 m, axis y, cell 0.05 m`."""
-    from app.scene_rules import format_value as f
+    from sim.keys import format_value as f
 
     if o.mesh is not None:
         return f"mesh {o.mesh}, scale {f(o.scale)}"
@@ -146,7 +146,7 @@ def report(spec, parts, need_bytes: float) -> dict:
 def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
     """A few lines a TD can check a scene against before running it (with `meshes`, each
     object's mesh line after its own)."""
-    from app.scene_rules import format_value as f
+    from sim.keys import format_value as f
 
     lines = [f"scene        {spec.name}: {spec.description}" if spec.description else f"scene        {spec.name}",
              f"file         {spec.source}",
@@ -159,7 +159,7 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
             fibre += f", strength across the fibres {f(m.strength_across)} Pa (exponent {f(m.strength_exponent)})"
         if m.plastic:
             fibre += f", plastic above {f(m.yield_stress)} Pa (flow rate {f(m.flow_rate)}, hardening {f(m.hardening)} 1/s)"
-        lines.append(f"material     {m.name}: {m.model}{fibre}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
+        lines.append(f"material     {m.name}: {m.terms[0]}{fibre}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
                      f"kg/m^3, strength = {f(m.strength)} Pa (Weibull shape {f(m.weibull_shape)})")
         if m.look is not None and m.look.kind != "plain":
             fat = ""

@@ -159,8 +159,8 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
     frag = fragment_frame(state, frame)
     write_fragments(work / FRAGMENT_PLY.format(frame), frag)
     shapes = None
-    if inputs.colliders:
-        shapes = collider_frame(inputs.colliders, state.time, frame)
+    if inputs.terms.get("colliders"):
+        shapes = collider_frame(inputs.terms["colliders"], state.time, frame)
         write_fragments(work / COLLIDER_PLY.format(frame), shapes)
     write_png(work / FRAME_PNG.format(frame), render_frame(frag, camera, light, style, res, colliders=shapes,
                                                                fields=fields))
@@ -170,7 +170,7 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
     return {"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
             "broken_edges": state.broken_edges, "plastic_tets": state.plastic_tets, "nodes": world.n_nodes,
             "largest_fragments": _largest(state.tet_fragment),
-            "collider_centers": [c.center_at(state.time).round(9).tolist() for c in inputs.colliders],
+            "collider_centers": [c.center_at(state.time).round(9).tolist() for c in inputs.terms["colliders"]],
             **extra, "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)}
 
 

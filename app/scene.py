@@ -1,7 +1,7 @@
 """Scene files: TOML -> validated, frozen SceneSpec. Every problem is one UserError line,
 `<file>: <key path> = <value>: <what was expected>`; unknown tables and keys are errors with a
 did-you-mean. The dataclasses (with each key's rule) are in app/scene_specs.py, the rules in
-app/scene_rules.py; this module walks the file's tables and checks what spans several keys."""
+sim/keys.py; this module walks the file's tables and checks what spans several keys."""
 from __future__ import annotations
 
 import dataclasses
@@ -17,34 +17,40 @@ except ModuleNotFoundError:  # Python 3.10
 
 from app.errors import UserError
 from app.paths import scenes_dir
-from app.scene_rules import Invalid, format_value, suggest
+from sim.keys import Invalid, format_value, suggest
 from app.scene_shapes import check_dimensions, check_extrusion, check_jitter, fill_defaults, reject_foreign_keys
 from app.scene_specs import (
-    LOOK_KINDS, MESH_SUFFIXES, OBJECT_TABLES, SURFACE_SUFFIXES, CameraSpec, ColliderSpec, ConstraintSpec, ContactSpec,
-    FibreSpec, FractureSpec, GroundSpec, LightSpec, ImpuritySpec, LookSpec, MaterialSpec, MeasureSpec, ObjectSpec, PresetSpec,
-    RegionSpec, RenderSpec, SceneSpec, SolverSpec, file_keys,
+    LOOK_KINDS, MESH_SUFFIXES, OBJECT_TABLES, SURFACE_SUFFIXES, CameraSpec, ConstraintSpec,
+    FibreSpec, LightSpec, ImpuritySpec, LookSpec, MaterialSpec, MeasureSpec, ObjectSpec, PresetSpec,
+    RegionSpec, RenderSpec, SceneSpec, file_keys,
     parse_res,
 )
+from sim.fracture.settings import FractureSettings
+from sim.keys import ABSENT, KeyProblem
+from sim.solver.settings import SolverSettings
+from sim.terms import registry
 
 __all__ = [
-    "CameraSpec", "ConstraintSpec", "FractureSpec", "GroundSpec", "LightSpec", "MaterialSpec",
-    "ObjectSpec", "PresetSpec", "RenderSpec", "SceneSpec", "SolverSpec",
-    "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path",
+    "CameraSpec", "ConstraintSpec", "LightSpec", "MaterialSpec", "ObjectSpec", "PresetSpec", "RenderSpec",
+    "SceneSpec", "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path",
 ]
 
 # Optional tables read field by field; their dataclasses need nothing but their own keys.
 PLAIN_TABLES = {
-    "ground": GroundSpec, "contact": ContactSpec, "solver": SolverSpec, "fracture": FractureSpec,
+    "solver": SolverSettings, "fracture": FractureSettings,
     "camera": CameraSpec, "light": LightSpec, "render": RenderSpec, "measure": MeasureSpec,
 }
+# the terms' tables (sim.terms.registry), a [[table]] for a term of many items
+TERM_TABLES = {e.table: e for e in registry.TERMS if e.table}
 # Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
 SECTIONS = {
     "scene": SceneSpec, "materials.NAME": MaterialSpec, "materials.NAME.look": LookSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
-    "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec,
-    "[constraints]": ConstraintSpec, "[colliders]": ColliderSpec, **PLAIN_TABLES, "presets.NAME": PresetSpec,
+    "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec, "[constraints]": ConstraintSpec,
+    **{(f"[{t}]" if e.many else t): e.settings for t, e in TERM_TABLES.items()}, **PLAIN_TABLES,
+    "presets.NAME": PresetSpec,
 }
 TOP_LEVEL = tuple(dict.fromkeys(name.strip("[]").split(".")[0] for name in SECTIONS))
-_ABSENT = object()
+_ABSENT = ABSENT  # a problem with no value to show
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
@@ -337,10 +343,10 @@ def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool, base_
     its kind of mesh."""
     fpath = _join(path, "fibre")
     raw = table.get("fibre")
-    fibrous = [m for m in used if m.has_fibres]
+    fibrous = [m for m in used if m.needs_fibres]
     material = fibrous[0] if fibrous else used[0]
     if raw is None:
-        if material.has_fibres:
+        if material.needs_fibres:
             why = (f"fibre_stiffness = {format_value(material.fibre_stiffness)}" if material.fibre_stiffness > 0
                    else f"strength_across = {format_value(material.strength_across)}")
             r.fail(path, f"needs a fibre table: its material '{material.name}' has {why} "
@@ -353,7 +359,7 @@ def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool, base_
         if k in raw and k not in FibreSpec.KEYS_OF[spec.field]:
             users = " or ".join(format_value(f) for f, keys in FibreSpec.KEYS_OF.items() if k in keys)
             r.fail(_join(fpath, k), f"only for field = {users} (this one is field = {format_value(spec.field)})", raw[k])
-    if not material.has_fibres:
+    if not material.needs_fibres:
         whose = (f"its material '{material.name}' has neither fibre_stiffness > 0 nor strength_across" if len(used) == 1
                  else "none of its materials has fibre_stiffness > 0 or strength_across")
         r.fail(fpath, f"{whose}, so there are no fibres to orient (give the material fibre_stiffness > 0 or "
@@ -404,27 +410,32 @@ def _constraint(r: Reader, table: dict, i: int) -> ConstraintSpec:
     return ConstraintSpec(**values)
 
 
-# size components each shape needs (> 0), as docs/scenes.md lists them
-_COLLIDER_SIZES = {"box": (0, 1, 2), "sphere": (0,), "cylinder": (0, 1), "wedge": (0, 1, 2), "plane": ()}
+def _settings(r: Reader, cls, table: dict, path: str, defaults: dict | None = None, **values):
+    """A settings dataclass from its table (`defaults` for its keys the table leaves out, `values`
+    for its fields that are no keys), with the checks across its keys it declares (check_keys:
+    sim.keys.KeyProblem)."""
+    settings = cls(**r.fields(cls, table, path, **(defaults or {})), **values)
+    if hasattr(settings, "check_keys"):
+        try:
+            settings.check_keys(frozenset(table))
+        except KeyProblem as bad:
+            r.fail(_join(path, bad.key), bad.problem, bad.value)
+    return settings
 
 
-def _collider(r: Reader, table: dict, i: int) -> ColliderSpec:
-    path = _join("colliders", i)
-    values = r.fields(ColliderSpec, table, path, name=f"collider{i}")
-    need = _COLLIDER_SIZES[values["shape"]]
-    size = values["size"]
-    if need and size is None:
-        r.fail(_join(path, "size"), f"missing (a {values['shape']} needs it: docs/scenes.md)")
-    if need and not all(size[k] > 0 for k in need):
-        r.fail(_join(path, "size"), f"a {values['shape']} needs components {', '.join(str(k + 1) for k in need)} > 0",
-               size)
-    for other in ("velocity", "center"):
-        if values["keyframes"] and other in table:
-            r.fail(_join(path, "keyframes"), f"give keyframes or {other}, not both (the first keyframe is the start)",
-                   values["keyframes"])
-    if values["keyframes"]:
-        values["center"] = tuple(values["keyframes"][0][1:])
-    return ColliderSpec(**values)
+def _terms(r: Reader, raw: dict) -> dict:
+    """Every term's settings (sim.terms.registry), read from its table; a [[table]] term's items
+    named `<table minus s><i>` unless they say."""
+    out = {}
+    for table, e in TERM_TABLES.items():
+        if e.many:
+            items = tuple(_settings(r, e.settings, t, _join(table, i), {"name": f"{table.rstrip('s')}{i}"})
+                          for i, t in enumerate(r.table_array(raw, table, required=False)))
+            r.unique_names(items, table)
+            out[e.name] = items
+        else:
+            out[e.name] = _settings(r, e.settings, r.table(raw, table), table)
+    return out
 
 
 def _check_camera(r: Reader, camera: CameraSpec) -> None:
@@ -468,7 +479,8 @@ def _default_preset(r: Reader, scene_table: dict, chosen: str, presets: dict) ->
 def _top_level_hints() -> dict[str, tuple[str, ...]]:
     """A [scene] key written at the top (`frames = 24`) is answered with `scene.frames`."""
     hints: dict[str, list[str]] = {}
-    for section, cls in {"scene": SceneSpec, **PLAIN_TABLES}.items():
+    plain = {t: e.settings for t, e in TERM_TABLES.items() if not e.many}
+    for section, cls in {"scene": SceneSpec, **plain, **PLAIN_TABLES}.items():
         for name in file_keys(cls):
             hints.setdefault(f"{section}.{name}", []).append(name)
     return {target: tuple(names) for target, names in hints.items()}
@@ -489,12 +501,12 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     constraints = tuple(_constraint(r, t, i)
                         for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
     r.unique_names(constraints, "constraints")
-    colliders = tuple(_collider(r, t, i) for i, t in enumerate(r.table_array(raw, "colliders", required=False)))
-    r.unique_names(colliders, "colliders")
-    plain = {name: cls(**r.fields(cls, r.table(raw, name), name)) for name, cls in PLAIN_TABLES.items()}
+    terms = _terms(r, raw)
+    plain = {name: _settings(r, cls, r.table(raw, name), name) for name, cls in PLAIN_TABLES.items()
+             if cls is not SolverSettings}
+    plain["solver"] = _settings(r, SolverSettings, r.table(raw, "solver"), "solver", dt=scene["dt"],
+                                gravity=scene["gravity"])
     _check_camera(r, plain["camera"])
-    if plain["contact"].across_cracks and not plain["contact"].pieces:
-        r.fail("contact.across_cracks", "needs contact.pieces = true (it is contact of a piece with itself)", True)
     presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, _join("presets", name)))
                for name, t in r.named_tables(raw, "presets", required=False).items()}
     for name, p in presets.items():
@@ -502,7 +514,7 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
             _check_substeps(r, p.fps, scene["dt"], preset=name)
     scene["default_preset"] = _default_preset(r, scene_table, scene["default_preset"], presets)
     return SceneSpec(source=source, materials=materials, objects=objects, constraints=constraints,
-                     colliders=colliders, presets=presets, **scene, **plain)
+                     terms=terms, presets=presets, **scene, **plain)
 
 
 def _builtin_paths() -> dict[str, Path]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from app.scene_rules import format_value
+from sim.keys import format_value
 from app.scene_specs import ObjectSpec
 
 # defaults of the shape keys, per shape (docs/scenes.md lists them); callables see the values

@@ -6,11 +6,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from dataclasses import MISSING, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from app import images
 from app.errors import UserError
-from app.scene_rules import (
+from render import looks
+from sim.model import fibre_field, impurity, mesh, regions
+from sim.fracture.settings import FractureSettings
+from sim.model.material import Material
+from sim.solver.settings import SolverSettings
+from sim.terms import registry
+from sim.terms.registry import GroundSettings, PieceContactSettings
+from sim.keys import (
     Axis,
     Boolean,
     Choice,
@@ -21,22 +29,21 @@ from app.scene_rules import (
     Real,
     Text,
     Vector,
+    file_keys,
     format_value,
+    key,
     suggest,
 )
 
-MATERIAL_MODELS = ("stable_neohookean",)
-FIBRE_FIELDS = ("uniform", "radial", "circumferential", "mesh", "image")
-PROJECTIONS = ("planar", "cylindrical", "spherical", "triplanar", "volume")
-PROCEDURALS = ("gaussian_band", "noise")
-CHANNELS = ("luminance", "r", "g", "b", "a")
-REGION_SHAPES = ("box", "sphere", "cylinder")
+FIBRE_FIELDS = fibre_field.FIELDS
+PROJECTIONS = impurity.PROJECTIONS
+PROCEDURALS = impurity.PROCEDURALS
+CHANNELS = images.CHANNELS
+REGION_SHAPES = regions.SHAPES
 SHAPES = ("box", "rounded_box", "sphere", "cylinder", "tube", "disc", "column", "ingot", "extrusion")
 CONSTRAINT_TYPES = ("fixed", "kinematic")
-COLLIDER_SHAPES = ("plane", "box", "sphere", "cylinder", "wedge")  # sim.terms.contact.colliders.SHAPES
-PRECONDITIONERS = ("two_level", "block_jacobi")
-MESH_SUFFIXES = (".msh", ".vtu", ".vtk")
-LOOK_KINDS = ("plain", "wood", "steak", "gold", "alloy", "porcelain", "bread")  # render.looks.KINDS
+MESH_SUFFIXES = mesh.MESH_SUFFIXES
+LOOK_KINDS = looks.KINDS
 SURFACE_SUFFIXES = (".obj", ".ply", ".stl", ".glb")
 
 Vec3 = tuple[float, float, float]
@@ -51,16 +58,6 @@ SEED = Integer(ge=0)
 _POSITIVE = Real(gt=0)
 _VEC3 = Vector(3, Real())
 _RGB = Vector(3, Real(ge=0, le=1))
-
-
-def key(default=MISSING, rule=None, aliases: tuple[str, ...] = ()):
-    """A field read from the scene file: `rule` checks it, `aliases` feed the did-you-mean."""
-    return field(default=default, metadata={"rule": rule, "aliases": aliases})
-
-
-def file_keys(cls) -> dict[str, dataclasses.Field]:
-    """The fields of `cls` that are keys in its TOML table, in declaration order."""
-    return {f.name: f for f in dataclasses.fields(cls) if f.metadata.get("rule") is not None}
 
 
 _UNIT = Real(ge=0, le=1)
@@ -116,37 +113,16 @@ class LookSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
-class MaterialSpec:
-    """[materials.NAME]: isotropic hyperelastic solid; edge strengths = strength * Weibull factor."""
+class MaterialSpec(Material):
+    """[materials.NAME]: the material's physics (its keys are sim.model.material.Material's and
+    its tet terms', sim.terms.registry) and how it is drawn."""
 
     name: str
-    model: str = key("stable_neohookean", Choice(MATERIAL_MODELS), ("energy", "type"))
-    E: float = key(rule=_POSITIVE, aliases=("Y", "young", "youngs", "youngs_modulus", "young_modulus"))
-    nu: float = key(rule=Real(gt=-1, lt=0.5), aliases=("poisson", "poisson_ratio", "poissons_ratio"))
-    density: float = key(rule=_POSITIVE, aliases=("rho", "mass_density"))
-    strength: float = key(rule=_POSITIVE, aliases=("tensile_strength", "sigma_c", "sigma_max"))
-    weibull_shape: float = key(8.0, _POSITIVE, ("weibull_modulus", "weibull_m", "m"))
-    strength_correlation_length: float = key(0.0, Real(ge=0), ("correlation_length", "lc"))
-    fibre_stiffness: float = key(0.0, Real(ge=0), ("fiber_stiffness", "anisotropy", "fibre_k", "kappa"))
-    strength_across: float | None = key(None, _POSITIVE, ("strength_transverse", "transverse_strength", "strength_perp",
-                                                          "strength_perpendicular", "across_strength"))
-    strength_exponent: float = key(8.0, _POSITIVE, ("hankinson_exponent", "strength_n", "angle_exponent"))
-    yield_stress: float = key(math.inf, Real(gt=0, allow_inf=True), ("yield", "yield_strength", "sigma_y"))
-    flow_rate: float = key(1.0, Real(gt=0, le=1), ("plastic_flow_rate", "nu_p"))
-    hardening: float = key(0.0, Real(ge=0), ("hardening_modulus", "work_hardening", "K"))
-    debris: float = key(0.0, Real(ge=0, le=1), ("chips", "chipping", "crumbs"))
-    color: Vec3 = key((0.75, 0.72, 0.68), _RGB, ("colour",))
-    interior_color: Vec3 = key((0.85, 0.45, 0.35), _RGB, ("interior_colour", "crack_color"))
+    color: Vec3 = key((0.75, 0.72, 0.68), _RGB, ("colour",), doc="RGB albedo of the outer surface",
+                      range_text="each in [0, 1]")
+    interior_color: Vec3 = key((0.85, 0.45, 0.35), _RGB, ("interior_colour", "crack_color"),
+                               doc="RGB albedo of crack faces", range_text="each in [0, 1]")
     look: LookSpec | None = None  # the [materials.NAME.look] table
-
-    @property
-    def plastic(self) -> bool:
-        return math.isfinite(self.yield_stress)
-
-    @property
-    def has_fibres(self) -> bool:
-        """Whether the material's objects need a fibre field (stiffness or strength by direction)."""
-        return self.fibre_stiffness > 0 or self.strength_across is not None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -302,63 +278,6 @@ class ConstraintSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
-class ColliderSpec:
-    """[[colliders]]: a rigid shape moving along a prescribed path (sim.terms.contact.colliders)."""
-
-    name: str = key("", Text(nonempty=True))
-    shape: str = key(rule=Choice(COLLIDER_SHAPES), aliases=("type", "kind"))
-    center: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("position", "centre"))
-    size: Vec3 | None = key(None, Vector(3, Real(ge=0)), ("dimensions", "extent"))
-    rotation: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("rotate", "euler"))
-    velocity: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("speed", "v"))
-    keyframes: tuple = key((), Keyframes(), ("path", "keys"))
-    friction: float = key(0.5, Real(ge=0), ("mu",))
-    stiffness: float = key(1.0, _POSITIVE, ("penalty",))
-    edge_radius: float | None = key(None, Real(ge=0), ("rounding", "fillet"))
-
-
-@dataclass(frozen=True, kw_only=True)
-class GroundSpec:
-    enabled: bool = key(True, Boolean())
-    height: float = key(0.0, Real(), ("y", "level"))
-    stiffness: float = key(1.0, _POSITIVE, ("penalty",))
-    friction: float = key(0.5, Real(ge=0), ("mu",))
-
-
-@dataclass(frozen=True, kw_only=True)
-class ContactSpec:
-    """[contact]: contact between the pieces a solid breaks into (and separate objects)."""
-
-    pieces: bool = key(False, Boolean(), ("fragments",))
-    friction: float = key(0.0, Real(ge=0), ("mu",))
-    across_cracks: bool = key(False, Boolean(), ("self_contact", "crack_contact"))
-
-
-@dataclass(frozen=True, kw_only=True)
-class SolverSpec:
-    newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"))
-    newton_tol: float = key(1e-3, _POSITIVE, ("newton_tolerance",))
-    cg_max_iters: int = key(500, Integer(ge=1), ("cg_iters", "max_cg_iters"))
-    cg_tol: float = key(1e-4, Real(gt=0, lt=1), ("cg_tolerance",))
-    cg_check_every: int = key(8, Integer(ge=1))
-    line_search: bool = key(True, Boolean())
-    preconditioner: str = key("two_level", Choice(PRECONDITIONERS), ("precond",))
-
-
-@dataclass(frozen=True, kw_only=True)
-class FractureSpec:
-    enabled: bool = key(True, Boolean())
-    max_break_fraction: float = key(1.0, Real(gt=0, le=1))
-    fail_below: float = key(0.05, Real(ge=0, lt=1), ("failure_degradation", "f_fail"))
-    fail_stretch: float = key(1.5, Real(gt=1), ("failure_stretch", "max_stretch"))
-    rigid_debris: bool = key(True, Boolean(), ("rigid_chips",))
-    random_graph: bool = key(True, Boolean(), ("random", "stochastic_impurities"))
-    redistribution_rounds: int = key(0, Integer(ge=0, le=1000), ("rounds", "redistribute"))
-    nonlocal_length: float = key(0.0, Real(ge=0), ("nonlocal", "averaging_length", "characteristic_length"))
-    separation_per_step: bool = key(False, Boolean(), ("per_step_separation",))
-
-
-@dataclass(frozen=True, kw_only=True)
 class CameraSpec:
     position: Vec3 = key((0.0, 1.0, 3.0), _VEC3, ("eye", "pos", "origin"))
     target: Vec3 = key((0.0, 0.0, 0.0), _VEC3, ("look_at", "lookat", "center", "centre"))
@@ -421,17 +340,27 @@ class SceneSpec:
     materials: dict[str, MaterialSpec] = field(hash=False)
     objects: tuple[ObjectSpec, ...]
     constraints: tuple[ConstraintSpec, ...]
-    colliders: tuple[ColliderSpec, ...]
-    ground: GroundSpec
-    contact: ContactSpec
-    solver: SolverSpec
-    fracture: FractureSpec
+    terms: dict = field(hash=False)  # registry name -> settings of the node and stencil terms (sim.terms.registry)
+    solver: SolverSettings
+    fracture: FractureSettings
     camera: CameraSpec
     light: LightSpec
     render: RenderSpec
     measure: MeasureSpec
     presets: dict[str, PresetSpec] = field(hash=False)
     preset: str = ""  # the preset applied by with_overrides ("" = none)
+
+    @property
+    def ground(self) -> GroundSettings:
+        return self.terms["ground"]
+
+    @property
+    def colliders(self) -> tuple:
+        return self.terms["colliders"]
+
+    @property
+    def contact(self) -> PieceContactSettings:
+        return self.terms["pieces"]
 
     @property
     def substeps_per_frame(self) -> int:
@@ -479,6 +408,8 @@ class SceneSpec:
         """Plain JSON data (summary.json): vectors as lists, paths as `path(p)` (their text), an
         infinite `until` as null; adds `substeps_per_frame`."""
         out = _plain(self, path)
+        terms = out.pop("terms")
+        out.update({registry.entry(name).table: value for name, value in terms.items()})
         out["substeps_per_frame"] = self.substeps_per_frame
         return out
 

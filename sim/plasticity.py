@@ -27,6 +27,7 @@ import numpy as np
 import taichi as ti
 
 from sim import fem
+from sim.fracture.edges import TET_SOUND
 from sim.model.body import fill_leading, leading
 
 vec3 = ti.math.vec3
@@ -91,7 +92,7 @@ class PlasticFlow:
         for blk in range(nb):
             count = 0
             for t in range(blk * 256, ti.min(blk * 256 + 256, m)):
-                if self.tet_failed[t] == 0 and self.flow_tet(t, dt):
+                if self.tet_failed[t] == TET_SOUND and self.flow_tet(t, dt):
                     count += 1
             self.partial[blk] = count
         total = 0

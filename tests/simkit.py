@@ -6,23 +6,25 @@ import numpy as np
 from sim.model.material import Material
 from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
+from sim.terms.registry import GroundSettings
 from sim.world import Constraint, FractureSettings, World
 
 RUBBER = Material(E=1e6, nu=0.45, density=1e3, strength=1e9, weibull_shape=8.0)
+NO_GROUND = GroundSettings(enabled=False)
 
 
 @contextlib.contextmanager
 def world(size=(0.4, 0.1, 0.1), cell=0.05, material=RUBBER, constraints=(), seed=0, jitter=0.15,
-          fracture=False, fibre=None, **settings):
-    """A box world (with a uniform fibre direction if given); closed afterwards so the next test
-    reuses its device buffers."""
+          fracture=False, fibre=None, ground=NO_GROUND, **settings):
+    """A box world (with a uniform fibre direction if given, no ground unless `ground` says);
+    closed afterwards so the next test reuses its device buffers."""
     mesh = box_bcc(size, (0.0, 0.0, 0.0), cell, jitter, seed=seed)
     if fibre is not None:
         mesh.tet_fibre = np.tile(np.asarray(fibre, dtype=np.float64) / np.linalg.norm(fibre), (mesh.n_tets, 1))
-    defaults = dict(gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-8, newton_tol=1e-8, cg_max_iters=2000)
+    defaults = dict(gravity=(0.0, 0.0, 0.0), cg_tol=1e-8, newton_tol=1e-8, cg_max_iters=2000)
     defaults.update(settings)
     w = World(mesh, [material], list(constraints), SolverSettings(**defaults), FractureSettings(enabled=fracture),
-              seed=seed)
+              seed=seed, terms={"ground": ground})
     try:
         yield w
     finally:
@@ -57,17 +59,23 @@ def snh_cauchy(F, mu, lam):
     return P @ F.T / J
 
 
-def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05):
-    """An ImplicitEuler on its own Body (no World, no fracture): (solver, body). Each call
-    compiles the solver's kernels for the new Body, so share one per module."""
+def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05, ground=NO_GROUND):
+    """An ImplicitEuler on its own Body (no World, no fracture) with the ground term (`ground`:
+    its settings) and `extra_node_terms` (classes, built as cls(body, inertia)): (solver, body).
+    Each call compiles the solver's kernels for the new Body, so share one per module."""
     from sim.model.body import Body
     from sim.model.material import per_tet
-    from sim.solver import ImplicitEuler
+    from sim.solver.newton import ImplicitEuler
+    from sim.terms.contract import RunScale
     from sim.terms.elastic.law import TetLaw
+    from sim.world.pool import build_terms
 
     body = Body(512, 2048)
     arrays = per_tet([material], mesh.tet_material)
     law = TetLaw(body, material.terms)
     body.upload_mesh(mesh.X, mesh.T, arrays["density"])
     law.load(arrays)
-    return ImplicitEuler(body, law, extra_node_terms, settings, length_scale=length_scale), body
+    inertia, built = build_terms(body, ("ground",))
+    built["ground"].configure(ground, RunScale(length_scale, material.E))
+    terms = [built["ground"]] + [cls(body, inertia) for cls in extra_node_terms]
+    return ImplicitEuler(body, law, inertia, terms, (), settings, length_scale=length_scale), body

@@ -6,8 +6,9 @@ from helpers import checkpoint_round_trip, differing_keys
 from sim.model.material import Material
 from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
-from sim.terms.contact.colliders import Collider
+from sim.terms.contact.collider_spec import Collider
 from sim.world import FractureSettings, World
+from sim.terms.registry import GroundSettings
 
 
 def _wedged_mesh():
@@ -20,8 +21,9 @@ def _wedged_block():
     wedge = Collider("wedge", center=(0.0, 0.14, 0.0), size=(0.16, 0.06, 0.04), rotation=(0.0, 90.0, 0.0),
                      velocity=(0.0, -0.5, 0.0), friction=0.2)
     material = Material(E=1e7, nu=0.3, density=1e3, strength=3e5, weibull_shape=6, yield_stress=2e5, debris=0.5)
-    settings = SolverSettings(dt=2e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5, coarse_refresh_steps=3)
-    return World(mesh, [material], [], settings, FractureSettings(enabled=True), colliders=[wedge], seed=1)
+    settings = SolverSettings(dt=2e-3, gravity=(0.0, -9.81, 0.0), coarse_refresh_steps=3)
+    return World(mesh, [material], [], settings, FractureSettings(enabled=True), seed=1,
+                 terms={"ground": GroundSettings(friction=0.5), "colliders": (wedge,)})
 
 
 def test_a_restored_world_steps_on_bit_for_bit():

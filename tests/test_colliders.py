@@ -7,17 +7,19 @@ import taichi as ti
 from sim.model.material import Material
 from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
-from sim.terms.contact.colliders import PENETRATION_LIMIT, Collider
+from sim.terms.contact.collider_spec import Collider
+from sim.terms.contact.colliders import PENETRATION_LIMIT
 from sim.world import FractureSettings, World
+from sim.terms.registry import GroundSettings
 
 G = 9.81
 
 
-def _world(mesh, material, colliders, fracture=False, **settings):
-    defaults = dict(dt=5e-3, gravity=(0.0, -G, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6)
+def _world(mesh, material, colliders, fracture=False, ground=False, **settings):
+    defaults = dict(dt=5e-3, gravity=(0.0, -G, 0.0), cg_tol=1e-6, newton_tol=1e-6)
     defaults.update(settings)
     return World(mesh, [material], [], SolverSettings(**defaults), FractureSettings(enabled=fracture),
-                 colliders=colliders)
+                 terms={"ground": GroundSettings(enabled=ground), "colliders": tuple(colliders)})
 
 
 @ti.kernel
@@ -33,7 +35,7 @@ def _distances(w, points):
     """Signed distance and normal to collider 0 at each point, from the device's function."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     out, normal = np.zeros(len(points)), np.zeros_like(points)
-    _distance_kernel(w.solver.colliders, points, out, normal)
+    _distance_kernel(w.terms["colliders"], points, out, normal)
     return out, normal
 
 
@@ -48,7 +50,7 @@ def test_distances_are_exact_and_their_normals_are_their_gradients(shape, size, 
     w = _world(mesh, Material(E=1e6, nu=0.3, density=1e3, strength=1e9),
                [Collider(shape, center=(0.0, 0.0, 0.0), size=size, rotation=(10.0, 20.0, 30.0))])
     try:
-        R = w.solver.colliders.colliders[0].rotation_matrix()
+        R = w.terms["colliders"].colliders[0].rotation_matrix()
         local = np.array(inside + outside)
         d, _n = _distances(w, local @ R.T)
         assert d[0] < 0 < d[1]

@@ -10,9 +10,10 @@ from simkit import bare_solver
 from sim.model.material import Material
 from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
-from sim.terms.contact import ground as contact
-from sim.terms.contact.ground import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
+from sim.terms.contact import penalty as contact
+from sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
 from sim.world import FractureSettings, World
+from sim.terms.registry import GroundSettings
 
 G, MU, V0 = 9.81, 0.5, 1.0
 
@@ -28,12 +29,12 @@ def ground_solver():
 def _ground_solver(dt=5e-3, friction=MU):
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.04, 0.0), 0.05, 0.15, seed=0)  # its lowest layer below y = 0
     rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
-    return bare_solver(mesh, rubber, SolverSettings(dt=dt, gravity=(0.0, -G, 0.0), ground=True, friction=friction))
+    return bare_solver(mesh, rubber, SolverSettings(dt=dt, gravity=(0.0, -G, 0.0)), ground=GroundSettings(friction=friction))
 
 
 def test_friction_gradient_and_hessian_across_the_slip_match_finite_differences(ground_solver):
     solver, body, x0 = ground_solver
-    solver.ground.friction[None] = MU
+    solver.term("ground").friction[None] = MU
     body.set_positions(x0)
     solver.finish_step(body.n_nodes)  # as after a step ending at x0: its normal forces are recorded
     solver.begin_step(0.0)
@@ -112,7 +113,7 @@ def test_sliding_nodes_feel_mu_times_their_normal_force(ground_solver):
     body.set_positions(x0 + slip)
     gradient = {}
     for mu in (0.0, MU):
-        solver.ground.friction[None] = mu
+        solver.term("ground").friction[None] = mu
         gradient[mu] = solver.gradient()
     force = gradient[0.0] - gradient[MU]  # -dD/dx
     nodes = body.nodes_numpy()
@@ -125,9 +126,9 @@ def test_sliding_nodes_feel_mu_times_their_normal_force(ground_solver):
 def test_a_box_sliding_on_the_ground_stops_after_v2_over_2_mu_g(cell):
     mesh = box_bcc((0.2, 0.1, 0.2), (0.0, 0.05, 0.0), cell, 0.0, seed=0)
     steel_ish = Material(E=1e7, nu=0.3, density=1e3, strength=1e9)
-    settings = SolverSettings(dt=5e-3, gravity=(0.0, -G, 0.0), friction=MU, cg_tol=1e-6, newton_tol=1e-6)
+    settings = SolverSettings(dt=5e-3, gravity=(0.0, -G, 0.0), cg_tol=1e-6, newton_tol=1e-6)
     w = World(mesh, [steel_ish], [], settings, FractureSettings(enabled=False),
-              initial_velocity=np.tile([V0, 0.0, 0.0], (mesh.n_vertices, 1)))
+              initial_velocity=np.tile([V0, 0.0, 0.0], (mesh.n_vertices, 1)), terms={"ground": GroundSettings(friction=MU)})
     try:
         x0 = mesh.X[:, 0].mean()
         stopped = None

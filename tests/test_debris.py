@@ -9,6 +9,7 @@ from sim.model.material import Material
 from sim.model.mesh import TetMesh
 from sim.solver import SolverSettings
 from sim.world import World
+from sim.terms.registry import GroundSettings, PieceContactSettings
 
 STONE = Material(E=1e8, nu=0.3, density=1e3, strength=1e9)
 CORNERS = np.array([[0.0, 0.0, 0.0], [0.03, 0.004, 0.0], [0.006, 0.02, 0.002], [0.004, 0.002, 0.025]])
@@ -16,8 +17,8 @@ CORNERS = np.array([[0.0, 0.0, 0.0], [0.03, 0.004, 0.0], [0.006, 0.02, 0.002], [
 
 def _chip_world(height, ground, gravity):
     mesh = TetMesh(CORNERS + [0.0, height, 0.0], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
-    settings = SolverSettings(gravity=gravity, ground=ground, friction=0.5)
-    return World(mesh, [STONE], [], settings)
+    settings = SolverSettings(gravity=gravity)
+    return World(mesh, [STONE], [], settings, terms={"ground": GroundSettings(enabled=ground, friction=0.5)})
 
 
 def _momenta(x, v, m):
@@ -42,7 +43,7 @@ def test_a_chip_in_flight_moves_rigidly_and_keeps_its_momenta():
         w.chips.add(np.array([0]))
         assert (w.body.nodes_numpy()["bc"] == RIGID).all()
         for _ in range(200):
-            w.chips.step(5e-3, (0.0, 0.0, 0.0), False, 0.0, 0.5)
+            w.chips.step(5e-3, (0.0, 0.0, 0.0), GroundSettings(enabled=False))
         nodes = w.body.nodes_numpy()
         x, v = nodes["x"], nodes["v"]
         p, L = _momenta(x, v, m)
@@ -64,7 +65,7 @@ def test_a_dropped_chip_comes_to_rest_on_the_ground_without_sinking():
         lowest, energy = [], []
         m = w.body.nodes_numpy()["mass"]
         for _ in range(400):  # 2 s: it falls 0.2 m in 0.2 s, then lands, slides and settles
-            w.chips.step(5e-3, g, True, 0.0, 0.5)
+            w.chips.step(5e-3, g, GroundSettings(friction=0.5))
             nodes = w.body.nodes_numpy()
             lowest.append(nodes["x"][:, 1].min())
             energy.append(0.5 * m @ (nodes["v"] ** 2).sum(axis=1) + 9.81 * m @ nodes["x"][:, 1])
@@ -106,13 +107,13 @@ def test_a_chip_sliding_on_its_base_stops_where_coulomb_friction_says():
     g, mu, v0 = 9.81, 0.5, 1.0
     base = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.03], [0.03, 0.0, 0.0], [0.01, 0.02, 0.01]])  # positive volume
     mesh = TetMesh(base, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
-    w = World(mesh, [STONE], [], SolverSettings(gravity=(0.0, -g, 0.0), friction=mu))
+    w = World(mesh, [STONE], [], SolverSettings(gravity=(0.0, -g, 0.0)), terms={"ground": GroundSettings(friction=mu)})
     try:
         w.body.set_velocities(np.tile([v0, 0.0, 0.0], (4, 1)))
         w.chips.add(np.array([0]))
         dt = 1e-3
         for k in range(400):
-            w.chips.step(dt, (0.0, -g, 0.0), True, 0.0, mu)
+            w.chips.step(dt, (0.0, -g, 0.0), GroundSettings(friction=mu))
             if np.abs(w.body.nodes_numpy()["v"]).max() < 1e-9:
                 break
         x = w.body.nodes_numpy()["x"]
@@ -124,7 +125,11 @@ def test_a_chip_sliding_on_its_base_stops_where_coulomb_friction_says():
         w.close()
 
 
-SETTLE = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5)
+SETTLE = SolverSettings(dt=5e-3, gravity=(0.0, -9.81, 0.0))
+
+
+def _settle_terms(piece_contact: bool) -> dict:
+    return {"ground": GroundSettings(friction=0.5), "pieces": PieceContactSettings(pieces=piece_contact, friction=0.5)}
 
 
 def _throw_chip_onto_block(piece_contact: bool, held=()):
@@ -134,7 +139,7 @@ def _throw_chip_onto_block(piece_contact: bool, held=()):
 
     block = box_bcc((0.2, 0.05, 0.2), (0.0, 0.025, 0.0), 0.025, 0.15, seed=0)
     chip = TetMesh(CORNERS + [-0.01, 0.08, -0.01], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
-    w = World(merge([block, chip]), [STONE], list(held), SETTLE, piece_contact=piece_contact, piece_friction=0.5)
+    w = World(merge([block, chip]), [STONE], list(held), SETTLE, terms=_settle_terms(piece_contact))
     try:
         corners = block.n_vertices + np.arange(4)
         v = np.zeros((w.body.n_nodes, 3))
@@ -178,7 +183,7 @@ def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
         centroid = big.X.mean(axis=0)
         small = TetMesh(CORNERS - CORNERS.mean(axis=0) + centroid + [0.0, 0.06, 0.0], np.array([[0, 1, 2, 3]], np.int32),
                         np.zeros(1, np.int32))
-        w = World(merge([big, small]), [STONE], [], SETTLE, piece_contact=piece_contact, piece_friction=0.5)
+        w = World(merge([big, small]), [STONE], [], SETTLE, terms=_settle_terms(piece_contact))
         try:
             w.chips.add(np.array([0, 1]))
             w.is_chip[[0, 1]] = True

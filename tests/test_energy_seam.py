@@ -1,6 +1,6 @@
-"""The energy seam (sim.terms, sim.solver.system): a node term added from outside the solver
-joins the energy, gradient, Hessian and line search through the interface alone, and its step cap
-keeps the line search's iterates feasible."""
+"""The energy seam (sim.terms.contract, sim.solver.system): a node term added from outside the
+solver joins the energy, gradient, Hessian and line search through the contract alone, and its
+step cap keeps the line search's iterates feasible."""
 import numpy as np
 import pytest
 import taichi as ti
@@ -10,6 +10,7 @@ from sim.model.body import FREE
 from sim.model.material import Material
 from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
+from sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -17,7 +18,7 @@ WALL = 0.0  # y of the plane the capping term keeps every node above
 
 
 @ti.data_oriented
-class Spring:
+class Spring(Term):
     """E = k/2 |x_i - anchor|^2 per node: a test term with energy, gradient and Hessian."""
 
     name = "spring"
@@ -68,7 +69,7 @@ class NotFiniteCurvature(Spring):
 def _solver(extra):
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.1, 0.0), 0.05, 0.15, seed=0)
     rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
-    return bare_solver(mesh, rubber, SolverSettings(gravity=(0.0, -9.81, 0.0), ground=False), extra)
+    return bare_solver(mesh, rubber, SolverSettings(gravity=(0.0, -9.81, 0.0)), extra)
 
 
 def test_a_node_term_from_outside_joins_energy_gradient_hessian_and_caps_the_step():
@@ -133,7 +134,7 @@ def test_a_tet_that_has_lost_its_stiffness_adds_nothing_however_far_it_is_stretc
     X = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.05]])
     mesh = TetMesh(X, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
     rubber = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
-    solver, body = bare_solver(mesh, rubber, SolverSettings(gravity=(0.0, 0.0, 0.0), ground=False))
+    solver, body = bare_solver(mesh, rubber, SolverSettings(gravity=(0.0, 0.0, 0.0)))
     body.degradation[0] = 0.0
     solver.begin_step(0.0)  # x~ = x (at rest)
     x = X * 1e60

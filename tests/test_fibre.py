@@ -132,6 +132,7 @@ def _pulled_plate(strength_across, seed=0):
     from sim.model.material import Material
     from sim.model.mesh import box_bcc
     from sim.solver import SolverSettings
+    from sim.terms.registry import GroundSettings
     from sim.world import Constraint, FractureSettings, World
 
     size = (0.8, 0.025, 0.2)
@@ -144,7 +145,8 @@ def _pulled_plate(strength_across, seed=0):
     v = 0.02
     grips = [Constraint("kinematic", (-1, -1, -1), (-0.32, 1, 1), velocity=(-v, 0, 0)),
              Constraint("kinematic", (0.32, -1, -1), (1, 1, 1), velocity=(v, 0, 0))]
-    w = World(mesh, [mat], grips, SolverSettings(gravity=(0, 0, 0), ground=False), FractureSettings(True), seed=seed)
+    w = World(mesh, [mat], grips, SolverSettings(gravity=(0, 0, 0)), FractureSettings(True), seed=seed,
+              terms={"ground": GroundSettings(enabled=False)})
     X, E = mesh.X, w.graph.edges
     crosses = X[E[:, 0], 0] * X[E[:, 1], 0] < 0
     w.cut(crosses & (0.5 * (X[E[:, 0], 2] + X[E[:, 1], 2]) > size[2] / 2 - 0.04))

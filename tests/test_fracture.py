@@ -11,6 +11,7 @@ from sim.model.material import Material
 from sim.model.mesh import validate_tets
 from sim.solver import SolverSettings
 from sim.world import FractureSettings, World
+from sim.terms.registry import GroundSettings
 
 GLASSY = Material(E=1e6, nu=0.3, density=1e3, strength=1e9, weibull_shape=8.0)
 CRUMBLY = dataclasses.replace(GLASSY, debris=1.0)  # crumbs of one or two tets may come loose
@@ -86,7 +87,8 @@ def _two_tet_world():
     X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float) * 0.1
     mesh = validate_tets(X, np.array([[0, 1, 2, 3], [1, 2, 3, 4]]), "two tets")
     # (two tets are all crumbs: only a material with debris lets them part)
-    return World(mesh, [CRUMBLY], [], SolverSettings(gravity=(0, 0, 0), ground=False), FractureSettings(True), seed=0)
+    return World(mesh, [CRUMBLY], [], SolverSettings(gravity=(0, 0, 0)), FractureSettings(True), seed=0,
+                 terms={"ground": GroundSettings(enabled=False)})
 
 
 def test_two_tets_split_along_their_shared_face():

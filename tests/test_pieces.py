@@ -8,19 +8,21 @@ from sim.model.mesh import box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import MODES
 from sim.world import FractureSettings, World
+from sim.terms.registry import GroundSettings, PieceContactSettings
+from simkit import NO_GROUND
 
 JELLY = Material(E=1e6, nu=0.3, density=1e3, strength=1e12)
 
 
-def _stack(top_y, cell=0.033, **settings):
+def _stack(top_y, cell=0.033, ground=True, **settings):
     """A 0.2 m box on the ground and a 0.1 m box above it, off-centre; two pieces from the start."""
     bottom = box_bcc((0.2, 0.1, 0.2), (0.0, 0.05, 0.0), cell, 0.15, seed=0)
     top = box_bcc((0.1, 0.1, 0.1), (0.02, top_y, 0.0), cell, 0.15, seed=1)
-    defaults = dict(dt=5e-3, gravity=(0.0, -9.81, 0.0), ground=True, friction=0.5, cg_tol=1e-6, newton_tol=1e-6,
-                    newton_max_iters=20)
+    defaults = dict(dt=5e-3, gravity=(0.0, -9.81, 0.0), cg_tol=1e-6, newton_tol=1e-6, newton_max_iters=20)
     defaults.update(settings)
+    terms = {"ground": GroundSettings(enabled=ground, friction=0.5), "pieces": PieceContactSettings(pieces=True, friction=0.5)}
     w = World(merge([bottom, top]), [JELLY], [], SolverSettings(**defaults), FractureSettings(enabled=False),
-              piece_contact=True, piece_friction=0.5)
+              terms=terms)
     return w, bottom.n_vertices
 
 
@@ -40,7 +42,7 @@ def test_the_pair_terms_gradient_and_hessian_by_finite_differences():
     try:
         s = w.solver
         s.begin_step(0.0)
-        assert s.pieces.count[None] > 10
+        assert s.term("pieces").count[None] > 10
         rng = np.random.default_rng(0)
         x = w.body.x.to_numpy()[: w.n_nodes].astype(np.float64)
         x[n_bottom:] += 1e-3 * rng.normal(size=x[n_bottom:].shape)  # overlaps and slips past the static regime
@@ -74,7 +76,7 @@ def test_the_coarse_matrix_couples_pieces_in_contact_exactly():
         w.body.set_positions(x)
         s.prepare_solve(refresh=True)
         lay = s.pre.layout
-        assert s.pieces.count[None] > 10 and s.coarse._coupled == s.pieces.count[None]
+        assert s.term("pieces").count[None] > 10 and s.coarse._coupled == s.term("pieces").count[None]
         assert len(np.unique(lay.comp_first)) == 1
         P = np.stack([s.prolong(e).reshape(-1) for e in np.eye(lay.coarse_dim)], axis=1)
         HP = np.stack([s.hessian_product(P[:, j].reshape(-1, 3)).reshape(-1) for j in range(lay.coarse_dim)], axis=1)
@@ -121,7 +123,7 @@ def test_runs_with_contact_between_pieces_repeat_bit_for_bit_also_from_a_checkpo
                 restore_world(w, start)
             for _ in range(steps):
                 w.step()
-            assert w.solver.pieces.count[None] > 10
+            assert w.terms["pieces"].count[None] > 10
             return world_state(w)
         finally:
             w.close()
@@ -152,7 +154,7 @@ def test_the_device_pair_search_loads_what_the_host_search_loads_and_repeats_bit
 
     w, _nb = _stack(0.152, cell=0.05)
     try:
-        s, pieces, body = w.solver, w.solver.pieces, w.body
+        s, pieces, body = w.solver, w.terms["pieces"], w.body
         for _ in range(4):
             s.begin_step(w.time)  # the prediction, then find
             device = _loaded(pieces)
@@ -161,7 +163,7 @@ def test_the_device_pair_search_loads_what_the_host_search_loads_and_repeats_bit
             free = leading(body.bc, body.n_nodes) == FREE
             radius = SEARCH_RADIUS * w.mean_edge_length + 2.0 * np.linalg.norm(x - x0, axis=1)[free].max()
             assert pieces.search.radius[None] == radius
-            surf = s.piece_surface
+            surf = pieces.surface
             expected = find_pairs(x0, surf.triangles, surf.triangle_piece, surf.node_piece, radius, w.mean_edge_length)
             assert np.array_equal(pairs.node, expected.node) and np.array_equal(pairs.triangle, expected.triangle)
             assert np.array_equal(pairs.bary, expected.bary) and np.array_equal(pairs.distance, expected.distance)
@@ -218,10 +220,10 @@ def _slit_bar(piece_contact: bool) -> float:
     mesh = _kuhn_box((0.28, 0.1, 0.1), cell)
     held = [Constraint("fixed", (-0.15, -1.0, -1.0), (-0.135, 1.0, 1.0)),
             Constraint("kinematic", (0.135, -1.0, -1.0), (0.15, 1.0, 1.0), velocity=(-speed, 0.0, 0.0), until=0.03)]
-    settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6,
+    settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), cg_tol=1e-6, newton_tol=1e-6,
                               newton_max_iters=20)
-    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False), piece_contact=piece_contact,
-              piece_self_contact=piece_contact)
+    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False),
+              terms={"ground": NO_GROUND, "pieces": PieceContactSettings(pieces=piece_contact, across_cracks=piece_contact)})
     try:
         X, edges = mesh.X, w.graph.edges
         in_slit = (np.abs(X[:, 0]) < 1e-9) & (X[:, 1] > -0.021)
@@ -245,20 +247,20 @@ def _slit_bar(piece_contact: bool) -> float:
             x = leading(w.body.x, w.body.n_nodes)
             worst = max(worst, float((x[left, 0] - x[twin, 0]).max()) / cell)
         if piece_contact:
-            assert w.solver.pieces.count[None] >= 18
+            assert w.terms["pieces"].count[None] >= 18
         return worst
     finally:
         w.close()
 
 
 def _check_device_pairs_against_host(w) -> None:
-    s, pieces = w.solver, w.solver.pieces
+    s, pieces = w.solver, w.terms["pieces"]
     s.begin_step(w.time)
     device = _loaded(pieces)
-    assert pieces.find_on_host(s.piece_surface) == len(device["stencil"]) > 0
+    assert pieces.find_on_host(pieces.surface) == len(device["stencil"]) > 0
     host = _loaded(pieces)
     assert all(np.array_equal(device[k], host[k]) for k in device)
-    pieces.find(s.piece_surface)
+    pieces.find(pieces.surface)
 
 
 def test_the_flanks_of_a_crack_inside_one_piece_do_not_pass_each_other():
@@ -277,14 +279,15 @@ def test_a_node_across_a_fresh_cut_meets_the_face_across_from_it_not_a_tied_side
     from sim.world import Constraint
 
     mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)
-    settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6)
+    settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), cg_tol=1e-6, newton_tol=1e-6)
     held = [Constraint("fixed", (-0.07, -1.0, -1.0), (-0.055, 1.0, 1.0))]
-    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False), piece_contact=True)
+    w = World(mesh, [JELLY], held, settings, FractureSettings(enabled=False),
+              terms={"ground": NO_GROUND, "pieces": PieceContactSettings(pieces=True)})
     try:
         X, edges = mesh.X, w.graph.edges
         w.cut((np.abs(X[:, 0]) < 1e-9)[edges].all(axis=1))
         _check_device_pairs_against_host(w)
-        pieces, surf = w.solver.pieces, w.solver.piece_surface
+        pieces, surf = w.terms["pieces"], w.terms["pieces"].surface
         loaded = _loaded(pieces)
         stencil, weight, normal = loaded["stencil"], loaded["weight"], loaded["normal"]
         rest = w.body.rest.to_numpy()[: w.body.n_nodes]
@@ -303,32 +306,32 @@ def test_a_node_that_only_limp_tets_hold_gets_no_elastic_floor_across_a_crack():
     """Within one piece (self-contact), a pair whose node only limp tets hold (degradation 0)
     gets the inertia's penalty alone, GROUND_PENALTY m / dt^2, not the elastic floor E h that flung
     such nodes at 1,000 m/s; the others keep it; device and host agree bit for bit."""
-    from sim.terms.contact.ground import GROUND_PENALTY
+    from sim.terms.contact.penalty import GROUND_PENALTY
     from sim.world import Constraint
 
     mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)
-    settings = SolverSettings(dt=5e-3, gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-6, newton_tol=1e-6)
+    settings = SolverSettings(dt=5e-3, gravity=(0.0, 0.0, 0.0), cg_tol=1e-6, newton_tol=1e-6)
     held = [Constraint("fixed", (-0.07, -1.0, -1.0), (-0.055, 1.0, 1.0))]
     stiff = Material(E=1e8, nu=0.3, density=1e3, strength=1e12)  # the elastic floor binds: E h >> m / dt^2
-    w = World(mesh, [stiff], held, settings, FractureSettings(enabled=False), piece_contact=True,
-              piece_self_contact=True)
+    w = World(mesh, [stiff], held, settings, FractureSettings(enabled=False),
+              terms={"ground": NO_GROUND, "pieces": PieceContactSettings(pieces=True, across_cracks=True)})
     try:
         X, edges = mesh.X, w.graph.edges
         w.cut(((np.abs(X[:, 0]) < 1e-9) & (X[:, 1] > -0.011))[edges].all(axis=1))  # a slit: one piece
         T = w.body.tets_numpy()
         w.solver.begin_step(w.time)
-        stencil = w.solver.pieces.stencils
+        stencil = w.terms["pieces"].stencils
         node = int(stencil[0, 0])
         degradation = w.body.degradation.to_numpy()
         degradation[np.flatnonzero((T == node).any(axis=1))] = 0.0
         w.body.degradation.from_numpy(degradation)
         _check_device_pairs_against_host(w)
-        loaded = _loaded(w.solver.pieces)
+        loaded = _loaded(w.terms["pieces"])
         mass = w.body.mass.to_numpy()
         limp = loaded["stencil"][:, 0] == node
         assert limp.sum() == 1 and len(limp) > 4
         assert loaded["stiffness"][limp][0] == GROUND_PENALTY * mass[node] / settings.dt**2
-        assert np.all(loaded["stiffness"][~limp] >= w.solver.pieces.elastic_penalty)
-        assert w.solver.pieces.elastic_penalty > 100 * loaded["stiffness"][limp][0]
+        assert np.all(loaded["stiffness"][~limp] >= w.terms["pieces"].elastic_penalty)
+        assert w.terms["pieces"].elastic_penalty > 100 * loaded["stiffness"][limp][0]
     finally:
         w.close()

@@ -14,6 +14,7 @@ from sim.model.mesh import TetMesh, box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
 from sim.world import Constraint, FractureSettings, World
+from sim.terms.registry import GroundSettings
 
 SLAB = Material(E=1e8, nu=0.45, density=1e3, strength=1e12)  # the slab scene's material
 
@@ -57,8 +58,9 @@ def _two_fragments_world():
     block = box_bcc((0.15, 0.1, 0.1), (0.0, 0.3, 0.0), 0.05, 0.15, seed=1)
     mesh = merge([bar, block])
     hinge = Constraint("fixed", (-1.0, -1.0, -1.0), (-0.2 + 1e-6, 0.06, 1.0))
-    settings = SolverSettings(gravity=(0.0, -9.81, 0.0), ground=False)
-    return World(mesh, [SLAB], [hinge], settings, FractureSettings(enabled=False))
+    settings = SolverSettings(gravity=(0.0, -9.81, 0.0))
+    return World(mesh, [SLAB], [hinge], settings, FractureSettings(enabled=False),
+                 terms={"ground": GroundSettings(enabled=False)})
 
 
 def test_block_jacobi_blocks_are_the_diagonal_blocks_of_the_hessian():

@@ -26,14 +26,16 @@ def _core_strain(core_material):
     stretched by 1 % (statically: negligible mass), and of the rest of it."""
     from sim.model.mesh import box_bcc
     from sim.solver import SolverSettings
+    from sim.terms.registry import GroundSettings
     from sim.world import FractureSettings, World
 
     mesh = box_bcc((0.5, 0.1, 0.1), (0.0, 0.0, 0.0), 0.05, 0.15, seed=0)
     core = np.abs(mesh.centroids()[:, 0]) < 0.05
     mesh.tet_material = core.astype(np.int32)
-    settings = SolverSettings(gravity=(0.0, 0.0, 0.0), ground=False, cg_tol=1e-10, newton_tol=1e-10,
+    settings = SolverSettings(gravity=(0.0, 0.0, 0.0), cg_tol=1e-10, newton_tol=1e-10,
                               newton_max_iters=20, cg_max_iters=2000)
-    w = World(mesh, [STIFF, core_material], [], settings, FractureSettings(enabled=False))
+    w = World(mesh, [STIFF, core_material], [], settings, FractureSettings(enabled=False),
+              terms={"ground": GroundSettings(enabled=False)})
     try:
         X = mesh.X
         ends = np.abs(X[:, 0]) > 0.25 - 1e-9

@@ -10,7 +10,7 @@ import pytest
 from app.errors import UserError
 from app.paths import repo_root
 from app.scene import SECTIONS, TOP_LEVEL, builtin_scenes, load_scene, parse_res, resolve_scene_path
-from app.scene_rules import format_number
+from sim.keys import format_number
 from app.scene_specs import file_keys
 
 # A small valid scene of our own (the slab asset will be retuned; these tests must not follow it).
@@ -108,7 +108,7 @@ def test_defaults_are_the_documented_ones(load):
     assert (spec.name, spec.description, spec.seed, spec.fps, spec.frames, spec.dt) == ("slab", "", 0, 25.0, 24, 5e-3)
     assert spec.gravity == (0.0, -9.81, 0.0) and spec.default_preset == "" and spec.presets == {}
     m = spec.materials["m"]
-    assert (m.model, m.weibull_shape, m.strength_correlation_length) == ("stable_neohookean", 8.0, 0.0)
+    assert (m.terms, m.weibull_shape, m.strength_correlation_length) == (("stable_neohookean",), 8.0, 0.0)
     assert m.color == (0.75, 0.72, 0.68) and m.interior_color == (0.85, 0.45, 0.35)
     assert (m.fibre_stiffness, m.strength_across, m.strength_exponent) == (0.0, None, 8.0)
     assert (m.yield_stress, m.flow_rate, m.hardening) == (math.inf, 1.0, 0.0) and not m.plastic
@@ -409,7 +409,7 @@ def test_numbers_print_as_written():
 
 def test_docs_describe_every_key():
     """docs/scenes.md has, under each table's heading, a row for every key the loader accepts."""
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "colliders", "ground", "contact", "solver", "fracture",
+    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "contact", "solver", "fracture",
                          "camera", "light", "render", "measure", "presets")
     docs = (repo_root() / "docs" / "scenes.md").read_text()
     for section, cls in SECTIONS.items():

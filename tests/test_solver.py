@@ -7,6 +7,7 @@ from simkit import RUBBER, fixed_end, snh_cauchy, world
 from sim.model.body import FREE
 from sim.model.graph import LOCAL_EDGES
 from sim.model.material import Material
+from sim.terms.registry import GroundSettings
 
 
 def _free_direction(w, seed):
@@ -30,7 +31,7 @@ def _energy_grad(w, x):
 
 def test_gradient_of_incremental_potential_with_gravity_and_ground():
     size = (0.4, 0.1, 0.1)
-    with world(size, constraints=[fixed_end(size)], gravity=(0.0, -9.81, 0.0), ground=True, ground_height=0.01) as w:
+    with world(size, constraints=[fixed_end(size)], gravity=(0.0, -9.81, 0.0), ground=GroundSettings(height=0.01)) as w:
         x = _deform(w, 1, 0.05)
         assert (x[:, 1] < 0.01).sum() > 10  # some nodes are in ground contact
         d = _free_direction(w, 2)

@@ -48,9 +48,11 @@ class RigidChips:
         self.plane_gap = ti.field(float, n)  # the corner's gap to the plane now, past the pair's thickness
         self.plane_velocity = ti.Vector.field(3, float, n)
         self.n_chips = 0
+        self.piece_friction = 0.0  # friction between pieces, which the chips' corners meet as planes
 
     def reset(self) -> None:
         self.n_chips = 0
+        self.piece_friction = 0.0
 
     # -- state ----------------------------------------------------------------------------------
     @ti.func
@@ -201,13 +203,14 @@ class RigidChips:
     def clear_planes(self) -> None:
         self.has_plane.fill(0)
 
-    def step(self, dt: float, gravity, ground: bool, height: float, friction: float,
-             piece_friction: float = 0.0) -> None:
-        """Planes of contact with pieces are those set since the last clear_planes."""
+    def step(self, dt: float, gravity, ground) -> None:
+        """Advance the chips by dt under gravity on the ground (sim.terms.registry.GroundSettings);
+        planes of contact with pieces are those set since the last clear_planes, with
+        `piece_friction` (sim.terms.contact.pieces.PieceContact.meet_chips)."""
         if self.n_chips == 0:
             return
-        self.advance(self.n_chips, dt, gravity[0], gravity[1], gravity[2], int(ground), height, friction,
-                     piece_friction)
+        self.advance(self.n_chips, dt, gravity[0], gravity[1], gravity[2], int(ground.enabled), ground.height,
+                     ground.friction, self.piece_friction)
 
 
 def loose_chips(T: np.ndarray, bc: np.ndarray, candidates: np.ndarray) -> np.ndarray:

@@ -39,7 +39,10 @@ from sim.model.body import Body, fill_leading, leading
 from sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
-INTACT, BROKEN, JUST_BROKEN = 0, 1, 2
+INTACT, BROKEN, JUST_BROKEN = 0, 1, 2  # an edge's state
+# a tet's: sound; failed (since the last harden_debris: its faces come loose); hardened (a chip
+# of debris with its stiffness back, or limp if it was crushed)
+TET_SOUND, TET_FAILED, TET_HARDENED = 0, 1, 2
 # the two local faces (opposite vertex f) that contain local edge e: those opposite its other vertices
 EDGE_FACES = tuple(tuple(v for v in range(4) if v not in pair) for pair in LOCAL_EDGES.tolist())
 FACE_VERTICES = tuple(tuple(int(v) for v in face) for face in OUTWARD_FACES)
@@ -65,7 +68,7 @@ class EdgeFracture:
         self.edge_slots = ti.field(ti.i32, 6 * m)
         self.partial = ti.field(ti.i32, n_blocks(max(k, m)))
         self.tet_stretch = ti.field(float, m)  # largest principal stretch at the last stress pass
-        self.tet_failed = ti.field(ti.i32, m)
+        self.tet_failed = ti.field(ti.i32, m)  # TET_SOUND / TET_FAILED / TET_HARDENED
         self.tet_load = ti.field(float, m)  # mean load of a tet's intact edges (smooth_loads)
         self.tet_intact = ti.field(ti.i32, m)
         self.smoothed = ti.field(float, k)
@@ -114,7 +117,7 @@ class EdgeFracture:
                 nrm = d / ti.max(d.norm(), 1e-20)
                 s = nrm.dot(sigma @ nrm)
                 load = ti.max(traction[EDGE_FACES[e][0]], traction[EDGE_FACES[e][1]])
-                if self.tet_failed[t] != 0:
+                if self.tet_failed[t] != TET_SOUND:
                     s = -1e30  # loose debris does not load the edges of the pieces it left
                     load = -1e30
                 self.slot_stress[6 * t + e] = s
@@ -183,7 +186,7 @@ class EdgeFracture:
     def degrade(self, m: ti.i32):
         """Mandal et al. 2022 suppl. eq. 18 for every tet that has a just-broken edge (monotone: min with old f)."""
         for t in range(m):
-            if self.tet_failed[t] != 0:
+            if self.tet_failed[t] != TET_SOUND:
                 continue
             ids = self.tet_edges[t]
             touched = 0
@@ -225,8 +228,8 @@ class EdgeFracture:
             count = 0
             for t in range(lo, hi):
                 f = self.body.degradation[t]
-                if self.tet_failed[t] == 0 and (f <= fail_below or (f < 1.0 and self.tet_stretch[t] > fail_stretch)):
-                    self.tet_failed[t] = 1
+                if self.tet_failed[t] == TET_SOUND and (f <= fail_below or (f < 1.0 and self.tet_stretch[t] > fail_stretch)):
+                    self.tet_failed[t] = TET_FAILED
                     count += 1
             self.partial[blk] = count
         return serial_sum(self.partial, nb)
@@ -236,7 +239,7 @@ class EdgeFracture:
         """Newly failed (and by now loose) tets: full stiffness around the current shape; crushed
         or inverted ones (less than a fifth of their rest volume) stay limp."""
         for t in range(m):
-            if self.tet_failed[t] == 1:
+            if self.tet_failed[t] == TET_FAILED:
                 T = self.body.tets[t]
                 x = ti.static(self.body.x)
                 Ds = fem.deformation_gradient(x[T[0]], x[T[1]], x[T[2]], x[T[3]], ti.Matrix.identity(float, 3))
@@ -249,7 +252,7 @@ class EdgeFracture:
                 else:
                     self.body.degradation[t] = 0.0
                     self.body.fibre_degradation[t] = 0.0
-                self.tet_failed[t] = 2
+                self.tet_failed[t] = TET_HARDENED
 
     def snapshot(self) -> dict:
         """Edge states and failed tets (sim.world.checkpoint); strengths are the scene's, drawn again."""
@@ -259,8 +262,12 @@ class EdgeFracture:
         fill_leading(self.state, state["state"], np.int32)
         fill_leading(self.tet_failed, state["tet_failed"], np.int32)
 
+    def hardened_mask(self) -> np.ndarray:
+        """Per tet: whether it failed and has been hardened (harden_debris)."""
+        return self.tet_failed.to_numpy()[: self.body.n_tets] == TET_HARDENED
+
     def failed_mask(self) -> np.ndarray:
-        return self.tet_failed.to_numpy()[: self.body.n_tets] != 0
+        return self.tet_failed.to_numpy()[: self.body.n_tets] != TET_SOUND
 
     def update(self, max_break_fraction: float = 1.0) -> int:
         """One fracture pass after a converged step; returns the number of new breaks. With

@@ -208,3 +208,24 @@ def surface(graph: EdgeGraph, T_cur: np.ndarray, face_separated: np.ndarray) -> 
     tri = T_cur[tets[:, None], OUTWARD_FACES[local]]
     order = np.argsort(tets, kind="stable")
     return Surface(tri[order].astype(np.int32), tets[order].astype(np.int32), crack[order])
+
+
+def nodes_only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
+    """Per node: whether every tet that uses it is one of `tets` (a mask)."""
+    uses = np.bincount(T.reshape(-1), minlength=n_nodes)
+    inside = np.bincount(T.reshape(-1), weights=np.repeat(tets, 4).astype(np.float64), minlength=n_nodes)
+    return (uses > 0) & (inside == uses)
+
+
+def node_states_after_split(T_new: np.ndarray, T_cur: np.ndarray, by_parent: np.ndarray, now: np.ndarray, merge: bool) -> np.ndarray:
+    """A node's state (x or v) after a split: its parent's, and where `merge` (faces may have
+    re-glued, joining nodes) the mean over its corners of their nodes' states now."""
+    if not merge:
+        return by_parent
+    new, cur = T_new.reshape(-1), T_cur.reshape(-1)
+    corners = np.bincount(new, minlength=len(by_parent)).astype(np.float64)
+    used = corners > 0
+    out = by_parent.copy()
+    for c in range(3):
+        out[used, c] = (np.bincount(new, weights=now[cur, c], minlength=len(by_parent)) / np.maximum(corners, 1))[used]
+    return out

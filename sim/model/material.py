@@ -1,34 +1,78 @@
 """Material parameters of the tet model and their per-tet arrays. A material picks its energy
-terms (sim.terms.elastic.law) from its parameters once, when the body is built."""
+terms from its parameters once, when the body is built (sim.terms.registry: a tet term says which
+materials have it and declares the material keys it reads, which Material inherits)."""
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from sim.keys import Invalid, Real, file_keys, key
+from sim.terms import registry
+
+_POSITIVE = Real(gt=0)
+
 
 @dataclass(frozen=True)
-class Material:
-    E: float  # Young's modulus, Pa
-    nu: float  # Poisson ratio
-    density: float  # kg/m^3
-    strength: float  # mean edge tensile strength, Pa
-    weibull_shape: float = 8.0  # Weibull modulus of the per-edge strength factor
-    strength_correlation_length: float = 0.0  # m; 0 = independent per edge
-    fibre_stiffness: float = 0.0  # k / mu of the fibre term (Mandal et al. 2022 suppl. eq. 7); 0 = isotropic
-    strength_across: float | None = None  # Pa, edge strength across the fibres (None: = strength)
-    strength_exponent: float = 8.0  # n of the angle law of sim.model.strength
-    yield_stress: float = float("inf")  # Pa, von Mises yield stress of the plastic flow (sim.plasticity); inf = elastic
-    flow_rate: float = 1.0  # nu of Mandal et al. 2022 suppl. eq. 21
-    hardening: float = 0.0  # K of suppl. eq. 21, 1/s
-    debris: float = 0.0  # share of the would-be crumbs that come loose (sim.fracture.topology.keep_attached)
+class Material(*registry.material_keys()):
+    """[materials.NAME]: a hyperelastic solid whose edges break; edge strengths = strength *
+    Weibull factor (sim.model.strength)."""
+
+    E: float = key(rule=_POSITIVE, aliases=("Y", "young", "youngs", "youngs_modulus", "young_modulus"),
+                   doc="Young's modulus (Pa); Mandal et al. 2022 call it Y")
+    nu: float = key(rule=Real(gt=-1, lt=0.5), aliases=("poisson", "poisson_ratio", "poissons_ratio"),
+                    doc="Poisson's ratio (0.5, incompressible, is excluded)")
+    density: float = key(rule=_POSITIVE, aliases=("rho", "mass_density"), doc="mass density (kg/m³); lumped to the nodes")
+    strength: float = key(rule=_POSITIVE, aliases=("tensile_strength", "sigma_c", "sigma_max"),
+                          doc="mean tensile strength of an edge (Pa): an edge breaks when its normal stress exceeds "
+                              "its strength")
+    weibull_shape: float = key(8.0, _POSITIVE, ("weibull_modulus", "weibull_m", "m"),
+                               doc="Weibull modulus of the per-edge strength factor (mean 1); larger = more uniform")
+    strength_correlation_length: float = key(0.0, Real(ge=0), ("correlation_length", "lc"),
+                                             doc="correlation length of the strength field (m); 0 = independent "
+                                                 "per edge")
+    strength_across: float | None = key(None, _POSITIVE, ("strength_transverse", "transverse_strength", "strength_perp",
+                                                          "strength_perpendicular", "across_strength"),
+                                        doc="tensile strength across the fibres (Pa): of a tet face that contains the "
+                                            "fibre direction; `strength` is then the strength along them (of a face "
+                                            "that cuts them), with a law in between ([materials](materials.md"
+                                            "#strength-by-direction)). Needs a `fibre` table on the material's objects",
+                                        default_text="`strength`")
+    strength_exponent: float = key(8.0, _POSITIVE, ("hankinson_exponent", "strength_n", "angle_exponent"),
+                                   doc="only with `strength_across`: how fast strength rises from `strength_across` as "
+                                       "a face turns away from the fibres, `s = strength_across^w * strength^(1-w)` "
+                                       "with `w = sin^n` of the angle between the face normal and the fibre; the "
+                                       "default makes pulls beyond ~20 degrees off-axis split along the fibres")
+    yield_stress: float = key(math.inf, Real(gt=0, allow_inf=True), ("yield", "yield_strength", "sigma_y"),
+                              doc="von Mises stress (Pa) above which the material flows plastically, keeping a "
+                                  "permanent set ([materials](materials.md#plasticity)); `inf` = elastic. For a bar "
+                                  "in tension it is the tensile yield stress")
+    flow_rate: float = key(1.0, Real(gt=0, le=1), ("plastic_flow_rate", "nu_p"),
+                           doc="plastic materials only: the share of the stress above yield returned per step "
+                               "(Mandal et al. 2022 suppl. eq. 21's nu); 1 returns to the yield surface every step, "
+                               "smaller values spread the flow over several steps (rate-dependent)")
+    hardening: float = key(0.0, Real(ge=0), ("hardening_modulus", "work_hardening", "K"),
+                           doc="plastic materials only: K of Mandal et al. 2022 suppl. eq. 21 (1/s); the yield stress "
+                               "grows by K times the accumulated `dt * sigma_vm` of the steps in which a tet flowed, "
+                               "so a hardening metal needs ever more stress to flow and eventually breaks")
+    debris: float = key(0.0, Real(ge=0, le=1), ("chips", "chipping", "crumbs"),
+                        doc="the share of would-be crumbs (pieces of at most 12 tets, about one cell of the "
+                            "lattice) that come loose as debris. The mesh does not resolve such a piece (it comes "
+                            "from cracks along parallel layers of faces one element apart), so by default it stays "
+                            "on the largest piece it touches and the crack stays a crack; `1` lets every one of them "
+                            "fly (crumbly materials: dry bread, chalk, porcelain), values in between a seeded share")
 
     def __post_init__(self):
-        if not (self.E > 0 and -1.0 < self.nu < 0.5 and self.density > 0 and self.strength > 0 and self.weibull_shape > 0
-                and self.fibre_stiffness >= 0 and (self.strength_across is None or self.strength_across > 0)
-                and self.strength_exponent > 0 and self.yield_stress > 0 and 0 < self.flow_rate <= 1
-                and self.hardening >= 0 and 0 <= self.debris <= 1):
-            raise ValueError(f"invalid material {self}")
+        for name, f in file_keys(Material).items():
+            value = getattr(self, name)
+            if value is None and f.default is None:
+                continue
+            try:
+                f.metadata["rule"].check(value)
+            except Invalid as bad:
+                raise ValueError(f"invalid material: {name} = {value!r}: {bad.problem}") from None
 
     @property
     def needs_fibres(self) -> bool:
@@ -41,13 +85,22 @@ class Material:
         return self.strength_across is not None and self.strength_across != self.strength
 
     @property
+    def plastic(self) -> bool:
+        return math.isfinite(self.yield_stress)
+
+    @property
     def lame(self) -> tuple[float, float]:
         return lame(self.E, self.nu)
 
     @property
     def terms(self) -> tuple[str, ...]:
-        """The tet energy terms of this material (sim.terms.elastic.law registry names)."""
-        return ("stable_neohookean",) + (("fibre",) if self.fibre_stiffness > 0 else ())
+        """The tet energy terms of this material (sim.terms.registry names)."""
+        return registry.tet_terms_of(self)
+
+    def physics(self) -> "Material":
+        """This material as a plain Material (a scene's material also carries how it looks)."""
+        names = [f.name for f in dataclasses.fields(Material)]
+        return Material(**{n: getattr(self, n) for n in names})
 
 
 def lame(E: float, nu: float) -> tuple[float, float]:
@@ -63,13 +116,33 @@ def law_terms(materials: list[Material]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(name for m in materials for name in m.terms))
 
 
+_PLASTIC = ("yield_stress", "flow_rate", "hardening")
+
+
 def per_tet(materials: list[Material], tet_material: np.ndarray, tet_fibre: np.ndarray | None = None) -> dict:
     """The per-tet arrays of the energy terms and the plastic flow from each tet's material id:
-    mu, lam, density, strength, fibre_k (= fibre_stiffness mu), the unit fibre directions (zero
-    where there are none), yield_stress, flow_rate, hardening."""
-    table = np.array([[*m.lame, m.density, m.strength, m.fibre_stiffness * m.lame[0], m.yield_stress, m.flow_rate,
-                       m.hardening] for m in materials], dtype=np.float64)
-    rows = table[np.asarray(tet_material)]
-    fibre = np.zeros((len(rows), 3)) if tet_fibre is None else np.asarray(tet_fibre, dtype=np.float64)
-    return {"mu": rows[:, 0], "lam": rows[:, 1], "density": rows[:, 2], "strength": rows[:, 3], "fibre_k": rows[:, 4],
-            "fibre": fibre, "yield_stress": rows[:, 5], "flow_rate": rows[:, 6], "hardening": rows[:, 7]}
+    every tet term's moduli (sim.terms.registry: mu, lam of the neo-Hookean term, fibre_k =
+    fibre_stiffness mu of the fibre term; zero where a material lacks the term), density,
+    strength, the unit fibre directions (zero where there are none), yield_stress, flow_rate,
+    hardening."""
+    tet_material = np.asarray(tet_material)
+    out = {}
+    for e in registry.of_kind(registry.TET):
+        rows = [e.parameters(m) for m in materials]
+        for name in rows[0]:
+            table = np.array([r[name] if e.used_by(m) else 0.0 for r, m in zip(rows, materials)], dtype=np.float64)
+            out[name] = table[tet_material]
+    for name in ("density", "strength") + _PLASTIC:
+        out[name] = np.array([getattr(m, name) for m in materials], dtype=np.float64)[tet_material]
+    out["fibre"] = (np.zeros((len(tet_material), 3)) if tet_fibre is None
+                    else np.asarray(tet_fibre, dtype=np.float64))
+    return out
+
+
+def wave_modulus(per_tet_arrays: dict) -> np.ndarray:
+    """Per tet, the P-wave modulus of its terms (lam + 2 mu, plus the fibres')."""
+    total = None
+    for e in registry.of_kind(registry.TET):
+        share = e.wave_modulus(per_tet_arrays)
+        total = share if total is None else total + share
+    return total

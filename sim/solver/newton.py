@@ -1,9 +1,9 @@
 """Implicit backward Euler as minimisation of the incremental potential: the Newton policy.
 
-    E(x) = sum_i m_i/(2 dt^2) |x_i - x~_i|^2 + sum_t f_t V_t Psi_t(F_t) + node terms (ground),
+    E(x) = sum_i m_i/(2 dt^2) |x_i - x~_i|^2 + sum_t f_t V_t Psi_t(F_t) + the other terms,
     x~ = x_n + dt v_n + dt^2 g,   v_{n+1} = (x_{n+1} - x_n) / dt
 
-assembled from energy terms by sim.solver.system, solved by matrix-free PCG (sim.solver.pcg)
+assembled from the terms it is given (sim.terms.contract) by sim.solver.system, solved by matrix-free PCG (sim.solver.pcg)
 with the two-level preconditioner (sim.solver.precond / coarse) and a backtracking line search
 (sim.solver.line_search). Fixed and kinematic nodes are Dirichlet DOFs.
 
@@ -23,7 +23,7 @@ import numpy as np
 import taichi as ti
 
 from sim.errors import BlowUp
-from sim.model.body import FREE, Body, fill_leading
+from sim.model.body import FREE, Body, fill_leading, leading
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
 from sim.solver import line_search
 from sim.solver.coarse import CoarseSpace
@@ -33,10 +33,6 @@ from sim.solver.precond import TwoLevel
 from sim.solver.settings import SolverSettings, StepStats
 from sim.solver.system import IncrementalPotential
 from sim.state import nested, subset
-from sim.terms.contact.colliders import Colliders
-from sim.terms.contact.ground import Ground
-from sim.terms.contact.pieces import PieceContact
-from sim.terms.inertia import Inertia
 
 EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
@@ -47,20 +43,16 @@ MAX_STEP_SPLITS = 3  # a stuck step is retried as 2, then 4, then 8 sub-steps
 
 @ti.data_oriented
 class ImplicitEuler:
-    def __init__(self, body: Body, law, extra_node_terms=(), settings: SolverSettings = SolverSettings(),
-                 length_scale: float = 1.0, colliders: bool = False, pieces: bool = False):
-        """`law` is the body's tet law (sim.terms.elastic.law); `extra_node_terms` are classes built
-        as cls(body, inertia) and added after the ground and, with `colliders`, the kinematic
-        colliders (sim.terms.contact.colliders); with `pieces`, contact between pieces (sim.terms.contact.pieces). Without
-        them their kernels are not compiled."""
+    def __init__(self, body: Body, law, inertia, node_terms=(), stencil_terms=(),
+                 settings: SolverSettings = SolverSettings(), length_scale: float = 1.0):
+        """`law` is the body's tet law (sim.terms.elastic.law), `inertia` the integrator's term
+        (sim.terms.inertia), `node_terms` and `stencil_terms` the other terms (sim.terms.contract),
+        built by the caller (sim.world.pool) for the terms a scene needs: the solver sums them in
+        this order and calls their hooks, and compiles nothing else."""
         self.body = body
-        self.inertia = Inertia(body)
-        self.ground = Ground(body, self.inertia)
-        self.colliders = Colliders(body, self.inertia) if colliders else None
-        terms = [self.ground] + ([self.colliders] if colliders else []) + [cls(body, self.inertia) for cls in extra_node_terms]
-        self.pieces = PieceContact(body, self.inertia) if pieces else None
-        self.piece_surface = None  # sim.collision.host_pairs.PieceSurface, set by the World
-        self.system = IncrementalPotential(body, law, self.inertia, terms, [self.pieces] if pieces else [])
+        self.inertia = inertia
+        self.terms = list(node_terms) + list(stencil_terms)
+        self.system = IncrementalPotential(body, law, inertia, node_terms, stencil_terms)
         self.pre = TwoLevel(self.system)
         self.pcg = PCG(self.system, self.pre)
         self.search = LineSearch(self.system, self.pcg)
@@ -73,16 +65,11 @@ class ImplicitEuler:
         self.configure(settings, length_scale)
 
     def configure(self, settings: SolverSettings, length_scale: float) -> None:
-        """Settings of the run (runtime values: no recompilation) and reset counters."""
+        """Settings of the run (runtime values: no recompilation) and reset counters. The terms
+        are configured by their owner (sim.world.World)."""
         self.settings = settings
         self.length_scale = float(length_scale)
-        self.inertia.configure(settings.dt, settings.gravity)
-        self.ground.configure(settings.ground, settings.ground_height, settings.ground_stiffness, settings.friction)
-        if self.colliders is not None:
-            self.colliders.load((), length_scale)
-        if self.pieces is not None:
-            self.pieces.configure(length_scale, 0.0)
-            self.piece_surface = None
+        self.inertia.set_time_step(settings.dt, settings.gravity)
         self.system.project[None] = 1
         self.inertia.majorise_friction[None] = 1
         self.total_cg_iters = 0
@@ -100,6 +87,21 @@ class ImplicitEuler:
         kinematic nodes and newly weakened tets are noticed at the start of every step."""
         self.coarse.invalidate()
 
+    def term(self, name: str):
+        """The term of that registry name the solver sums (None if it has none)."""
+        return next((t for t in self.terms if t.name == name), None)
+
+    def step_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """x_n and x~ of the step just solved (numpy): what a redistribution round solves for again
+        (redo)."""
+        n = self.body.n_nodes
+        return leading(self.body.x_prev, n), leading(self.inertia.x_tilde, n)
+
+    def set_step_start(self, x_prev: np.ndarray, x_tilde: np.ndarray) -> None:
+        """x_n and x~ for the next redo (after node splitting: the new nodes take their parents')."""
+        fill_leading(self.body.x_prev, x_prev, x_prev.dtype)
+        fill_leading(self.inertia.x_tilde, x_tilde, x_tilde.dtype)
+
     COUNTERS = ("total_cg_iters", "total_newton_iters", "unconverged_steps", "substepped_steps")
 
     def snapshot(self) -> dict:
@@ -116,8 +118,7 @@ class ImplicitEuler:
             part.restore(subset(state, prefix))
 
     def _stateful_parts(self):
-        parts = (("coarse", self.coarse), ("ground", self.ground), ("colliders", self.colliders))
-        return [(prefix, part) for prefix, part in parts if part is not None]
+        return [("coarse", self.coarse)] + [(term.name, term) for term in self.terms]
 
     @property
     def coarse_refreshes(self) -> int:
@@ -175,15 +176,13 @@ class ImplicitEuler:
     def begin_step(self, time: float) -> None:
         """Predict x~ (releasing kinematic nodes whose time is up), x = x~, and rebuild the
         aggregates if the topology or the boundary conditions changed."""
-        self.inertia.predict(self.body.n_nodes, time)
-        if self.colliders is not None:
-            self.colliders.pose(time, self.inertia.dt[None])
-            self.colliders.clamp_prediction(self.body.n_nodes)
-        if self.pieces is not None and self.piece_surface is not None:
-            self.pieces.find(self.piece_surface)
+        n = self.body.n_nodes
+        self.inertia.predict(n, time)
+        for term in self.terms:
+            term.begin_step(time, self.inertia.dt[None], n)
         if self.coarse.stale(time):
             self.coarse.rebuild()
-        elif self.pieces is not None:
+        elif self.system.stencil_terms:  # their pairs are new each step
             self.coarse.couple()
 
     def prepare_solve(self, refresh: bool) -> float:
@@ -210,11 +209,11 @@ class ImplicitEuler:
     def step(self, time: float, step_index: int) -> StepStats:
         """Advance one backward-Euler step from `time`. A step whose Newton solve cannot lower the
         incremental potential any more (line search found no decrease) or has not converged is
-        redone as two half steps, down to an eighth of dt, before it is accepted as it is. A step in which a
-        collider near the solids moves too far is solved in parts (sim.terms.contact.colliders.substeps)."""
+        redone as two half steps, down to an eighth of dt, before it is accepted as it is. A step that
+        a term asks to be solved in parts (a fast collider: Term.substeps) is."""
         s = self.settings
         self.step_index = step_index
-        parts = self.colliders.substeps(self.body.n_nodes, time, s.dt) if self.colliders is not None else 1
+        parts = max([term.substeps(self.body.n_nodes, time, s.dt) for term in self.terms], default=1)
         stats = self._advance(time, s.dt / parts, step_index, depth=0)
         for k in range(1, parts):
             stats.add(self._advance(time + k * s.dt / parts, s.dt / parts, step_index, depth=0))

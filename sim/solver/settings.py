@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sim.errors import SimInputError
+from sim.keys import Boolean, Choice, Integer, Real, key
 
 PRECONDITIONERS = ("two_level", "block_jacobi")
 FORCINGS = ("eisenstat_walker", "fixed")
@@ -11,20 +12,32 @@ FORCINGS = ("eisenstat_walker", "fixed")
 
 @dataclass(frozen=True)
 class SolverSettings:
+    """[solver]: implicit backward Euler, Newton iterations each solved by matrix-free
+    preconditioned CG (sim.solver.newton). `dt` and `gravity` are the scene's ([scene]); the keys
+    without a rule are not read from scene files."""
+
     dt: float = 5e-3
     gravity: tuple = (0.0, -9.81, 0.0)
-    newton_max_iters: int = 16  # a hard step (an impact, a fresh crack) may need more than the usual 2-6
-    newton_tol: float = 1e-3  # max |dx| below newton_tol * mean edge length -> converged
-    cg_max_iters: int = 500
-    cg_tol: float = 1e-4  # tightest relative (M^-1-norm) residual of a solve; Newton stops at cg_tol |g_0|
-    cg_check_every: int = 8
-    line_search: bool = True
-    ground: bool = True
-    ground_height: float = 0.0
-    ground_stiffness: float = 1.0
-    friction: float = 0.5
+    # a hard step (an impact, a fresh crack) may need more than the usual 2-6
+    newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"),
+                                doc="Newton iterations per solve at most; a step that has not converged by then is "
+                                    "solved again as two, four, then eight sub-steps")
+    newton_tol: float = key(1e-3, Real(gt=0), ("newton_tolerance",),
+                            doc="Newton stops when no node moves by more than this fraction of the mean edge length "
+                                "in an iteration")
+    cg_max_iters: int = key(500, Integer(ge=1), ("cg_iters", "max_cg_iters"),
+                            doc="CG iterations per Newton iteration at most")
+    cg_tol: float = key(1e-4, Real(gt=0, lt=1), ("cg_tolerance",),
+                        doc="the tightest relative residual a CG solve is asked for (inexact Newton asks less of early "
+                            "iterations, at most 1e-3); Newton also stops as converged once the gradient is below "
+                            "`cg_tol` times the step's first gradient")
+    cg_check_every: int = key(8, Integer(ge=1), doc="CG reads its residual back from the device every this many iterations")
+    line_search: bool = key(True, Boolean(), doc="backtracking line search on the incremental potential")
     max_speed: float = 1e3  # m/s; faster means the step blew up
-    preconditioner: str = "two_level"  # or "block_jacobi"
+    preconditioner: str = key("two_level", Choice(PRECONDITIONERS), ("precond",),
+                              doc="`two_level`: 3x3 block Jacobi plus a coarse correction on the rigid-body modes of "
+                                  "node aggregates (follows cracks; ~5-20x fewer CG iterations on slabs); "
+                                  "`block_jacobi` alone is cheaper per iteration and is there for comparison")
     coarse_aggregates: int = 64  # about this many aggregates over the body's bounding box
     coarse_refresh_steps: int = 1  # recompute A_c every this many steps (and on topology change)
     coarse_weak_link: float = 0.25  # tets degraded below this do not join nodes into an aggregate

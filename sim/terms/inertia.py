@@ -2,25 +2,19 @@
 
     E_inertia(x) = sum_i m_i / (2 dt^2) |x_i - x~_i|^2,   x~ = x_n + dt v_n + dt^2 g
 
-A node term is a `@ti.data_oriented` class whose ti.funcs act on one free node i:
-    energy(i) -> float, gradient(i) -> vec3, block(i) -> mat3 (its whole Hessian: node terms are
-    node-local), product(i, v) -> vec3 (= block(i) v)
-and optionally
-    finish_velocity(i, v) -> vec3   applied to v_{n+1} after the step (contact terms record their
-                                    normal forces there for the next step's friction)
-    max_step(i, dx) -> float        the largest fraction of the step dx_i the line search may take
-                                    at node i (a barrier keeps its iterates feasible)
-Inertia is the first term of every solve; it also owns the step's dt, gravity and prediction."""
+A node term of the implicit solve (sim.terms.contract), and the integrator's own: the first term
+of every solve, it owns the step's dt, gravity and prediction."""
 import taichi as ti
 
 from sim.model.body import FREE, KINEMATIC
 from sim.rigid import rotation
+from sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 
 
 @ti.data_oriented
-class Inertia:
+class Inertia(Term):
     name = "inertia"
 
     def __init__(self, body):
@@ -32,7 +26,7 @@ class Inertia:
         self.majorise_friction = ti.field(ti.i32, ())
         self.majorise_friction[None] = 1
 
-    def configure(self, dt: float, gravity) -> None:
+    def set_time_step(self, dt: float, gravity) -> None:
         self.dt[None] = dt
         self.gravity[None] = ti.Vector(list(gravity))
 

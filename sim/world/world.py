@@ -1,6 +1,7 @@
-"""A fracturing tet world: the small user API over body, integrator, edge fracture and topology.
+"""A fracturing tet world: the small user API over the body, its terms, the integrator, edge
+fracture and topology (docs/architecture.md follows one step through it).
 
-    world = World(mesh, materials, constraints, settings, seed=...)
+    world = World(mesh, materials, constraints, settings, seed=..., terms={"ground": GroundSettings()})
     world.step()             # one implicit step + fracture pass + node splitting
     world.frame_state()      # positions, surface, fragments (numpy) for export"""
 from __future__ import annotations
@@ -9,84 +10,37 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.collision.host_pairs import PieceSurface
 from sim.errors import BlowUp, SimInputError
 from sim.fracture import topology
 from sim.fracture.chips import loose_chips
-from sim.model.body import FIXED, FREE, KINEMATIC, Body, fill_leading, leading, lumped_masses
+from sim.fracture.settings import FractureSettings
+from sim.model.body import FREE, Body, lumped_masses
 from sim.model.graph import EdgeGraph
 from sim.model.impurity import tet_stiffness
-from sim.model.material import Material, law_terms, per_tet
+from sim.model.material import Material, law_terms, per_tet, wave_modulus
 from sim.model.mesh import TetMesh
 from sim.model.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
 from sim.solver import SolverSettings
+from sim.state import nested, subset
+from sim.terms import registry
+from sim.terms.contract import RunScale, Topology
 from sim.world import pool
+from sim.world.constraints import Constraint, constrained_nodes, tet_anchor
+from sim.world.frame import FrameState
 
 # a tet holding an elastic energy density above this many times the stiffest P-wave modulus
 # (lam + 2 mu, plus the fibres') is strained by several hundred per cent: the solve has blown up
 # (a tet law's energy grows without bound under inversion or a degenerate rest shape), and the
 # speed guard (SolverSettings.max_speed) need not notice, as a tangled tet can sit still
 BLOW_UP_ENERGY_DENSITY = 10.0
-DEBRIS_STREAM = 0x6465  # the random stream (of the run's seed) that draws which tets may come loose
+# the random stream (of the run's seed) that draws which would-be crumbs may come loose ("de")
+CRUMB_STREAM = 0x6465
+
+__all__ = ["BLOW_UP_ENERGY_DENSITY", "Constraint", "FractureSettings", "FrameState", "World"]
 
 
 @dataclass(frozen=True)
-class Constraint:
-    """Nodes whose rest position lies in [region_min, region_max] are fixed, or move rigidly
-    until time `until` (then released): a node with rest position X is at
-    pivot + velocity t + R(angular_velocity t) (X - pivot), R the rotation by |angular_velocity| t
-    about angular_velocity (right-handed)."""
-
-    kind: str  # "fixed" | "kinematic"
-    region_min: tuple
-    region_max: tuple
-    velocity: tuple = (0.0, 0.0, 0.0)
-    until: float = float("inf")
-    angular_velocity: tuple = (0.0, 0.0, 0.0)  # rad/s
-    pivot: tuple | None = None  # a point of the axis at t = 0; None: the centre of the region
-
-    def pivot_point(self) -> np.ndarray:
-        if self.pivot is not None:
-            return np.asarray(self.pivot, dtype=np.float64)
-        return 0.5 * (np.asarray(self.region_min, dtype=np.float64) + np.asarray(self.region_max, dtype=np.float64))
-
-
-@dataclass(frozen=True)
-class FractureSettings:
-    enabled: bool = True
-    max_break_fraction: float = 1.0
-    fail_below: float = 0.05  # a tet whose degradation f_e falls to this has failed (sim.fracture.edges)
-    fail_stretch: float = 1.5  # a damaged tet stretched further than this has failed
-    rigid_debris: bool = True  # loose failed tets fly as rigid bodies outside the solve (sim.fracture.chips)
-    random_graph: bool = True  # impurities set the density of weak edges, not a uniform weakening (sim.model.strength)
-    redistribution_rounds: int = 0  # a step whose edges broke is solved again, up to this many times (World.step)
-    nonlocal_length: float = 0.0  # m: the edge loads are averaged over about this length (EdgeFracture.set_nonlocal_length)
-    separation_per_step: bool = False  # decide a step's separation from its starting topology (World._separate_faces)
-
-
-def _only_in(T: np.ndarray, tets: np.ndarray, n_nodes: int) -> np.ndarray:
-    """Per node: whether every tet that uses it is one of `tets` (a mask)."""
-    uses = np.bincount(T.reshape(-1), minlength=n_nodes)
-    inside = np.bincount(T.reshape(-1), weights=np.repeat(tets, 4).astype(np.float64), minlength=n_nodes)
-    return (uses > 0) & (inside == uses)
-
-
-def _node_states(T_new: np.ndarray, T_cur: np.ndarray, by_parent: np.ndarray, now: np.ndarray, merge: bool) -> np.ndarray:
-    """A node's state (x or v) after a split: its parent's, and where `merge` (faces may have
-    re-glued, joining nodes) the mean over its corners of their nodes' states now."""
-    if not merge:
-        return by_parent
-    new, cur = T_new.reshape(-1), T_cur.reshape(-1)
-    corners = np.bincount(new, minlength=len(by_parent)).astype(np.float64)
-    used = corners > 0
-    out = by_parent.copy()
-    for c in range(3):
-        out[used, c] = (np.bincount(new, weights=now[cur, c], minlength=len(by_parent)) / np.maximum(corners, 1))[used]
-    return out
-
-
-@dataclass(frozen=True)
-class _Topology:
+class _SplitStart:
     """The topology a separation is decided from and split (World._separate_faces)."""
 
     tets: np.ndarray
@@ -95,75 +49,29 @@ class _Topology:
     face_separated: np.ndarray
 
 
-@dataclass
-class FrameState:
-    """What an exporter needs of one instant (all numpy, current node numbering)."""
-
-    time: float
-    positions: np.ndarray  # [n, 3]
-    rest: np.ndarray  # [n, 3]
-    velocities: np.ndarray  # [n, 3]
-    masses: np.ndarray  # [n]
-    triangles: np.ndarray  # [K, 3] node ids
-    crack: np.ndarray  # [K] bool
-    triangle_fragment: np.ndarray  # [K]
-    triangle_material: np.ndarray  # [K] material id of the tet each triangle bounds
-    tet_fragment: np.ndarray  # [m]
-    n_fragments: int
-    broken_edges: int
-    plastic_tets: int = 0  # tets that have flowed plastically so far
-
-
-def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
-    """Per-node bc kind, prescribed velocity, release time, angular velocity and pivot (later
-    constraints win): Body.set_bc's arguments."""
-    n = len(X)
-    kind = np.full(n, FREE, np.int32)
-    vel, omega, pivot = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-    until = np.full(n, np.inf)
-    for c in constraints:
-        inside = np.all((X >= np.asarray(c.region_min)) & (X <= np.asarray(c.region_max)), axis=1)
-        moving = c.kind == "kinematic"
-        kind[inside] = KINEMATIC if moving else FIXED
-        vel[inside] = c.velocity if moving else 0.0
-        until[inside] = c.until if moving else np.inf
-        turning = moving and any(c.angular_velocity)
-        omega[inside] = c.angular_velocity if turning else 0.0
-        pivot[inside] = c.pivot_point() if turning else 0.0  # a translation has none
-    return kind, vel, until, omega, pivot
-
-
 class World:
     def __init__(self, mesh: TetMesh, materials: list[Material], constraints: list[Constraint],
                  settings: SolverSettings, fracture: FractureSettings = FractureSettings(), seed: int = 0,
-                 initial_velocity: np.ndarray | None = None, colliders=(), piece_contact: bool = False,
-                 piece_friction: float = 0.0, piece_self_contact: bool = False):
+                 initial_velocity: np.ndarray | None = None, terms: dict | None = None):
+        """`terms`: the settings of the node and stencil terms by registry name
+        (sim.terms.registry: "ground", "colliders", "pieces", ...); a term not given has its
+        defaults, and one its settings leave out (no colliders, no contact between pieces) is
+        not compiled in."""
         self.mesh = mesh
-        self.piece_self_contact = piece_self_contact  # contact across cracks within a piece (sim.collision.host_pairs)
         self.settings = settings
         self.fracture_settings = fracture
+        self.term_settings = registry.scene_terms(terms)
+        self.ground = self.term_settings["ground"]  # the rigid chips meet it too
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
-        arrays = per_tet(materials, mesh.tet_material, mesh.tet_fibre)
-        if mesh.impurity:
-            stiff = tet_stiffness(mesh.n_tets, mesh.centroids(), mesh.impurity)
-            for key in ("mu", "lam", "fibre_k"):
-                arrays[key] = arrays[key] * stiff
-        needs_fibre = np.array([m.needs_fibres for m in materials])
-        unset = needs_fibre[mesh.tet_material] & ~(np.linalg.norm(arrays["fibre"], axis=1) > 0)
-        if unset.any():
-            mid = int(mesh.tet_material[np.argmax(unset)])
-            raise SimInputError(f"material {mid} has fibres (fibre_stiffness > 0 or strength_across) but "
-                                f"{int(unset.sum())} of its tets have no fibre direction")
-        colliders = list(colliders)
-        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials), colliders=bool(colliders),
-                                 pieces=piece_contact)
+        arrays = self._material_arrays(materials)
+        self.device = pool.lease(self, mesh.n_tets, self.graph.n_edges, law_terms(materials), tuple(self.term_settings))
         self.body = self.device.body
         self.body.upload_mesh(mesh.X, mesh.T, arrays["density"])
         self.device.law.load(arrays)
         self.plastic = self.device.plastic
         self.plastic.load(arrays)
         self.tet_mass = arrays["density"] * mesh.volumes()
-        self.energy_density_limit = BLOW_UP_ENERGY_DENSITY * float((arrays["lam"] + 2 * arrays["mu"] + arrays["fibre_k"]).max())
+        self.energy_density_limit = BLOW_UP_ENERGY_DENSITY * float(wave_modulus(arrays).max())
         kind, vel, until, omega, pivot = constrained_nodes(mesh.X, constraints)
         self.body.set_bc(kind, vel, until, omega, pivot)
         if initial_velocity is not None:
@@ -173,10 +81,10 @@ class World:
         self.mean_edge_length = float(lengths.mean())
         self.solver = self.device.solver
         self.solver.configure(settings, self.mean_edge_length)
-        if colliders:
-            self.solver.colliders.load(colliders, self.mean_edge_length, max(m.E for m in materials))
-        if piece_contact:
-            self.solver.pieces.configure(self.mean_edge_length, max(m.E for m in materials), piece_friction)
+        self.terms = self.device.terms
+        scale = RunScale(self.mean_edge_length, max(m.E for m in materials))
+        for name, term in self.terms.items():
+            term.configure(self.term_settings[name], scale)
         self.fracture = self.device.fracture
         strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
         self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))
@@ -189,14 +97,62 @@ class World:
         self.face_kept = np.zeros(self.graph.n_faces, dtype=bool)  # glued although broken (topology.keep_attached)
         self._step_start = None  # with separation_per_step: the topology this step's separations are decided from
         debris = np.array([m.debris for m in materials])[mesh.tet_material]
-        self.may_come_loose = np.random.default_rng([seed, DEBRIS_STREAM]).random(mesh.n_tets) < debris
+        self.may_come_loose = np.random.default_rng([seed, CRUMB_STREAM]).random(mesh.n_tets) < debris
         self.time = 0.0
         self.step_index = 0
         self.broken_edges = 0
         self.redistribution_solves = 0  # steps solved again after their breaks (World._break_and_redistribute)
         self.splits = 0
         self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
-        self._update_piece_surface()
+        self._topology_changed()
+
+    def _material_arrays(self, materials: list[Material]) -> dict:
+        """The per-tet arrays of the materials (sim.model.material.per_tet), their moduli scaled
+        by the impurities' stiffness; every tet of a material with fibres must have a direction."""
+        mesh = self.mesh
+        arrays = per_tet(materials, mesh.tet_material, mesh.tet_fibre)
+        if mesh.impurity:
+            stiff = tet_stiffness(mesh.n_tets, mesh.centroids(), mesh.impurity)
+            for name in registry.tet_moduli(materials[0]):
+                arrays[name] = arrays[name] * stiff
+        needs_fibre = np.array([m.needs_fibres for m in materials])
+        unset = needs_fibre[mesh.tet_material] & ~(np.linalg.norm(arrays["fibre"], axis=1) > 0)
+        if unset.any():
+            mid = int(mesh.tet_material[np.argmax(unset)])
+            raise SimInputError(f"material {mid} has fibres (fibre_stiffness > 0 or strength_across) but "
+                                f"{int(unset.sum())} of its tets have no fibre direction")
+        return arrays
+
+    # -- state between steps (sim.world.checkpoint) ----------------------------------------------
+    SCALARS = ("time", "step_index", "broken_edges", "splits")
+    MASKS = ("is_chip", "face_separated", "face_kept")
+
+    def _parts(self):
+        # the body first: the others' counts (nodes, tets) are the body's
+        return (("body", self.body), ("fracture", self.fracture), ("chips", self.chips), ("plastic", self.plastic),
+                ("solver", self.solver))
+
+    def snapshot(self) -> dict:
+        """Everything the next step reads or writes (flat, sim.state)."""
+        state = {name: getattr(self, name) for name in self.SCALARS}
+        state["separated_at"] = np.asarray(self.separated_at if self.separated_at else (), dtype=np.float64)
+        state.update({name: getattr(self, name) for name in self.MASKS})
+        for prefix, part in self._parts():
+            state.update(nested(prefix, part.snapshot()))
+        return state
+
+    def restore(self, state: dict) -> None:
+        """Back to a snapshot of a World built from the same scene."""
+        for prefix, part in self._parts():
+            part.restore(subset(state, prefix))
+        self.time = float(state["time"])
+        for name in ("step_index", "broken_edges", "splits"):
+            setattr(self, name, int(state[name]))
+        sep = state["separated_at"]
+        self.separated_at = (int(sep[0]), float(sep[1])) if sep.size else None
+        for name in self.MASKS:
+            setattr(self, name, np.array(state[name], dtype=bool))
+        self._topology_changed()
 
     def close(self) -> None:
         """Give the device buffers back to the pool (also happens when the World is collected)."""
@@ -230,18 +186,13 @@ class World:
         return stats
 
     def _chips_step(self) -> None:
-        """The rigid chips move after the solve, meeting the ground and the pieces they were
-        paired with at the step's start (sim.fracture.chips)."""
+        """The rigid chips move after the solve, meeting the ground and what the terms show them
+        (the pieces their corners were paired with at the step's start: Term.meet_chips)."""
         if not self.chips.n_chips:
             return
-        st, pieces = self.settings, self.solver.pieces
-        if pieces is not None:  # (without, no plane is ever set)
-            self.chips.clear_planes()
-        if pieces is not None and pieces.count[None]:
-            pieces.chip_corner_planes(self.chips.has_plane, self.chips.plane_normal, self.chips.plane_gap,
-                                      self.chips.plane_velocity)
-        self.chips.step(st.dt, st.gravity, st.ground, st.ground_height, st.friction,
-                        pieces.friction if pieces is not None else 0.0)
+        for term in self.terms.values():
+            term.meet_chips(self.chips)
+        self.chips.step(self.settings.dt, self.settings.gravity, self.ground)
 
     def _break_and_redistribute(self, fs: FractureSettings) -> int:
         """Break the overloaded edges; while some broke, solve the step again with their tets
@@ -257,15 +208,13 @@ class World:
             if not last:
                 break
             if start is None:  # x_n and x~ of the step, which every round solves for again
-                n = self.body.n_nodes
-                start = (leading(self.body.x_prev, n), leading(self.solver.inertia.x_tilde, n))
+                start = self.solver.step_start()
             parent = self._separate_faces()  # the crack opens between rounds, as a crack
             if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
                 carried = tuple(np.concatenate([a, a[parent]]) for a in start)
                 if not fs.separation_per_step:  # parents are nodes of the last topology, not the step's start
                     start = carried
-                for field, a in zip((self.body.x_prev, self.solver.inertia.x_tilde), carried):
-                    fill_leading(field, a, a.dtype)
+                self.solver.set_step_start(*carried)
             step = self.step_index - 1
             self.solver.redo(step)
             self._check_energy(step, self.time)
@@ -297,7 +246,7 @@ class World:
 
     def _make_chips_rigid(self):
         """Hardened loose tets (sim.fracture.edges.harden_debris) become rigid chips (sim.fracture.chips)."""
-        hardened = (self.fracture.tet_failed.to_numpy()[: self.body.n_tets] == 2) & (self.body.degradation_numpy() == 1.0)
+        hardened = self.fracture.hardened_mask() & (self.body.degradation_numpy() == 1.0)
         bc = self.body.bc.to_numpy()[: self.body.n_nodes]
         new = loose_chips(self.body.tets_numpy(), bc, np.flatnonzero(hardened & ~self.is_chip))
         if new.size:
@@ -320,7 +269,7 @@ class World:
         sep = topology.separated_faces(self.graph, self.fracture.broken_mask(), self.fracture.failed_mask())
         self.face_kept, released = topology.keep_attached(
             self.graph, sep, start.face_separated, self.may_come_loose,
-            *self._tet_anchor(start.tets, start.nodes))
+            *tet_anchor(start.tets, start.nodes))
         sep &= ~self.face_kept
         if np.array_equal(sep, self.face_separated) and not released.any():
             return None
@@ -332,13 +281,13 @@ class World:
         self.face_separated = sep
         nodes = {key: np.concatenate([a, a[parent]]) for key, a in start.nodes.items()}
         n_new = len(nodes["rest"])
-        nodes["bc"][_only_in(T_new, released, n_new)] = FREE  # the constraint let go of these crumbs
+        nodes["bc"][topology.nodes_only_in(T_new, released, n_new)] = FREE  # the constraint let go of these crumbs
         T_cur = self.body.tets_numpy() if per_step else start.tets  # (start is now unless per step)
         bc_cur = self.body.bc.to_numpy()[: self.body.n_nodes] if per_step else start.nodes["bc"]
         if np.array_equal(T_new, T_cur) and np.array_equal(nodes["bc"], bc_cur):
             return None
         for key, a in self.body.nodes_numpy(("x", "v")).items():
-            nodes[key] = _node_states(T_new, T_cur, np.concatenate([a[: start.n_nodes], a[parent]]), a, per_step)
+            nodes[key] = topology.node_states_after_split(T_new, T_cur, np.concatenate([a[: start.n_nodes], a[parent]]), a, per_step)
         if n_new > self.body.node_capacity:
             raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet
         same_count = n_new == self.body.n_nodes
@@ -348,43 +297,19 @@ class World:
         if same_count:  # (a new node count rebuilds the aggregates anyway: CoarseSpace.stale)
             self.solver.topology_changed()  # a round glued again and split elsewhere, or a crumb was let go
         self.splits += 1
-        self._update_piece_surface()
+        self._topology_changed()
         return parent
 
-    def _topology_now(self) -> "_Topology":
-        return _Topology(self.body.tets_numpy(), self.body.n_nodes, self.body.nodes_numpy(Body.SPLIT_COPIES),
+    def _topology_now(self) -> _SplitStart:
+        return _SplitStart(self.body.tets_numpy(), self.body.n_nodes, self.body.nodes_numpy(Body.SPLIT_COPIES),
                          self.face_separated.copy())
 
-    def _update_piece_surface(self) -> None:
-        """The surface that contact between pieces looks for pairs on (after every split)."""
-        if self.solver.pieces is None:
-            return
-        T_cur = self.body.tets_numpy()
-        tet_piece = topology.fragments(self.graph, self.face_separated)
-        surf = topology.surface(self.graph, T_cur, self.face_separated)
-        node_piece = np.zeros(self.body.n_nodes, dtype=np.int64)
-        node_piece[T_cur.reshape(-1)] = np.repeat(tet_piece, 4)
-        if not self.piece_self_contact:
-            self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece,
-                                                     triangle_crack=surf.crack)
-            return
-        node_site = np.zeros(self.body.n_nodes, dtype=np.int64)
-        node_site[T_cur.reshape(-1)] = self.mesh.T.reshape(-1)
-        self.solver.piece_surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece, node_site, surf.crack)
-
-    @staticmethod
-    def _tet_anchor(T_cur: np.ndarray, nodes: dict) -> tuple[np.ndarray, np.ndarray]:
-        """Per tet, which motion holds one of its nodes (-1: none): fixed nodes share one,
-        kinematic ones one per prescribed motion (velocity, angular velocity, pivot: what matters
-        is whether a crumb would tie together things that move differently); and whether it
-        holds three or four of them (a face of the tet is in the constraint's grip)."""
-        bc = nodes["bc"]
-        held = np.isin(bc, (FIXED, KINEMATIC))
-        motion = np.column_stack([bc, nodes["bc_velocity"], nodes["bc_angular_velocity"], nodes["bc_pivot"]])[held]
-        _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
-        anchor = np.full(len(bc), -1, dtype=np.int64)
-        anchor[held] = node_anchor.reshape(-1)
-        return anchor[T_cur].max(axis=1), held[T_cur].sum(axis=1) >= 3
+    def _topology_changed(self) -> None:
+        """Tell the terms the topology after node splitting (contact between pieces looks for
+        pairs on its surface)."""
+        now = Topology(self.graph, self.body.tets_numpy(), self.mesh.T, self.face_separated, self.body.n_nodes)
+        for term in self.terms.values():
+            term.topology_changed(now)
 
     def frame_state(self) -> FrameState:
         nodes = self.body.nodes_numpy()

@@ -91,11 +91,13 @@ def ms_per_cg_iteration(world) -> float:
 
 
 def run(spec, inputs, preconditioner: str, frames: int, pieces: bool = False) -> dict:
+    from sim.terms.registry import PieceContactSettings
     from sim.world import World
 
     settings = dataclasses.replace(inputs.solver, preconditioner=preconditioner)
+    terms = {**inputs.terms, "pieces": dataclasses.replace(inputs.terms.get("pieces", PieceContactSettings()), pieces=pieces)}
     world = World(inputs.mesh, inputs.materials, inputs.constraints, settings, inputs.fracture, seed=spec.seed,
-                  initial_velocity=inputs.initial_velocity, piece_contact=pieces)
+                  initial_velocity=inputs.initial_velocity, terms=terms)
     start = time.perf_counter()
     world.step()
     first = time.perf_counter() - start

@@ -1,6 +1,7 @@
 """Kinematic colliders: rigid shapes that move along a prescribed path and push the solids (a
-wedge that splits a log, a hammer, an inclined board). A node term of the implicit solve (sim.
-energies.inertia describes node terms) with the ground's formulation (sim.terms.contact.ground): a penalty on
+wedge that splits a log, a hammer, an inclined board; sim.terms.contact.collider_spec declares
+one). A node term of the implicit solve (sim.terms.contract) with the ground's formulation
+(sim.terms.contact.penalty): a penalty on
 each node's penetration into each collider, k_i = stiffness * max(GROUND_PENALTY m_i / dt^2,
 ELASTIC_PENALTY E h) (E the stiffest material's Young's modulus, h the mean edge length: a node's
 own elastic stiffness is about E h, and a collider that pushes into the solid, not just carries
@@ -27,20 +28,18 @@ a collider, however thin its edge. The colliders' motion is cut the same way: a 
 collider near the solids would move more than PENETRATION_LIMIT element sizes is solved as
 sub-steps that each move it at most that far (substeps), so a fast hammer does not jump over
 the nodes in its way either."""
-from dataclasses import dataclass
-
 import numpy as np
 import taichi as ti
 
 from sim.model.body import FREE, fill_leading, leading
-from sim.terms.contact import ground as contact
+from sim.terms.contact import penalty
+from sim.terms.contact.collider_spec import SHAPES
+from sim.terms.contact.penalty import ELASTIC_PENALTY
+from sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
-SHAPES = ("plane", "box", "sphere", "cylinder", "wedge")
 MAX_COLLIDERS = 8
-ELASTIC_PENALTY = 1.0
-EDGE_RADIUS = 0.5  # element sizes: box and wedge edges are rounded (smooth contact normals)
 PENETRATION_LIMIT = 0.25  # element sizes: no line-search step takes a node deeper than this
 SEARCH_ITERS = 24  # ternary and bisection iterations of the collision check (range / 1.5^24 ~ 6e-5)
 
@@ -125,60 +124,8 @@ def _rounded_wedge(q, s, r):
     return d - r, n
 
 
-@dataclass(frozen=True)
-class Collider:
-    shape: str
-    center: tuple = (0.0, 0.0, 0.0)  # m, at t = 0 (keyframes: their first point)
-    size: tuple = (1.0, 1.0, 1.0)  # m, per shape (module docstring)
-    rotation: tuple = (0.0, 0.0, 0.0)  # degrees about x, then y, then z (local -> world)
-    velocity: tuple = (0.0, 0.0, 0.0)  # m/s, without keyframes
-    keyframes: tuple = ()  # ((t, x, y, z), ...): the centre, linear in between, held outside
-    friction: float = 0.5
-    stiffness: float = 1.0
-    edge_radius: float | None = None  # m, box and wedge edges; None: EDGE_RADIUS element sizes
-
-    def __post_init__(self):
-        if self.shape not in SHAPES:
-            raise ValueError(f"collider shape {self.shape!r}: expected one of {', '.join(SHAPES)}")
-
-    def center_at(self, t: float) -> np.ndarray:
-        if self.keyframes:
-            k = np.asarray(self.keyframes, dtype=np.float64)
-            return np.array([np.interp(t, k[:, 0], k[:, j]) for j in (1, 2, 3)])
-        return np.asarray(self.center, dtype=np.float64) + t * np.asarray(self.velocity, dtype=np.float64)
-
-    def rotation_matrix(self) -> np.ndarray:
-        ax, ay, az = np.radians(self.rotation)
-        rx = np.array([[1, 0, 0], [0, np.cos(ax), -np.sin(ax)], [0, np.sin(ax), np.cos(ax)]])
-        ry = np.array([[np.cos(ay), 0, np.sin(ay)], [0, 1, 0], [-np.sin(ay), 0, np.cos(ay)]])
-        rz = np.array([[np.cos(az), -np.sin(az), 0], [np.sin(az), np.cos(az), 0], [0, 0, 1]])
-        return rz @ ry @ rx
-
-    def edge_radius_for(self, length_scale: float) -> float:
-        """The rounding of box and wedge edges: the given one or EDGE_RADIUS element sizes, at
-        most half the shape's smallest half-extent (or inradius)."""
-        s = np.asarray(self.size, dtype=np.float64)
-        if self.shape == "wedge":
-            h, w = s[1], s[2]
-            thinnest = 0.5 * w * h / (0.5 * w + np.hypot(h, 0.5 * w))
-        else:
-            thinnest = 0.5 * float(s.min())
-        r = EDGE_RADIUS * length_scale if self.edge_radius is None else self.edge_radius
-        return float(min(r, 0.5 * thinnest)) if self.shape in ("box", "wedge") else 0.0
-
-    def bounding_radius(self) -> float:
-        s = np.asarray(self.size, dtype=np.float64)
-        if self.shape == "plane":
-            return np.inf
-        if self.shape == "sphere":
-            return float(s[0])
-        if self.shape == "cylinder":
-            return float(np.hypot(s[0], 0.5 * s[1]))
-        return float(0.5 * np.linalg.norm(s))
-
-
 @ti.data_oriented
-class Colliders:
+class Colliders(Term):
     name = "colliders"
 
     def __init__(self, body, inertia):
@@ -202,7 +149,16 @@ class Colliders:
         self.contact = ti.field(ti.i32, body.node_capacity)
         self.normal_force = ti.field(float, body.node_capacity)
         self.normal = ti.Vector.field(3, float, body.node_capacity)
-        self.colliders: list[Collider] = []
+        self.colliders = []  # sim.terms.contact.collider_spec.Collider
+
+    def configure(self, settings, scale) -> None:
+        """`settings`: the scene's colliders (sim.terms.contact.collider_spec.Collider)."""
+        self.load(settings, scale.length, scale.youngs_modulus)
+
+    def begin_step(self, time: float, dt: float, n_nodes: int) -> None:
+        """Pose the colliders at the step's end; no free node starts the solve inside one."""
+        self.pose(time, dt)
+        self.clamp_prediction(n_nodes)
 
     def load(self, colliders, length_scale: float, youngs_modulus: float = 0.0) -> None:
         """The run's colliders (at most MAX_COLLIDERS) for a mesh of that mean edge length and
@@ -215,7 +171,7 @@ class Colliders:
         for j, c in enumerate(colliders):
             self.kind[j] = SHAPES.index(c.shape)
             self.rotation[j] = c.rotation_matrix().tolist()
-            self.size[j] = list(c.size)
+            self.size[j] = list(c.extent)
             self.bound[j] = min(c.bounding_radius(), 1e30)
             self.edge_radius[j] = c.edge_radius_for(length_scale)
             self.friction[j] = c.friction
@@ -279,7 +235,7 @@ class Colliders:
     @ti.func
     def _penalty(self, c, i):
         dt = self.dt[None]
-        return self.stiffness[c] * ti.max(contact.GROUND_PENALTY * self.body.mass[i] / (dt * dt), self.elastic_penalty[None])
+        return self.stiffness[c] * ti.max(penalty.GROUND_PENALTY * self.body.mass[i] / (dt * dt), self.elastic_penalty[None])
 
     @ti.func
     def _friction(self, i):
@@ -304,7 +260,7 @@ class Colliders:
             if d < 0:
                 e += 0.5 * self._penalty(c, i) * d * d
         u, w, _n = self._friction(i)
-        return e + contact.friction_energy(u, w, contact.FRICTION_SLIP_VELOCITY * self.dt[None])
+        return e + penalty.friction_energy(u, w, penalty.FRICTION_SLIP_VELOCITY * self.dt[None])
 
     @ti.func
     def gradient(self, i):
@@ -314,7 +270,7 @@ class Colliders:
             if d < 0:
                 g += self._penalty(c, i) * d * n
         u, w, _n = self._friction(i)
-        return g + contact.friction_gradient(u, w, contact.FRICTION_SLIP_VELOCITY * self.dt[None])
+        return g + penalty.friction_gradient(u, w, penalty.FRICTION_SLIP_VELOCITY * self.dt[None])
 
     @ti.func
     def block(self, i):
@@ -325,7 +281,7 @@ class Colliders:
             if d < 0:
                 K += self._penalty(c, i) * n.outer_product(n)
         u, w, n = self._friction(i)
-        return K + contact.friction_hessian(u, n, w, contact.FRICTION_SLIP_VELOCITY * self.dt[None],
+        return K + penalty.friction_hessian(u, n, w, penalty.FRICTION_SLIP_VELOCITY * self.dt[None],
                                           self.majorise[None] != 0)
 
     @ti.func

@@ -43,13 +43,15 @@ the normal force k_p max(d - g_p(x^n), 0) at the start of the step."""
 import numpy as np
 import taichi as ti
 
+from sim.collision.host_pairs import PieceSurface
 from sim.collision.pair_search import PairSearch, closest_point, exclusive_scan, point_triangle_distance, sort_rows
 from sim.model.body import FREE, RIGID, leading
 from sim.model.graph import csr_from_pairs, padded_offsets
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
-from sim.terms.contact import ground as contact
-from sim.terms.contact.colliders import ELASTIC_PENALTY
-from sim.terms.contact.ground import GROUND_PENALTY
+from sim.terms.contact import penalty
+from sim.fracture import topology as cracks
+from sim.terms.contact.penalty import ELASTIC_PENALTY, GROUND_PENALTY
+from sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 vec4 = ti.math.vec4
@@ -66,7 +68,7 @@ SEARCH_RADIUS = 0.75  # element sizes: pairs are looked for this far beyond the 
 
 
 @ti.data_oriented
-class PieceContact:
+class PieceContact(Term):
     name = "pieces"
 
     def __init__(self, body, inertia):
@@ -96,15 +98,49 @@ class PieceContact:
         self.elastic_penalty = 0.0
         self.length_scale = 1.0
         self.friction = 0.0
+        self.across_cracks = False
+        self.surface = None  # sim.collision.host_pairs.PieceSurface, from topology_changed
         self.clear()
 
-    def configure(self, length_scale: float, youngs_modulus: float, friction: float = 0.0) -> None:
-        self.length_scale = float(length_scale)
-        self.friction = float(friction)
-        self.elastic_penalty = ELASTIC_PENALTY * youngs_modulus * length_scale
+    def configure(self, settings, scale) -> None:
+        """`settings`: sim.terms.registry.PieceContactSettings (friction, across_cracks); no pairs
+        and no surface until the World's topology_changed."""
+        length_scale = float(scale.length)
+        self.length_scale = length_scale
+        self.friction = float(settings.friction)
+        self.across_cracks = bool(settings.across_cracks)
+        self.elastic_penalty = ELASTIC_PENALTY * scale.youngs_modulus * length_scale
         self.thickness[None] = THICKNESS * length_scale
         self.pass_limit[None] = PASS_LIMIT * length_scale
+        self.surface = None
         self.clear()
+
+    def begin_step(self, time: float, dt: float, n_nodes: int) -> None:
+        if self.surface is not None:
+            self.find(self.surface)
+
+    def topology_changed(self, topology) -> None:
+        """The surface to look for pairs on: every piece's boundary, cracks flagged; with
+        `across_cracks` each node also knows the rest-mesh node it was split from (its site), so
+        that it meets the crack faces around its twin (sim.collision.host_pairs)."""
+        tet_piece = cracks.fragments(topology.graph, topology.face_separated)
+        surf = cracks.surface(topology.graph, topology.tets, topology.face_separated)
+        node_piece = np.zeros(topology.n_nodes, dtype=np.int64)
+        node_piece[topology.tets.reshape(-1)] = np.repeat(tet_piece, 4)
+        if not self.across_cracks:
+            self.surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece, triangle_crack=surf.crack)
+            return
+        node_site = np.zeros(topology.n_nodes, dtype=np.int64)
+        node_site[topology.tets.reshape(-1)] = topology.rest_tets.reshape(-1)
+        self.surface = PieceSurface(surf.triangles, tet_piece[surf.tet], node_piece, node_site, surf.crack)
+
+    def meet_chips(self, chips) -> None:
+        """The rigid chips' corners paired with a piece meet it as a moving plane (chip_corner_planes)
+        with the friction between pieces."""
+        chips.clear_planes()
+        chips.piece_friction = self.friction
+        if self.count[None]:
+            self.chip_corner_planes(chips.has_plane, chips.plane_normal, chips.plane_gap, chips.plane_velocity)
 
     def clear(self) -> None:
         """No pairs (their slots are no longer gathered either)."""
@@ -176,7 +212,7 @@ class PieceContact:
 
     @ti.func
     def friction_matrix(self, p):
-        return contact.friction_hessian(self.slip(p), self.normal[p], self.friction_weight[p], self.eps(),
+        return penalty.friction_hessian(self.slip(p), self.normal[p], self.friction_weight[p], self.eps(),
                                          self.majorise[None] != 0)
 
     @ti.func
@@ -203,7 +239,7 @@ class PieceContact:
         for p in range(self.count[None]):
             _e, push, _c = self.penalty(p)
             f = -push * self.normal[p]
-            f += contact.friction_gradient(self.slip(p), self.friction_weight[p], self.eps())
+            f += penalty.friction_gradient(self.slip(p), self.friction_weight[p], self.eps())
             for a in ti.static(range(4)):
                 self.slot_vec[4 * p + a] = self.weight[p][a] * f
 
@@ -256,7 +292,7 @@ class PieceContact:
         acc = 0.0
         for p in range(lo, hi):
             e, _f, _c = self.penalty(p)
-            acc += e + contact.friction_energy(self.slip(p), self.friction_weight[p], self.eps())
+            acc += e + penalty.friction_energy(self.slip(p), self.friction_weight[p], self.eps())
         return acc
 
     @ti.func

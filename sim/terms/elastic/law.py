@@ -21,18 +21,7 @@ elastic rest shape Dm^-1, sim.model.body) and its weight; a term never sees the 
 import taichi as ti
 
 from sim import fem
-from sim.terms.elastic.fibre import Fibre
-from sim.terms.elastic.neohookean import StableNeoHookean
-
-TET_TERMS = {term.name: term for term in (StableNeoHookean, Fibre)}
-
-
-def canonical(names) -> tuple[str, ...]:
-    """Term names in registry order (one compiled law per distinct set)."""
-    unknown = set(names) - set(TET_TERMS)
-    if unknown:
-        raise ValueError(f"unknown tet terms {sorted(unknown)}: known {list(TET_TERMS)}")
-    return tuple(name for name in TET_TERMS if name in set(names))
+from sim.terms import registry
 
 
 @ti.func
@@ -50,10 +39,10 @@ def _where_weighted(w, F):
 class TetLaw:
     def __init__(self, body, names):
         self.body = body
-        self.names = canonical(names)
+        self.names = registry.canonical_tet_terms(names)
         if not self.names:
             raise ValueError("a tet law needs at least one term")
-        self.terms = [TET_TERMS[name](body) for name in self.names]
+        self.terms = [registry.entry(name).load()(body) for name in self.names]
 
     def load(self, per_tet: dict) -> None:
         for term in self.terms:

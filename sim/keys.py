@@ -1,14 +1,51 @@
-"""Validation primitives for scene files. A rule checks one value and can say in words what it
-expects, so that every message reads `<key> = <value>: <what was expected>`; the loader supplies
-the key path, the rule the rest. Type errors say "expected ...", range errors "must be ..."."""
+"""Scene keys: how a setting of the simulation declares itself as a key of a scene file, and the
+rules that check a value. A settings dataclass (a Material, the solver's settings, a term's
+settings in sim.terms.registry) marks each field that a scene file may set with `key(default,
+rule, aliases, doc)`; app's scene loader reads every table through these declarations and the
+scene-key reference (docs/scenes.md) is generated from them, so a key's type, range, default,
+misspellings and meaning live in one place.
+
+A rule checks one value and can say in words what it expects, so that every message reads
+`<key> = <value>: <what was expected>`; the loader supplies the key path, the rule the rest.
+Type errors say "expected ...", range errors "must be ..."."""
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, field
 
 _MAX_VALUE_CHARS = 60
+
+
+def key(default=MISSING, rule=None, aliases: tuple[str, ...] = (), doc: str = "", default_text: str = "",
+        range_text: str = ""):
+    """A field read from the scene file: `rule` checks it, `aliases` feed the did-you-mean, `doc`
+    is its meaning in the scene-key reference (`default_text` and `range_text` say the default and
+    the range there where the value and the rule alone would not)."""
+    return field(default=default, metadata={"rule": rule, "aliases": aliases, "doc": doc,
+                                            "default_text": default_text, "range_text": range_text})
+
+
+def file_keys(cls) -> dict[str, dataclasses.Field]:
+    """The fields of `cls` that are keys in its TOML table, in declaration order."""
+    return {f.name: f for f in dataclasses.fields(cls) if f.metadata.get("rule") is not None}
+
+
+ABSENT = object()  # KeyProblem's value when the key was not given
+
+
+class KeyProblem(Exception):
+    """A value its own rule accepts but the other keys of its table do not. Settings whose keys
+    depend on each other say so in a `check_keys(given)` method (`given`: the keys the table
+    set), which raises this naming the key: the scene loader reports it like a rule's."""
+
+    def __init__(self, key: str, problem: str, value=ABSENT):
+        super().__init__(problem)
+        self.key = key
+        self.problem = problem
+        self.value = value
 
 
 class Invalid(Exception):

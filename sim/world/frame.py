@@ -1,0 +1,25 @@
+"""One instant of a World as an exporter needs it (numpy only)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class FrameState:
+    """What an exporter needs of one instant (all numpy, current node numbering)."""
+
+    time: float
+    positions: np.ndarray  # [n, 3]
+    rest: np.ndarray  # [n, 3]
+    velocities: np.ndarray  # [n, 3]
+    masses: np.ndarray  # [n]
+    triangles: np.ndarray  # [K, 3] node ids
+    crack: np.ndarray  # [K] bool
+    triangle_fragment: np.ndarray  # [K]
+    triangle_material: np.ndarray  # [K] material id of the tet each triangle bounds
+    tet_fragment: np.ndarray  # [m]
+    n_fragments: int
+    broken_edges: int
+    plastic_tets: int = 0  # tets that have flowed plastically so far
