@@ -408,15 +408,19 @@ def test_numbers_print_as_written():
 
 
 def test_docs_describe_every_key():
-    """docs/scenes.md has, under each table's heading, a row for every key the loader accepts."""
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "contact", "solver", "fracture",
-                         "camera", "light", "render", "measure", "presets")
+    """docs/scenes.md has, under each table's heading, the rows the declarations give (sim.keys:
+    rule, default, meaning), one for every key the loader accepts."""
+    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "contact",
+                         "solver", "fracture", "camera", "light", "render", "measure", "presets")
+    from app.scene_docs import updated
+
     docs = (repo_root() / "docs" / "scenes.md").read_text()
+    assert updated(docs, SECTIONS) == docs, "the key tables are not the declarations': run python -m app.scene_docs"
     for section, cls in SECTIONS.items():
         heading = re.search(rf"^## `\[{re.escape(section)}\]`.*$", docs, flags=re.M)
-        assert heading, f"no heading for [{section}]"
         body = docs[heading.end():].split("\n## ", 1)[0]
-        for name in file_keys(cls):
+        for name, f in file_keys(cls).items():
+            assert f.metadata["doc"], f"[{section}] {name} has no doc"
             assert re.search(rf"^\| `{re.escape(name)}` \|", body, flags=re.M), f"[{section}] {name} undocumented"
 
 

@@ -26,8 +26,8 @@ class Material(*registry.material_keys()):
                     doc="Poisson's ratio (0.5, incompressible, is excluded)")
     density: float = key(rule=_POSITIVE, aliases=("rho", "mass_density"), doc="mass density (kg/m³); lumped to the nodes")
     strength: float = key(rule=_POSITIVE, aliases=("tensile_strength", "sigma_c", "sigma_max"),
-                          doc="mean tensile strength of an edge (Pa): an edge breaks when its normal stress exceeds "
-                              "its strength")
+                          doc="mean tensile strength of an edge (Pa): an edge breaks when the largest normal traction "
+                              "on the tet faces it bounds exceeds its strength ([physics](physics.md))")
     weibull_shape: float = key(8.0, _POSITIVE, ("weibull_modulus", "weibull_m", "m"),
                                doc="Weibull modulus of the per-edge strength factor (mean 1); larger = more uniform")
     strength_correlation_length: float = key(0.0, Real(ge=0), ("correlation_length", "lc"),
