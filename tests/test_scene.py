@@ -410,7 +410,7 @@ def test_numbers_print_as_written():
 def test_docs_describe_every_key():
     """docs/scenes.md has, under each table's heading, the rows the declarations give (sim.keys:
     rule, default, meaning), one for every key the loader accepts."""
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "contact",
+    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "damping", "contact",
                          "solver", "fracture", "camera", "light", "render", "measure", "presets")
     from app.scene_docs import updated
 

@@ -57,6 +57,17 @@ class PieceContactSettings:
 
 
 @dataclass(frozen=True, kw_only=True)
+class DampingSettings:
+    """[damping]: viscous damping of the solids' motion (sim.terms.damping)."""
+
+    mass: float = key(0.0, Real(ge=0), ("alpha", "mass_proportional", "rayleigh_mass"),
+                      doc="mass-proportional (Rayleigh) damping rate alpha (1/s): a force -alpha m v on every node, "
+                          "taken implicitly, so a body moving freely keeps 1 / (1 + alpha dt) of its velocity per step "
+                          "and one falling settles at g / alpha; it damps rigid motion too (air drag). 0 = none (the "
+                          "term is not compiled in)")
+
+
+@dataclass(frozen=True, kw_only=True)
 class FibreKeys:
     """The fibre term's material keys (sim.terms.elastic.fibre)."""
 
@@ -106,6 +117,9 @@ TERMS = (
     TermEntry("colliders", NODE, "sim.terms.contact.colliders:Colliders",
               "penalty contact and lagged friction with kinematic colliders", table="colliders", settings=Collider,
               many=True, needed=bool),
+    TermEntry("mass_damping", NODE, "sim.terms.damping:MassDamping",
+              "alpha m_i / (2 dt) |x_i - x_i^n|^2: mass-proportional (Rayleigh) damping", table="damping",
+              settings=DampingSettings, needed=lambda s: s.mass > 0),
     TermEntry("stable_neohookean", TET, "sim.terms.elastic.neohookean:StableNeoHookean",
               "stable neo-Hookean elasticity (Smith et al. 2018)",
               parameters=lambda m: dict(zip(("mu", "lam"), m.lame)),
