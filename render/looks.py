@@ -30,7 +30,7 @@ offsets LAYOUT[kind] gives (`tint` stays on the host)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 

@@ -14,8 +14,8 @@ from render import normals, raster, shade
 from render.camera import Camera, Light, View, camera_view, light_view, shadow_fit_points
 from render.fragfile import FragmentFrame, read_fragments
 from render.imageio import write_png
-from render.primitives import merge
 from render.looks import Look, pack_all
+from render.primitives import merge
 from render.style import Style, face_albedo, look_tints
 
 PLAIN = Look()

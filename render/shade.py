@@ -12,7 +12,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from render.raster import EMPTY_KEY, ViewArg, key_depth, key_triangle, to_screen, to_view, vec2, vec3
+from render.raster import EMPTY_KEY, ViewArg, key_depth, key_triangle, to_screen, to_view, vec3
 from render.texture import look_light, look_surface
 
 LightsArg = ti.types.struct(

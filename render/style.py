@@ -27,7 +27,7 @@ class Style:
     shininess: float = 40.0
     # per material id: (surface colour, interior colour); ids past the end use the two above
     material_colors: tuple = ()
-    collider_color: tuple = (0.35, 0.37, 0.40)  # kinematic colliders (app.collider_mesh)
+    collider_color: tuple = (0.35, 0.37, 0.40)  # kinematic colliders (app.run.collider_mesh)
     # per material id: its Look (render.looks); ids past the end, and "plain" looks, use the colours
     looks: tuple = ()
 

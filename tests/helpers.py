@@ -18,8 +18,8 @@ def interruptible() -> None:
 def scene_world(scene: str, preset: str = "golden"):
     """A built-in scene's World in process, as `fissure run` builds it: (spec, inputs, world);
     close the world when done."""
-    from app.build import build_inputs, build_world
-    from app.scene import load_scene
+    from app.build.inputs import build_inputs, build_world
+    from app.scene.load import load_scene
 
     spec = load_scene(scene).with_overrides(preset=preset)
     inputs = build_inputs(spec)

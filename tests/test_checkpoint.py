@@ -7,8 +7,8 @@ from sim.model.material import Material
 from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
 from sim.terms.contact.collider_spec import Collider
-from sim.world import FractureSettings, World
 from sim.terms.registry import GroundSettings
+from sim.world import FractureSettings, World
 
 
 def _wedged_mesh():

@@ -168,7 +168,7 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
 
 
 def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_path, monkeypatch, capsys):
-    from app.cli import main
+    from app.cli.main import main
     from sim.errors import BlowUp
     from sim.world import World
 
@@ -239,7 +239,7 @@ def test_version_threads_and_a_users_kernel_cache(tmp_path):
 
 
 def test_frame_files_past_9999_are_found_and_replaced(tmp_path):
-    from app.outputs import Target, numbered, replace_earlier_run
+    from app.run.outputs import Target, numbered, replace_earlier_run
 
     (tmp_path / "frames").mkdir()
     for name in ("0007.png", "9999.png", "10000.png", "notes.png", "123.png"):
@@ -309,7 +309,7 @@ def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
 
 
 def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
-    from app.progress import long_run_warning
+    from app.run.progress import long_run_warning
 
     assert long_run_warning([50.0], 1000) is None  # one frame (with the compiles) is not a rate yet
     assert long_run_warning([50.0, 5.0], 700) is None  # 58 min
@@ -319,7 +319,7 @@ def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
 
 def _same_files(a, b, folders=(("frames", ".png"), ("fragments", ".ply"))):
     """Names of the frame files that differ between two run folders (or exist in one only)."""
-    from app.outputs import numbered
+    from app.run.outputs import numbered
 
     names = {(f, p.name) for d in (a, b) for f, suffix in folders for p in numbered(d / f, suffix)}
     assert names, "no frame files to compare"
@@ -335,7 +335,7 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
     import sys
     import time
 
-    from app.cli import main
+    from app.cli.main import main
 
     straight, killed = tmp_path / "straight", tmp_path / "killed"
     f64 = ["--frames", "8", "--precision", "f64"]
@@ -362,7 +362,7 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
 
 def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_complete(tmp_path, monkeypatch, capsys):
     """(and a resume against another scene, or from a broken checkpoint, is refused in one line)"""
-    from app.cli import main
+    from app.cli.main import main
     from sim.world import World
 
     out, other = tmp_path / "out", tmp_path / "other"

@@ -9,8 +9,8 @@ from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
 from sim.terms.contact.collider_spec import Collider
 from sim.terms.contact.colliders import PENETRATION_LIMIT
-from sim.world import FractureSettings, World
 from sim.terms.registry import GroundSettings
+from sim.world import FractureSettings, World
 
 G = 9.81
 

@@ -12,8 +12,8 @@ from sim.model.mesh import box_bcc
 from sim.solver import SolverSettings
 from sim.terms.contact import penalty as contact
 from sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
-from sim.world import FractureSettings, World
 from sim.terms.registry import GroundSettings
+from sim.world import FractureSettings, World
 
 G, MU, V0 = 9.81, 0.5, 1.0
 

@@ -87,7 +87,7 @@ def test_the_damping_energy_has_the_gradient_and_hessian_it_says():
 
 def test_the_scene_key_reads_and_refuses_like_every_key(tmp_path):
     from app.errors import UserError
-    from app.scene import load_scene
+    from app.scene.load import load_scene
 
     base = (load_scene("slab").source).read_text()
     path = tmp_path / "damped.toml"

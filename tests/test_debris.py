@@ -8,8 +8,8 @@ from sim.model.body import RIGID
 from sim.model.material import Material
 from sim.model.mesh import TetMesh
 from sim.solver import SolverSettings
-from sim.world import World
 from sim.terms.registry import GroundSettings, PieceContactSettings
+from sim.world import World
 
 STONE = Material(E=1e8, nu=0.3, density=1e3, strength=1e9)
 CORNERS = np.array([[0.0, 0.0, 0.0], [0.03, 0.004, 0.0], [0.006, 0.02, 0.002], [0.004, 0.002, 0.025]])

@@ -1,7 +1,6 @@
 """Element level: the stable neo-Hookean energy, its stress and its projected Hessian, checked by
 finite differences, against linear elasticity, and for positive semi-definiteness."""
 import numpy as np
-import pytest
 import taichi as ti
 
 from sim import fem

@@ -276,9 +276,9 @@ def test_fibre_fields_from_a_scene_and_from_mesh_cell_data(tmp_path):
     data, and a mesh file without it refused with one line naming the object."""
     import meshio
 
-    from app.build import build_mesh
+    from app.build.inputs import build_mesh
     from app.errors import UserError
-    from app.scene import load_scene
+    from app.scene.load import load_scene
     from sim.model.mesh import box_bcc
 
     cube = box_bcc((0.2, 0.2, 0.2), (0.0, 0.0, 0.0), 0.1, 0.0)

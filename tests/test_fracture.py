@@ -10,8 +10,8 @@ from sim.fracture import topology
 from sim.model.material import Material
 from sim.model.mesh import validate_tets
 from sim.solver import SolverSettings
-from sim.world import FractureSettings, World
 from sim.terms.registry import GroundSettings
+from sim.world import FractureSettings, World
 
 GLASSY = Material(E=1e6, nu=0.3, density=1e3, strength=1e9, weibull_shape=8.0)
 CRUMBLY = dataclasses.replace(GLASSY, debris=1.0)  # crumbs of one or two tets may come loose

@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from app.build import build_inputs, build_world
-from app.export import fragment_frame
-from app.scene import load_scene
+from app.build.inputs import build_inputs, build_world
+from app.run.fragments import fragment_frame
+from app.scene.load import load_scene
 from render.fragfile import decode_fragments, encode_fragments
 
 FRAMES = 24

@@ -1,11 +1,9 @@
 """Golden images: the first frames of every scene in make_golden.GOLDENS (the quick slab, each
 scene's `golden` preset) against stored PNGs (rule of DESIGN.md via render.compare.check_golden),
 and proof that the comparison fails on a real change."""
-import shutil
 import sys
 
 import pytest
-
 from helpers import ROOT, run_fissure
 
 GOLDEN = ROOT / "assets" / "golden" / "slab_quick"

@@ -1,4 +1,4 @@
-"""Impurity maps (sim.model.impurity, app.images): every projection maps a known image to known values,
+"""Impurity maps (sim.model.impurity, app.build.images): every projection maps a known image to known values,
 images keep their precision and channels, bad images are refused in one line, the random graph is
 seeded, and the slab with a band of impurity (Mandal et al. 2022 suppl. Fig. 4) tears at the band
 with the random graph and not without it."""
@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
+from app.build.images import MAX_SIDE, channel_values, read_image, read_volume
 from app.errors import UserError
-from app.images import MAX_SIDE, channel_values, read_image, read_volume
 from sim.model.impurity import Projection, gaussian_band, value_noise
 
 LO, HI = (-0.5, -0.25, -0.1), (0.5, 0.25, 0.1)  # a box 1 x 0.5 x 0.2 m
@@ -164,8 +164,8 @@ def test_slices_stack_in_natural_order(tmp_path):
 # -- the random graph and the slab of Fig. 4 -------------------------------------------------------
 
 def _strengths(scene, random_graph, seed, impurity=True):
-    from app.build import build_inputs
-    from app.scene import load_scene
+    from app.build.inputs import build_inputs
+    from app.scene.load import load_scene
     from sim.model.graph import EdgeGraph
     from sim.model.strength import edge_strengths
 
@@ -201,8 +201,8 @@ def test_random_graph_is_seeded_and_weakens_a_share_of_the_edges_not_all_alike()
 def _tear(random_graph, frames=8):
     """The quick slab_impurities scene, torn for `frames` frames; (share of crack-face area whose
     rest position lies in the band |x| < 0.1 m, the crack area at rest, the two largest pieces)."""
-    from app.build import build_inputs
-    from app.scene import load_scene
+    from app.build.inputs import build_inputs
+    from app.scene.load import load_scene
     from sim.world import World
 
     spec = load_scene("slab_impurities").with_overrides()
@@ -254,8 +254,8 @@ random_graph = false
 
 def _edge_ratios(tmp_path, layer, fibre="0"):
     """Edge strengths with the layer over those without, and the edges' rest midpoints."""
-    from app.build import build_inputs
-    from app.scene import load_scene
+    from app.build.inputs import build_inputs
+    from app.scene.load import load_scene
     from sim.model.graph import EdgeGraph
     from sim.model.strength import edge_strengths
 

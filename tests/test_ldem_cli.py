@@ -3,7 +3,6 @@ import json
 import math
 
 import pytest
-
 from helpers import run_fissure
 
 SUMMARY_KEYS = ("test", "size_mm", "lc_mm", "seed", "modules", "dof", "bars", "dt", "steps", "wall_s",

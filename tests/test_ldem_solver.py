@@ -7,9 +7,9 @@ import pytest
 
 from sim.errors import SimInputError
 from sim.ldem import FRACTURE_AREA_RATIO, LdemMaterial, single_bar
+from sim.ldem.analysis import peak_metrics
 from sim.ldem.rigs import tension
 from sim.ldem.run import RunSettings, fracture_energy_field, run_specimen
-from sim.ldem.analysis import peak_metrics
 from sim.ldem.solver import Constraints, LdemSolver, Loading
 from sim.ldem.stability import critical_dt
 

@@ -7,7 +7,6 @@ import numpy as np
 from simkit import fixed_end, pulled_end, snh_cauchy, world
 
 from sim.model.material import Material
-from sim.world import FractureSettings
 
 SIZE = (0.5, 0.05, 0.05)  # issue 8's bar
 CELL = 0.025

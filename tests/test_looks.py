@@ -3,7 +3,6 @@ ones, steak fat exactly where the impurity image is white, gold's tinted highlig
 plain unchanged; the scene keys and render.json's record of them."""
 import colorsys
 import json
-import math
 from dataclasses import replace
 
 import cv2
@@ -11,7 +10,6 @@ import numpy as np
 import pytest
 
 from render.camera import Camera, Light, camera_view
-from render.fragfile import FragmentFrame
 from render.looks import KINDS, Look
 from render.primitives import box, quad, sphere
 from render.renderer import render_frame
@@ -104,7 +102,7 @@ def fat_image(tmp_path):
 
 
 def test_steak_fat_is_exactly_where_the_impurity_image_is_white(fat_image):
-    from app.look import layer_field
+    from app.run.render_settings import layer_field
 
     res = (96, 72)
     record = {"image": str(fat_image), "channel": "luminance", "invert": False, "gamma": 1.0,
@@ -310,8 +308,8 @@ def _scene(tmp_path, look, layer="", name="s.toml"):
 
 
 def test_look_keys_are_read_with_kind_defaults(tmp_path, fat_image):
-    from app.look import material_looks
-    from app.scene import load_scene
+    from app.run.render_settings import material_looks
+    from app.scene.load import load_scene
 
     spec = load_scene(_scene(fat_image.parent, 'look = { kind = "wood", ring_spacing = 0.02 }'))
     (look,) = material_looks(spec)
@@ -336,7 +334,7 @@ def test_look_keys_are_read_with_kind_defaults(tmp_path, fat_image):
 ])
 def test_bad_look_keys_are_one_line_errors(tmp_path, fat_image, look, layer, message):
     from app.errors import UserError
-    from app.scene import load_scene
+    from app.scene.load import load_scene
 
     with pytest.raises(UserError) as err:
         load_scene(_scene(fat_image.parent, look, layer, "bad.toml"))
@@ -344,10 +342,10 @@ def test_bad_look_keys_are_one_line_errors(tmp_path, fat_image, look, layer, mes
 
 
 def test_render_json_carries_the_looks_and_the_fat_and_refuses_a_changed_image(tmp_path, fat_image):
-    from app import look
+    from app.build.inputs import build_mesh
     from app.errors import UserError
-    from app.scene import load_scene
-    from app.build import build_mesh
+    from app.run import render_settings as look
+    from app.scene.load import load_scene
 
     spec = load_scene(_scene(fat_image.parent, 'look = { kind = "steak", streak = 0.1 }', LAYER, "steak.toml"))
     mesh, _ = build_mesh(spec)

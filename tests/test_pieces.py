@@ -2,14 +2,14 @@
 differences, two boxes dropped on each other come to rest stacked without a vertex of one ever
 inside the other, and runs with contact are bit-for-bit repeatable (from a checkpoint too)."""
 import numpy as np
+from simkit import NO_GROUND
 
 from sim.model.material import Material
 from sim.model.mesh import box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import MODES
-from sim.world import FractureSettings, World
 from sim.terms.registry import GroundSettings, PieceContactSettings
-from simkit import NO_GROUND
+from sim.world import FractureSettings, World
 
 JELLY = Material(E=1e6, nu=0.3, density=1e3, strength=1e12)
 

@@ -2,7 +2,6 @@
 set after yield (none when elastic), det F_p = 1, hardening raises the stress for further flow,
 the flow never adds energy, and fracture still works on plastic tets."""
 import numpy as np
-import pytest
 from simkit import world
 
 from sim.model.body import FIXED, FREE, KINEMATIC

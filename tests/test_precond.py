@@ -4,17 +4,16 @@ is exact on the coarse space, aggregates never span fragments and follow node sp
 it needs several times fewer iterations than block Jacobi on a thin slab, results are
 bit-identical run to run, and the inexact Newton solve lands where a tight solve does."""
 import numpy as np
-import pytest
-from simkit import RUBBER, fixed_end, world
+from simkit import fixed_end, world
 
 from sim.model.body import FREE
 from sim.model.graph import component_labels
 from sim.model.material import Material
-from sim.model.mesh import TetMesh, box_bcc, merge
+from sim.model.mesh import box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
-from sim.world import Constraint, FractureSettings, World
 from sim.terms.registry import GroundSettings
+from sim.world import Constraint, FractureSettings, World
 
 SLAB = Material(E=1e8, nu=0.45, density=1e3, strength=1e12)  # the slab scene's material
 

@@ -10,8 +10,7 @@ import time
 import cv2
 import numpy as np
 import pytest
-
-from helpers import ROOT, interruptible, run_fissure
+from helpers import interruptible, run_fissure
 
 SCENE = """
 [materials.m]
@@ -61,9 +60,9 @@ def _halves(image):
 
 
 def test_the_preview_follows_the_painted_image_and_the_cut_shows_the_inside(tmp_path):
-    from app.cmd_preview import watched_files
-    from app.preview import Cut, render_preview
-    from app.scene import load_scene
+    from app.cli.preview import watched_files
+    from app.run.preview import Cut, render_preview
+    from app.scene.load import load_scene
 
     (tmp_path / "s.toml").write_text(SCENE)
     _flaws(tmp_path / "flaws.png", left_weak=True)

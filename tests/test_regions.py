@@ -99,10 +99,10 @@ res = [160, 120]
 
 
 def test_a_two_material_object_shows_both_materials_in_its_frames(tmp_path):
-    from app.build import build_inputs
-    from app.export import fragment_frame
-    from app.look import render_settings
-    from app.scene import load_scene
+    from app.build.inputs import build_inputs
+    from app.run.fragments import fragment_frame
+    from app.run.render_settings import render_settings
+    from app.scene.load import load_scene
     from render.fragfile import read_fragments, write_fragments
     from render.renderer import render_frame
     from sim.world import World
@@ -132,9 +132,9 @@ def test_a_two_material_object_shows_both_materials_in_its_frames(tmp_path):
 
 
 def test_a_region_that_holds_no_tet_and_a_fibrous_region_without_fibres_are_refused(tmp_path):
-    from app.build import build_inputs
+    from app.build.inputs import build_inputs
     from app.errors import UserError
-    from app.scene import load_scene
+    from app.scene.load import load_scene
 
     path = tmp_path / "loaf.toml"
     path.write_text(SCENE.replace("center = [0.2, 0.0, 0.0]", "center = [2.0, 0.0, 0.0]"))

@@ -1,13 +1,13 @@
 """The rasteriser and shading: coverage, visibility, determinism, shadows, crack colour, tints."""
 import math
-from dataclasses import replace
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from helpers import ROOT
+
 from render.camera import Camera, Light, camera_view
 from render.errors import FrameFileError
 from render.fragfile import write_fragments

@@ -9,8 +9,8 @@ import pytest
 from render.camera import Camera, Light
 from render.compare import check_golden, compare_images, ssim_map, write_golden_manifest
 from render.errors import ImageFileError
-from render.imageio import read_png, write_png
 from render.fragfile import FragmentFrame
+from render.imageio import read_png, write_png
 from render.primitives import box, merge, sphere
 from render.renderer import render_frame
 from render.style import Style

@@ -2,9 +2,15 @@
 import numpy as np
 import pytest
 
-from render.fragfile import (FACE_DTYPE, FragmentFrame, decode_fragments, encode_fragments, read_fragments,
-                             write_fragments)
 from render.errors import FrameFileError
+from render.fragfile import (
+    FACE_DTYPE,
+    FragmentFrame,
+    decode_fragments,
+    encode_fragments,
+    read_fragments,
+    write_fragments,
+)
 
 
 def random_frame(rng, n=40, k=60, fragments=3) -> FragmentFrame:

@@ -9,9 +9,9 @@ import pytest
 
 from app.errors import UserError
 from app.paths import repo_root
-from app.scene import SECTIONS, TOP_LEVEL, builtin_scenes, load_scene, parse_res, resolve_scene_path
+from app.scene.load import SECTIONS, TOP_LEVEL, builtin_scenes, load_scene, parse_res, resolve_scene_path
+from app.scene.specs import file_keys
 from sim.keys import format_number
-from app.scene_specs import file_keys
 
 # A small valid scene of our own (the slab asset will be retuned; these tests must not follow it).
 BASE = """\
@@ -347,7 +347,7 @@ def test_built_in_scenes(tmp_path, monkeypatch):
     assert resolve_scene_path("slab") == repo_root() / "assets" / "scenes" / "slab.toml"
     found = [(name, path.name) for name, _, path in builtin_scenes()]
     assert ("slab", "slab.toml") in found and found == sorted(found)
-    monkeypatch.setattr("app.scene.scenes_dir", lambda: tmp_path)
+    monkeypatch.setattr("app.scene.load.scenes_dir", lambda: tmp_path)
     (tmp_path / "good.toml").write_text('[scene]\ndescription = "a good one"\n' + BASE.split("\n", 1)[1])
     (tmp_path / "broken.toml").write_text("[scene\n")
     (tmp_path / "typo.toml").write_text(BASE.replace("nu = 0.45", "nu = 0.45\nnu2 = 1"))
@@ -412,10 +412,10 @@ def test_docs_describe_every_key():
     rule, default, meaning), one for every key the loader accepts."""
     assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "damping", "contact",
                          "solver", "fracture", "camera", "light", "render", "measure", "presets")
-    from app.scene_docs import updated
+    from app.scene.docs import updated
 
     docs = (repo_root() / "docs" / "scenes.md").read_text()
-    assert updated(docs, SECTIONS) == docs, "the key tables are not the declarations': run python -m app.scene_docs"
+    assert updated(docs, SECTIONS) == docs, "the key tables are not the declarations': run python -m app.scene.docs"
     for section, cls in SECTIONS.items():
         heading = re.search(rf"^## `\[{re.escape(section)}\]`.*$", docs, flags=re.M)
         body = docs[heading.end():].split("\n## ", 1)[0]

@@ -4,7 +4,6 @@ from its outputs (summary.json, the fragment files)."""
 import json
 
 import numpy as np
-
 from helpers import run_fissure
 
 

@@ -1,16 +1,13 @@
 """The metal and fibre scenes of issue 9 (assets/scenes/gold_pure, gold_alloy, slab_anisotropic):
 each shows its material's behaviour, measured from a World run of the scene's own file in
 process (its `golden` preset, stopped once the behaviour has shown), and the bend angle of
-app.bend that summary.json reports."""
-import dataclasses
+app.run.bend that summary.json reports."""
 
 import numpy as np
 import pytest
-
 from helpers import crack_measures, scene_world
 
-
-# -- the bend angle (app.bend) ---------------------------------------------------------------------
+# -- the bend angle (app.run.bend) ---------------------------------------------------------------------
 
 def _bent(X, angle_deg, length):
     """Rest positions X of a bar along x (from -length/2 to length/2) bent in the x-y plane by
@@ -29,7 +26,7 @@ def _bent(X, angle_deg, length):
 
 @pytest.mark.parametrize("angle", [0.0, 10.0, 45.0, 90.0, 150.0])
 def test_a_bar_bent_by_a_known_angle_reports_that_angle(angle):
-    from app.bend import bend_angle
+    from app.run.bend import bend_angle
 
     rng = np.random.default_rng(0)
     X = rng.uniform([-0.15, -0.014, -0.015], [0.15, 0.014, 0.015], size=(4000, 3))
@@ -52,7 +49,7 @@ def test_a_bar_bent_by_a_known_angle_reports_that_angle(angle):
 
 
 def test_the_bend_angle_needs_end_segments():
-    from app.bend import bend_angle
+    from app.run.bend import bend_angle
 
     X = np.random.default_rng(1).uniform(-0.1, 0.1, size=(50, 3))
     with pytest.raises(ValueError, match="end_length"):
@@ -63,7 +60,7 @@ def test_the_bend_angle_needs_end_segments():
 
 def _first_crack(scene: str, max_steps: int = 160):
     """Bend the scene's bar until a face separates; (bend angle then, steps, plastic tets)."""
-    from app.bend import BendTracker
+    from app.run.bend import BendTracker
 
     spec, _inputs, world = scene_world(scene)
     tracker = BendTracker(spec.measure.bend_axis, spec.measure.bend_end_length)

@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-
 from helpers import ROOT, run_fissure, scene_world
 
 SCENES = ROOT / "assets" / "scenes"
@@ -124,7 +123,7 @@ def test_the_pizzas_cheese_flows_before_anything_tears_and_its_dough_does_not(tm
 def test_full_presets_follow_table_2(scene):
     """The full preset's time step, density, E and nu are Table 2's (Mandal et al. 2022 supplement);
     its tet count is checked by `fissure check` (README/docs), too slow to mesh here."""
-    from app.scene import load_scene
+    from app.scene.load import load_scene
 
     table2 = {"steak": {"steak": (1e9, 0.4)}, "pizza": {"dough": (1e7, 0.4), "cheese": (1e7, 0.4)},
               "loaf": {"bread": (1e7, 0.35), "meat": (1e9, 0.4)}}
@@ -137,7 +136,7 @@ def test_full_presets_follow_table_2(scene):
 
 def test_a_preset_may_set_the_shadow_map_and_is_checked_like_the_render_key(tmp_path):
     from app.errors import UserError
-    from app.scene import load_scene
+    from app.scene.load import load_scene
 
     spec = load_scene("steak")
     assert spec.with_overrides(preset="golden").render.shadow_map == 256

@@ -3,7 +3,6 @@ preset, few frames), and the behaviour it is meant to show measured from its out
 import json
 
 import numpy as np
-
 from helpers import run_fissure
 
 
@@ -47,7 +46,7 @@ def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(tmp_path):
     between 25 and 65 degrees off the axis, leaning the way the twist's sense makes them (the
     tension of a right-handed twist about +x is along +x plus the tangential direction), the
     held end has not moved and the twisted end is exactly where its grip turned it."""
-    from app.scene import load_scene
+    from app.scene.load import load_scene
     from render.fragfile import read_fragments
 
     out = tmp_path / "tube"

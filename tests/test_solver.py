@@ -2,7 +2,7 @@
 differences, the patch test, stiff stability at dt = 5e-3, momentum conservation."""
 import numpy as np
 import pytest
-from simkit import RUBBER, fixed_end, snh_cauchy, world
+from simkit import fixed_end, snh_cauchy, world
 
 from sim.model.body import FREE
 from sim.model.graph import LOCAL_EDGES

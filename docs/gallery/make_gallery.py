@@ -19,7 +19,7 @@ TILE = (320, 240)  # contact-sheet tile (width, height)
 
 def frame_count(name: str) -> int:
     sys.path.insert(0, str(ROOT))
-    from app.scene import load_scene
+    from app.scene.load import load_scene
 
     return load_scene(name).with_overrides(preset="quick").frames
 
@@ -56,7 +56,7 @@ def contact_sheet(pngs: list[Path], columns: int = 4) -> Path:
 
 def main(argv) -> int:
     sys.path.insert(0, str(ROOT))
-    from app.scene import builtin_scenes
+    from app.scene.load import builtin_scenes
 
     names = argv or [name for name, _, _ in builtin_scenes()]
     for name in names:

@@ -1,7 +1,7 @@
 """The sample renders of docs/looks/: each look on a cube cut in two, one half at rest, the other
 lifted off and turned so both crack faces show the inside of the material (rest positions are
 kept, as a simulation's fragments keep theirs). The steak's fat is the impurity image
-steak_fat.png projected as a scene's impurity layer would be (app.look.layer_field).
+steak_fat.png projected as a scene's impurity layer would be (app.run.render_settings.layer_field).
 
     PYTHONPATH=. .venv/bin/python docs/looks/make_looks.py [kind ...]
 """
@@ -64,7 +64,7 @@ def main(kinds) -> int:
     from app.runtime import init_taichi
 
     init_taichi("cpu", None, "f32")
-    from app.look import layer_field
+    from app.run.render_settings import layer_field
     from render.camera import Camera, Light
     from render.imageio import write_png
     from render.looks import Look

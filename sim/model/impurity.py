@@ -26,7 +26,6 @@ Images are sampled bilinearly at pixel centres (u = 0 is the centre of the first
 clamped at the borders."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

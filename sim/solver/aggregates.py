@@ -105,7 +105,6 @@ def coarse_layout(raw_labels: np.ndarray, T: np.ndarray, free: np.ndarray, stenc
     """The layout of aggregates `raw_labels` over the tets T and, where given, the stencils
     [P, 4] of the stencil terms (contact pairs between pieces): entry m + p of the block lists is
     stencil p, so pieces pressed together are one coarse component and A_c stays P^T H P."""
-    n = len(raw_labels)
     uniq, agg = np.unique(raw_labels, return_inverse=True)
     agg = agg.reshape(-1)
     n_agg = len(uniq)

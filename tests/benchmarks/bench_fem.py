@@ -41,7 +41,7 @@ import app  # noqa: E402,F401  (before numpy: one BLAS thread)
 
 def slab_spec(target_tets: int):
     """The slab scene with its object's cell size set to give about target_tets tets."""
-    from app.scene import load_scene
+    from app.scene.load import load_scene
     from sim.model.mesh import box_bcc
 
     spec = load_scene("slab").with_overrides(preset="")
@@ -148,7 +148,7 @@ def main(argv=None) -> int:
     from app.runtime import init_taichi
 
     runtime = init_taichi(args.arch, args.threads, args.precision)
-    from app.build import build_inputs
+    from app.build.inputs import build_inputs
 
     spec, cell = slab_spec(args.tets)
     inputs = build_inputs(spec)

@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     parser.add_argument("--table", action="store_true", help="also print the Markdown table")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
-    from app.scene import builtin_scenes
+    from app.scene.load import builtin_scenes
 
     names = args.scenes or [name for name, _, _ in builtin_scenes()]
     rows = [row(name, args) for name in names]

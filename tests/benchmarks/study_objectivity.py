@@ -26,8 +26,8 @@ def run(cell: float, frames: int, rounds: int | None = None, nonlocal_length: fl
         contact: bool = True) -> dict:
     import numpy as np
 
-    from app.build import build_inputs, build_world
-    from app.scene import load_scene
+    from app.build.inputs import build_inputs, build_world
+    from app.scene.load import load_scene
     from sim.fracture.topology import CRUMB_TETS
 
     spec = load_scene("slab").with_overrides(preset="")

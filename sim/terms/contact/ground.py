@@ -9,7 +9,13 @@ default stiffness 1 a node resting on the ground sinks g dt^2 / 100 (0.25 um at 
 import taichi as ti
 
 from sim.model.body import fill_leading, leading
-from sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY, friction_energy, friction_gradient, friction_hessian
+from sim.terms.contact.penalty import (
+    FRICTION_SLIP_VELOCITY,
+    GROUND_PENALTY,
+    friction_energy,
+    friction_gradient,
+    friction_hessian,
+)
 from sim.terms.contract import Term
 
 vec3 = ti.math.vec3

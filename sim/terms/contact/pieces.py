@@ -45,11 +45,11 @@ import taichi as ti
 
 from sim.collision.host_pairs import PieceSurface
 from sim.collision.pair_search import PairSearch, closest_point, exclusive_scan, point_triangle_distance, sort_rows
+from sim.fracture import topology as cracks
 from sim.model.body import FREE, RIGID, leading
 from sim.model.graph import csr_from_pairs, padded_offsets
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
 from sim.terms.contact import penalty
-from sim.fracture import topology as cracks
 from sim.terms.contact.penalty import ELASTIC_PENALTY, GROUND_PENALTY
 from sim.terms.contract import Term
 

@@ -99,7 +99,7 @@ def _size(test: str, text: str) -> str:
 
 
 def _spec(args, test: str, size: str, seed: int):
-    from app.ldem_study import SpecimenSpec
+    from app.ldem.study import SpecimenSpec
 
     if args.dt_safety is not None and args.dt_safety > 1:
         raise UserError(f"--dt-safety {args.dt_safety}: expected a fraction of the critical step, <= 1")
@@ -120,7 +120,7 @@ def _init(args):
 
 
 def _single(args) -> int:
-    from app.ldem_study import run_one, write_single
+    from app.ldem.study import run_one, write_single
     from sim.errors import BlowUp, SimInputError
 
     size = _size(args.test, args.size)
@@ -152,8 +152,8 @@ def _single(args) -> int:
 
 
 def _sweep(args) -> int:
-    from app.ldem_study import run_sweep, summarise, sweep_specs, sweep_table_text, write_sweep
-    from app.progress import Progress
+    from app.ldem.study import run_sweep, summarise, sweep_specs, sweep_table_text, write_sweep
+    from app.run.progress import Progress
     from sim.errors import BlowUp, SimInputError
     from sim.ldem.rigs import COMPRESSION_SIZES_MM, TENSION_SIZES_MM
 

@@ -1,6 +1,6 @@
 """An [[objects]] table's shape as a tet mesh: `shape = "box"` by sim.model.mesh.box_bcc (unchanged,
 so the slab goldens keep their bytes), every other shape and every `surface` file by isosurface
-stuffing (sim.meshing.stuffing) in the shape's own frame, cached (app/mesh_cache.py), then placed at
+stuffing (sim.meshing.stuffing) in the shape's own frame, cached (app/build/mesh_cache.py), then placed at
 the object's centre along its axis."""
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def sdf_shape(obj, loops=None) -> sdf.Shape:
 def _extrusion_loops(obj, what: str):
     if obj.outline_image is None:
         return None
-    from app.outline_image import silhouette_loops
+    from app.build.outline_image import silhouette_loops
 
     loops = silhouette_loops(obj.outline_image, obj.width, obj.axis, f"{what}.outline_image")
     problem = sdf.Extrusion(loops, obj.thickness).problems()
@@ -53,8 +53,8 @@ def solid(obj, what: str):
     from sim.meshing.stuffing import SDFImplicit
 
     if obj.surface is not None:
-        from app.mesh_cache import file_digest
-        from app.surface_file import read_surface
+        from app.build.mesh_cache import file_digest
+        from app.build.surface_file import read_surface
         from sim.meshing.surface import TriangleSurface
 
         V, F = read_surface(obj.surface, f"{what}.surface", obj.scale)
@@ -69,7 +69,7 @@ def object_mesh(obj, seed: int, material: int, what: str) -> TetMesh:
         return load_tet_mesh(obj.mesh, scale=obj.scale, translate=obj.center, material=material)
     if obj.shape == "box":
         return box_bcc(obj.size, obj.center, obj.cell_size, obj.jitter, seed=seed, material=material)
-    from app.mesh_cache import cached
+    from app.build.mesh_cache import cached
     from sim.meshing.stuffing import placed, stuff
 
     implicit, frame, record = solid(obj, what)
@@ -93,7 +93,7 @@ def estimated_tets(obj, what: str = "object") -> int:
     if obj.shape == "box":
         return box_bcc_tet_count(obj.size, obj.cell_size)
     if obj.surface is not None:
-        from app.surface_file import read_surface
+        from app.build.surface_file import read_surface
         from sim.meshing.surface import TriangleSurface
 
         s = TriangleSurface(*read_surface(obj.surface, f"{what}.surface", obj.scale))

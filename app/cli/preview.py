@@ -1,4 +1,4 @@
-"""`fissure preview SCENE`: the objects at rest coloured by edge strength (app.preview), and
+"""`fissure preview SCENE`: the objects at rest coloured by edge strength (app.run.preview), and
 `--watch`, which renders again whenever the scene file or a file it uses is saved."""
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def register(subparsers) -> None:
 def watched_files(spec) -> list[Path]:
     """The scene file and every file it reads: impurity images and slices, fibre images, meshes,
     surfaces and outline images."""
-    from app.images import slice_paths
+    from app.build.images import slice_paths
 
     files = [spec.source]
     for obj in spec.objects:
@@ -57,10 +57,11 @@ def _stamp(files) -> tuple:
 
 
 def _render_once(args, res, cut) -> tuple:
-    from app.preview import render_preview
-    from app.scene import load_scene
-    from render.atomic import write_bytes
     import cv2
+
+    from app.run.preview import render_preview
+    from app.scene.load import load_scene
+    from render.atomic import write_bytes
 
     spec = load_scene(args.scene).with_overrides(preset=args.preset, seed=args.seed)
     out = Path(args.out) if args.out else Path("out") / spec.name / "preview.png"
@@ -80,9 +81,9 @@ def _render_once(args, res, cut) -> tuple:
 
 def run_preview(args) -> int:
     from app.errors import UserError
-    from app.preview import Cut
+    from app.run.preview import Cut
     from app.runtime import init_taichi
-    from app.scene import parse_res
+    from app.scene.load import parse_res
 
     res = parse_res(args.res)
     cut = Cut.parse(args.cut) if args.cut is not None else None

@@ -125,7 +125,7 @@ def _record(layer_spec, layer, base_dir: Path) -> dict:
         record["image"] = str(layer_spec.image)
         record["sha256"] = _sha256(layer_spec.image)
     else:
-        from app.images import slice_paths
+        from app.build.images import slice_paths
 
         record["slices"] = str((base_dir / layer_spec.slices).resolve())
         record["sha256"] = _sha256(*slice_paths(layer_spec.slices, base_dir, "slices"))
@@ -142,7 +142,7 @@ def _sha256(*paths) -> str:
 def layer_field(record: dict, what: str = "render.json fields"):
     """A function of rest points f64[n, 3] -> values [n] in [0, 1]: the impurity layer `record`
     describes, evaluated by sim.model.impurity exactly as for the physics."""
-    from app.images import channel_values, read_image, read_volume
+    from app.build.images import channel_values, read_image, read_volume
     from sim.model.impurity import Layer, Projection
 
     if "procedural" in record:
@@ -154,7 +154,7 @@ def layer_field(record: dict, what: str = "render.json fields"):
         image = channel_values(read_image(path, what), record["channel"], record["invert"], record["gamma"], what,
                                path)
     else:
-        from app.images import slice_paths
+        from app.build.images import slice_paths
 
         folder = Path(record["slices"])
         _check_unchanged(record, slice_paths(str(folder), Path("/"), what), what)

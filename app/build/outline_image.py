@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from app.build.images import read_image
 from app.errors import UserError
-from app.images import read_image
 
 MIN_PIECE = 1e-3  # pieces (and holes) smaller than this share of the largest piece are specks: dropped
 SIMPLIFY_PIXELS = 0.5

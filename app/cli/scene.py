@@ -189,10 +189,10 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
 
 
 def run_check(args) -> int:
-    from app.build import build_parts
-    from app.guards import check_resources, parse_memory
-    from app.images import check_images
-    from app.scene import load_scene
+    from app.build.images import check_images
+    from app.build.inputs import build_parts
+    from app.run.guards import check_resources, parse_memory
+    from app.scene.load import load_scene
 
     spec = load_scene(args.scene).with_overrides(preset=args.preset)
     limit = parse_memory(args.max_memory) if args.max_memory is not None else None
@@ -214,7 +214,7 @@ def run_check(args) -> int:
 
 
 def run_scenes(args) -> int:
-    from app.scene import builtin_scenes
+    from app.scene.load import builtin_scenes
 
     found = builtin_scenes()
     width = max((len(name) for name, _, _ in found), default=0)

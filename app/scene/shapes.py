@@ -1,12 +1,12 @@
 """The shape keys of an [[objects]] table: which shape takes which key, each shape's defaults,
 and the checks that span several keys (a tube's bore inside its radius, a simple outline).
-Every problem is one line through app/scene.py's Reader, naming the key."""
+Every problem is one line through app/scene/load.py's Reader, naming the key."""
 from __future__ import annotations
 
 import math
 
+from app.scene.specs import ObjectSpec
 from sim.keys import format_value
-from app.scene_specs import ObjectSpec
 
 # defaults of the shape keys, per shape (docs/scenes.md lists them); callables see the values
 # filled in so far, in this order
@@ -64,7 +64,7 @@ def check_jitter(r, table: dict, obj: ObjectSpec, path: str) -> None:
 
 def check_dimensions(r, table: dict, obj: ObjectSpec, path: str) -> None:
     """Keys that contradict each other (sim.meshing.sdf's `problems()` of the shape)."""
-    from app.shapes import sdf_shape
+    from app.build.shapes import sdf_shape
 
     if obj.shape == "box" or obj.outline_image is not None:
         return  # a box has none; a silhouette is checked when its image is read

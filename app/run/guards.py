@@ -12,7 +12,7 @@ BYTES_PER_SAMPLE = 48  # render buffers per supersample: depth key, colour, shad
 def estimated_tets(spec) -> int:
     """Tets of the generated objects (exact for boxes, within a few percent for other shapes and
     surfaces: sim.meshing.stuffing.tets_estimate); mesh files count as 0 (known when read)."""
-    from app.shapes import estimated_tets as object_tets
+    from app.build.shapes import estimated_tets as object_tets
 
     return sum(object_tets(o, f"objects[{i}]") for i, o in enumerate(spec.objects) if o.generated)
 

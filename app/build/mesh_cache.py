@@ -11,11 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from app.paths import repo_root
 from render.atomic import atomic_path
 
 # the code that decides a mesh: a change in any of these makes new keys
-MESHER_SOURCES = ("sim/meshing/stuffing.py", "sim/meshing/sdf.py", "sim/meshing/outline.py", "sim/meshing/surface.py", "app/shapes.py",
-                  "app/outline_image.py", "app/surface_file.py")
+MESHER_SOURCES = ("sim/meshing/stuffing.py", "sim/meshing/sdf.py", "sim/meshing/outline.py", "sim/meshing/surface.py", "app/build/shapes.py",
+                  "app/build/outline_image.py", "app/build/surface_file.py")
 _SOURCE_DIGEST: str | None = None
 
 
@@ -27,7 +28,7 @@ def cache_dir() -> Path:
 def _source_digest() -> str:
     global _SOURCE_DIGEST
     if _SOURCE_DIGEST is None:
-        root = Path(__file__).resolve().parents[1]
+        root = repo_root()
         h = hashlib.sha256()
         for name in MESHER_SOURCES:
             h.update(name.encode())

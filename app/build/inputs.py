@@ -5,12 +5,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.build.images import channel_values, direction_pixels, read_image, read_volume
 from app.errors import UserError
-from app.images import channel_values, direction_pixels, read_image, read_volume
 from sim.errors import MeshError, SimInputError
+from sim.fracture.settings import FractureSettings
 from sim.model.fibre_field import FibreField, fibre_directions
 from sim.model.impurity import Binding, Layer, Projection, axis_vector
-from sim.fracture.settings import FractureSettings
 from sim.model.material import Material
 from sim.model.mesh import TetMesh, merge
 from sim.model.regions import Region, region_materials
@@ -42,7 +42,7 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
 
 def build_parts(spec) -> list[TetMesh]:
     """Each object's mesh, with its materials, fibres and impurity layers."""
-    from app.shapes import object_mesh
+    from app.build.shapes import object_mesh
 
     material_ids = {name: i for i, name in enumerate(spec.materials)}
     parts = []

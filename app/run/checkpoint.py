@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from app.errors import UserError
+from app.paths import repo_root
 from render.atomic import atomic_path
 
 META = "__meta__"
@@ -118,7 +119,7 @@ def _code_digest() -> str:
     """sha256 of fissure's own source (app, sim, render): another version may step differently."""
     global _CODE_DIGEST
     if _CODE_DIGEST is None:
-        root = Path(__file__).resolve().parents[1]
+        root = repo_root()
         h = hashlib.sha256()
         for package in ("app", "sim", "render"):
             for f in sorted((root / package).rglob("*.py")):

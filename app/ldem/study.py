@@ -13,7 +13,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from app import ldem_plots
+from app.ldem import plots as ldem_plots
 from render import atomic
 
 # Kosteski et al. 2024 Table 5 (tension, Lc = 1.5 mm): b -> sigma_u [MPa], eps_u, eps_c [um/m], E_K, E_S, U_D [N m/m^2]

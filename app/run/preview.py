@@ -92,8 +92,8 @@ def _pa(value: float) -> str:
 
 def render_preview(spec, res, cut: Cut | None = None):
     """(uint8 image [H, W, 3] with its legend, the histogram line, a few counts) of a scene."""
-    from app import look
-    from app.build import build_inputs
+    from app.build.inputs import build_inputs
+    from app.run import render_settings as look
     from render.renderer import render_frame
     from sim.model.graph import OUTWARD_FACES, EdgeGraph
     from sim.model.strength import edge_strengths, face_strength_scale

@@ -2,8 +2,8 @@
 default, range, meaning - come from its dataclass's fields (sim.keys.key: rule, default, doc), so
 the reference cannot drift from what the loader accepts.
 
-    python -m app.scene_docs            # rewrite the tables of docs/scenes.md
-    python -m app.scene_docs --check    # exit 1 if they are not what the declarations say
+    python -m app.scene.docs            # rewrite the tables of docs/scenes.md
+    python -m app.scene.docs --check    # exit 1 if they are not what the declarations say
 
 Only the rows of the tables under each `## [table]` heading are written; the prose around them,
 and rows that name no key (a nested table, say), stay as they are."""
@@ -15,14 +15,13 @@ import math
 import re
 import sys
 from dataclasses import MISSING, fields
-from pathlib import Path
 
-from sim.keys import (Axis, Boolean, Choice, Integer, Keyframes, Outline, Real, Text, Vector, file_keys,
-                      format_number)
+from app.paths import repo_root
+from sim.keys import Axis, Boolean, Choice, Integer, Keyframes, Outline, Real, Text, Vector, file_keys, format_number
 
 HEADER = "| key | type | default | range | meaning |\n| --- | --- | --- | --- | --- |"
 _ROW = re.compile(r"^\| `([^`]+)` \|")
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "scenes.md"
+DOCS = repo_root() / "docs" / "scenes.md"
 
 
 def type_text(rule) -> str:
@@ -144,16 +143,16 @@ def updated(text: str, sections: dict) -> str:
 
 
 def main(argv=None) -> int:
-    from app.scene import SECTIONS
+    from app.scene.load import SECTIONS
 
-    parser = argparse.ArgumentParser(prog="python -m app.scene_docs", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m app.scene.docs", description=__doc__.split("\n\n")[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if docs/scenes.md's tables are out of date")
     args = parser.parse_args(argv)
     text = DOCS.read_text()
     new = updated(text, SECTIONS)
     if args.check:
         if new != text:
-            print("docs/scenes.md: the key tables differ from the declarations (python -m app.scene_docs)",
+            print("docs/scenes.md: the key tables differ from the declarations (python -m app.scene.docs)",
                   file=sys.stderr)
             return 1
         return 0

@@ -10,10 +10,10 @@ import sys
 from app.errors import NothingToDo, RunFailed, Terminated, UserError
 
 COMMAND_MODULES = (
-    "app.cmd_run",  # run, render
-    "app.cmd_scene",  # check, scenes
-    "app.cmd_preview",  # preview
-    "app.cmd_ldem",  # ldem tension|sweep
+    "app.cli.run",  # run, render
+    "app.cli.scene",  # check, scenes
+    "app.cli.preview",  # preview
+    "app.cli.ldem",  # ldem tension|sweep
 )
 
 

@@ -2,8 +2,8 @@
 
 Frame k is the state at time k / fps (frame 0 is the rest state). Every output file is written
 under a temporary name and renamed, so an interrupted run leaves only complete files, the
-summary says how far it got, and checkpoint.npz lets `--resume` go on from there (app.checkpoint).
-Where a run writes, and what happens to an earlier run in the folder: app.outputs."""
+summary says how far it got, and checkpoint.npz lets `--resume` go on from there (app.run.checkpoint).
+Where a run writes, and what happens to an earlier run in the folder: app.run.outputs."""
 from __future__ import annotations
 
 import contextlib
@@ -11,12 +11,13 @@ import sys
 import time
 from pathlib import Path
 
-from app import checkpoint, look, outputs
-from app.build import build_inputs, build_world
-from app.collider_mesh import collider_frame
+from app.build.inputs import build_inputs, build_world
 from app.errors import RunFailed, Terminated, UserError
-from app.export import fragment_frame
-from app.progress import Progress, long_run_warning
+from app.run import checkpoint, outputs
+from app.run import render_settings as look
+from app.run.collider_mesh import collider_frame
+from app.run.fragments import fragment_frame
+from app.run.progress import Progress, long_run_warning
 from render.atomic import write_json
 
 FRAME_PNG = "frames/{:04d}.png"
@@ -25,7 +26,7 @@ COLLIDER_PLY = "colliders/{:04d}.ply"
 
 
 def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False, resume: bool = False) -> dict:
-    """Simulate and render `spec` into `out` (app.outputs says where exactly: an earlier run
+    """Simulate and render `spec` into `out` (app.run.outputs says where exactly: an earlier run
     there needs `force`, and survives until this one is complete); with `resume`, continue the
     run whose checkpoint is there."""
     from sim.errors import BlowUp
@@ -122,13 +123,13 @@ def _resume(path: Path, key: str, world) -> tuple[int, dict, dict]:
 
 
 def _bend_tracker(spec, mesh):
-    """The `[measure]` bend angle's tracker (app.bend), or None; one line if the end segments
+    """The `[measure]` bend angle's tracker (app.run.bend), or None; one line if the end segments
     along the axis hold too few nodes or overlap."""
     if not spec.measure.bend_axis:
         return None
     import numpy as np
 
-    from app.bend import BendTracker, end_segments
+    from app.run.bend import BendTracker, end_segments
 
     length = spec.measure.bend_end_length
     low, high = end_segments(mesh.X, spec.measure.bend_axis, length)

@@ -44,19 +44,19 @@ def register(subparsers) -> None:
 
 def run_command(args) -> int:
     from app.runtime import check_settings, init_taichi
-    from app.scene import load_scene, parse_res
+    from app.scene.load import load_scene, parse_res
 
     spec = load_scene(args.scene)
     res = parse_res(args.res) if args.res is not None else None
     spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed,
                                checkpoint_every=args.checkpoint_every)
     check_settings(args.arch, args.threads, args.precision)
-    from app.guards import check_resources, parse_memory
+    from app.run.guards import check_resources, parse_memory
 
     check_resources(spec, parse_memory(args.max_memory) if args.max_memory is not None else None)
     out = Path(args.out) if args.out else Path("out") / spec.name
     runtime = init_taichi(args.arch, args.threads, args.precision)
-    from app.pipeline import run_scene
+    from app.run.pipeline import run_scene
 
     summary = run_scene(spec, out, runtime, quiet=args.quiet, force=args.force, resume=args.resume)
     if not args.quiet:
@@ -82,11 +82,11 @@ def _unconverged_warning(name: str, summary: dict, shown: int = 8) -> str:
 
 
 def render_command(args) -> int:
-    from app import look
     from app.errors import UserError
-    from app.progress import Progress
+    from app.run import render_settings as look
+    from app.run.progress import Progress
     from app.runtime import check_settings, init_taichi
-    from app.scene import parse_res
+    from app.scene.load import parse_res
 
     run_dir = Path(args.dir)
     if not run_dir.is_dir():
@@ -94,10 +94,10 @@ def render_command(args) -> int:
     camera, light, style, res, records = look.load_all(run_dir)
     if args.res is not None:
         res = parse_res(args.res)
-    from app.guards import check_render_memory
+    from app.run.guards import check_render_memory
 
     check_render_memory(res, style.supersample)
-    from app.outputs import numbered
+    from app.run.outputs import numbered
 
     plys = numbered(run_dir / "fragments", ".ply")
     if not plys:

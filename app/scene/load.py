@@ -1,0 +1,296 @@
+"""Scene files: TOML -> validated, frozen SceneSpec. Every problem is one UserError line,
+`<file>: <key path> = <value>: <what was expected>`; unknown tables and keys are errors with a
+did-you-mean. The dataclasses (with each key's rule) are in app/scene/specs.py, the rules in
+sim/keys.py; this module walks the file's tables and checks what spans several keys."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from app.errors import UserError
+from app.paths import scenes_dir
+from app.scene.read_objects import check_bounds, read_object
+from app.scene.reader import Reader, join, read_settings
+from app.scene.specs import (
+    LOOK_KINDS,
+    CameraSpec,
+    ConstraintSpec,
+    FibreSpec,
+    ImpuritySpec,
+    LightSpec,
+    LookSpec,
+    MaterialSpec,
+    MeasureSpec,
+    ObjectSpec,
+    PresetSpec,
+    RegionSpec,
+    RenderSpec,
+    SceneSpec,
+    file_keys,
+    parse_res,
+)
+from sim.fracture.settings import FractureSettings
+from sim.keys import format_value, suggest
+from sim.solver.settings import SolverSettings
+from sim.terms import registry
+
+__all__ = [
+    "CameraSpec", "ConstraintSpec", "LightSpec", "MaterialSpec", "ObjectSpec", "PresetSpec", "RenderSpec",
+    "SceneSpec", "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path",
+]
+
+# Optional tables read field by field; their dataclasses need nothing but their own keys.
+PLAIN_TABLES = {
+    "solver": SolverSettings, "fracture": FractureSettings,
+    "camera": CameraSpec, "light": LightSpec, "render": RenderSpec, "measure": MeasureSpec,
+}
+# the terms' tables (sim.terms.registry), a [[table]] for a term of many items
+TERM_TABLES = {e.table: e for e in registry.TERMS if e.table}
+# Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
+SECTIONS = {
+    "scene": SceneSpec, "materials.NAME": MaterialSpec, "materials.NAME.look": LookSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
+    "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec, "[constraints]": ConstraintSpec,
+    **{(f"[{t}]" if e.many else t): e.settings for t, e in TERM_TABLES.items()}, **PLAIN_TABLES,
+    "presets.NAME": PresetSpec,
+}
+TOP_LEVEL = tuple(dict.fromkeys(name.strip("[]").split(".")[0] for name in SECTIONS))
+MATERIAL_TABLES = {"look": ("appearance", "texture", "shading", "looks")}
+
+
+def _look(r: Reader, table: dict, path: str) -> LookSpec | None:
+    """The material's look table, if any: keys the kind does not use are errors."""
+    from render.looks import keys_of
+
+    raw = table.get("look")
+    lpath = join(path, "look")
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        r.fail(lpath, 'expected a table, e.g. look = { kind = "wood" }', raw)
+    spec = LookSpec(**r.fields(LookSpec, raw, lpath))
+    allowed = set(keys_of(spec.kind)) | {"kind"} | ({"fat_layer"} if spec.kind == "steak" else set())
+    for k in raw:
+        if k in file_keys(LookSpec) and k not in allowed:
+            users = [kind for kind in LOOK_KINDS if k in keys_of(kind) or (k == "fat_layer" and kind == "steak")]
+            r.fail(join(lpath, k), f"only for kind = {' or '.join(map(format_value, users))} (this look is kind = "
+                   f"{format_value(spec.kind)})", raw[k])
+    if spec.kind == "bread":
+        check_bounds(r, raw, {"bounds_min": spec.bounds_min, "bounds_max": spec.bounds_max}, lpath)
+    return spec
+
+
+def _fat_sources(r: Reader, materials: dict, objects) -> dict[str, MaterialSpec]:
+    """A steak look's fat is impurity layer `fat_layer` (default 0; -1: none) of the first object
+    made of the material (its own material or a region's): resolved to (object, layer)."""
+    out = dict(materials)
+    for name, material in materials.items():
+        look = material.look
+        if look is None or look.kind != "steak" or look.fat_layer == -1:
+            continue
+        path = join(join(join("materials", name), "look"), "fat_layer")
+        index = next((i for i, o in enumerate(objects)
+                      if o.material == name or any(reg.material == name for reg in o.regions)), None)
+        layers = len(objects[index].impurity) if index is not None else 0
+        wanted = 0 if look.fat_layer is None else look.fat_layer
+        if wanted >= layers:
+            if look.fat_layer is None:
+                continue  # no layer to draw, none asked for: muscle only
+            whose = (f"objects[{index}] (the first object made of '{name}') has "
+                     f"{layers} impurity layer{'s' if layers != 1 else ''}" if index is not None
+                     else f"no object is made of '{name}'")
+            r.fail(path, f"no such impurity layer ({whose}; expected 0..{layers - 1} or -1 for no fat)"
+                   if layers else f"no impurity layer to draw the fat from ({whose}; give the object an "
+                   "[[objects.impurity]] layer, or -1 for no fat)", look.fat_layer)
+        out[name] = dataclasses.replace(material, look=dataclasses.replace(look, fat_source=(index, wanted)))
+    return out
+
+
+def _materials(r: Reader, raw: dict) -> dict[str, MaterialSpec]:
+    out = {}
+    for name, table in r.named_tables(raw, "materials", required=True).items():
+        path = join("materials", name)
+        spec = MaterialSpec(name=name, **r.fields(MaterialSpec, table, path, nested=MATERIAL_TABLES),
+                            look=_look(r, table, path))
+        if spec.strength_across is None:
+            r.only_for(table, ("strength_exponent",), path, "materials with strength_across (this one's strength "
+                       "does not depend on direction)")
+        if not spec.plastic:
+            r.only_for(table, ("flow_rate", "hardening"), path, "plastic materials (give a finite yield_stress)")
+        out[name] = spec
+    return out
+
+
+def _constraint(r: Reader, table: dict, i: int) -> ConstraintSpec:
+    path = join("constraints", i)
+    values = r.fields(ConstraintSpec, table, path, name=f"constraint{i}")
+    lo, hi = values["region_min"], values["region_max"]
+    if not all(a < b for a, b in zip(lo, hi)):
+        r.fail(join(path, "region_max"),
+               f"must be > {join(path, 'region_min')} = {format_value(lo)} in every component", hi)
+    if values["type"] == "fixed":
+        r.only_for(table, ("velocity", "until", "angular_velocity", "pivot"), path,
+                   'type = "kinematic" (this constraint is "fixed")')
+    return ConstraintSpec(**values)
+
+
+def _terms(r: Reader, raw: dict) -> dict:
+    """Every term's settings (sim.terms.registry), read from its table; a [[table]] term's items
+    named `<table minus s><i>` unless they say."""
+    out = {}
+    for table, e in TERM_TABLES.items():
+        if e.many:
+            items = tuple(read_settings(r, e.settings, t, join(table, i), {"name": f"{table.rstrip('s')}{i}"})
+                          for i, t in enumerate(r.table_array(raw, table, required=False)))
+            r.unique_names(items, table)
+            out[e.name] = items
+        else:
+            out[e.name] = read_settings(r, e.settings, r.table(raw, table), table)
+    return out
+
+
+def _check_camera(r: Reader, camera: CameraSpec) -> None:
+    view = [t - p for t, p in zip(camera.target, camera.position)]
+    if not any(view):
+        r.fail("camera.target", "must differ from camera.position", camera.target)
+    cross = (camera.up[1] * view[2] - camera.up[2] * view[1],
+             camera.up[2] * view[0] - camera.up[0] * view[2],
+             camera.up[0] * view[1] - camera.up[1] * view[0])
+    if math.hypot(*cross) <= 1e-9 * math.hypot(*camera.up) * math.hypot(*view):
+        r.fail("camera.up", f"must not be parallel to camera.target - camera.position = {format_value(view)}",
+               camera.up)
+
+
+def _check_substeps(r: Reader, fps: float, dt: float, preset: str = "") -> None:
+    """dt must split a frame into whole substeps (substeps_per_frame = 1/(fps*dt)); a preset's
+    fps is checked against scene.dt and named in the message."""
+    ratio = 1.0 / (fps * dt)
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        if preset:
+            r.fail(join(join("presets", preset), "fps"), f"scene.dt = {format_value(dt)} must divide the frame "
+                   f"time 1/fps = {format_value(1.0 / fps)} s into a whole number of substeps "
+                   f"(1/(fps*scene.dt) = {ratio:.6g})", fps)
+        r.fail("scene.dt", f"must divide the frame time 1/scene.fps = {format_value(1.0 / fps)} s "
+               f"into a whole number of substeps (1/(scene.fps*scene.dt) = {ratio:.6g})", dt)
+
+
+def _default_preset(r: Reader, scene_table: dict, chosen: str, presets: dict) -> str:
+    path = "scene.default_preset"
+    if "default_preset" not in scene_table:
+        if presets and "quick" not in presets:
+            r.fail(path, f"missing (expected one of the presets: {', '.join(presets)})")
+        return "quick" if presets else ""
+    if not presets and chosen:
+        r.fail(path, 'no such preset (the file has no [presets.*] tables; expected "")', chosen)
+    if presets and chosen not in presets:
+        r.fail(path, f"no such preset ({suggest(chosen, presets, have='have')})", chosen)
+    return chosen
+
+
+def _top_level_hints() -> dict[str, tuple[str, ...]]:
+    """A [scene] key written at the top (`frames = 24`) is answered with `scene.frames`."""
+    hints: dict[str, list[str]] = {}
+    plain = {t: e.settings for t, e in TERM_TABLES.items() if not e.many}
+    for section, cls in {"scene": SceneSpec, **plain, **PLAIN_TABLES}.items():
+        for name in file_keys(cls):
+            hints.setdefault(f"{section}.{name}", []).append(name)
+    return {target: tuple(names) for target, names in hints.items()}
+
+
+def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
+    """Validate a parsed TOML document. `label` prefixes messages; `source` is the file."""
+    r = Reader(label)
+    r.reject_unknown(raw, "", TOP_LEVEL, _top_level_hints())
+    scene_table = r.table(raw, "scene")
+    scene = r.fields(SceneSpec, scene_table, "scene", name=source.stem)
+    _check_substeps(r, scene["fps"], scene["dt"])
+    materials = _materials(r, raw)
+    objects = tuple(read_object(r, t, i, materials, source.parent)
+                    for i, t in enumerate(r.table_array(raw, "objects", required=True)))
+    r.unique_names(objects, "objects")
+    materials = _fat_sources(r, materials, objects)
+    constraints = tuple(_constraint(r, t, i)
+                        for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
+    r.unique_names(constraints, "constraints")
+    terms = _terms(r, raw)
+    plain = {name: read_settings(r, cls, r.table(raw, name), name) for name, cls in PLAIN_TABLES.items()
+             if cls is not SolverSettings}
+    plain["solver"] = read_settings(r, SolverSettings, r.table(raw, "solver"), "solver", dt=scene["dt"],
+                                gravity=scene["gravity"])
+    _check_camera(r, plain["camera"])
+    presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, join("presets", name)))
+               for name, t in r.named_tables(raw, "presets", required=False).items()}
+    for name, p in presets.items():
+        if p.fps is not None:
+            _check_substeps(r, p.fps, scene["dt"], preset=name)
+    scene["default_preset"] = _default_preset(r, scene_table, scene["default_preset"], presets)
+    return SceneSpec(source=source, materials=materials, objects=objects, constraints=constraints,
+                     terms=terms, presets=presets, **scene, **plain)
+
+
+def _builtin_paths() -> dict[str, Path]:
+    return {p.stem: p for p in sorted(scenes_dir().glob("*.toml"))}
+
+
+def _locate(arg) -> tuple[Path, str]:
+    """(file, label for messages): an existing file, else a built-in scene by name."""
+    text = str(arg)
+    path = Path(text).expanduser()
+    builtins = _builtin_paths()
+    bare_name = Path(text).name == text and not text.endswith(".toml")
+    if path.is_file():
+        return path, text
+    if bare_name and text in builtins:
+        return builtins[text], f"{text}.toml"
+    if path.is_dir():
+        raise UserError(f"{text}: is a folder (expected a .toml scene file)")
+    if bare_name:
+        raise UserError(f"{text}: no such scene file or built-in scene "
+                        f"({suggest(text, builtins, have='built-in scenes')})")
+    raise UserError(f"{text}: no such scene file (built-in scenes: {', '.join(builtins) or 'none'})")
+
+
+def resolve_scene_path(arg) -> Path:
+    """The scene file `arg` names: a path to a .toml, or a built-in scene name ("slab")."""
+    return _locate(arg)[0].resolve()
+
+
+def _read_toml(path: Path, label: str) -> dict:
+    try:
+        text = path.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is not a statement
+    except OSError as err:
+        raise UserError(f"{label}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{label}: not a UTF-8 text file (expected a TOML scene file)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        reason = str(err)
+        where = re.fullmatch(r"(.*) \((at line \d+, column \d+|at end of document)\)", reason, flags=re.S)
+        reason = f" {where[2]}: {where[1]}" if where else f": {reason}"
+        raise UserError(f"{label}: invalid TOML{reason}".replace("\n", " ")) from None
+
+
+def load_scene(arg) -> SceneSpec:
+    """`arg`: a built-in scene name ("slab") or a path to a .toml file."""
+    path, label = _locate(arg)
+    return build_scene(_read_toml(path, label), label, path.resolve())
+
+
+def builtin_scenes() -> list[tuple[str, str, Path]]:
+    """(name, description, file) of assets/scenes/*.toml. The description is read without
+    validating the whole file, so one broken scene does not hide the others."""
+    found = []
+    for name, path in _builtin_paths().items():
+        try:
+            description = tomllib.loads(path.read_text("utf-8-sig")).get("scene", {}).get("description", "")
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, AttributeError):
+            description = f"(unreadable: see `fissure check {name}`)"
+        found.append((name, description if isinstance(description, str) else "", path))
+    return found

@@ -1,0 +1,301 @@
+"""Frozen dataclasses for a scene file. Each field read from the file carries its rule (and the
+misspellings it answers to, and its meaning) in its metadata (sim.keys); app/scene/load.py reads
+every table through these, and the physics tables are the simulation's own settings, so a key's
+type, range, default and name live in one place. Vectors are tuples. The materials' and the
+objects' tables are in app/scene/materials.py and app/scene/objects.py."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from app.errors import UserError
+from app.scene.materials import LOOK_KINDS, LookSpec, MaterialSpec
+from app.scene.objects import (
+    CHANNELS,
+    FIBRE_FIELDS,
+    MESH_SUFFIXES,
+    OBJECT_TABLES,
+    PROCEDURALS,
+    PROJECTIONS,
+    REGION_SHAPES,
+    SHAPES,
+    SURFACE_SUFFIXES,
+    FibreSpec,
+    ImpuritySpec,
+    ObjectSpec,
+    RegionSpec,
+)
+from app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
+from sim.fracture.settings import FractureSettings
+from sim.keys import Choice, Integer, Invalid, Real, Text, Vector, file_keys, format_value, key, suggest
+from sim.solver.settings import SolverSettings
+from sim.terms import registry
+from sim.terms.registry import GroundSettings, PieceContactSettings
+
+CONSTRAINT_TYPES = ("fixed", "kinematic")
+__all__ = ["CHANNELS", "FIBRE_FIELDS", "LOOK_KINDS", "MESH_SUFFIXES", "OBJECT_TABLES", "PROCEDURALS", "PROJECTIONS",
+           "REGION_SHAPES", "SHAPES", "SURFACE_SUFFIXES", "FibreSpec", "ImpuritySpec", "LookSpec", "MaterialSpec",
+           "ObjectSpec", "RegionSpec", "file_keys"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConstraintSpec:
+    """[[constraints]]: the nodes whose rest position lies in [region_min, region_max] are held
+    fixed, or moved rigidly - at `velocity`, turning at `angular_velocity` about the axis
+    through `pivot` - until time `until` (then released)."""
+
+    name: str = key("", Text(nonempty=True),
+            doc="name in messages",
+            default_text="`\"constraint<i>\"`",
+            range_text="non-empty, unique")
+    type: str = key(rule=Choice(CONSTRAINT_TYPES), aliases=("kind",),
+            doc="fixed: held at rest; kinematic: moved rigidly at `velocity`, turning at `angular_velocity`")
+    region_min: Vec3 = key(rule=VEC3, aliases=("min", "box_min", "lower"),
+            doc="lower corner of the region (m)")
+    region_max: Vec3 = key(rule=VEC3, aliases=("max", "box_max", "upper"),
+            doc="upper corner of the region (m)",
+            range_text="> `region_min` in every component")
+    velocity: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("speed", "v"),
+            doc="kinematic only (an error on a fixed constraint): prescribed velocity (m/s)")
+    until: float = key(math.inf, Real(gt=0, allow_inf=True), ("release", "release_time", "t_release"),
+            doc="kinematic only: time (s) after which the nodes are released and move freely")
+    angular_velocity: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("omega", "spin", "angular_speed", "rotation_rate", "twist"),
+            doc="kinematic only: the nodes also turn at this rate (rad/s) about the axis along it (right-handed) "
+                "through `pivot`, which moves with `velocity`: a node with rest position X is at `pivot + "
+                "velocity t + R(angular_velocity t) (X - pivot)` (R: the rotation by |angular_velocity| t), "
+                "exactly, every step; released at `until`, it leaves with that motion's velocity `velocity + "
+                "angular_velocity x (x - pivot - velocity t)`")
+    pivot: Vec3 | None = key(None, VEC3, ("axis_point", "origin", "center", "centre"),
+            doc="kinematic only: a point (m) on the rotation's axis at t = 0",
+            default_text="the centre of the region")  # None: the region's centre
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraSpec:
+    position: Vec3 = key((0.0, 1.0, 3.0), VEC3, ("eye", "pos", "origin"),
+            doc="eye position (m)")
+    target: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("look_at", "lookat", "center", "centre"),
+            doc="point looked at (m)",
+            range_text="!= `position`")
+    up: Vec3 = key((0.0, 1.0, 0.0), Vector(3, Real(), nonzero=True),
+            doc="up direction of the image",
+            range_text="nonzero, not parallel to `target - position`")
+    fov: float = key(40.0, Real(gt=1, lt=179), ("fovy", "field_of_view"),
+            doc="vertical field of view (degrees)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LightSpec:
+    direction: Vec3 = key((-0.4, 1.0, 0.6), Vector(3, Real(), nonzero=True), ("dir",),
+            doc="direction **towards** the key light (normalised by the renderer)")
+    intensity: float = key(1.0, Real(ge=0), ("strength",),
+            doc="key light intensity")
+    ambient: float = key(0.25, Real(ge=0, le=1),
+            doc="ambient light level")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RenderSpec:
+    res: tuple[int, int] = key((160, 120), RES, ("resolution", "size"),
+            doc="output width, height (pixels); `--res WxH` overrides")
+    supersample: int = key(2, SUPERSAMPLE, ("ssaa", "samples", "antialias"),
+            doc="samples per pixel along each axis (2 = 2x2)")
+    background_top: Vec3 = key((0.62, 0.70, 0.80), RGB,
+            doc="RGB of the background at the top of the image")
+    background_bottom: Vec3 = key((0.92, 0.93, 0.95), RGB,
+            doc="RGB of the background at the bottom")
+    ground_color: Vec3 = key((0.55, 0.55, 0.52), RGB, ("ground_colour", "floor_color"),
+            doc="RGB albedo of the ground plane")
+    shadow_map: int = key(1024, SHADOW_MAP, ("shadow_res", "shadow_map_size"),
+            doc="shadow map resolution (texels per side)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeasureSpec:
+    """[measure]: extra numbers for summary.json (app.run.bend)."""
+
+    bend_axis: str = key("", Choice(("", "x", "y", "z")), ("bar_axis",),
+            doc="the rest-space axis a bar lies along: measure its **bend angle**, the angle (degrees) between "
+                "the current axes of its two end segments, each the best-fitting rotation (least squares, Kabsch) "
+                "of its nodes from rest to now applied to the axis: 0 for a straight bar however it is moved, 90 "
+                "for an L. `summary.json` gets `per_frame[].bend_angle` and, for the **first crack** (the first "
+                "time step after which a face of the mesh has separated: three broken edges or a failed tet, not "
+                "merely a broken edge), `bend_angle_at_first_crack`, `first_crack_step`, `first_crack_time` (null "
+                "if nothing separated)",
+            default_text="`\"\"` (none)")
+    bend_end_length: float = key(0.05, POSITIVE, ("end_length", "end_segment"),
+            doc="the end segments: the nodes whose rest coordinate along `bend_axis` lies within this of the "
+                "lowest or the highest (m); each needs 3 nodes or more and they must not overlap (one line naming "
+                "the key otherwise)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PresetSpec:
+    """[presets.NAME]: overrides; None = leave the file's value."""
+
+    name: str
+    frames: int | None = key(None, FRAMES,
+            doc="replaces `scene.frames`",
+            default_text="(file's)")
+    res: tuple[int, int] | None = key(None, RES, ("resolution",),
+            doc="replaces `render.res`",
+            default_text="(file's)")
+    cell_size: float | None = key(None, CELL_SIZE, ("h", "spacing"),
+            doc="replaces `cell_size` of every generated (shape) object; mesh objects are unchanged",
+            default_text="(file's)")
+    supersample: int | None = key(None, SUPERSAMPLE, ("ssaa",),
+            doc="replaces `render.supersample`",
+            default_text="(file's)")
+    shadow_map: int | None = key(None, SHADOW_MAP, ("shadow_res", "shadow_map_size"),
+            doc="replaces `render.shadow_map`",
+            default_text="(file's)")
+    fps: float | None = key(None, POSITIVE, ("frame_rate", "framerate"),
+            doc="replaces `scene.fps`: fewer frames per second put more motion into each frame (a `golden` preset "
+                "whose first frames show the tear); an error names `presets.NAME.fps`",
+            default_text="(file's)",
+            range_text="> 0; `scene.dt` must divide `1/fps` into whole substeps")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneSpec:
+    """A whole validated scene. The [scene] table's keys are the fields with rules."""
+
+    name: str = key("", Text(nonempty=True),
+            doc="name used in outputs (`out/NAME`) and in summary.json",
+            default_text="the file's stem")
+    description: str = key("", Text(),
+            doc="one line shown by `fissure scenes`")
+    source: Path
+    seed: int = key(0, SEED, ("random_seed", "rng_seed"),
+            doc="the one seed of every random draw (per-edge strengths, mesh jitter); `--seed` overrides")
+    fps: float = key(25.0, POSITIVE, ("frame_rate", "framerate"),
+            doc="frames per second of the output sequence (1/s)")
+    frames: int = key(24, FRAMES, ("n_frames", "num_frames", "frame_count"),
+            doc="number of frames to simulate and render")
+    checkpoint_every: int | None = key(None, Integer(ge=0), ("checkpoint_interval", "checkpoint"),
+            doc="write `checkpoint.npz` (what `fissure run --resume` continues from) after every this many "
+                "frames; `0`: never. `--checkpoint-every` overrides",
+            default_text="each frame while that costs under 5 % of the run")
+    dt: float = key(5e-3, POSITIVE, ("timestep", "time_step"),
+            doc="simulation time step (s). `1/(fps*dt)` must be a whole number (within 1e-6 relative): the "
+                "substeps per frame")
+    gravity: Vec3 = key((0.0, -9.81, 0.0), VEC3, ("g",),
+            doc="gravitational acceleration (m/s²); +y is up")
+    default_preset: str = key("", Text(), ("preset",),
+            doc="preset applied when `--preset` is not given; must name a preset whenever the file has presets, "
+                "`\"\"` when it has none",
+            default_text="`\"quick\"` if a `[presets.quick]` exists, else `\"\"`",
+            range_text="a `[presets.*]` name")
+    materials: dict[str, MaterialSpec] = field(hash=False)
+    objects: tuple[ObjectSpec, ...]
+    constraints: tuple[ConstraintSpec, ...]
+    terms: dict = field(hash=False)  # registry name -> settings of the node and stencil terms (sim.terms.registry)
+    solver: SolverSettings
+    fracture: FractureSettings
+    camera: CameraSpec
+    light: LightSpec
+    render: RenderSpec
+    measure: MeasureSpec
+    presets: dict[str, PresetSpec] = field(hash=False)
+    preset: str = ""  # the preset applied by with_overrides ("" = none)
+
+    @property
+    def ground(self) -> GroundSettings:
+        return self.terms["ground"]
+
+    @property
+    def colliders(self) -> tuple:
+        return self.terms["colliders"]
+
+    @property
+    def contact(self) -> PieceContactSettings:
+        return self.terms["pieces"]
+
+    @property
+    def substeps_per_frame(self) -> int:
+        """Whole number of dt per frame; the loader has checked 1/(fps*dt) is an integer."""
+        return round(1.0 / (self.fps * self.dt))
+
+    def with_overrides(self, preset: str | None = None, frames=None, res=None, seed=None,
+                       checkpoint_every=None) -> "SceneSpec":
+        """File < preset < CLI. `preset` None -> default_preset ("" = none). `res` may be a
+        (W, H) pair or a "WxH" string. Meant for a spec fresh from load_scene."""
+        name = self.default_preset if preset is None else preset
+        spec = self._apply_preset(name) if name else self
+        render = spec.render
+        if res is not None:
+            render = dataclasses.replace(render, res=_cli_value("--res", res, RES))
+        return dataclasses.replace(
+            spec,
+            frames=spec.frames if frames is None else _cli_value("--frames", frames, FRAMES),
+            seed=spec.seed if seed is None else _cli_value("--seed", seed, SEED),
+            checkpoint_every=(spec.checkpoint_every if checkpoint_every is None
+                              else _cli_value("--checkpoint-every", checkpoint_every, Integer(ge=0))),
+            render=render,
+        )
+
+    def _apply_preset(self, name: str) -> "SceneSpec":
+        if name not in self.presets:
+            have = suggest(name, self.presets, have="have") if self.presets else "it has none"
+            raise UserError(f"--preset {name}: no such preset in {self.source.name} ({have})")
+        p = self.presets[name]
+        objects = tuple(
+            dataclasses.replace(o, cell_size=p.cell_size) if p.cell_size is not None and o.generated else o
+            for o in self.objects
+        )
+        render = dataclasses.replace(
+            self.render,
+            res=self.render.res if p.res is None else p.res,
+            supersample=self.render.supersample if p.supersample is None else p.supersample,
+            shadow_map=self.render.shadow_map if p.shadow_map is None else p.shadow_map,
+        )
+        frames = self.frames if p.frames is None else p.frames
+        fps = self.fps if p.fps is None else p.fps
+        return dataclasses.replace(self, frames=frames, fps=fps, objects=objects, render=render, preset=name)
+
+    def to_dict(self, path=str) -> dict:
+        """Plain JSON data (summary.json): vectors as lists, paths as `path(p)` (their text), an
+        infinite `until` as null; adds `substeps_per_frame`."""
+        out = _plain(self, path)
+        terms = out.pop("terms")
+        out.update({registry.entry(name).table: value for name, value in terms.items()})
+        out["substeps_per_frame"] = self.substeps_per_frame
+        return out
+
+
+def parse_res(text: str) -> tuple[int, int]:
+    """`--res 640x480` -> (640, 480), checked by the rule of render.res."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    if not match:
+        raise UserError(f"--res {text}: expected WxH, e.g. 640x480")
+    return _cli_value("--res", (int(match[1]), int(match[2])), RES)
+
+
+def _cli_value(flag: str, value, rule):
+    """A command-line override checked by the same rule as the file key it replaces."""
+    if rule is RES and isinstance(value, str):
+        return parse_res(value)
+    try:
+        return rule.check(value)
+    except Invalid:
+        if rule is RES:
+            shown = "x".join(map(format_value, value)) if isinstance(value, (tuple, list)) else format_value(value)
+            raise UserError(f"--res {shown}: expected WxH with W, H {rule.item.bounds()}, e.g. 640x480") from None
+        raise UserError(f"{flag} {format_value(value)}: expected {rule.describe()}") from None
+
+
+def _plain(value, path=str):
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name), path) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {k: _plain(v, path) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, path) for v in value]
+    if isinstance(value, Path):
+        return path(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
