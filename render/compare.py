@@ -1,4 +1,4 @@
-"""Golden-image comparison, the rule of DESIGN.md. With the Taichi version the goldens were made
+"""Golden-image comparison, the rule of docs/physics.md ("Determinism"). With the Taichi version the goldens were made
 with, the frame must be exactly the stored one (sha256). With another version, a tolerance rule
 that looks at the worst places, never at means (mean SSIM or mean FLIP rate a 120-triangle hole as
 better than 1-LSB noise everywhere): fail when more than 0.1% of pixels differ by more than 0.02

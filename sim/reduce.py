@@ -1,7 +1,8 @@
 """Deterministic reductions. Float atomics on Taichi's CPU backend sum in thread-arrival order,
 so sums are done in fixed blocks: a parallel loop over blocks, each summed serially in index
 order, then one serial pass over the block partials. The block size depends only on the array
-length, so results are bit-identical for any thread count."""
+length, so results are bit-identical for any thread count. Integer prefix sums and row sorts are
+exact in any order; they are blocked the same way for parallelism."""
 import taichi as ti
 
 BLOCK = 256
@@ -45,3 +46,47 @@ def serial_min(partial: ti.template(), nb, start):
     for b in range(nb):
         s = ti.min(s, partial[b])
     return s
+
+
+@ti.func
+def exclusive_scan(count: ti.template(), offset: ti.template(), n, partial: ti.template()):
+    """offset[i] = count[0] + ... + count[i - 1] for i = 0..n (integers: exact in any order; the
+    blocks make it parallel). Call it at kernel top level; partial holds n // BLOCK + 1 entries."""
+    # Blelloch 1990, Prefix Sums and Their Applications: block sums, a scan of them, block scans
+    nb = (n + BLOCK - 1) // BLOCK
+    for blk in range(nb):
+        lo, hi = block_bounds(blk, n)
+        s = 0
+        for i in range(lo, hi):
+            s += count[i]
+        partial[blk] = s
+    total = 0
+    ti.loop_config(serialize=True)
+    for blk in range(nb):
+        s = partial[blk]
+        partial[blk] = total
+        total += s
+    for blk in range(nb):
+        lo, hi = block_bounds(blk, n)
+        s = partial[blk]
+        for i in range(lo, hi):
+            offset[i] = s
+            s += count[i]
+    offset[n] = total
+
+
+@ti.func
+def sort_rows(offset: ti.template(), items: ti.template(), n):
+    """Each row items[offset[r]:offset[r + 1]], r < n, in ascending order (rows are short: an
+    insertion sort, one thread per row)."""
+    for r in range(n):
+        lo, hi = offset[r], offset[r + 1]
+        for j in range(lo + 1, hi):
+            item = items[j]
+            k = j - 1
+            while k >= lo:
+                if items[k] <= item:
+                    break
+                items[k + 1] = items[k]
+                k -= 1
+            items[k + 1] = item

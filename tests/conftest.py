@@ -19,3 +19,17 @@ def taichi_runtime():
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return ROOT
+
+
+@pytest.fixture
+def load(tmp_path, monkeypatch):
+    """Write a scene text as ./slab.toml (so messages start with `slab.toml:`) and load it."""
+    from app.scene.load import load_scene
+
+    monkeypatch.chdir(tmp_path)
+
+    def write_and_load(text, name="slab.toml"):
+        (tmp_path / name).write_text(text)
+        return load_scene(name)
+
+    return write_and_load

@@ -122,7 +122,7 @@ def test_a_wedge_splits_a_block():
                dt=2e-3, ground=True, newton_tol=1e-3, cg_tol=1e-4)
     try:
         # split by step 99 into halves of 706 and 619 tets (by step 89 into 1,096 and 735 before the
-        # Cholesky block inverse of 2026-12-24 changed the numerics)
+        # Cholesky block inverse changed the numerics)
         for _ in range(100):
             w.step()
         state = w.frame_state()

@@ -1,5 +1,5 @@
 """Golden images: the first frames of every scene in make_golden.GOLDENS (the quick slab, each
-scene's `golden` preset) against stored PNGs (rule of DESIGN.md via render.compare.check_golden),
+scene's `golden` preset) against stored PNGs (the rule of docs/physics.md via render.compare.check_golden),
 and proof that the comparison fails on a real change."""
 import sys
 

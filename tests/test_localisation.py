@@ -8,7 +8,7 @@ from simkit import fixed_end, pulled_end, snh_cauchy, world
 
 from sim.model.material import Material
 
-SIZE = (0.5, 0.05, 0.05)  # issue 8's bar
+SIZE = (0.5, 0.05, 0.05)
 CELL = 0.025
 # strength 2 MPa with hardly any scatter (Weibull shape 50): any cross-section could go first
 BAR = Material(E=1e8, nu=0.3, density=1e3, strength=2e6, weibull_shape=50.0)

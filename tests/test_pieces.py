@@ -5,7 +5,7 @@ import numpy as np
 from simkit import NO_GROUND
 
 from sim.model.material import Material
-from sim.model.mesh import box_bcc, merge
+from sim.model.mesh import TetMesh, box_bcc, merge
 from sim.solver import SolverSettings
 from sim.solver.aggregates import MODES
 from sim.terms.registry import GroundSettings, PieceContactSettings

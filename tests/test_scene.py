@@ -3,74 +3,17 @@ kind of bad input gives its exact one-line message."""
 import dataclasses
 import json
 import math
-import re
 
 import pytest
+from scenekit import BASE, edit
 
 from app.errors import UserError
 from app.paths import repo_root
-from app.scene.load import SECTIONS, TOP_LEVEL, builtin_scenes, load_scene, parse_res, resolve_scene_path
-from app.scene.specs import file_keys
+from app.scene.load import builtin_scenes, load_scene, parse_res, resolve_scene_path
 from sim.keys import format_number
 
-# A small valid scene of our own (the slab asset will be retuned; these tests must not follow it).
-BASE = """\
-[scene]
-frames = 10
-dt = 5e-3
 
-[materials.slab]
-E = 1e8
-nu = 0.45
-density = 1e3
-strength = 2e6
-
-[[objects]]
-material = "slab"
-size = [1.0, 0.125, 0.5]
-
-[[constraints]]
-name = "hinge"
-type = "fixed"
-region_min = [-0.6, 0.1, -0.4]
-region_max = [-0.47, 0.5, 0.4]
-
-[[constraints]]
-name = "grip"
-type = "kinematic"
-region_min = [0.47, 0.1, -0.4]
-region_max = [0.6, 0.5, 0.4]
-velocity = [0.3, 0.25, 0.0]
-
-[camera]
-position = [0.0, 1.0, 3.0]
-up = [0.0, 1.0, 0.0]
-
-[presets.quick]
-frames = 20
-res = [64, 48]
-cell_size = 0.1
-"""
-
-
-@pytest.fixture
-def load(tmp_path, monkeypatch):
-    """Write a scene text as ./slab.toml (so messages start with `slab.toml:`) and load it."""
-    monkeypatch.chdir(tmp_path)
-
-    def write_and_load(text, name="slab.toml"):
-        (tmp_path / name).write_text(text)
-        return load_scene(name)
-
-    return write_and_load
-
-
-def edit(old, new):
-    assert old in BASE, old
-    return BASE.replace(old, new, 1)
-
-
-def test_slab_is_seed_000_table_2():
+def test_slab_is_table_2_of_mandal_2022():
     spec = load_scene("slab")
     slab = spec.materials["slab"]
     assert (slab.E, slab.nu, slab.density, slab.strength, slab.weibull_shape) == (1e8, 0.45, 1e3, 2e6, 6.0)
@@ -405,94 +348,3 @@ def test_parse_res():
 def test_numbers_print_as_written():
     assert [format_number(x) for x in (1e8, 0.5, 5e-3, 2e6, 25.0, 1e-5, -1, 0.0625)] == [
         "1e8", "0.5", "0.005", "2e6", "25.0", "1e-5", "-1", "0.0625"]
-
-
-def test_docs_describe_every_key():
-    """docs/scenes.md has, under each table's heading, the rows the declarations give (sim.keys:
-    rule, default, meaning), one for every key the loader accepts."""
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "damping", "contact",
-                         "solver", "fracture", "camera", "light", "render", "measure", "presets")
-    from app.scene.docs import updated
-
-    docs = (repo_root() / "docs" / "scenes.md").read_text()
-    assert updated(docs, SECTIONS) == docs, "the key tables are not the declarations': run python -m app.scene.docs"
-    for section, cls in SECTIONS.items():
-        heading = re.search(rf"^## `\[{re.escape(section)}\]`.*$", docs, flags=re.M)
-        body = docs[heading.end():].split("\n## ", 1)[0]
-        for name, f in file_keys(cls).items():
-            assert f.metadata["doc"], f"[{section}] {name} has no doc"
-            assert re.search(rf"^\| `{re.escape(name)}` \|", body, flags=re.M), f"[{section}] {name} undocumented"
-
-
-def test_docs_example_is_a_valid_scene(tmp_path):
-    docs = (repo_root() / "docs" / "scenes.md").read_text()
-    (example,) = re.findall(r"```toml\n(.*?)```", docs, flags=re.S)
-    (tmp_path / "example.toml").write_text(example)
-    doc, shipped = load_scene(str(tmp_path / "example.toml")), load_scene("slab")
-    assert doc.materials == shipped.materials and doc.constraints == shipped.constraints
-    assert doc.with_overrides(preset="full").objects == shipped.with_overrides(preset="full").objects
-
-
-def test_aliases_never_shadow_a_key():
-    """A synonym that is itself a key of the same table would make a typo's suggestion wrong."""
-    for section, cls in SECTIONS.items():
-        keys = file_keys(cls)
-        for name, f in keys.items():
-            assert not set(f.metadata["aliases"]) & set(keys), f"[{section}] {name}"
-
-
-COLLIDER = """
-[[colliders]]
-name = "wedge"
-shape = "wedge"
-size = [0.6, 0.1, 0.05]
-rotation = [0.0, 90.0, 0.0]
-"""
-
-
-@pytest.mark.parametrize("extra, message", [
-    ("velocity = [0.0, -0.5, 0.0]", None),
-    ("keyframes = [[0.0, 0.0, 0.5, 0.0], [1.0, 0.0, 0.2, 0.0]]", None),
-    ('shape = "cone"', None),
-    ("keyframes = [[0.0, 0.0, 0.5, 0.0], [0.0, 0.0, 0.2, 0.0]]",
-     "slab.toml: colliders[0].keyframes[1] = [0.0, 0.0, 0.2, 0.0]: times must be >= 0 and increase"),
-    ("keyframes = [[0.0, 0.0, 0.5]]",
-     "slab.toml: colliders[0].keyframes[0] = [0.0, 0.0, 0.5]: expected [t, x, y, z] (expected a list of 4 numbers)"),
-    ("keyframes = [[0.0, 0.0, 0.5, 0.0]]\nvelocity = [1.0, 0.0, 0.0]",
-     "slab.toml: colliders[0].keyframes = [[0.0, 0.0, 0.5, 0.0]]: give keyframes or velocity, not both (the first "
-     "keyframe is the start)"),
-    ("friction = -1", "slab.toml: colliders[0].friction = -1: must be >= 0"),
-])
-def test_colliders_are_read_and_checked(load, extra, message):
-    if extra.startswith("shape"):
-        text = BASE + COLLIDER.replace('shape = "wedge"', extra)
-        message = 'slab.toml: colliders[0].shape = "cone": must be one of "plane", "box", "sphere", "cylinder", "wedge"'
-    else:
-        text = BASE + COLLIDER + extra + "\n"
-    if message is None:
-        (c,) = load(text).colliders
-        assert c.shape == "wedge" and c.size == (0.6, 0.1, 0.05) and c.rotation == (0.0, 90.0, 0.0)
-        assert c.keyframes == () or (c.center == (0.0, 0.5, 0.0) and len(c.keyframes) == 2)
-        return
-    with pytest.raises(UserError) as err:
-        load(text)
-    assert str(err.value) == message
-
-
-def test_a_collider_needs_the_size_its_shape_uses(load):
-    with pytest.raises(UserError) as err:
-        load(BASE + COLLIDER.replace("size = [0.6, 0.1, 0.05]", "size = [0.6, 0.0, 0.05]"))
-    assert str(err.value) == "slab.toml: colliders[0].size = [0.6, 0.0, 0.05]: a wedge needs components 1, 2, 3 > 0"
-    with pytest.raises(UserError, match=r"colliders\[0\].size: missing"):
-        load(BASE + COLLIDER.replace("size = [0.6, 0.1, 0.05]\n", ""))
-    plane = BASE + COLLIDER.replace('shape = "wedge"', 'shape = "plane"').replace("size = [0.6, 0.1, 0.05]\n", "")
-    assert load(plane).colliders[0].size is None
-
-
-def test_a_byte_order_mark_is_not_a_statement_and_a_folder_is_not_a_mesh(load, tmp_path):
-    assert load("\ufeff" + BASE).name == "slab"
-    (tmp_path / "rock.msh").mkdir()
-    with pytest.raises(UserError) as err:
-        load(edit("size = [1.0, 0.125, 0.5]", 'mesh = "rock.msh"'))
-    assert str(err.value) == (f'slab.toml: objects[0].mesh = "rock.msh": is a folder ({tmp_path / "rock.msh"}), '
-                              "expected a tet mesh file")

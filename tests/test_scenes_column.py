@@ -1,4 +1,4 @@
-"""The porcelain column of issue 9 (assets/scenes/column.toml): struck by the hammer ball, it
+"""The porcelain column (assets/scenes/column.toml): struck by the hammer ball, it
 shatters brittly. Run as `fissure run` runs it (the golden preset, three frames) and measured
 from its outputs (summary.json, the fragment files)."""
 import json

@@ -1,4 +1,4 @@
-"""The logs of issue 9 (assets/scenes/log_dry.toml, log_wet.toml): one set-up, a kerfed log between
+"""The logs (assets/scenes/log_dry.toml, log_wet.toml): one set-up, a kerfed log between
 two steel plates pulled apart across its grain, with stronger wood next to the plates. The dry log
 splits at once along its grain, through its axis, into two halves that each run its whole length,
 with few chips; the wet one (a tougher, plastic wood) flows from the first step, keeps a permanent

@@ -1,4 +1,4 @@
-"""The metal and fibre scenes of issue 9 (assets/scenes/gold_pure, gold_alloy, slab_anisotropic):
+"""The metal and fibre scenes (assets/scenes/gold_pure, gold_alloy, slab_anisotropic):
 each shows its material's behaviour, measured from a World run of the scene's own file in
 process (its `golden` preset, stopped once the behaviour has shown), and the bend angle of
 app.run.bend that summary.json reports."""

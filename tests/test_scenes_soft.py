@@ -1,4 +1,4 @@
-"""The soft scenes of issue 9 (assets/scenes/steak.toml, loaf.toml, pizza.toml) show what they
+"""The soft scenes (assets/scenes/steak.toml, loaf.toml, pizza.toml) show what they
 are meant to, measured from what a run leaves: the steak tears along its grain and through its
 painted fat, the loaf comes apart in two halves with its meat core torn too, the pizza's cheese
 flows plastically before anything tears and keeps a permanent set, its dough does not flow. Each

@@ -1,4 +1,4 @@
-"""The scenes of issue 9 built on the `woods` branch: each run as `fissure run` runs it (small
+"""The wood scenes of Mandal et al. 2022 Table 2: each run as `fissure run` runs it (small
 preset, few frames), and the behaviour it is meant to show measured from its outputs."""
 import json
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.errors import MeshError
-from sim.meshing import sdf
+from sim.meshing import sdf, sdf_profiles
 from sim.meshing.stuffing import SDFImplicit, cell_size_for, count_tets, placed, stuff, tets_estimate
 from sim.meshing.surface import TriangleSurface, closed_surface_problem
 from sim.model.quality import dihedral_angles, mesh_quality
@@ -22,9 +22,9 @@ SHAPES = {
     "cylinder": sdf.Cylinder(0.15, 0.4),
     "tube": sdf.Tube(0.2, 0.1, 0.3),
     "disc": sdf.Disc(0.25, 0.08, 0.02),
-    "column": sdf.Column(0.15, 0.3, 8, 0.04),
-    "ingot": sdf.Ingot((0.25, 0.1), (0.2, 0.07), 0.06, 0.008),
-    "extrusion": sdf.Extrusion((STEAK,), 0.08),
+    "column": sdf_profiles.Column(0.15, 0.3, 8, 0.04),
+    "ingot": sdf_profiles.Ingot((0.25, 0.1), (0.2, 0.07), 0.06, 0.008),
+    "extrusion": sdf_profiles.Extrusion((STEAK,), 0.08),
 }
 
 
@@ -205,18 +205,18 @@ def test_shape_problems():
     assert sdf.Tube(0.1, 0.2, 1.0).problems()[0][0] == "inner_radius"
     assert sdf.RoundedBox((1.0, 0.2, 1.0), 0.15).problems()[0][0] == "corner_radius"
     assert sdf.Disc(0.5, 0.1, 0.06).problems()[0][0] == "corner_radius"
-    assert sdf.Column(0.1, 1.0, 12, 0.05).problems()[0][0] == "flute_radius"
-    assert sdf.Ingot((0.2, 0.1), (0.1, 0.05), 0.05, 0.03).problems()[0][0] == "corner_radius"
+    assert sdf_profiles.Column(0.1, 1.0, 12, 0.05).problems()[0][0] == "flute_radius"
+    assert sdf_profiles.Ingot((0.2, 0.1), (0.1, 0.05), 0.05, 0.03).problems()[0][0] == "corner_radius"
     bowtie = ((0, 0), (2, 2), (2, 0), (0, 1))
-    assert "cross" in sdf.Extrusion((bowtie,), 0.1).problems()[0][1]
-    assert "at least 3" in sdf.Extrusion((((0, 0), (1, 1)),), 0.1).problems()[0][1]
+    assert "cross" in sdf_profiles.Extrusion((bowtie,), 0.1).problems()[0][1]
+    assert "at least 3" in sdf_profiles.Extrusion((((0, 0), (1, 1)),), 0.1).problems()[0][1]
     assert all(not s.problems() for s in SHAPES.values())
 
 
 def test_outline_with_a_hole():
     outer = ((-1, -1), (1, -1), (1, 1), (-1, 1))
     hole = ((-0.5, -0.5), (-0.5, 0.5), (0.5, 0.5), (0.5, -0.5))
-    ring = sdf.Extrusion((outer, hole), 0.2)
+    ring = sdf_profiles.Extrusion((outer, hole), 0.2)
     assert np.isclose(ring.volume, (4 - 1) * 0.2)
     assert ring.sdf(np.array([[0.0, 0.0, 0.0]]))[0] > 0 and ring.sdf(np.array([[0.75, 0.0, 0.0]]))[0] < 0
 

@@ -14,9 +14,8 @@ import numpy as np
 from app.paths import repo_root
 from render.atomic import atomic_path
 
-# the code that decides a mesh: a change in any of these makes new keys
-MESHER_SOURCES = ("sim/meshing/stuffing.py", "sim/meshing/sdf.py", "sim/meshing/outline.py", "sim/meshing/surface.py", "app/build/shapes.py",
-                  "app/build/outline_image.py", "app/build/surface_file.py")
+# the code that decides a mesh (files, or folders of them): a change in any of these makes new keys
+MESHER_SOURCES = ("sim/meshing", "app/build/shapes.py", "app/build/outline_image.py", "app/build/surface_file.py")
 _SOURCE_DIGEST: str | None = None
 
 
@@ -30,9 +29,11 @@ def _source_digest() -> str:
     if _SOURCE_DIGEST is None:
         root = repo_root()
         h = hashlib.sha256()
-        for name in MESHER_SOURCES:
-            h.update(name.encode())
-            h.update((root / name).read_bytes())
+        for source in MESHER_SOURCES:
+            path = root / source
+            for f in sorted(path.glob("*.py")) if path.is_dir() else [path]:
+                h.update(str(f.relative_to(root)).encode())
+                h.update(f.read_bytes())
         _SOURCE_DIGEST = h.hexdigest()
     return _SOURCE_DIGEST
 

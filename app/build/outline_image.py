@@ -25,7 +25,7 @@ def silhouette_mask(image: np.ndarray) -> np.ndarray:
 
 
 def silhouette_loops(path: Path, width: float, axis, what: str) -> tuple:
-    """Loops of (a, b) points in metres (sim.meshing.sdf.Extrusion), image columns along a and rows
+    """Loops of (a, b) points in metres (sim.meshing.sdf_profiles.Extrusion), image columns along a and rows
     along b for axis y (a top view, rows along +z), rows down -b for axes x and z (a front or
     side view, rows down -y), as impurity images are projected."""
     import cv2

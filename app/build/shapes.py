@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.errors import UserError
-from sim.meshing import sdf
+from sim.meshing import sdf, sdf_profiles
 from sim.model.mesh import TetMesh, box_bcc, box_bcc_tet_count, face_connected_pieces, load_tet_mesh
 
 
@@ -27,11 +27,11 @@ def sdf_shape(obj, loops=None) -> sdf.Shape:
     if o.shape == "disc":
         return sdf.Disc(o.radius, o.height, o.corner_radius)
     if o.shape == "column":
-        return sdf.Column(o.radius, o.height, o.flutes, o.flute_radius)
+        return sdf_profiles.Column(o.radius, o.height, o.flutes, o.flute_radius)
     if o.shape == "ingot":
-        return sdf.Ingot(tuple(o.bottom_size), tuple(o.top_size), o.height, o.corner_radius)
+        return sdf_profiles.Ingot(tuple(o.bottom_size), tuple(o.top_size), o.height, o.corner_radius)
     if o.shape == "extrusion":
-        return sdf.Extrusion(loops if loops is not None else (tuple(o.outline),), o.thickness)
+        return sdf_profiles.Extrusion(loops if loops is not None else (tuple(o.outline),), o.thickness)
     raise ValueError(f"no such shape {o.shape!r}")  # the scene loader allows only the above
 
 
@@ -41,7 +41,7 @@ def _extrusion_loops(obj, what: str):
     from app.build.outline_image import silhouette_loops
 
     loops = silhouette_loops(obj.outline_image, obj.width, obj.axis, f"{what}.outline_image")
-    problem = sdf.Extrusion(loops, obj.thickness).problems()
+    problem = sdf_profiles.Extrusion(loops, obj.thickness).problems()
     if problem:
         raise UserError(f"{what}.outline_image: {obj.outline_image.name}: its silhouette's {problem[0][0]} {problem[0][1]}")
     return loops

@@ -8,7 +8,7 @@ import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 
 import numpy as np
@@ -303,6 +303,3 @@ def write_sweep(out_dir: str, config: dict, results: list[dict], summary: dict, 
     doc = dict(config=config, wall_s=wall_s, **summary, runs=runs)
     atomic.write_json(os.path.join(out_dir, "sweep.json"), _clean(doc))
 
-
-def spec_dict(spec: SpecimenSpec) -> dict:
-    return asdict(spec)

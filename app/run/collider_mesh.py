@@ -9,7 +9,6 @@ from render.fragfile import FragmentFrame
 from render.primitives import box, sphere
 
 PLANE_SIDE = 1.0  # m, the square a plane collider is drawn as (it is infinite)
-COLLIDER_COLOR = (0.35, 0.37, 0.40)  # linear RGB
 
 
 def _flat(points, faces):

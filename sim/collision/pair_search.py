@@ -4,9 +4,10 @@ triangle the node may touch within the search radius: another piece's, or one of
 crack 1-ring; exact point-triangle distance, ties to the lower triangle id, pairs in ascending
 node order).
 
-Per step: each triangle's bounding box, grown by the radius, is listed in every cell of a uniform
+The broad phase, per step: each triangle's bounding box, grown by the radius, is listed in every cell of a uniform
 grid it overlaps (cells hashed into buckets: a table sized from the surface, not from the space it
-spans); one thread per surface node then looks through its own cell's bucket. A triangle is a
+spans); one thread per surface node then looks through its own cell's bucket, and the narrow phase
+(sim.collision.narrow_phase) measures the exact distance to each candidate. A triangle is a
 candidate only where its box covers the node's very cell (a bucket also holds the triangles of
 the other cells hashed into it), so the candidates are the host grid's whatever the table's size.
 Deterministic: integer atomics only count and place (counts do not depend on the order threads
@@ -22,7 +23,8 @@ cell size, but for a pair at the radius to rounding). Buffers sized from the sur
 import numpy as np
 import taichi as ti
 
-from sim.reduce import BLOCK, block_bounds
+from sim.collision.narrow_phase import closest_point, facing, point_triangle_distance
+from sim.reduce import BLOCK, block_bounds, exclusive_scan, sort_rows
 
 vec3 = ti.math.vec3
 ivec3 = ti.math.ivec3
@@ -33,105 +35,6 @@ MIN_BUCKETS = 1024  # scanning a table this small costs next to nothing
 # triangles listed per occupied cell, about (a grown box covers ~40 cells about an element wide):
 # a table of listed / CELL_SHARING buckets is a fifth full and its buckets rarely shared
 CELL_SHARING = 8
-
-
-@ti.func
-def closest_point(p, a, b, c):
-    """Barycentric coordinates of the point of triangle (a, b, c) closest to p, by the Voronoi
-    region of p; the regions in the order sim.collision.host_pairs.closest_points lets them win (vertex
-    A, B, C, edge AB, AC, BC, the face), with its arithmetic, so both agree bit for bit."""
-    # Ericson 2005, Real-Time Collision Detection, 5.1.5
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = ab.dot(ap), ac.dot(ap)
-    bp = p - b
-    d3, d4 = ab.dot(bp), ac.dot(bp)
-    cp = p - c
-    d5, d6 = ab.dot(cp), ac.dot(cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    bary = vec3(0.0)
-    if d1 <= 0 and d2 <= 0:
-        bary = vec3(1.0, 0.0, 0.0)
-    elif d3 >= 0 and d4 <= d3:
-        bary = vec3(0.0, 1.0, 0.0)
-    elif d6 >= 0 and d5 <= d6:
-        bary = vec3(0.0, 0.0, 1.0)
-    elif vc <= 0 and d1 >= 0 and d3 <= 0:
-        t = d1 / (d1 - d3)
-        bary = vec3(1.0 - t, t, 0.0)
-    elif vb <= 0 and d2 >= 0 and d6 <= 0:
-        t = d2 / (d2 - d6)
-        bary = vec3(1.0 - t, 0.0, t)
-    elif d4 - d3 >= 0 and d5 - d6 >= 0 and va <= 0:
-        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        bary = vec3(0.0, 1.0 - t, t)
-    else:
-        denom = va + vb + vc
-        v, w = vb / denom, vc / denom
-        bary = vec3(1.0 - v - w, v, w)
-    return bary
-
-
-@ti.func
-def point_triangle_distance(p, a, b, c, bary):
-    """|p - q|, q the point of barycentric coordinates `bary` on (a, b, c)."""
-    q = bary[0] * a + bary[1] * b + bary[2] * c
-    return (p - q).norm()
-
-
-@ti.func
-def facing(a, b, c, n):
-    """How squarely triangle abc faces a node whose crack normal is n: its unit normal's
-    component along n (sim.collision.host_pairs.facing)."""
-    normal = (b - a).cross(c - a)
-    length = normal.norm()
-    out = 0.0
-    if length > 0:
-        out = (normal / length).dot(n)
-    return out
-
-
-@ti.func
-def exclusive_scan(count: ti.template(), offset: ti.template(), n, partial: ti.template()):
-    """offset[i] = count[0] + ... + count[i - 1] for i = 0..n (integers: exact in any order; the
-    blocks make it parallel). Call it at kernel top level; partial holds n // BLOCK + 1 entries."""
-    # Blelloch 1990, Prefix Sums and Their Applications: block sums, a scan of them, block scans
-    nb = (n + BLOCK - 1) // BLOCK
-    for blk in range(nb):
-        lo, hi = block_bounds(blk, n)
-        s = 0
-        for i in range(lo, hi):
-            s += count[i]
-        partial[blk] = s
-    total = 0
-    ti.loop_config(serialize=True)
-    for blk in range(nb):
-        s = partial[blk]
-        partial[blk] = total
-        total += s
-    for blk in range(nb):
-        lo, hi = block_bounds(blk, n)
-        s = partial[blk]
-        for i in range(lo, hi):
-            offset[i] = s
-            s += count[i]
-    offset[n] = total
-
-
-@ti.func
-def sort_rows(offset: ti.template(), items: ti.template(), n):
-    """Each row items[offset[r]:offset[r + 1]], r < n, in ascending order (rows are short: an
-    insertion sort, one thread per row)."""
-    for r in range(n):
-        lo, hi = offset[r], offset[r + 1]
-        for j in range(lo + 1, hi):
-            item = items[j]
-            k = j - 1
-            while k >= lo:
-                if items[k] <= item:
-                    break
-                items[k + 1] = items[k]
-                k -= 1
-            items[k + 1] = item
 
 
 @ti.func

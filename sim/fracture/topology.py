@@ -3,7 +3,7 @@
 A face separates when all three of its edges are broken, except that no crumb (a piece smaller
 than a lattice cell) is cut loose unless its material asks for debris (keep_attached). At every vertex, the tet corners that
 meet there form groups connected through non-separated faces containing the vertex; each group
-gets its own node (DESIGN "Separation"). Splitting only refines groups (faces never re-glue), so
+gets its own node (docs/physics.md, "Topology: cracks, crumbs and fragments"). Splitting only refines groups (faces never re-glue), so
 for every old node the group holding its lowest corner keeps the id and the others get new ids
 appended in order: deterministic, and unaffected nodes keep their ids.
 

@@ -63,10 +63,6 @@ class Lattice:
         return 3 * self.n_nodes
 
     @property
-    def is_centre(self) -> np.ndarray:
-        return (self.grid[:, 0] % 2) == 1
-
-    @property
     def size(self) -> np.ndarray:
         """Specimen extents [m]."""
         return np.array(self.modules, dtype=np.float64) * self.material.L

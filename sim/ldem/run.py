@@ -17,7 +17,6 @@ from sim.model import random_field
 # Mass-proportional damping D_f [1/s] (docs/ldem.md: why this value and what moves with it).
 DEFAULT_DAMPING = 1000.0
 DEFAULT_DT_SAFETY = 0.9  # fraction of the computed critical step
-FIELD_METHODS = random_field.METHODS
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,99 @@
+"""Resuming and rerunning into a run folder: a killed run resumed gives the same bytes as one never
+stopped, and a rerun needs --force while the earlier run survives until the new one is complete."""
+import json
+
+from helpers import ROOT, run_fissure
+
+TINY = ROOT / "tests" / "data" / "tiny.toml"
+
+
+def _same_files(a, b, folders=(("frames", ".png"), ("fragments", ".ply"))):
+    """Names of the frame files that differ between two run folders (or exist in one only)."""
+    from app.run.outputs import numbered
+
+    names = {(f, p.name) for d in (a, b) for f, suffix in folders for p in numbered(d / f, suffix)}
+    assert names, "no frame files to compare"
+    return sorted(f"{f}/{n}" for f, n in names
+                  if not ((a / f / n).is_file() and (b / f / n).is_file()
+                          and (a / f / n).read_bytes() == (b / f / n).read_bytes()))
+
+
+def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
+    """(the uninterrupted run in this process, in its pooled buffers: the same bytes as well)"""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from app.cli.main import main
+
+    straight, killed = tmp_path / "straight", tmp_path / "killed"
+    f64 = ["--frames", "8", "--precision", "f64"]
+    assert main(["run", str(TINY), "--out", str(straight), "--quiet", *f64]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(killed), *f64,
+                             "--quiet", "--checkpoint-every", "1"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 240
+    while not (killed / "frames" / "0004.png").exists():
+        assert proc.poll() is None and time.time() < deadline, "the run did not get going"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)  # no handler, no summary: only the files written so far
+    proc.communicate(timeout=60)
+    assert (killed / "checkpoint.npz").is_file() and not (killed / "summary.json").exists()
+
+    done = run_fissure("run", TINY, "--out", killed, *f64, "--resume")
+    assert done.returncode == 0, done.stderr
+    assert "tiny: resuming at frame" in done.stderr
+    assert _same_files(straight, killed) == []
+    summary = json.loads((killed / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["frames_written"] == 8 and summary["resumed_at_frames"][0] >= 4
+    assert summary["steps"] == json.loads((straight / "summary.json").read_text())["steps"]
+    assert not (killed / "checkpoint.npz").exists()  # a complete run needs none
+
+
+def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_complete(tmp_path, monkeypatch, capsys):
+    """(and a resume against another scene, or from a broken checkpoint, is refused in one line)"""
+    from app.cli.main import main
+    from sim.world import World
+
+    out, other = tmp_path / "out", tmp_path / "other"
+    tiny = ["run", str(TINY), "--precision", "f64", "--quiet"]
+    assert main(tiny + ["--out", str(out)]) == 0
+    (out / "frames" / "notes.txt").write_text("mine")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert main(tiny + ["--out", str(out), "--seed", "11"]) == 2
+    assert capsys.readouterr().err == (f"fissure: error: --out {out} holds a complete run of tiny (3 frames); --force "
+                                       f"replaces it once the new run is complete, --resume continues it, or choose "
+                                       f"another --out\n")
+    real_step = World.step
+
+    def stopping_step(self):
+        if self.step_index >= 12:
+            raise KeyboardInterrupt
+        return real_step(self)
+
+    monkeypatch.setattr(World, "step", stopping_step)
+    assert main(tiny[:-1] + ["--out", str(out), "--seed", "11", "--force"]) == 130
+    err = capsys.readouterr().err
+    assert f"are in {out / '.fissure-next'} (the earlier run in {out} is as it was" in err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and ".fissure-next" not in p.parts} == before
+    assert (out / ".fissure-next" / "checkpoint.npz").is_file()
+
+    monkeypatch.setattr(World, "step", real_step)
+    capsys.readouterr()
+    assert main(tiny + ["--out", str(out), "--seed", "12", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "checkpoint.npz was written for another scene" in err
+    broken = tmp_path / "broken"
+    (broken / "frames").mkdir(parents=True)
+    (broken / "checkpoint.npz").write_bytes(b"not a zip file")
+    assert main(tiny + ["--out", str(broken), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a readable checkpoint" in err
+    assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
+    assert main(tiny + ["--out", str(other), "--seed", "11"]) == 0
+    assert _same_files(out, other) == [] and not (out / ".fissure-next").exists()
+    assert (out / "frames" / "notes.txt").read_text() == "mine"  # not the run's: never touched
+    assert json.loads((out / "summary.json").read_text())["seed"] == 11
+    capsys.readouterr()
+    assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
+    assert capsys.readouterr().err == f"fissure: {out}: a complete run of tiny (3 frames); nothing to resume\n"
