@@ -38,8 +38,9 @@ ABSENT = object()  # KeyProblem's value when the key was not given
 
 class KeyProblem(Exception):
     """A value its own rule accepts but the other keys of its table do not. Settings whose keys
-    depend on each other say so in a `check_keys(given)` method (`given`: the keys the table
-    set), which raises this naming the key: the scene loader reports it like a rule's."""
+    depend on each other say so in a `check_keys(given)` method (`given`: the table as the file
+    wrote it), which raises this naming the key: the scene loader reports it like a rule's, with
+    `{table}` in the problem replaced by the table's path."""
 
     def __init__(self, key: str, problem: str, value=ABSENT):
         super().__init__(problem)

@@ -24,7 +24,7 @@ from sim.solver.settings import SolverSettings
 class SimInputs:
     mesh: TetMesh
     materials: list[Material]
-    constraints: list  # sim.world.Constraint
+    constraints: list  # sim.model.constraints.Constraint
     solver: SolverSettings
     fracture: FractureSettings
     initial_velocity: np.ndarray
@@ -121,21 +121,16 @@ def _impurity(obj, part: TetMesh, i: int, seed: int, base_dir) -> list[Binding]:
 
 
 def build_inputs(spec) -> SimInputs:
-    """The scene's simulation inputs: its settings are the simulation's own (sim.keys), so only the
-    mesh and the constraints are built here."""
-    from sim.world import Constraint
-
+    """The scene's simulation inputs: its settings and constraints are the simulation's own
+    (sim.keys), so only the mesh is built here (and each constraint checked to hold a node)."""
     mesh, v0 = build_mesh(spec)
-    constraints = []
     for i, c in enumerate(spec.constraints):
         inside = np.all((mesh.X >= c.region_min) & (mesh.X <= c.region_max), axis=1)
         if not inside.any():
             raise UserError(f"{spec.source.name}: constraints[{i}] ({c.name}): region {list(c.region_min)} .. "
                             f"{list(c.region_max)} contains no mesh node")
-        constraints.append(Constraint(c.type, tuple(c.region_min), tuple(c.region_max), tuple(c.velocity), float(c.until),
-                                      tuple(c.angular_velocity), None if c.pivot is None else tuple(c.pivot)))
     materials = [m.physics() for m in spec.materials.values()]
-    return SimInputs(mesh, materials, constraints, spec.solver, spec.fracture, v0, dict(spec.terms))
+    return SimInputs(mesh, materials, list(spec.constraints), spec.solver, spec.fracture, v0, dict(spec.terms))
 
 
 def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None):

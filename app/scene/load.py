@@ -21,7 +21,6 @@ from app.scene.reader import Reader, join, read_settings
 from app.scene.specs import (
     LOOK_KINDS,
     CameraSpec,
-    ConstraintSpec,
     FibreSpec,
     ImpuritySpec,
     LightSpec,
@@ -38,11 +37,12 @@ from app.scene.specs import (
 )
 from sim.fracture.settings import FractureSettings
 from sim.keys import format_value, suggest
+from sim.model.constraints import Constraint
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
 
 __all__ = [
-    "CameraSpec", "ConstraintSpec", "LightSpec", "MaterialSpec", "ObjectSpec", "PresetSpec", "RenderSpec",
+    "CameraSpec", "LightSpec", "MaterialSpec", "ObjectSpec", "PresetSpec", "RenderSpec",
     "SceneSpec", "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path",
 ]
 
@@ -56,7 +56,7 @@ TERM_TABLES = {e.table: e for e in registry.TERMS if e.table}
 # Every table of a scene file, as docs/scenes.md heads it, and the dataclass holding its keys.
 SECTIONS = {
     "scene": SceneSpec, "materials.NAME": MaterialSpec, "materials.NAME.look": LookSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
-    "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec, "[constraints]": ConstraintSpec,
+    "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec, "[constraints]": Constraint,
     **{(f"[{t}]" if e.many else t): e.settings for t, e in TERM_TABLES.items()}, **PLAIN_TABLES,
     "presets.NAME": PresetSpec,
 }
@@ -127,17 +127,8 @@ def _materials(r: Reader, raw: dict) -> dict[str, MaterialSpec]:
     return out
 
 
-def _constraint(r: Reader, table: dict, i: int) -> ConstraintSpec:
-    path = join("constraints", i)
-    values = r.fields(ConstraintSpec, table, path, name=f"constraint{i}")
-    lo, hi = values["region_min"], values["region_max"]
-    if not all(a < b for a, b in zip(lo, hi)):
-        r.fail(join(path, "region_max"),
-               f"must be > {join(path, 'region_min')} = {format_value(lo)} in every component", hi)
-    if values["type"] == "fixed":
-        r.only_for(table, ("velocity", "until", "angular_velocity", "pivot"), path,
-                   'type = "kinematic" (this constraint is "fixed")')
-    return ConstraintSpec(**values)
+def _constraint(r: Reader, table: dict, i: int) -> Constraint:
+    return read_settings(r, Constraint, table, join("constraints", i), {"name": f"constraint{i}"})
 
 
 def _terms(r: Reader, raw: dict) -> dict:

@@ -121,9 +121,9 @@ def read_settings(r: Reader, cls, table: dict, path: str, defaults: dict | None 
     settings = cls(**r.fields(cls, table, path, **(defaults or {})), **values)
     if hasattr(settings, "check_keys"):
         try:
-            settings.check_keys(frozenset(table))
+            settings.check_keys(table)
         except KeyProblem as bad:
-            r.fail(join(path, bad.key), bad.problem, bad.value)
+            r.fail(join(path, bad.key), bad.problem.replace("{table}", path), bad.value)
     return settings
 
 

@@ -35,42 +35,9 @@ from sim.solver.settings import SolverSettings
 from sim.terms import registry
 from sim.terms.registry import GroundSettings, PieceContactSettings
 
-CONSTRAINT_TYPES = ("fixed", "kinematic")
 __all__ = ["CHANNELS", "FIBRE_FIELDS", "LOOK_KINDS", "MESH_SUFFIXES", "OBJECT_TABLES", "PROCEDURALS", "PROJECTIONS",
            "REGION_SHAPES", "SHAPES", "SURFACE_SUFFIXES", "FibreSpec", "ImpuritySpec", "LookSpec", "MaterialSpec",
            "ObjectSpec", "RegionSpec", "file_keys"]
-
-
-@dataclass(frozen=True, kw_only=True)
-class ConstraintSpec:
-    """[[constraints]]: the nodes whose rest position lies in [region_min, region_max] are held
-    fixed, or moved rigidly - at `velocity`, turning at `angular_velocity` about the axis
-    through `pivot` - until time `until` (then released)."""
-
-    name: str = key("", Text(nonempty=True),
-            doc="name in messages",
-            default_text="`\"constraint<i>\"`",
-            range_text="non-empty, unique")
-    type: str = key(rule=Choice(CONSTRAINT_TYPES), aliases=("kind",),
-            doc="fixed: held at rest; kinematic: moved rigidly at `velocity`, turning at `angular_velocity`")
-    region_min: Vec3 = key(rule=VEC3, aliases=("min", "box_min", "lower"),
-            doc="lower corner of the region (m)")
-    region_max: Vec3 = key(rule=VEC3, aliases=("max", "box_max", "upper"),
-            doc="upper corner of the region (m)",
-            range_text="> `region_min` in every component")
-    velocity: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("speed", "v"),
-            doc="kinematic only (an error on a fixed constraint): prescribed velocity (m/s)")
-    until: float = key(math.inf, Real(gt=0, allow_inf=True), ("release", "release_time", "t_release"),
-            doc="kinematic only: time (s) after which the nodes are released and move freely")
-    angular_velocity: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("omega", "spin", "angular_speed", "rotation_rate", "twist"),
-            doc="kinematic only: the nodes also turn at this rate (rad/s) about the axis along it (right-handed) "
-                "through `pivot`, which moves with `velocity`: a node with rest position X is at `pivot + "
-                "velocity t + R(angular_velocity t) (X - pivot)` (R: the rotation by |angular_velocity| t), "
-                "exactly, every step; released at `until`, it leaves with that motion's velocity `velocity + "
-                "angular_velocity x (x - pivot - velocity t)`")
-    pivot: Vec3 | None = key(None, VEC3, ("axis_point", "origin", "center", "centre"),
-            doc="kinematic only: a point (m) on the rotation's axis at t = 0",
-            default_text="the centre of the region")  # None: the region's centre
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -191,7 +158,7 @@ class SceneSpec:
             range_text="a `[presets.*]` name")
     materials: dict[str, MaterialSpec] = field(hash=False)
     objects: tuple[ObjectSpec, ...]
-    constraints: tuple[ConstraintSpec, ...]
+    constraints: tuple  # sim.model.constraints.Constraint
     terms: dict = field(hash=False)  # registry name -> settings of the node and stencil terms (sim.terms.registry)
     solver: SolverSettings
     fracture: FractureSettings

@@ -11,9 +11,10 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from sim.model.constraints import FIXED, FREE, KINEMATIC, RIGID
 from sim.model.graph import csr_from_pairs, padded_offsets
 
-FREE, FIXED, KINEMATIC, RIGID = 0, 1, 2, 3  # RIGID: a chip of debris (sim.fracture.chips)
+__all__ = ["FIXED", "FREE", "KINEMATIC", "RIGID", "Body", "fill_leading", "leading", "lumped_masses"]
 
 
 @ti.data_oriented

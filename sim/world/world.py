@@ -15,6 +15,7 @@ from sim.fracture import topology
 from sim.fracture.chips import loose_chips
 from sim.fracture.settings import FractureSettings
 from sim.model.body import FREE, Body, lumped_masses
+from sim.model.constraints import Constraint, constrained_nodes, tet_anchor
 from sim.model.graph import EdgeGraph
 from sim.model.impurity import tet_stiffness
 from sim.model.material import Material, law_terms, per_tet, wave_modulus
@@ -25,7 +26,6 @@ from sim.state import nested, subset
 from sim.terms import registry
 from sim.terms.contract import RunScale, Topology
 from sim.world import pool
-from sim.world.constraints import Constraint, constrained_nodes, tet_anchor
 from sim.world.frame import FrameState
 
 # a tet holding an elastic energy density above this many times the stiffest P-wave modulus

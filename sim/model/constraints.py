@@ -1,0 +1,96 @@
+"""Boundary conditions: fixed and kinematic regions (Constraint, a [[constraints]] table), which
+nodes they hold, and which motion holds each tet (what a crumb may not tie together:
+sim.fracture.topology). Host, numpy: a scene can be checked without Taichi."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.keys import Choice, KeyProblem, Real, Text, Vector, format_value, key
+
+# a node's boundary condition (sim.model.body.Body.bc); RIGID: a chip of debris (sim.fracture.chips)
+FREE, FIXED, KINEMATIC, RIGID = 0, 1, 2, 3
+
+TYPES = ("fixed", "kinematic")
+_VEC3 = Vector(3, Real())
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """[[constraints]]: the nodes whose rest position lies in [region_min, region_max] are held
+    fixed, or moved rigidly - at `velocity`, turning at `angular_velocity` about the axis through
+    `pivot` - until time `until` (then released): a node with rest position X is at
+    pivot + velocity t + R(angular_velocity t) (X - pivot), R the rotation by |angular_velocity| t
+    about angular_velocity (right-handed)."""
+
+    type: str = key(rule=Choice(TYPES), aliases=("kind",),
+                    doc="fixed: held at rest; kinematic: moved rigidly at `velocity`, turning at `angular_velocity`")
+    region_min: tuple = key(rule=_VEC3, aliases=("min", "box_min", "lower"), doc="lower corner of the region (m)")
+    region_max: tuple = key(rule=_VEC3, aliases=("max", "box_max", "upper"), doc="upper corner of the region (m)",
+                            range_text="> `region_min` in every component")
+    velocity: tuple = key((0.0, 0.0, 0.0), _VEC3, ("speed", "v"),
+                          doc="kinematic only (an error on a fixed constraint): prescribed velocity (m/s)")
+    until: float = key(float("inf"), Real(gt=0, allow_inf=True), ("release", "release_time", "t_release"),
+                       doc="kinematic only: time (s) after which the nodes are released and move freely")
+    angular_velocity: tuple = key((0.0, 0.0, 0.0), _VEC3,
+                                  ("omega", "spin", "angular_speed", "rotation_rate", "twist"),
+                                  doc="kinematic only: the nodes also turn at this rate (rad/s) about the axis along "
+                                      "it (right-handed) through `pivot`, which moves with `velocity`: a node with "
+                                      "rest position X is at `pivot + velocity t + R(angular_velocity t) (X - pivot)` "
+                                      "(R: the rotation by |angular_velocity| t), exactly, every step; released at "
+                                      "`until`, it leaves with that motion's velocity `velocity + angular_velocity x "
+                                      "(x - pivot - velocity t)`")
+    pivot: tuple | None = key(None, _VEC3, ("axis_point", "origin", "center", "centre"),
+                              doc="kinematic only: a point (m) on the rotation's axis at t = 0",
+                              default_text="the centre of the region")
+    name: str = key("", Text(nonempty=True), doc="name in messages", default_text='`"constraint<i>"`',
+                    range_text="non-empty, unique")
+
+    def check_keys(self, given) -> None:
+        """The region is not empty; a fixed constraint takes none of the motion's keys."""
+        if not all(a < b for a, b in zip(self.region_min, self.region_max)):
+            raise KeyProblem("region_max", f"must be > {{table}}.region_min = {format_value(self.region_min)} in every "
+                             "component", self.region_max)
+        if self.type == "fixed":
+            for name in ("velocity", "until", "angular_velocity", "pivot"):
+                if name in given:
+                    raise KeyProblem(name, 'only for type = "kinematic" (this constraint is "fixed")', given[name])
+
+    def pivot_point(self) -> np.ndarray:
+        if self.pivot is not None:
+            return np.asarray(self.pivot, dtype=np.float64)
+        return 0.5 * (np.asarray(self.region_min, dtype=np.float64) + np.asarray(self.region_max, dtype=np.float64))
+
+
+def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
+    """Per-node bc kind, prescribed velocity, release time, angular velocity and pivot (later
+    constraints win): Body.set_bc's arguments."""
+    n = len(X)
+    kind = np.full(n, FREE, np.int32)
+    vel, omega, pivot = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    until = np.full(n, np.inf)
+    for c in constraints:
+        inside = np.all((X >= np.asarray(c.region_min)) & (X <= np.asarray(c.region_max)), axis=1)
+        moving = c.type == "kinematic"
+        kind[inside] = KINEMATIC if moving else FIXED
+        vel[inside] = c.velocity if moving else 0.0
+        until[inside] = c.until if moving else np.inf
+        turning = moving and any(c.angular_velocity)
+        omega[inside] = c.angular_velocity if turning else 0.0
+        pivot[inside] = c.pivot_point() if turning else 0.0  # a translation has none
+    return kind, vel, until, omega, pivot
+
+
+def tet_anchor(T_cur: np.ndarray, nodes: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Per tet, which motion holds one of its nodes (-1: none): fixed nodes share one,
+    kinematic ones one per prescribed motion (velocity, angular velocity, pivot: what matters
+    is whether a crumb would tie together things that move differently); and whether it
+    holds three or four of them (a face of the tet is in the constraint's grip)."""
+    bc = nodes["bc"]
+    held = np.isin(bc, (FIXED, KINEMATIC))
+    motion = np.column_stack([bc, nodes["bc_velocity"], nodes["bc_angular_velocity"], nodes["bc_pivot"]])[held]
+    _, node_anchor = np.unique(motion, axis=0, return_inverse=True)
+    anchor = np.full(len(bc), -1, dtype=np.int64)
+    anchor[held] = node_anchor.reshape(-1)
+    return anchor[T_cur].max(axis=1), held[T_cur].sum(axis=1) >= 3
