@@ -8,15 +8,17 @@ from scenekit import BASE, edit
 
 from app.errors import UserError
 from app.paths import repo_root
-from app.scene.load import SECTIONS, TOP_LEVEL, load_scene
+from app.scene.load import SECTIONS, TERM_TABLES, TOP_LEVEL, load_scene
 from app.scene.specs import file_keys
 
 
 def test_docs_describe_every_key():
     """docs/scenes.md has, under each table's heading, the rows the declarations give (sim.keys:
     rule, default, meaning), one for every key the loader accepts."""
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "ground", "colliders", "damping", "contact",
-                         "solver", "fracture", "camera", "light", "render", "measure", "presets")
+    terms = tuple(TERM_TABLES)  # the terms' own tables, in registry order (sim.terms.registry)
+    assert terms[:4] == ("ground", "colliders", "damping", "contact")
+    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", *terms, "solver", "fracture", "camera",
+                         "light", "render", "measure", "presets")
     from app.scene.docs import updated
 
     docs = (repo_root() / "docs" / "scenes.md").read_text()
