@@ -49,9 +49,18 @@ def _terminate(signum, frame):
 
 
 def main(argv=None) -> int:
+    """The `fissure` command. SIGTERM stops a run like Ctrl-C while it runs; the caller's own
+    SIGTERM handler is back when it returns (main may be called in-process)."""
     import signal
 
-    signal.signal(signal.SIGTERM, _terminate)
+    earlier = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, earlier)
+
+
+def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.handler(args) or 0)

@@ -67,7 +67,8 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False
     try:
         for frame in range(first, spec.frames):
             t0 = time.perf_counter()
-            record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend)
+            record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
+                                  _step_reporter(progress, world, frame, first, runtime.cache_dir))
             t1 = time.perf_counter()
             if bend is not None:
                 summary.update(bend.summary())
@@ -141,8 +142,28 @@ def _bend_tracker(spec, mesh):
     return BendTracker(spec.measure.bend_axis, length)
 
 
-def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fields=None, bend=None) -> dict:
-    """Step to frame `frame` (frame 0 is the rest state), write its files; its summary record."""
+def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir: str):
+    """What _write_frame calls around each step: progress inside the frame, and for the run's
+    first step the note that it compiles the kernels."""
+    start = time.perf_counter()
+    counts = _solver_counts(world)
+
+    @contextlib.contextmanager
+    def around(k: int, n: int):
+        watch = progress.compiling(cache_dir) if (frame == max(first, 1) and k == 0) else contextlib.nullcontext()
+        with watch:
+            yield
+        now = _solver_counts(world)
+        progress.step(frame, k + 1, n, now["newton_iters"] - counts["newton_iters"],
+                      now["cg_iters"] - counts["cg_iters"], start)
+
+    return around
+
+
+def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fields=None, bend=None,
+                 around_step=None) -> dict:
+    """Step to frame `frame` (frame 0 is the rest state), write its files; its summary record.
+    `around_step(k, n)`, a context manager, wraps step k of the frame's n (progress)."""
     from render.fragfile import write_fragments
     from render.imageio import write_png
     from render.renderer import render_frame
@@ -151,8 +172,10 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
     t0 = time.perf_counter()
     counts = _solver_counts(world)
     if frame > 0:
-        for _ in range(spec.substeps_per_frame):
-            world.step()
+        n = spec.substeps_per_frame
+        for k in range(n):
+            with around_step(k, n) if around_step is not None else contextlib.nullcontext():
+                world.step()
             if bend is not None:
                 bend.after_step(world)
     state = world.frame_state()

@@ -1,8 +1,17 @@
-"""Progress on stderr: a redrawn bar on a terminal, a line every ~10% otherwise."""
+"""Progress on stderr: a redrawn bar on a terminal, a line every ~10% otherwise; inside a frame
+that runs longer than a few seconds, its steps (step k of n, Newton and CG iterations so far), and
+a line while the first step compiles the kernels."""
 from __future__ import annotations
 
+import contextlib
 import sys
+import threading
 import time
+
+STEPS_AFTER_S = 2.0  # a frame shows its steps once it has run this long
+STEP_LINE_EVERY_S = 5.0  # off a terminal, at most one step line this often
+COMPILE_NOTE_AFTER_S = 2.0
+CLEAR_LINE = "\x1b[K"  # (a terminal's: the rest of a redrawn line)  # a first step still running after this is compiling (or loading) kernels
 
 
 class Progress:
@@ -25,7 +34,8 @@ class Progress:
         frac = done / self.total
         if self._tty:
             bar = "#" * int(28 * frac)
-            self.stream.write(f"\r{self.label} [{bar:<28}] {done}/{self.total} {elapsed:6.1f}s eta {eta:5.0f}s {note}  ")
+            self.stream.write(f"\r{self.label} [{bar:<28}] {done}/{self.total} {elapsed:6.1f}s eta {eta:5.0f}s {note}"
+                              f"{CLEAR_LINE}")
             if done >= self.total:
                 self.stream.write("\n")
             self.stream.flush()
@@ -35,6 +45,40 @@ class Progress:
             self._last_decile = decile
             self.stream.write(f"{self.label}: {done}/{self.total} ({100 * frac:3.0f}%) {elapsed:.1f}s {note}\n")
             self.stream.flush()
+
+    def step(self, frame: int, k: int, n: int, newton: int, cg: int, frame_start: float) -> None:
+        """After step k of the n of `frame` (its Newton and CG iterations so far): shown once the
+        frame has run STEPS_AFTER_S, redrawn on a terminal, a line every STEP_LINE_EVERY_S
+        otherwise."""
+        now = time.perf_counter()
+        if self.quiet or now - frame_start < STEPS_AFTER_S:
+            return
+        text = (f"{self.label}: frame {frame} step {k}/{n}, {newton} Newton / {cg} CG iterations, "
+                f"{now - frame_start:.1f}s")
+        if self._tty:
+            self.stream.write(f"\r{text}{CLEAR_LINE}")
+        elif now - getattr(self, "_last_step_line", 0.0) >= STEP_LINE_EVERY_S:
+            self._last_step_line = now
+            self.stream.write(text + "\n")
+        else:
+            return
+        self.stream.flush()
+
+    @contextlib.contextmanager
+    def compiling(self, cache_dir: str):
+        """Around a run's first step: if it is still running after COMPILE_NOTE_AFTER_S, say that it
+        is compiling the kernels (Taichi compiles them at their first launch, once per set of terms,
+        then loads them from the cache)."""
+        note = threading.Timer(COMPILE_NOTE_AFTER_S, self.message,
+                               (f"{self.label}: compiling kernels for this set of materials and contacts "
+                                f"(once: later runs load them from {cache_dir})...",))
+        note.daemon = True
+        if not self.quiet:
+            note.start()
+        try:
+            yield
+        finally:
+            note.cancel()
 
     def message(self, text: str) -> None:
         if not self.quiet:

@@ -60,16 +60,15 @@ CG_BATCHES, CG_BATCH = 15, 20
 
 
 def with_material(inputs, variant: str) -> None:
-    """The slab's material as in the scene, with fibres along x, or plastic (module docstring)."""
+    """The slab's materials (the slab and its tab) as in the scene, with fibres along x, or
+    plastic (module docstring)."""
     import numpy as np
 
-    (mat,) = inputs.materials
     if variant == "anisotropic":
-        mat = dataclasses.replace(mat, fibre_stiffness=10.0)
+        inputs.materials = [dataclasses.replace(m, fibre_stiffness=10.0) for m in inputs.materials]
         inputs.mesh.tet_fibre = np.tile([1.0, 0.0, 0.0], (inputs.mesh.n_tets, 1))
     elif variant == "plastic":
-        mat = dataclasses.replace(mat, yield_stress=0.5 * mat.strength)
-    inputs.materials = [mat]
+        inputs.materials = [dataclasses.replace(m, yield_stress=0.5 * m.strength) for m in inputs.materials]
 
 
 def ms_per_cg_iteration(world) -> float:
