@@ -45,9 +45,6 @@ def thread_count(requested: int | None) -> int:
     return cores if requested is None else min(requested, cores)
 
 
-KERNEL_CACHE_BYTES = 1024**3  # (Taichi holds it in an i32)
-
-
 def kernel_cache_dir() -> Path:
     """Stable folder for Taichi's offline cache: $FISSURE_CACHE_DIR, else the user's own
     $TI_OFFLINE_CACHE_FILE_PATH, else ~/.cache/fissure/taichi."""
@@ -104,9 +101,6 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
         default_fp=ti.f64 if precision == "f64" else ti.f32,
         default_ip=ti.i32,
         offline_cache=True,
-        # Taichi's default, 100 MB, is less than the kernels of the built-in scenes and the tests
-        # take: past it, it evicts a quarter of them (least recently used) and they compile again
-        offline_cache_max_size_of_files=KERNEL_CACHE_BYTES,
         random_seed=0,
         # fast-math lets LLVM reassociate sums; that breaks bit-identical results between builds
         fast_math=False,
