@@ -9,7 +9,7 @@ from scenekit import BASE, edit
 from app.errors import UserError
 from app.paths import repo_root
 from app.scene.load import SECTIONS, TERM_TABLES, TOP_LEVEL, load_scene
-from app.scene.specs import file_keys
+from sim.keys import file_keys
 
 
 def test_docs_describe_every_key():

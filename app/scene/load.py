@@ -16,27 +16,21 @@ except ModuleNotFoundError:  # Python 3.10
 
 from app.errors import UserError
 from app.paths import scenes_dir
+from app.scene.materials import LOOK_KINDS, LookSpec, MaterialSpec
+from app.scene.objects import FibreSpec, ImpuritySpec, ObjectSpec, RegionSpec
 from app.scene.read_objects import check_bounds, read_object
 from app.scene.reader import Reader, join, read_settings
 from app.scene.specs import (
-    LOOK_KINDS,
     CameraSpec,
-    FibreSpec,
-    ImpuritySpec,
     LightSpec,
-    LookSpec,
-    MaterialSpec,
     MeasureSpec,
-    ObjectSpec,
     PresetSpec,
-    RegionSpec,
     RenderSpec,
     SceneSpec,
-    file_keys,
     parse_res,
 )
 from sim.fracture.settings import FractureSettings
-from sim.keys import format_value, suggest
+from sim.keys import file_keys, format_value, suggest
 from sim.model.constraints import Constraint
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
@@ -210,10 +204,9 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
                         for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
     r.unique_names(constraints, "constraints")
     terms = _terms(r, raw)
-    plain = {name: read_settings(r, cls, r.table(raw, name), name) for name, cls in PLAIN_TABLES.items()
-             if cls is not SolverSettings}
-    plain["solver"] = read_settings(r, SolverSettings, r.table(raw, "solver"), "solver", dt=scene["dt"],
-                                gravity=scene["gravity"])
+    not_keys = {"solver": {"dt": scene["dt"], "gravity": scene["gravity"]}}  # the [scene] table's
+    plain = {name: read_settings(r, cls, r.table(raw, name), name, **not_keys.get(name, {}))
+             for name, cls in PLAIN_TABLES.items()}
     _check_camera(r, plain["camera"])
     presets = {name: PresetSpec(name=name, **r.fields(PresetSpec, t, join("presets", name)))
                for name, t in r.named_tables(raw, "presets", required=False).items()}

@@ -14,9 +14,9 @@ from app.scene.objects import (
     ObjectSpec,
     RegionSpec,
 )
-from app.scene.reader import _ABSENT, Reader, join
+from app.scene.reader import Reader, join
 from app.scene.shapes import check_dimensions, check_extrusion, check_jitter, fill_defaults, reject_foreign_keys
-from sim.keys import file_keys, format_value, suggest
+from sim.keys import ABSENT, file_keys, format_value, suggest
 
 
 def read_object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> ObjectSpec:
@@ -162,7 +162,7 @@ def _fibre(r: Reader, table: dict, path: str, used: list, generated: bool, base_
         whose = (f"its material '{material.name}' has neither fibre_stiffness > 0 nor strength_across" if len(used) == 1
                  else "none of its materials has fibre_stiffness > 0 or strength_across")
         r.fail(fpath, f"{whose}, so there are no fibres to orient (give the material fibre_stiffness > 0 or "
-               "strength_across, or drop the table)", _ABSENT)
+               "strength_across, or drop the table)", ABSENT)
     if spec.field == "mesh" and generated:
         r.fail(join(fpath, "field"), "only for objects read from a mesh file (this one is a generated shape)",
                spec.field)

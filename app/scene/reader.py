@@ -9,7 +9,6 @@ from dataclasses import MISSING
 from app.errors import UserError
 from sim.keys import ABSENT, Invalid, KeyProblem, file_keys, format_value, suggest
 
-_ABSENT = ABSENT  # a problem with no value to show
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
@@ -31,8 +30,8 @@ class Reader:
     def __init__(self, label: str):
         self.label = label
 
-    def fail(self, path: str, problem: str, value=_ABSENT):
-        shown = "" if value is _ABSENT else f" = {format_value(value)}"
+    def fail(self, path: str, problem: str, value=ABSENT):
+        shown = "" if value is ABSENT else f" = {format_value(value)}"
         raise UserError(f"{self.label}: {path}{shown}: {problem}")
 
     def check(self, rule, value, path: str):
@@ -49,7 +48,7 @@ class Reader:
                 kind = "table" if _is_table_like(value) else "key"
                 hint = suggest(name, allowed, aliases)
                 self.fail(join(path, name), f"unknown {kind} ({hint})",
-                          _ABSENT if kind == "table" else value)
+                          ABSENT if kind == "table" else value)
 
     def table(self, raw: dict, name: str) -> dict:
         """An optional top-level [name] table ({} when absent)."""

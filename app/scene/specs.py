@@ -12,32 +12,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from app.errors import UserError
-from app.scene.materials import LOOK_KINDS, LookSpec, MaterialSpec
+from app.scene.materials import MaterialSpec
 from app.scene.objects import (
-    CHANNELS,
-    FIBRE_FIELDS,
-    MESH_SUFFIXES,
-    OBJECT_TABLES,
-    PROCEDURALS,
-    PROJECTIONS,
-    REGION_SHAPES,
-    SHAPES,
-    SURFACE_SUFFIXES,
-    FibreSpec,
-    ImpuritySpec,
     ObjectSpec,
-    RegionSpec,
 )
 from app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
 from sim.fracture.settings import FractureSettings
-from sim.keys import Choice, Integer, Invalid, Real, Text, Vector, file_keys, format_value, key, suggest
+from sim.keys import Choice, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
 from sim.terms.registry import GroundSettings, PieceContactSettings
-
-__all__ = ["CHANNELS", "FIBRE_FIELDS", "LOOK_KINDS", "MESH_SUFFIXES", "OBJECT_TABLES", "PROCEDURALS", "PROJECTIONS",
-           "REGION_SHAPES", "SHAPES", "SURFACE_SUFFIXES", "FibreSpec", "ImpuritySpec", "LookSpec", "MaterialSpec",
-           "ObjectSpec", "RegionSpec", "file_keys"]
 
 
 @dataclass(frozen=True, kw_only=True)

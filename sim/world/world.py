@@ -24,7 +24,7 @@ from sim.model.strength import edge_strengths, face_strength_scale, slot_fibre_a
 from sim.solver import SolverSettings
 from sim.state import nested, subset
 from sim.terms import registry
-from sim.terms.contract import RunScale, Topology
+from sim.terms.contract import RunScale, Term, Topology
 from sim.world import pool
 from sim.world.frame import FrameState
 
@@ -307,8 +307,11 @@ class World:
     def _topology_changed(self) -> None:
         """Tell the terms the topology after node splitting (contact between pieces looks for
         pairs on its surface)."""
+        listening = [t for t in self.terms.values() if type(t).topology_changed is not Term.topology_changed]
+        if not listening:  # (the tets' read-back is for them: most scenes have none)
+            return
         now = Topology(self.graph, self.body.tets_numpy(), self.mesh.T, self.face_separated, self.body.n_nodes)
-        for term in self.terms.values():
+        for term in listening:
             term.topology_changed(now)
 
     def frame_state(self) -> FrameState:
