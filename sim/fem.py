@@ -7,6 +7,33 @@ vec3 = ti.math.vec3
 mat3 = ti.math.mat3
 
 
+def separate_functions() -> bool:
+    """Whether the kernels compile for CPU or CUDA, whose LLVM backends link separately compiled
+    Taichi functions (ti.real_func); SPIR-V (Vulkan) inlines every function."""
+    from taichi.lang import impl
+
+    return impl.current_cfg().arch in (ti.x64, ti.arm64, ti.cuda)
+
+
+@ti.real_func
+def _svd3_separate(F: mat3) -> (mat3, mat3, mat3):
+    U, S, V = ti.svd(F)
+    return U, S, V
+
+
+@ti.func
+def svd3(F):
+    """ti.svd (rotation-variant: U, V rotations, S diagonal, S[2, 2] may be negative) compiled once
+    as a function of its own where the backend allows: its unrolled Jacobi sweeps are the largest
+    piece of code in the elastic kernels, and every inlined copy costs seconds of compile."""
+    U, S, V = mat3(0.0), mat3(0.0), mat3(0.0)
+    if ti.static(separate_functions()):
+        U, S, V = _svd3_separate(F)
+    else:
+        U, S, V = ti.svd(F)
+    return U, S, V
+
+
 @ti.func
 def edge_matrix(x0, x1, x2, x3):
     """Ds = [x1-x0, x2-x0, x3-x0] (also of vertex displacements: dDs)."""

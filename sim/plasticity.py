@@ -111,7 +111,7 @@ class PlasticFlow:
         excess = sigma_vm - self.yield_stress[t] - self.hardening[t] * self.alpha[t]
         if J > 0 and excess > 0:
             gamma = ti.min(ti.max(self.flow_rate[t] * excess / sigma_vm, 0.0), 1.0)
-            U, S, V = ti.svd(F)
+            U, S, V = fem.svd3(F)
             scale = J ** (-1.0 / 3.0)
             e0 = self.law.energy(t, F)
             for _ in range(HALVINGS + 1):

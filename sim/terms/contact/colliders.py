@@ -313,33 +313,68 @@ class Colliders(Term):
         reach = dx.norm()
         for c in range(self.count[None]):
             if (x + 0.5 * dx - self.center[c]).norm() <= self.bound[c] + 0.5 * reach + self.depth_limit[None]:
-                d0, _n = self.distance(c, x)
-                floor = ti.min(d0, -self.depth_limit[None])
-                lo, hi = 0.0, 1.0  # ternary search: the deepest point of the path
-                for _ in range(SEARCH_ITERS):
+                cap = ti.min(cap, self._collider_path_limit(c, x, dx))
+        return cap
+
+    @ti.func
+    def _collider_path_limit(self, c, x, dx):
+        """path_limit for one collider: the distance at the path's start, a ternary search for its
+        deepest point, the distance there and at the end, then bisection for where it reaches the
+        floor. All the probes share one call of `distance` (a runtime loop over them), so its
+        code is compiled once, not once per probe: that is most of the kernels' compile time."""
+        cap = 1.0
+        floor = 0.0
+        lo, hi = 0.0, 1.0
+        a, b, da = 0.0, 0.0, 0.0
+        deepest, dmin = 0.0, 0.0
+        bisecting = False
+        for probe in range(3 * SEARCH_ITERS + 3):
+            t = 0.0
+            if probe == 0:
+                t = 0.0
+            elif probe <= 2 * SEARCH_ITERS:  # ternary search: the deepest point of the path
+                if probe % 2 == 1:
                     a = lo + (hi - lo) / 3.0
                     b = hi - (hi - lo) / 3.0
-                    da, _na = self.distance(c, x + a * dx)
-                    db, _nb = self.distance(c, x + b * dx)
-                    if da < db:
-                        hi = b
-                    else:
-                        lo = a
+                    t = a
+                else:
+                    t = b
+            elif probe == 2 * SEARCH_ITERS + 1:
                 deepest = 0.5 * (lo + hi)
-                dmin, _nm = self.distance(c, x + deepest * dx)
-                d1, _n1 = self.distance(c, x + dx)
-                if d1 < dmin:
-                    deepest, dmin = 1.0, d1
+                t = deepest
+            elif probe == 2 * SEARCH_ITERS + 2:
+                t = 1.0
+            else:  # bisection: where the path reaches the floor
+                t = 0.5 * (lo + hi)
+            p = x
+            if probe > 0:
+                p = x + t * dx
+            d, _n = self.distance(c, p)
+            if probe == 0:
+                floor = ti.min(d, -self.depth_limit[None])
+            elif probe <= 2 * SEARCH_ITERS:
+                if probe % 2 == 1:
+                    da = d
+                elif da < d:
+                    hi = b
+                else:
+                    lo = a
+            elif probe == 2 * SEARCH_ITERS + 1:
+                dmin = d
+            elif probe == 2 * SEARCH_ITERS + 2:
+                if d < dmin:
+                    deepest, dmin = 1.0, d
                 if dmin < floor:
-                    lo, hi = 0.0, deepest  # bisection: where the path reaches the floor
-                    for _ in range(SEARCH_ITERS):
-                        mid = 0.5 * (lo + hi)
-                        dm, _n2 = self.distance(c, x + mid * dx)
-                        if dm < floor:
-                            hi = mid
-                        else:
-                            lo = mid
-                    cap = ti.min(cap, lo)
+                    lo, hi = 0.0, deepest
+                    bisecting = True
+                else:
+                    break
+            elif d < floor:
+                hi = t
+            else:
+                lo = t
+        if bisecting:
+            cap = lo
         return cap
 
     @ti.func

@@ -19,6 +19,7 @@ Projection clamps c at zero. For the products only K (times the tet's weight) an
 stored: H_t v for vertex b is q (Dm^-1 a)_b with q = K dDs (Dm^-1 a)."""
 import taichi as ti
 
+from sim import fem
 from sim.model.body import fill_leading
 
 vec3 = ti.math.vec3
@@ -31,7 +32,7 @@ def fibre_sign(F, a):
     """sign(I4), I4 = a^T S a with S = V Sigma V^T of the rotation-variant SVD (+1 at I4 = 0)."""
     s = 1.0
     if F.determinant() <= 0:
-        _U, Sig, V = ti.svd(F)
+        _U, Sig, V = fem.svd3(F)
         if a.dot(V @ Sig @ V.transpose() @ a) < 0:
             s = -1.0
     return s

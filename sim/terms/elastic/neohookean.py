@@ -62,7 +62,7 @@ def snh_hessian_frame(F, mu, lam, project):
     """Principal-frame Hessian of the stable neo-Hookean energy: returns U, V, the 3x3 scaling
     block A and, per pair (PAIRS order), the 2x2 block [[a, b], [b, a]] as vectors pa, pb.
     `project` (runtime) clamps its eigenvalues at zero (projected Newton)."""
-    U, S, V = ti.svd(F)
+    U, S, V = fem.svd3(F)
     s = vec3(S[0, 0], S[1, 1], S[2, 2])
     J = s[0] * s[1] * s[2]
     lam_s = lam + mu
@@ -109,8 +109,7 @@ def apply_hessian_principal(A, pa, pb, dFh):
     return dPh
 
 
-@ti.func
-def vertex_block(U, V, A, pa, pb, ba):
+def _vertex_block(U: mat3, V: mat3, A: mat3, pa: vec3, pb: vec3, ba: vec3) -> mat3:
     """Diagonal 3x3 block of the projected Hessian for the vertex with shape gradient ba:
     K = U Kh U^T, Kh = diag(bh) A diag(bh) + diag(sum_j pa_ij bh_j^2) + [pb_il bh_i bh_l]."""
     bh = V.transpose() @ ba
@@ -122,6 +121,22 @@ def vertex_block(U, V, A, pa, pb, ba):
                 Kh[i, l] += pb[PAIR_OF[(i, l)]] * bh[i] * bh[l]
                 Kh[i, i] += pa[PAIR_OF[(i, l)]] * bh[l] * bh[l]
     return U @ Kh @ U.transpose()
+
+
+_vertex_block_separate = ti.real_func(_vertex_block)
+_vertex_block_inline = ti.func(_vertex_block)
+
+
+@ti.func
+def vertex_block(U, V, A, pa, pb, ba):
+    """_vertex_block, compiled once per kernel where the backend allows (fem.svd3): its four
+    inlined copies were two thirds of the assembly kernel's compile time."""
+    K = mat3(0.0)
+    if ti.static(fem.separate_functions()):
+        K = _vertex_block_separate(U, V, A, pa, pb, ba)
+    else:
+        K = _vertex_block_inline(U, V, A, pa, pb, ba)
+    return K
 
 
 @ti.data_oriented
