@@ -94,6 +94,7 @@ def test_a_box_on_an_incline_slides_or_holds_as_coulomb_says(mu):
         assert abs(moved) < 1e-3 and abs(speeds[-1]) < 1e-3
 
 
+@pytest.mark.slow
 def test_a_fast_ball_never_lets_a_plate_through():
     """10 m/s, 5 cm a step against a plate one 2.5 cm cell thick: the collider's motion is cut
     into sub-steps and every line-search step is checked, so no node is ever past the ball."""
@@ -112,6 +113,7 @@ def test_a_fast_ball_never_lets_a_plate_through():
         w.close()
 
 
+@pytest.mark.slow
 def test_a_wedge_splits_a_block():
     mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.05, 0.0), 0.025, 0.15, seed=0)
     wedge = Collider("wedge", center=(0.0, 0.14, 0.0), size=(0.16, 0.06, 0.04), rotation=(0.0, 90.0, 0.0),

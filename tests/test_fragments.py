@@ -149,6 +149,7 @@ def test_the_inside_test_sees_a_piece_pushed_into_another():
     assert any(p == small for p, _ in _pieces_inside_others(file, pushed, T))
 
 
+@pytest.mark.slow
 def test_debris_share_one_lets_the_chips_fly():
     state, _T = _run_quick_slab(debris=1.0, frames=4)
     assert (np.bincount(state.tet_fragment) == 1).sum() > 0.015 * len(state.tet_fragment)  # 85 of 3,776
