@@ -104,6 +104,9 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
         random_seed=0,
         # fast-math lets LLVM reassociate sums; that breaks bit-identical results between builds
         fast_math=False,
+        # Taichi's own IR optimiser: measured, it is 70-80 % of a kernel's compile time and buys
+        # nothing LLVM's optimiser does not (the same s/frame, the same bytes out)
+        advanced_optimization=False,
         log_level=ti.ERROR,
     )
     if os.environ.get("FISSURE_CACHE_DIR") or not os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):

@@ -1,5 +1,8 @@
-"""One Taichi init per test session (CPU, f64 for the validation tests), kernel cache in a stable
-folder. CLI tests run `fissure` as a subprocess, so they get their own init."""
+"""One Taichi init per test process (CPU, f64 for the validation tests), kernel cache in a stable
+folder. CLI tests run `fissure` as a subprocess, so they get their own init. The suite runs in
+pytest-xdist workers, one per core (pyproject.toml), each test file in one worker so that a
+module's fixtures are built once; each worker's kernels get its share of the cores, at least two."""
+import os
 from pathlib import Path
 
 import pytest
@@ -13,7 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def taichi_runtime():
     from app.runtime import init_taichi
 
-    return init_taichi(arch="cpu", threads=None, precision="f64")
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    threads = None if workers <= 1 else max(2, (os.cpu_count() or 1) // workers)
+    return init_taichi(arch="cpu", threads=threads, precision="f64")
 
 
 @pytest.fixture(scope="session")

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from helpers import ROOT, interruptible, run_fissure
 
+pytestmark = pytest.mark.xdist_group("test_cli_run")  # its module fixtures are built in one worker
+
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 TINY_MATERIALS = ROOT / "tests" / "data" / "tiny_materials.toml"
 SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "frames", "dt", "substeps_per_frame",

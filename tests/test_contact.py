@@ -15,6 +15,8 @@ from sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
 from sim.terms.registry import GroundSettings
 from sim.world import FractureSettings, World
 
+pytestmark = pytest.mark.xdist_group("test_contact")  # its module fixtures are built in one worker
+
 G, MU, V0 = 9.81, 0.5, 1.0
 
 

@@ -12,6 +12,8 @@ from app.run.fragments import fragment_frame
 from app.scene.load import load_scene
 from render.fragfile import decode_fragments, encode_fragments
 
+pytestmark = pytest.mark.xdist_group("test_fragments")  # its module fixtures are built in one worker
+
 FRAMES = 24
 
 

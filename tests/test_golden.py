@@ -19,6 +19,7 @@ def slab_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.xdist_group("golden_slab")  # slab_run is built in one worker
 def test_quick_slab_frames_match_the_goldens(slab_run, tmp_path):
     from render.compare import check_golden
 
@@ -43,6 +44,7 @@ def test_scene_frames_match_the_goldens(scene, tmp_path):
         assert result.passed, f"{scene} {name}: {result.reason}"
 
 
+@pytest.mark.xdist_group("golden_slab")
 def test_comparison_fails_when_a_material_parameter_changes(slab_run, tmp_path):
     from render.compare import compare_images
     from render.imageio import read_png

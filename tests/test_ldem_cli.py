@@ -5,6 +5,8 @@ import math
 import pytest
 from helpers import run_fissure
 
+pytestmark = pytest.mark.xdist_group("test_ldem_cli")  # its module fixtures are built in one worker
+
 SUMMARY_KEYS = ("test", "size_mm", "lc_mm", "seed", "modules", "dof", "bars", "dt", "steps", "wall_s",
                 "sigma_u_MPa", "eps_u", "eps_c", "EK_peak", "ES_peak", "UD_peak")
 

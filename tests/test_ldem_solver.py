@@ -13,6 +13,8 @@ from sim.ldem.run import RunSettings, fracture_energy_field, run_specimen
 from sim.ldem.solver import Constraints, LdemSolver, Loading
 from sim.ldem.stability import critical_dt
 
+pytestmark = pytest.mark.xdist_group("test_ldem_solver")  # its module fixtures are built in one worker
+
 
 def bilinear_reference(path, eps_p, k_r, ea):
     """Expected bar force along a strain path, written from Kosteski et al. 2024 Fig. 1b: the envelope

@@ -16,6 +16,8 @@ from render.primitives import box, merge, quad, sphere
 from render.renderer import render_file, render_frame
 from render.style import Style
 
+pytestmark = pytest.mark.xdist_group("test_render")  # its module fixtures are built in one worker
+
 BLACK = (0.0, 0.0, 0.0)
 # flat look for geometry tests: no ground, black background, one sample per pixel
 FLAT = Style(surface_color=(0.8, 0.8, 0.8), ground=False, background_top=BLACK, background_bottom=BLACK,

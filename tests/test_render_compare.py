@@ -15,6 +15,8 @@ from render.primitives import box, merge, sphere
 from render.renderer import render_frame
 from render.style import Style
 
+pytestmark = pytest.mark.xdist_group("test_render_compare")  # its module fixtures are built in one worker
+
 CAMERA = Camera(position=(0.8, 2.0, 4.0), target=(0.0, 0.6, 0.0))
 RES = (320, 240)
 

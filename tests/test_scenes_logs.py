@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from helpers import scene_world
 
+pytestmark = pytest.mark.xdist_group("test_scenes_logs")  # its module fixtures are built in one worker
+
 SPEED = 0.02  # m/s: the lifted plate's speed in both scene files (checked below)
 AXIS_Y = 0.3  # m: the log's axis (its `center`), in the kerfs' mid-plane
 CELL = 0.04   # m: the quick preset's cell size (checked below)

@@ -11,6 +11,8 @@ from sim.meshing.stuffing import SDFImplicit, cell_size_for, count_tets, placed,
 from sim.meshing.surface import TriangleSurface, closed_surface_problem
 from sim.model.quality import dihedral_angles, mesh_quality
 
+pytestmark = pytest.mark.xdist_group("test_shapes")  # its module fixtures are built in one worker
+
 # Labelle & Shewchuk 2007 prove these bounds for the stencils; the jittered interior (jitter
 # 0.15, as box_bcc) stays inside them too (measured: 16.3..146.7 degrees on a 1M-tet box)
 LS_MIN, LS_MAX = 10.7, 164.8
