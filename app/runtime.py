@@ -85,11 +85,13 @@ def _lighter_kernel_debug_info(ti) -> None:
 def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = "f32") -> Runtime:
     """Initialise Taichi once per process. `auto` takes CUDA or Vulkan when present, else the CPU;
     `gpu` insists on one. A second call with the same settings is a no-op; with other settings it
-    is an error, because kernels and fields are already bound to the first."""
+    is an error, because kernels and fields are already bound to the first (threads=None asks for
+    no particular count: it takes the first call's)."""
     global _current
     check_settings(arch, threads, precision)
     if _current is not None:
-        if (_current.requested, _current.requested_threads, _current.precision) != (arch, threads, precision):
+        wanted_threads = _current.requested_threads if threads is None else threads
+        if (_current.requested, _current.requested_threads, _current.precision) != (arch, wanted_threads, precision):
             raise RuntimeError(f"Taichi already initialised as {_current}; cannot re-init as {arch}/{precision}")
         return _current
 

@@ -17,7 +17,9 @@ def taichi_runtime():
     from app.runtime import init_taichi
 
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-    threads = None if workers <= 1 else max(2, (os.cpu_count() or 1) // workers)
+    cores = os.cpu_count() or 1
+    share = max(2, cores // workers)
+    threads = None if share >= cores else share
     return init_taichi(arch="cpu", threads=threads, precision="f64")
 
 
