@@ -8,11 +8,12 @@ mat3 = ti.math.mat3
 
 
 def separate_functions() -> bool:
-    """Whether the kernels compile for CPU or CUDA, whose LLVM backends link separately compiled
-    Taichi functions (ti.real_func); SPIR-V (Vulkan) inlines every function."""
+    """Whether the kernels compile for the CPU, whose LLVM backend links separately compiled Taichi
+    functions (ti.real_func). Elsewhere every function is inlined: SPIR-V (Vulkan) has no such
+    functions, and CUDA's have not been tried with these kernels."""
     from taichi.lang import impl
 
-    return impl.current_cfg().arch in (ti.x64, ti.arm64, ti.cuda)
+    return impl.current_cfg().arch in (ti.x64, ti.arm64)
 
 
 @ti.real_func

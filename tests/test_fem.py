@@ -170,3 +170,34 @@ def test_the_spd_inverse_holds_where_the_cofactor_inverse_loses_the_determinant(
                                                                - np.eye(3)).max(axis=(1, 2)) > 0.1)
     assert bad.sum() >= 10  # the cofactor inverse fails on most of the stiff blocks
     assert np.allclose(spd[20:], np.linalg.inv(plain), rtol=1e-12, atol=1e-12)
+
+
+def _svd_and_blocks_kernel():
+    """A fresh kernel (compiled at its first call, so for whichever path separate_functions names
+    then): the SVD and the four vertex blocks of each F."""
+    @ti.kernel
+    def kernel(F: ti.types.ndarray(dtype=mat3, ndim=1), out: ti.types.ndarray(dtype=mat3, ndim=2)):
+        for i in F:
+            U, S, V = fem.svd3(F[i])
+            out[i, 0], out[i, 1], out[i, 2] = U, S, V
+            W, V2, A, pa, pb = snh.snh_hessian_frame(F[i], MU, LAM, True)
+            b = fem.shape_gradients(F[i].inverse())
+            for a in ti.static(range(4)):
+                out[i, 3 + a] = snh.vertex_block(W, V2, A, pa, pb, b[a])
+
+    return kernel
+
+
+def test_functions_compiled_once_give_the_inlined_functions_bits(monkeypatch):
+    """The CPU compiles the SVD and the vertex block as functions of their own (sim.fem.svd3);
+    a GPU inlines them. Both paths compile, and give the same bytes."""
+    F = (np.eye(3) + 0.3 * np.random.default_rng(3).normal(size=(64, 3, 3))).astype(np.float64)
+    F[:8, :, 0] *= -1.0  # inverted tets too
+    separate = np.zeros((64, 7, 3, 3))
+    _svd_and_blocks_kernel()(F, separate)
+    assert fem.separate_functions()  # the session runs on the CPU
+    monkeypatch.setattr(fem, "separate_functions", lambda: False)
+    inlined = np.zeros_like(separate)
+    _svd_and_blocks_kernel()(F, inlined)
+    assert np.isfinite(separate).all() and np.abs(separate).max() > 0
+    assert separate.tobytes() == inlined.tobytes()
