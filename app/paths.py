@@ -2,6 +2,7 @@
 so the assets are found next to the `app` package rather than through package data."""
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 
@@ -16,3 +17,16 @@ def assets_dir() -> Path:
 def scenes_dir() -> Path:
     """The built-in scenes: every `*.toml` here is selectable by its stem (`fissure run slab`)."""
     return assets_dir() / "scenes"
+
+
+def source_digest(sources) -> str:
+    """sha256 of the repository's Python files under `sources` (files, or folders searched to any
+    depth), their paths included: a key that changes whenever that code does."""
+    root = repo_root()
+    h = hashlib.sha256()
+    for source in sources:
+        path = root / source
+        for f in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()

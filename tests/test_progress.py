@@ -49,6 +49,30 @@ def test_a_first_step_that_takes_a_while_says_it_compiles_the_kernels(monkeypatc
     assert fast.getvalue() == ""
 
 
+def test_a_set_of_kernels_is_compiled_once_per_cache_and_key(tmp_path):
+    """The compile note shows only for a set of kernels the cache folder has not recorded: a run's
+    law and terms, precision, arch, threads and the kernels' source make its key."""
+    from types import SimpleNamespace
+
+    from app.run import kernel_sets
+
+    def key(law=("stable_neohookean",), terms=("ground",), precision="f32", threads=2):
+        world = SimpleNamespace(device=SimpleNamespace(law=SimpleNamespace(names=law), terms=dict.fromkeys(terms)))
+        return kernel_sets.kernel_set(world, SimpleNamespace(precision=precision, arch="x64", threads=threads))
+
+    slab = key()
+    others = {key(law=("stable_neohookean", "fibre")), key(terms=("ground", "colliders")), key(precision="f64"),
+              key(threads=1)}
+    assert slab == key() and slab not in others and len(others) == 4
+    assert not kernel_sets.compiled(str(tmp_path), slab)
+    kernel_sets.record(str(tmp_path), slab)
+    kernel_sets.record(str(tmp_path), slab)
+    assert kernel_sets.compiled(str(tmp_path), slab)
+    assert not any(kernel_sets.compiled(str(tmp_path), k) for k in others)
+    assert (tmp_path / kernel_sets.RECORD).read_text() == slab + "\n"
+    kernel_sets.record(str(tmp_path / "missing" / "folder"), slab)  # an unwritable cache: no error
+
+
 def test_the_command_called_in_process_gives_back_the_callers_sigterm_handler():
     import signal
 

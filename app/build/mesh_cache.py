@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.paths import repo_root
+from app.paths import source_digest
 from render.atomic import atomic_path
 
 # the code that decides a mesh (files, or folders of them): a change in any of these makes new keys
@@ -27,14 +27,7 @@ def cache_dir() -> Path:
 def _source_digest() -> str:
     global _SOURCE_DIGEST
     if _SOURCE_DIGEST is None:
-        root = repo_root()
-        h = hashlib.sha256()
-        for source in MESHER_SOURCES:
-            path = root / source
-            for f in sorted(path.glob("*.py")) if path.is_dir() else [path]:
-                h.update(str(f.relative_to(root)).encode())
-                h.update(f.read_bytes())
-        _SOURCE_DIGEST = h.hexdigest()
+        _SOURCE_DIGEST = source_digest(MESHER_SOURCES)
     return _SOURCE_DIGEST
 
 

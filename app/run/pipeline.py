@@ -13,7 +13,7 @@ from pathlib import Path
 
 from app.build.inputs import build_inputs, build_world
 from app.errors import RunFailed, Terminated, UserError
-from app.run import checkpoint, outputs
+from app.run import checkpoint, kernel_sets, outputs
 from app.run import render_settings as look
 from app.run.collider_mesh import collider_frame
 from app.run.fragments import fragment_frame
@@ -56,6 +56,8 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False
         summary = _summary_head(spec, runtime, world)
     summary["frames"] = spec.frames
     progress = Progress(spec.frames, f"{spec.name}", quiet)
+    kernels = kernel_sets.kernel_set(world, runtime)
+    cache_note = None if kernel_sets.compiled(runtime.cache_dir, kernels) else runtime.cache_dir
     if first:
         progress.message(f"{spec.name}: resuming at frame {first} of {spec.frames}")
     schedule = checkpoint.Schedule(spec.checkpoint_every)
@@ -68,8 +70,10 @@ def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False
         for frame in range(first, spec.frames):
             t0 = time.perf_counter()
             record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
-                                  _step_reporter(progress, world, frame, first, runtime.cache_dir))
+                                  _step_reporter(progress, world, frame, first, cache_note))
             t1 = time.perf_counter()
+            if frame == max(first, 1):  # its kernels are compiled (Taichi writes them to the cache at exit)
+                kernel_sets.record(runtime.cache_dir, kernels)
             if bend is not None:
                 summary.update(bend.summary())
             timings["sim_s"] += record["sim_s"]
@@ -142,15 +146,16 @@ def _bend_tracker(spec, mesh):
     return BendTracker(spec.measure.bend_axis, length)
 
 
-def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir: str):
+def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir: str | None):
     """What _write_frame calls around each step: progress inside the frame, and for the run's
-    first step the note that it compiles the kernels."""
+    first step the note that it compiles the kernels (into cache_dir; None: they are cached)."""
     start = time.perf_counter()
     counts = _solver_counts(world)
 
     @contextlib.contextmanager
     def around(k: int, n: int):
-        watch = progress.compiling(cache_dir) if (frame == max(first, 1) and k == 0) else contextlib.nullcontext()
+        first_step = frame == max(first, 1) and k == 0
+        watch = progress.compiling(cache_dir) if (first_step and cache_dir) else contextlib.nullcontext()
         with watch:
             yield
         now = _solver_counts(world)
