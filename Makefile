@@ -22,6 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python tests/benchmarks/bench_fem.py --tets 84000
 	$(BIN)/python tests/benchmarks/bench_ldem.py
+	$(BIN)/python tests/benchmarks/bench_cold_start.py slab
 
 gallery: $(STAMP)
 	$(BIN)/python docs/gallery/make_gallery.py
