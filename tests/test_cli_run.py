@@ -192,7 +192,7 @@ def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_pat
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]
 
 
-def test_a_run_with_a_collider_writes_and_draws_it(tmp_path):
+def test_a_run_with_a_collider_writes_and_draws_it(tiny_runs, tmp_path):
     """A ball pressed onto the tiny bar: colliders/NNNN.ply holds it where the summary says,
     the frames show it, and `fissure render` draws it again the same."""
     from render.fragfile import read_fragments
@@ -206,10 +206,9 @@ shape = "sphere"
 size = [0.05, 0.0, 0.0]
 keyframes = [[0.0, 0.0, 0.4, 0.0], [0.08, 0.0, 0.27, 0.0]]
 """)
-    out, plain = tmp_path / "ball", tmp_path / "plain"
-    for s, o in ((scene, out), (TINY, plain)):
-        done = run_fissure("run", s, "--out", o, "--quiet")
-        assert done.returncode == 0, done.stderr
+    out, plain = tmp_path / "ball", tiny_runs["a"]  # the same bar without the ball
+    done = run_fissure("run", scene, "--out", out, "--quiet")
+    assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["colliders"] == [{"name": "ball", "shape": "sphere", "size": [0.05, 0.0, 0.0], "rotation": [0.0, 0.0, 0.0]}]
     for f in summary["per_frame"]:
