@@ -107,7 +107,8 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
         # fast-math lets LLVM reassociate sums; that breaks bit-identical results between builds
         fast_math=False,
         # Taichi's own IR optimiser: measured, it is 70-80 % of a kernel's compile time and buys
-        # nothing LLVM's optimiser does not (the same s/frame, the same bytes out)
+        # nothing LLVM's optimiser does not (the same s/frame; some float operations round
+        # differently, docs/benchmarks.md)
         advanced_optimization=False,
         log_level=ti.ERROR,
     )

@@ -321,7 +321,8 @@ class Colliders(Term):
         """path_limit for one collider: the distance at the path's start, a ternary search for its
         deepest point, the distance there and at the end, then bisection for where it reaches the
         floor. All the probes share one call of `distance` (a runtime loop over them), so its
-        code is compiled once, not once per probe: that is most of the kernels' compile time."""
+        code is compiled once: seven inlined copies were most of the compile time of every kernel
+        that checks a path."""
         cap = 1.0
         floor = 0.0
         lo, hi = 0.0, 1.0
@@ -329,10 +330,8 @@ class Colliders(Term):
         deepest, dmin = 0.0, 0.0
         bisecting = False
         for probe in range(3 * SEARCH_ITERS + 3):
-            t = 0.0
-            if probe == 0:
-                t = 0.0
-            elif probe <= 2 * SEARCH_ITERS:  # ternary search: the deepest point of the path
+            t = 0.0  # probe 0: the path's start
+            if 0 < probe <= 2 * SEARCH_ITERS:  # ternary search: the deepest point of the path
                 if probe % 2 == 1:
                     a = lo + (hi - lo) / 3.0
                     b = hi - (hi - lo) / 3.0
