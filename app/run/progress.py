@@ -10,8 +10,8 @@ import time
 
 STEPS_AFTER_S = 2.0  # a frame shows its steps once it has run this long
 STEP_LINE_EVERY_S = 5.0  # off a terminal, at most one step line this often
-COMPILE_NOTE_AFTER_S = 2.0
-CLEAR_LINE = "\x1b[K"  # (a terminal's: the rest of a redrawn line)  # a first step still running after this is compiling (or loading) kernels
+COMPILE_NOTE_AFTER_S = 2.0  # a first step still running after this is compiling kernels
+CLEAR_LINE = "\x1b[K"  # (a terminal's: the rest of a redrawn line)
 
 
 class Progress:
@@ -24,6 +24,7 @@ class Progress:
         self.done = 0
         self._last_decile = -1
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_step_line = float("-inf")  # when a log last got a step line
 
     def update(self, done: int, note: str = "") -> None:
         self.done = done
@@ -57,7 +58,7 @@ class Progress:
                 f"{now - frame_start:.1f}s")
         if self._tty:
             self.stream.write(f"\r{text}{CLEAR_LINE}")
-        elif now - getattr(self, "_last_step_line", 0.0) >= STEP_LINE_EVERY_S:
+        elif now - self._last_step_line >= STEP_LINE_EVERY_S:
             self._last_step_line = now
             self.stream.write(text + "\n")
         else:
