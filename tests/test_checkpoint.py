@@ -27,7 +27,7 @@ def _wedged_block():
 
 
 def test_a_restored_world_steps_on_bit_for_bit():
-    saved, expected, got = checkpoint_round_trip(_wedged_block, 46, 12)
+    saved, expected, got = checkpoint_round_trip(_wedged_block, 47, 12)
     # the stored state holds what makes this hard: split nodes, chips, plastic flow, contacts
     # with their lagged friction data, and a coarse matrix two steps old
     assert len(saved["body.x"]) > 600 > _wedged_mesh().n_vertices and len(saved["chips.tet"]) > 10

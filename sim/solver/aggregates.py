@@ -1,5 +1,5 @@
-"""Host side (numpy) of the two-level preconditioner: node aggregates, the coarse layout and the
-coarse inverse.
+"""Host side (numpy, scipy) of the two-level preconditioner: node aggregates, the coarse layout
+and the coarse factorisation.
 
 Aggregates are cubes of a regular grid over the rest positions, each split into the connected
 pieces of the current topology inside it, so that separated fragments never share an aggregate.
@@ -10,13 +10,17 @@ represent: a lone node has none, a line of nodes two).
 
 The coarse matrix A_c = P^T H P couples two aggregates only where a tet holds free nodes of both,
 so it is block diagonal over connected groups of aggregates ("coarse components": the fragments).
-Each component's block is inverted densely on the host and applied on the device as a mat-vec.
+It is factorised once per refresh as a sparse matrix on the host and solved there in every CG
+iteration (CoarseFactor).
 Everything here is ordered deterministically (sorts and bincount sums in index order)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from scipy import sparse
+from scipy.sparse.linalg import splu
 
 from sim.model.graph import component_labels
 
@@ -74,8 +78,6 @@ class CoarseLayout:
     block_tets: np.ndarray  # int32 tets (then m + stencil) holding free nodes of both G and H, ascending per block
     comp_first: np.ndarray  # int32 [A] first aggregate of the aggregate's component
     comp_size: np.ndarray  # int32 [A] aggregates in that component
-    comp_base: np.ndarray  # int64 [A] offset of the component's dense inverse in the flat buffer
-    inverse_size: int  # total floats of all dense component inverses
 
     @property
     def n_blocks(self) -> int:
@@ -125,9 +127,6 @@ def coarse_layout(raw_labels: np.ndarray, T: np.ndarray, free: np.ndarray, stenc
     blocks = np.union1d(block_key, diag_key)
     block_offsets = np.searchsorted(block_key, np.r_[blocks, n_agg * n_agg])
     comp_size = np.bincount(comp, minlength=n_agg)[comp]
-    starts = np.r_[True, comp[1:] != comp[:-1]]
-    dims = MODES * comp_size[starts].astype(np.int64)
-    bases = np.concatenate([[0], np.cumsum(dims**2)])
     node_order = np.argsort(agg, kind="stable")
     agg_offsets = np.zeros(n_agg + 1, np.int64)
     np.cumsum(np.bincount(agg, minlength=n_agg), out=agg_offsets[1:])
@@ -136,7 +135,6 @@ def coarse_layout(raw_labels: np.ndarray, T: np.ndarray, free: np.ndarray, stenc
         n_aggregates=n_agg, node_aggregate=i32(agg), agg_offsets=i32(agg_offsets), agg_nodes=i32(node_order),
         block_aggs=i32(np.stack([blocks // n_agg, blocks % n_agg], axis=1)), block_offsets=i32(block_offsets),
         block_tets=i32(pairs[:, 2]), comp_first=i32(comp), comp_size=i32(comp_size),
-        comp_base=bases[np.cumsum(starts) - 1].astype(np.int64), inverse_size=int(bases[-1]),
     )
 
 
@@ -164,53 +162,49 @@ def rigid_basis(x: np.ndarray, free: np.ndarray, layout: CoarseLayout, rank_tol:
     return s, r, W
 
 
-def _block_entries(layout: CoarseLayout):
-    """Flat positions (in the component buffers) of every entry of every 6x6 block and of its
-    transpose: block b's entry (k, l) sits at row 6(G - g0) + k, column 6(H - g0) + l."""
+def coarse_matrix(blocks: np.ndarray, layout: CoarseLayout) -> sparse.csc_matrix:
+    """A_c = P^T H P as a sparse matrix from its assembled 6x6 blocks (G <= H): block (G, H)
+    at rows 6G.., columns 6H.., its transpose at (H, G); a diagonal block is symmetrised (f32
+    assembly rounds its two triangles differently)."""
     G, H = layout.block_aggs[:, 0].astype(np.int64), layout.block_aggs[:, 1].astype(np.int64)
-    g0 = layout.comp_first[G].astype(np.int64)
-    dim = MODES * layout.comp_size[G].astype(np.int64)
-    base = layout.comp_base[G]
+    B = np.asarray(blocks, dtype=np.float64).reshape(-1, MODES, MODES)
+    diagonal = G == H
+    B[diagonal] = 0.5 * (B[diagonal] + B[diagonal].transpose(0, 2, 1))
     k = np.arange(MODES)
-    rows = (MODES * (G - g0))[:, None, None] + k[None, :, None]
-    cols = (MODES * (H - g0))[:, None, None] + k[None, None, :]
-    return base[:, None, None] + rows * dim[:, None, None] + cols, base[:, None, None] + cols * dim[:, None, None] + rows
+    rows = np.broadcast_to((MODES * G)[:, None, None] + k[None, :, None], B.shape)
+    cols = np.broadcast_to((MODES * H)[:, None, None] + k[None, None, :], B.shape)
+    off = ~diagonal
+    r = np.concatenate([rows.reshape(-1), cols[off].reshape(-1)])
+    c = np.concatenate([cols.reshape(-1), rows[off].reshape(-1)])
+    v = np.concatenate([B.reshape(-1), B[off].reshape(-1)])
+    return sparse.csc_matrix((v, (r, c)), shape=(layout.coarse_dim, layout.coarse_dim))
 
 
-def component_matrices(blocks: np.ndarray, layout: CoarseLayout) -> np.ndarray:
-    """Flat buffer of the dense A_c block of every coarse component (layout.comp_base order)."""
-    flat = np.zeros(layout.inverse_size)
-    direct, transposed = _block_entries(layout)
-    blocks = np.asarray(blocks, dtype=np.float64).reshape(-1, MODES, MODES)
-    flat[transposed] = blocks
-    flat[direct] = blocks  # diagonal blocks: the assembled block wins over its transpose
-    return flat
+class CoarseFactor:
+    """A sparse LU factorisation of A_c (SuperLU, minimum-degree ordering of A + A^T, no
+    pivoting: A_c is symmetric positive definite on its live modes, as it holds the mass term).
+    Modes with a zero diagonal (dropped rotations, aggregates without free nodes) have zero rows
+    and columns: they get a unit diagonal and a zero solution. A sparse factor keeps the coarse
+    space affordable with thousands of aggregates (a crack's damaged zone, sim.solver.coarse),
+    where a dense inverse would cost the cube of its size."""
 
+    def __init__(self, A: sparse.csc_matrix):
+        self.dead = A.diagonal() <= 0
+        if self.dead.any():
+            A = A + sparse.diags(self.dead.astype(np.float64), format="csc")
+        self.lu = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
-def _components_by_dim(layout: CoarseLayout):
-    """(dim, flat index array [k, dim*dim]) for each component size present."""
-    first = layout.comp_first
-    starts = np.flatnonzero(np.r_[True, first[1:] != first[:-1]])
-    dims = MODES * layout.comp_size[starts].astype(np.int64)
-    for dim in np.unique(dims):
-        bases = layout.comp_base[starts[dims == dim]]
-        yield int(dim), bases[:, None] + np.arange(dim * dim)
+    @classmethod
+    def of(cls, A: sparse.csc_matrix) -> "CoarseFactor | None":
+        """The factor, or None when A_c is not finite or not factorisable (singular)."""
+        if not np.isfinite(A.data).all():
+            return None
+        try:
+            return cls(A)
+        except RuntimeError:  # SuperLU: "Factor is exactly singular"
+            return None
 
-
-def invert_components(blocks: np.ndarray, layout: CoarseLayout) -> np.ndarray:
-    """Flat buffer of the dense inverses of all component blocks (layout.comp_base order).
-    Modes with a zero diagonal (dropped rotations, aggregates without free nodes) get a zero
-    row and column in the inverse; the rest of A_c is SPD (it contains the mass term)."""
-    flat = component_matrices(blocks, layout)
-    out = np.zeros_like(flat)
-    for dim, idx in _components_by_dim(layout):
-        stack = flat[idx].reshape(-1, dim, dim)
-        diag = np.arange(dim)
-        dead = stack[:, diag, diag] <= 0
-        stack[:, diag, diag] = np.where(dead, 1.0, stack[:, diag, diag])
-        inv = np.linalg.inv(stack)
-        inv = 0.5 * (inv + inv.transpose(0, 2, 1))
-        keep = ~dead
-        inv *= keep[:, :, None] & keep[:, None, :]
-        out[idx] = inv.reshape(len(idx), -1)
-    return out
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        y = self.lu.solve(np.asarray(r, dtype=np.float64))
+        y[self.dead] = 0.0
+        return y

@@ -66,7 +66,7 @@ class CoarseSpace:
         self._coupled = 0
         if self._available:
             layout = self._coupled_layout(T, free, self.pre.system.host_stencils(), plain=layout)
-        self.pre.active[None] = 0  # until refresh has built A_c^-1
+        self.pre.active[None] = 0  # until refresh has factorised A_c
         if layout is None:  # block Jacobi: chunks of consecutive nodes, no coarse modes
             layout = coarse_layout(np.arange(n) // BLOCK, T, np.zeros(n, dtype=bool))
         self.pre.load(layout)
@@ -111,7 +111,6 @@ class CoarseSpace:
                     "coupled": self._coupled, "raw": self._raw,
                     "active": pre.active[None], "node_s": leading(pre.node_s, self._layout_nodes),
                     "node_r": leading(pre.node_r, self._layout_nodes), "agg_W": leading(pre.agg_W, lay.n_aggregates),
-                    "inverse": leading(pre.inverse, lay.inverse_size),
                     "block_values": leading(pre.block_values, MODES * MODES * lay.n_blocks)})
         out.update({f"layout.{f.name}": getattr(lay, f.name) for f in dataclasses.fields(CoarseLayout)})
         return out
@@ -123,9 +122,10 @@ class CoarseSpace:
             return
         pre = self.pre
         pre.load(CoarseLayout(**{f.name: _stored(state[f"layout.{f.name}"]) for f in dataclasses.fields(CoarseLayout)}))
-        for name in ("node_s", "node_r", "agg_W", "inverse", "block_values"):
+        for name in ("node_s", "node_r", "agg_W", "block_values"):
             fill_leading(getattr(pre, name), state[name], state[name].dtype)
-        pre.active[None] = int(state["active"])
+        # the factor is not stored: factorising the stored blocks again gives the same one
+        pre.active[None] = int(state["active"]) if int(state["active"]) and pre.factorise() else 0
         self._available = bool(state["available"])
         self._next_release = float(state["next_release"])
         self._weak = np.asarray(state["weak"])
@@ -143,7 +143,7 @@ class CoarseSpace:
         return due
 
     def refresh(self) -> None:
-        """Rigid modes at the current positions and A_c from the current assembly, inverted."""
+        """Rigid modes at the current positions and A_c from the current assembly, factorised."""
         self._steps_since_refresh = 0
         if not self._available:
             return
@@ -154,7 +154,7 @@ class CoarseSpace:
         if ok:
             self.pre.set_basis(x, self.body.bc.to_numpy()[:n] == FREE)
             self.pre.assemble(self.pre.layout.n_blocks, self.body.n_tets)
-            ok = self.pre.invert()
+            ok = self.pre.factorise()
         self.pre.active[None] = 1 if ok else 0
         self.refreshes += 1
 

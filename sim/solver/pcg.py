@@ -1,10 +1,11 @@
 """Matrix-free preconditioned CG on the device for the Newton system H dx = -grad E.
 
-The whole iteration is one kernel launch: p = z + beta p, the product H p (sim.solver.system),
-p^T H p, the dx / r update fused with the restriction P^T r of the coarse space, the coarse solve
-and z = M^-1 r (sim.solver.precond), r^T z and beta. Once r^T z is at or below the target (or
-p^T H p <= 0) an iteration does nothing, so the host reads the residual only every few launches.
-Sums are deterministic (fixed blocks, sim.reduce)."""
+An iteration is two kernel launches with the coarse solve on the host between them (when the
+coarse space is active): `advance` does p = z + beta p, the product H p (sim.solver.system),
+p^T H p and the dx / r update fused with the restriction P^T r of the coarse space; `precondition_r`
+does z = M^-1 r with the coarse solution (sim.solver.precond), r^T z and beta. Once r^T z is at or
+below the target (or p^T H p <= 0) an iteration does nothing, so without a coarse solve the host
+reads the residual only every few launches. Sums are deterministic (fixed blocks, sim.reduce)."""
 import taichi as ti
 
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
@@ -32,6 +33,8 @@ class PCG:
         self.iterations = ti.field(ti.i32, ())
         self.smooth = ti.field(float, ())  # weight of the block-Jacobi part of M^-1 (tests: 0)
         self.smooth[None] = 1.0
+        self.live = ti.field(ti.i32, ())  # 1 while the current iteration does work
+        self.pAp_new = ti.field(float, ())  # p . H p of the current iteration
 
     @ti.kernel
     def reset(self, n: ti.i32):
@@ -65,7 +68,7 @@ class PCG:
         yt = vec3(0.0)
         omega = vec3(0.0)
         if pre.active[None] != 0:
-            yt, omega = pre.coarse_solve(G)
+            yt, omega = pre.coarse_solution(G)
         acc = 0.0
         for j in range(pre.agg_offsets[G], pre.agg_offsets[G + 1]):
             i = pre.agg_nodes[j]
@@ -75,9 +78,11 @@ class PCG:
         return acc
 
     @ti.kernel
-    def iteration(self, n: ti.i32, m: ti.i32, n_agg: ti.i32, first: ti.i32):
-        """One PCG iteration (module docstring); first = 1 only preconditions r0 (z0, rz0)."""
+    def advance(self, n: ti.i32, m: ti.i32, n_agg: ti.i32, first: ti.i32):
+        """The first half of a PCG iteration (module docstring), up to coarse_r = P^T r; first = 1
+        only restricts r0."""
         active = first == 1 or (self.rz[None] > self.target[None] and self.pAp[None] > 0)
+        self.live[None] = 1 if active else 0
         m_run, n_run, agg_run = m, n, n_agg
         if first == 1 or not active:
             m_run, n_run = 0, 0
@@ -96,11 +101,18 @@ class PCG:
                 acc += self.p[i].dot(self.Ap[i])
             self.partial[blk] = acc
         pAp = serial_sum(self.partial, nb)
+        self.pAp_new[None] = pAp
         alpha = 0.0
         if pAp > 0:
             alpha = self.rz[None] / pAp
         for G in range(agg_run):
             self.update_and_restrict(G, alpha)
+
+    @ti.kernel
+    def precondition_r(self, n_agg: ti.i32, first: ti.i32):
+        """The second half: z = M^-1 r (with coarse_y solved from coarse_r), r . z and beta."""
+        active = self.live[None] == 1
+        agg_run = n_agg if active else 0
         for G in range(agg_run):
             self.pre.agg_partial[G] = self.precondition(G, self.smooth[None])
         rz_new = serial_sum(self.pre.agg_partial, agg_run)
@@ -111,10 +123,24 @@ class PCG:
             self.pAp[None] = 1.0
             self.iterations[None] = 0
         elif active:
-            self.pAp[None] = pAp
+            self.pAp[None] = self.pAp_new[None]
             self.beta[None] = rz_new / self.rz[None] if self.rz[None] > 0 else 0.0
             self.rz[None] = rz_new
             self.iterations[None] += 1
+
+    def iteration(self, n: int, m: int, n_agg: int, first: int, coarse: bool | None = None) -> bool:
+        """One PCG iteration; returns False if it had nothing left to do (converged). With the
+        coarse space active (`coarse`, read from the device if not given) the coarse solve
+        between the halves reads the device, a sync per iteration."""
+        self.advance(n, m, n_agg, first)
+        if not (self.pre.active[None] != 0 if coarse is None else coarse):
+            self.precondition_r(n_agg, first)
+            return True
+        if self.live[None] == 0:
+            return False
+        self.pre.solve_coarse()
+        self.precondition_r(n_agg, first)
+        return True
 
     # -- host ----------------------------------------------------------------------------------
     def start(self, n: int, m: int) -> float:
@@ -125,18 +151,20 @@ class PCG:
 
     def run(self, n: int, m: int, rel_tol: float, floor: float, max_iters: int, check_every: int) -> int:
         """Iterations until r.z <= max(rel_tol^2 r0.z0, floor); returns the iterations used. The
-        device skips iterations past convergence, so the host reads the residual only every
-        `check_every` launches."""
+        device skips iterations past convergence, so without the coarse solve the host reads the
+        residual only every `check_every` launches."""
         rz0 = self.rz0[None]
         if not rz0 > 0:
             return 0
         self.target[None] = max(rel_tol**2 * rz0, floor)
         n_agg = self.pre.layout.n_aggregates
+        coarse = self.pre.active[None] != 0
         launched = 0
         while launched < max_iters:
             for _ in range(min(check_every, max_iters - launched)):
-                self.iteration(n, m, n_agg, 0)
                 launched += 1
+                if not self.iteration(n, m, n_agg, 0, coarse):
+                    break
             if self.rz[None] <= self.target[None] or self.pAp[None] <= 0:
                 break
         return int(self.iterations[None])

@@ -11,16 +11,17 @@ them exactly.
 
 A_c is assembled on the device per coarse block (G, H) by gathering over the tets that hold
 free nodes of both (fixed order, no atomics), through the incremental potential's products only
-(sim.solver.system: any set of energy terms), and inverted per coarse component on the host; it
-is lagged (refreshed when the solver asks, e.g. once per step) since a preconditioner only has to
-stay fixed within one CG solve. All per-iteration work is ti.funcs fused into the solver's
-kernels: restriction P^T r and prolongation P y loop over each aggregate's node list."""
+(sim.solver.system: any set of energy terms), and factorised as a sparse matrix on the host
+(sim.solver.aggregates.CoarseFactor); it is lagged (refreshed when the solver asks, e.g. once per
+step) since a preconditioner only has to stay fixed within one CG solve. Restriction P^T r and
+prolongation P y are ti.funcs fused into the solver's kernels (they loop over each aggregate's node
+list); the coarse solve A_c^-1 (P^T r) runs on the host between them (solve_coarse)."""
 
 import numpy as np
 import taichi as ti
 
-from sim.model.body import fill_leading
-from sim.solver.aggregates import MODES, CoarseLayout, component_matrices, invert_components, rigid_basis
+from sim.model.body import leading
+from sim.solver.aggregates import MODES, CoarseFactor, CoarseLayout, coarse_matrix, rigid_basis
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -28,12 +29,11 @@ mat3 = ti.math.mat3
 
 def capacities(tet_capacity: int, node_capacity: int) -> dict:
     """Buffer sizes: aggregates and coarse blocks up to one per tet (a fully shattered body has
-    one fragment per tet), block->tet entries 4 per tet, dense inverses up to 2^22 floats."""
+    one fragment per tet), block->tet entries 4 per tet."""
     return {
         "aggregates": int(tet_capacity),
         "blocks": int(tet_capacity),
         "block_tets": 4 * int(tet_capacity),
-        "inverse": int(min(max(64 * tet_capacity, 1 << 16), 1 << 22)),
         "nodes": int(node_capacity),
     }
 
@@ -52,18 +52,15 @@ class TwoLevel:
         self.node_s = ti.field(float, cap["nodes"])  # 1/sqrt(n_G) (0: not a coarse DOF)
         self.node_r = ti.Vector.field(3, float, cap["nodes"])  # x_i - c_G at the last refresh
         self.agg_W = ti.Matrix.field(3, 3, float, na)  # scaled principal rotation axes
-        self.comp_first = ti.field(ti.i32, na)
-        self.comp_size = ti.field(ti.i32, na)
-        self.comp_base = ti.field(ti.i64, na)
         self.block_aggs = ti.Vector.field(2, ti.i32, nb)
         self.block_offsets = ti.field(ti.i32, nb + 1)
         self.block_tets = ti.field(ti.i32, cap["block_tets"])
         self.block_values = ti.field(float, MODES * MODES * nb)  # 6x6 per block, row-major
-        self.inverse = ti.field(float, cap["inverse"])
         self.coarse_r = ti.field(float, MODES * na)  # P^T r
         self.coarse_y = ti.field(float, MODES * na)  # A_c^-1 P^T r (tests: a coarse vector in)
         self.agg_partial = ti.field(float, na)
-        self.active = ti.field(ti.i32, ())  # 1 once A_c^-1 is built for the current layout
+        self.active = ti.field(ti.i32, ())  # 1 once A_c is factorised for the current layout
+        self.factor: CoarseFactor | None = None
 
     # -- host -------------------------------------------------------------------------------
     def fits(self, layout: CoarseLayout, n_tets: int) -> bool:
@@ -72,13 +69,13 @@ class TwoLevel:
         coarse space whichever pooled buffers it runs in."""
         c = capacities(min(n_tets, self.system.body.tet_capacity), self.system.body.node_capacity)
         return (layout.n_aggregates <= c["aggregates"] and layout.n_blocks <= c["blocks"]
-                and len(layout.block_tets) <= c["block_tets"] and layout.inverse_size <= c["inverse"])
+                and len(layout.block_tets) <= c["block_tets"])
 
     def load(self, layout: CoarseLayout) -> None:
         """Upload a layout (after a topology or boundary-condition change)."""
         self.layout = layout
-        self._load_layout(layout.agg_offsets, layout.agg_nodes, layout.node_aggregate, layout.comp_first,
-                          layout.comp_size, layout.comp_base, _nonempty(layout.block_aggs),
+        self.factor = None
+        self._load_layout(layout.agg_offsets, layout.agg_nodes, layout.node_aggregate, _nonempty(layout.block_aggs),
                           layout.block_offsets, _nonempty(layout.block_tets))
 
     def set_basis(self, x: np.ndarray, free: np.ndarray) -> None:
@@ -91,9 +88,6 @@ class TwoLevel:
     def _load_layout(self, agg_offsets: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      agg_nodes: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      node_agg: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                     comp_first: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                     comp_size: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                     comp_base: ti.types.ndarray(dtype=ti.i64, ndim=1),
                      block_aggs: ti.types.ndarray(dtype=ti.i32, ndim=2),
                      block_offsets: ti.types.ndarray(dtype=ti.i32, ndim=1),
                      block_tets: ti.types.ndarray(dtype=ti.i32, ndim=1)):
@@ -102,10 +96,6 @@ class TwoLevel:
         for j in range(agg_nodes.shape[0]):
             self.agg_nodes[j] = agg_nodes[j]
             self.node_agg[j] = node_agg[j]
-        for G in range(comp_first.shape[0]):
-            self.comp_first[G] = comp_first[G]
-            self.comp_size[G] = comp_size[G]
-            self.comp_base[G] = comp_base[G]
         for b in range(block_aggs.shape[0]):
             self.block_aggs[b] = ti.Vector([block_aggs[b, 0], block_aggs[b, 1]])
         for b in range(block_offsets.shape[0]):
@@ -123,26 +113,35 @@ class TwoLevel:
             for a, b in ti.static(ti.ndrange(3, 3)):
                 self.agg_W[G][a, b] = W[G, a, b]
 
-    def invert(self) -> bool:
-        """Dense inverse of every coarse component from the assembled blocks (host LAPACK);
-        False (nothing changed) if the blocks are not finite."""
-        blocks = self.block_values.to_numpy()[: MODES * MODES * self.layout.n_blocks]
-        if not np.isfinite(blocks).all():
-            return False
-        fill_leading(self.inverse, invert_components(blocks, self.layout))
-        return True
+    def factorise(self) -> bool:
+        """Factorise A_c from the assembled blocks (host); False (no coarse correction until the
+        next refresh) if they are not finite or A_c is singular."""
+        self.factor = CoarseFactor.of(self._coarse_sparse())
+        return self.factor is not None
+
+    def _coarse_sparse(self):
+        return coarse_matrix(leading(self.block_values, MODES * MODES * self.layout.n_blocks), self.layout)
 
     def coarse_matrix(self) -> np.ndarray:
         """A_c as one dense matrix (tests and diagnostics; block diagonal over components)."""
-        lay = self.layout
-        flat = component_matrices(self.block_values.to_numpy()[: MODES * MODES * lay.n_blocks], lay)
-        A = np.zeros((lay.coarse_dim, lay.coarse_dim))
-        first = lay.comp_first
-        for g0 in np.flatnonzero(np.r_[True, first[1:] != first[:-1]]):
-            dim = MODES * int(lay.comp_size[g0])
-            base = int(lay.comp_base[g0])
-            A[MODES * g0 : MODES * g0 + dim, MODES * g0 : MODES * g0 + dim] = flat[base : base + dim * dim].reshape(dim, dim)
-        return A
+        return self._coarse_sparse().toarray()
+
+    def solve_coarse(self) -> None:
+        """coarse_y = A_c^-1 coarse_r (host; the PCG iteration's middle, sim.solver.pcg)."""
+        dim = self.layout.coarse_dim
+        r = np.empty(dim, dtype=np.float64)
+        self._read_coarse_r(r)
+        self._write_coarse_y(self.factor.solve(r))
+
+    @ti.kernel
+    def _read_coarse_r(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for q in range(out.shape[0]):
+            out[q] = self.coarse_r[q]
+
+    @ti.kernel
+    def _write_coarse_y(self, y: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for q in range(y.shape[0]):
+            self.coarse_y[q] = y[q]
 
     # -- modes --------------------------------------------------------------------------------
     @ti.func
@@ -168,19 +167,11 @@ class TwoLevel:
             self.coarse_r[MODES * G + 3 + k] = rot[k]
 
     @ti.func
-    def coarse_solve(self, G):
-        """Rows of aggregate G of A_c^-1 (P^T r): translation and rotation parts (3 + 3)."""
-        g0 = self.comp_first[G]
-        dim = MODES * self.comp_size[G]
-        base = self.comp_base[G] + ti.cast(MODES * (G - g0), ti.i64) * dim
-        y = ti.Vector.zero(float, MODES)  # built at compile time: a module-level type would fix f32
-        for k in ti.static(range(MODES)):
-            row = base + k * dim
-            acc = 0.0
-            for j in range(dim):
-                acc += self.inverse[row + j] * self.coarse_r[MODES * g0 + j]
-            y[k] = acc
-        return vec3(y[0], y[1], y[2]), self.agg_W[G] @ vec3(y[3], y[4], y[5])
+    def coarse_solution(self, G):
+        """Aggregate G's part of coarse_y = A_c^-1 (P^T r): translation yt and omega = W_G yr."""
+        q = MODES * G
+        yt = vec3(self.coarse_y[q], self.coarse_y[q + 1], self.coarse_y[q + 2])
+        return yt, self.agg_W[G] @ vec3(self.coarse_y[q + 3], self.coarse_y[q + 4], self.coarse_y[q + 5])
 
     @ti.func
     def prolong_node(self, i, yt, omega):
@@ -191,8 +182,7 @@ class TwoLevel:
     def prolong(self, n_agg: ti.i32, out: ti.template()):
         """out = P y for the coarse vector y in coarse_y (tests)."""
         for G in range(n_agg):
-            yt = vec3(self.coarse_y[6 * G], self.coarse_y[6 * G + 1], self.coarse_y[6 * G + 2])
-            omega = self.agg_W[G] @ vec3(self.coarse_y[6 * G + 3], self.coarse_y[6 * G + 4], self.coarse_y[6 * G + 5])
+            yt, omega = self.coarse_solution(G)
             for j in range(self.agg_offsets[G], self.agg_offsets[G + 1]):
                 i = self.agg_nodes[j]
                 out[i] = self.prolong_node(i, yt, omega)

@@ -40,7 +40,9 @@ class SolverSettings:
                                   "`block_jacobi` alone is cheaper per iteration and is there for comparison")
     coarse_aggregates: int = 64  # about this many aggregates over the body's bounding box
     coarse_refresh_steps: int = 1  # recompute A_c every this many steps (and on topology change)
-    coarse_weak_link: float = 0.25  # tets degraded below this do not join nodes into an aggregate
+    # tets degraded below this do not join nodes into an aggregate: a crack's damaged zone is then
+    # fine aggregates (single nodes at most), so the coarse solve holds its soft, nearly loose modes
+    coarse_weak_link: float = 0.5
     forcing: str = "eisenstat_walker"  # or "fixed": every linear solve to cg_tol
     forcing_max: float = 1e-3  # relative residual of the first (loosest) Newton solve
 
