@@ -184,27 +184,43 @@ class CoarseFactor:
     """A sparse LU factorisation of A_c (SuperLU, minimum-degree ordering of A + A^T, no
     pivoting: A_c is symmetric positive definite on its live modes, as it holds the mass term).
     Modes with a zero diagonal (dropped rotations, aggregates without free nodes) have zero rows
-    and columns: they get a unit diagonal and a zero solution. A sparse factor keeps the coarse
-    space affordable with thousands of aggregates (a crack's damaged zone, sim.solver.coarse),
-    where a dense inverse would cost the cube of its size."""
+    and columns: they are left out and get a zero solution. A sparse factor keeps the coarse space
+    affordable with thousands of aggregates (a crack's damaged zone, sim.solver.coarse), where a
+    dense inverse would cost the cube of its size.
 
-    def __init__(self, A: sparse.csc_matrix):
-        self.dead = A.diagonal() <= 0
-        if self.dead.any():
-            A = A + sparse.diags(self.dead.astype(np.float64), format="csc")
-        self.lu = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    A_c is assembled in the run's precision, whose rounding (relative `eps` of each product) can
+    exceed a light, loosely held node's own entries and leave A_c slightly indefinite; each
+    diagonal entry is raised by ROUNDING_SHIFT * eps times its row's absolute sum, a bound on that
+    rounding, and by 16 times more until every pivot is positive (else no factor: block Jacobi)."""
+
+    ROUNDING_SHIFT = 64.0
+    TRIES = 3
+
+    def __init__(self, A: sparse.csc_matrix, eps: float):
+        self.live = np.flatnonzero(A.diagonal() > 0)
+        self.dim = A.shape[0]
+        A = A[self.live][:, self.live].tocsc()
+        row_sum = np.asarray(abs(A).sum(axis=1)).reshape(-1)
+        shift = self.ROUNDING_SHIFT * eps
+        for _ in range(self.TRIES):
+            self.lu = splu(A + sparse.diags(shift * row_sum, format="csc"), permc_spec="MMD_AT_PLUS_A",
+                           diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+            if (self.lu.U.diagonal() > 0).all():
+                return
+            shift *= 16.0
+        raise RuntimeError("the coarse matrix is not positive definite")
 
     @classmethod
-    def of(cls, A: sparse.csc_matrix) -> "CoarseFactor | None":
-        """The factor, or None when A_c is not finite or not factorisable (singular)."""
+    def of(cls, A: sparse.csc_matrix, eps: float) -> "CoarseFactor | None":
+        """The factor, or None when A_c is not finite or not positive definite."""
         if not np.isfinite(A.data).all():
             return None
         try:
-            return cls(A)
-        except RuntimeError:  # SuperLU: "Factor is exactly singular"
+            return cls(A, eps)
+        except RuntimeError:  # not positive definite, or SuperLU's "Factor is exactly singular"
             return None
 
     def solve(self, r: np.ndarray) -> np.ndarray:
-        y = self.lu.solve(np.asarray(r, dtype=np.float64))
-        y[self.dead] = 0.0
+        y = np.zeros(self.dim)
+        y[self.live] = self.lu.solve(np.asarray(r, dtype=np.float64)[self.live])
         return y
