@@ -136,7 +136,7 @@ def test_aggregates_never_span_separate_pieces():
     whole = node_aggregates(X, T, *tiny_cubes, strong=np.array([True, True, False]), small_fragment=5)
     assert np.array_equal(whole, [0, 0, 0, 0, 4, 4, 4, 4, 0])
     layout = coarse_layout(labels, T, np.ones(len(X), dtype=bool))
-    assert len(np.unique(layout.comp_first)) == 2  # two coarse components, inverted separately
+    assert len(np.unique(layout.comp_first)) == 2  # two coarse components: A_c is block diagonal
     assert np.array_equal(component_labels(4, np.array([0, 2]), np.array([1, 3])), [0, 0, 2, 2])
 
 

@@ -77,7 +77,6 @@ class CoarseLayout:
     block_offsets: np.ndarray  # int32 [B + 1] CSR block -> tets
     block_tets: np.ndarray  # int32 tets (then m + stencil) holding free nodes of both G and H, ascending per block
     comp_first: np.ndarray  # int32 [A] first aggregate of the aggregate's component
-    comp_size: np.ndarray  # int32 [A] aggregates in that component
 
     @property
     def n_blocks(self) -> int:
@@ -126,7 +125,6 @@ def coarse_layout(raw_labels: np.ndarray, T: np.ndarray, free: np.ndarray, stenc
     diag_key = np.arange(n_agg, dtype=np.int64) * (n_agg + 1)
     blocks = np.union1d(block_key, diag_key)
     block_offsets = np.searchsorted(block_key, np.r_[blocks, n_agg * n_agg])
-    comp_size = np.bincount(comp, minlength=n_agg)[comp]
     node_order = np.argsort(agg, kind="stable")
     agg_offsets = np.zeros(n_agg + 1, np.int64)
     np.cumsum(np.bincount(agg, minlength=n_agg), out=agg_offsets[1:])
@@ -134,7 +132,7 @@ def coarse_layout(raw_labels: np.ndarray, T: np.ndarray, free: np.ndarray, stenc
     return CoarseLayout(
         n_aggregates=n_agg, node_aggregate=i32(agg), agg_offsets=i32(agg_offsets), agg_nodes=i32(node_order),
         block_aggs=i32(np.stack([blocks // n_agg, blocks % n_agg], axis=1)), block_offsets=i32(block_offsets),
-        block_tets=i32(pairs[:, 2]), comp_first=i32(comp), comp_size=i32(comp_size),
+        block_tets=i32(pairs[:, 2]), comp_first=i32(comp),
     )
 
 
@@ -167,7 +165,7 @@ def coarse_matrix(blocks: np.ndarray, layout: CoarseLayout) -> sparse.csc_matrix
     at rows 6G.., columns 6H.., its transpose at (H, G); a diagonal block is symmetrised (f32
     assembly rounds its two triangles differently)."""
     G, H = layout.block_aggs[:, 0].astype(np.int64), layout.block_aggs[:, 1].astype(np.int64)
-    B = np.asarray(blocks, dtype=np.float64).reshape(-1, MODES, MODES)
+    B = np.array(blocks, dtype=np.float64).reshape(-1, MODES, MODES)
     diagonal = G == H
     B[diagonal] = 0.5 * (B[diagonal] + B[diagonal].transpose(0, 2, 1))
     k = np.arange(MODES)
