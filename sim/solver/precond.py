@@ -115,7 +115,7 @@ class TwoLevel:
 
     def factorise(self) -> bool:
         """Factorise A_c from the assembled blocks (host); False (no coarse correction until the
-        next refresh) if they are not finite or A_c is singular."""
+        next refresh) if they are not finite or A_c is not positive definite (CoarseFactor.of)."""
         eps = float(np.finfo(np.float32 if self.block_values.dtype == ti.f32 else np.float64).eps)
         self.factor = CoarseFactor.of(self._coarse_sparse(), eps)
         return self.factor is not None
