@@ -218,7 +218,8 @@ class CoarseFactor:
         except RuntimeError:  # not positive definite, or SuperLU's "Factor is exactly singular"
             return None
 
-    def solve(self, r: np.ndarray) -> np.ndarray:
-        y = np.zeros(self.dim)
-        y[self.live] = self.lu.solve(np.asarray(r, dtype=np.float64)[self.live])
+    def solve(self, r: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """A_c^-1 r (into `out` if given: the dead modes' entries stay as they are, zero)."""
+        y = np.zeros(self.dim) if out is None else out
+        y[self.live] = self.lu.solve(np.asarray(r[: self.dim], dtype=np.float64)[self.live])
         return y

@@ -8,6 +8,7 @@ below the target (or p^T H p <= 0) an iteration does nothing, so without a coars
 reads the residual only every few launches. Sums are deterministic (fixed blocks, sim.reduce)."""
 import taichi as ti
 
+from sim.phases import clock
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
 vec3 = ti.math.vec3
@@ -46,7 +47,7 @@ class PCG:
             self.Ap[i] = vec3(0.0)
 
     @ti.func
-    def update_and_restrict(self, G, alpha):
+    def update_and_restrict(self, G, alpha, coarse_r: ti.template()):
         """dx += alpha p, r -= alpha Ap on the nodes of aggregate G, then coarse_r_G = Q_G^T r."""
         pre = self.pre
         t = vec3(0.0)
@@ -59,16 +60,16 @@ class PCG:
             tr, ci = pre.restrict_node(i, self.r[i])
             t += tr
             c += ci
-        pre.store_restriction(G, t, c)
+        pre.store_restriction(G, t, c, coarse_r)
 
     @ti.func
-    def precondition(self, G, smooth):
+    def precondition(self, G, smooth, coarse_y: ti.template()):
         """z = smooth * D^-1 r + P A_c^-1 P^T r on the nodes of aggregate G; returns their r . z."""
         pre = self.pre
         yt = vec3(0.0)
         omega = vec3(0.0)
         if pre.active[None] != 0:
-            yt, omega = pre.coarse_solution(G)
+            yt, omega = pre.coarse_solution(G, coarse_y)
         acc = 0.0
         for j in range(pre.agg_offsets[G], pre.agg_offsets[G + 1]):
             i = pre.agg_nodes[j]
@@ -78,7 +79,8 @@ class PCG:
         return acc
 
     @ti.kernel
-    def advance(self, n: ti.i32, m: ti.i32, n_agg: ti.i32, first: ti.i32):
+    def advance(self, n: ti.i32, m: ti.i32, n_agg: ti.i32, first: ti.i32,
+                coarse_r: ti.types.ndarray(dtype=ti.f64, ndim=1)):
         """The first half of a PCG iteration (module docstring), up to coarse_r = P^T r; first = 1
         only restricts r0."""
         active = first == 1 or (self.rz[None] > self.target[None] and self.pAp[None] > 0)
@@ -106,15 +108,15 @@ class PCG:
         if pAp > 0:
             alpha = self.rz[None] / pAp
         for G in range(agg_run):
-            self.update_and_restrict(G, alpha)
+            self.update_and_restrict(G, alpha, coarse_r)
 
     @ti.kernel
-    def precondition_r(self, n_agg: ti.i32, first: ti.i32):
+    def precondition_r(self, n_agg: ti.i32, first: ti.i32, coarse_y: ti.types.ndarray(dtype=ti.f64, ndim=1)):
         """The second half: z = M^-1 r (with coarse_y solved from coarse_r), r . z and beta."""
         active = self.live[None] == 1
         agg_run = n_agg if active else 0
         for G in range(agg_run):
-            self.pre.agg_partial[G] = self.precondition(G, self.smooth[None])
+            self.pre.agg_partial[G] = self.precondition(G, self.smooth[None], coarse_y)
         rz_new = serial_sum(self.pre.agg_partial, agg_run)
         if first == 1:
             self.rz0[None] = rz_new
@@ -132,14 +134,17 @@ class PCG:
         """One PCG iteration; returns False if it had nothing left to do (converged). With the
         coarse space active (`coarse`, read from the device if not given) the coarse solve
         between the halves reads the device, a sync per iteration."""
-        self.advance(n, m, n_agg, first)
-        if not (self.pre.active[None] != 0 if coarse is None else coarse):
-            self.precondition_r(n_agg, first)
+        pre = self.pre
+        self.advance(n, m, n_agg, first, pre.coarse_r)
+        if not (pre.active[None] != 0 if coarse is None else coarse):
+            self.precondition_r(n_agg, first, pre.coarse_y)
             return True
         if self.live[None] == 0:
             return False
-        self.pre.solve_coarse()
-        self.precondition_r(n_agg, first)
+        clock.start("pcg_coarse_solve", sync=False)  # (reading `live` waited for the device)
+        pre.solve_coarse()
+        clock.stop(sync=False)
+        self.precondition_r(n_agg, first, pre.coarse_y)
         return True
 
     # -- host ----------------------------------------------------------------------------------

@@ -15,7 +15,8 @@ free nodes of both (fixed order, no atomics), through the incremental potential'
 (sim.solver.aggregates.CoarseFactor); it is lagged (refreshed when the solver asks, e.g. once per
 step) since a preconditioner only has to stay fixed within one CG solve. Restriction P^T r and
 prolongation P y are ti.funcs fused into the solver's kernels (they loop over each aggregate's node
-list); the coarse solve A_c^-1 (P^T r) runs on the host between them (solve_coarse)."""
+list); the coarse solve A_c^-1 (P^T r) runs on the host between them (solve_coarse), on host
+arrays the two kernels take as arguments."""
 
 import numpy as np
 import taichi as ti
@@ -56,8 +57,10 @@ class TwoLevel:
         self.block_offsets = ti.field(ti.i32, nb + 1)
         self.block_tets = ti.field(ti.i32, cap["block_tets"])
         self.block_values = ti.field(float, MODES * MODES * nb)  # 6x6 per block, row-major
-        self.coarse_r = ti.field(float, MODES * na)  # P^T r
-        self.coarse_y = ti.field(float, MODES * na)  # A_c^-1 P^T r (tests: a coarse vector in)
+        # P^T r and A_c^-1 P^T r: host arrays the PCG kernels write and read as arguments (on the
+        # CPU without a copy), as the coarse solve between them runs on the host
+        self.coarse_r = np.zeros(MODES)
+        self.coarse_y = np.zeros(MODES)
         self.agg_partial = ti.field(float, na)
         self.active = ti.field(ti.i32, ())  # 1 once A_c is factorised for the current layout
         self.factor: CoarseFactor | None = None
@@ -75,6 +78,8 @@ class TwoLevel:
         """Upload a layout (after a topology or boundary-condition change)."""
         self.layout = layout
         self.factor = None
+        self.coarse_r = np.zeros(max(layout.coarse_dim, 1))
+        self.coarse_y = np.zeros(max(layout.coarse_dim, 1))
         self._load_layout(layout.agg_offsets, layout.agg_nodes, layout.node_aggregate, _nonempty(layout.block_aggs),
                           layout.block_offsets, _nonempty(layout.block_tets))
 
@@ -129,20 +134,7 @@ class TwoLevel:
 
     def solve_coarse(self) -> None:
         """coarse_y = A_c^-1 coarse_r (host; the PCG iteration's middle, sim.solver.pcg)."""
-        dim = self.layout.coarse_dim
-        r = np.empty(dim, dtype=np.float64)
-        self._read_coarse_r(r)
-        self._write_coarse_y(self.factor.solve(r))
-
-    @ti.kernel
-    def _read_coarse_r(self, out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        for q in range(out.shape[0]):
-            out[q] = self.coarse_r[q]
-
-    @ti.kernel
-    def _write_coarse_y(self, y: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-        for q in range(y.shape[0]):
-            self.coarse_y[q] = y[q]
+        self.factor.solve(self.coarse_r, out=self.coarse_y)
 
     # -- modes --------------------------------------------------------------------------------
     @ti.func
@@ -160,19 +152,19 @@ class TwoLevel:
         return self.node_s[i] * v, self.node_r[i].cross(v)
 
     @ti.func
-    def store_restriction(self, G, t, c):
+    def store_restriction(self, G, t, c, coarse_r: ti.template()):
         W = self.agg_W[G]
         rot = W.transpose() @ c
         for k in ti.static(range(3)):
-            self.coarse_r[MODES * G + k] = t[k]
-            self.coarse_r[MODES * G + 3 + k] = rot[k]
+            coarse_r[MODES * G + k] = t[k]
+            coarse_r[MODES * G + 3 + k] = rot[k]
 
     @ti.func
-    def coarse_solution(self, G):
+    def coarse_solution(self, G, coarse_y: ti.template()):
         """Aggregate G's part of coarse_y = A_c^-1 (P^T r): translation yt and omega = W_G yr."""
         q = MODES * G
-        yt = vec3(self.coarse_y[q], self.coarse_y[q + 1], self.coarse_y[q + 2])
-        return yt, self.agg_W[G] @ vec3(self.coarse_y[q + 3], self.coarse_y[q + 4], self.coarse_y[q + 5])
+        yt = vec3(coarse_y[q], coarse_y[q + 1], coarse_y[q + 2])
+        return yt, self.agg_W[G] @ vec3(coarse_y[q + 3], coarse_y[q + 4], coarse_y[q + 5])
 
     @ti.func
     def prolong_node(self, i, yt, omega):
@@ -180,10 +172,10 @@ class TwoLevel:
         return self.node_s[i] * yt + omega.cross(self.node_r[i])
 
     @ti.kernel
-    def prolong(self, n_agg: ti.i32, out: ti.template()):
-        """out = P y for the coarse vector y in coarse_y (tests)."""
+    def prolong(self, n_agg: ti.i32, y: ti.types.ndarray(dtype=ti.f64, ndim=1), out: ti.template()):
+        """out = P y for a coarse vector y (tests)."""
         for G in range(n_agg):
-            yt, omega = self.coarse_solution(G)
+            yt, omega = self.coarse_solution(G, y)
             for j in range(self.agg_offsets[G], self.agg_offsets[G + 1]):
                 i = self.agg_nodes[j]
                 out[i] = self.prolong_node(i, yt, omega)

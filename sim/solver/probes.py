@@ -53,10 +53,9 @@ class SolverProbes:
     def prolong(self, y: np.ndarray) -> np.ndarray:
         """P y for a coarse vector y."""
         pre = self.pre
-        buf = np.zeros(pre.coarse_y.shape[0])
+        buf = np.zeros(max(pre.layout.coarse_dim, 1))
         buf[: len(y)] = y
-        pre.coarse_y.from_numpy(buf)
-        pre.prolong(pre.layout.n_aggregates, self.pcg.z)
+        pre.prolong(pre.layout.n_aggregates, buf, self.pcg.z)
         return self._numpy(self.pcg.z)
 
     def line_search_along(self, dx: np.ndarray, tol: float = 0.0) -> float:
