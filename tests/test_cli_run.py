@@ -48,6 +48,19 @@ def test_run_writes_frames_fragments_and_summary(tiny_runs):
     assert not list(out.rglob(".*part*")), "temporary files left behind"
 
 
+def test_every_frame_record_breaks_its_time_into_phases(tiny_runs):
+    """Each frame's phases (sim.phases), `other` included, add up to its simulation and render
+    time; the frames that step spend time assembling, in PCG, line search and fracture."""
+    summary = json.loads((tiny_runs["a"] / "summary.json").read_text())
+    for record in summary["per_frame"]:
+        phases = {k: v for k, v in record["phases_s"].items() if k != "spans"}
+        assert all(v >= 0 for v in phases.values())
+        assert sum(phases.values()) == pytest.approx(record["sim_s"] + record["render_s"], rel=0.02, abs=2e-3)
+        assert phases["render"] > 0
+        if record["frame"] > 0:
+            assert {"assembly", "pcg", "line_search", "fracture"} <= phases.keys()
+
+
 def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_does_not(tiny_runs):
     """(the slab bar with the same seed twice; the two-material bar with 1 and all threads)"""
     a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]

@@ -19,6 +19,7 @@ from app.run.collider_mesh import collider_frame
 from app.run.fragments import fragment_frame
 from app.run.progress import Progress, long_run_warning
 from render.atomic import write_json
+from sim.phases import SPANS
 
 FRAME_PNG = "frames/{:04d}.png"
 FRAGMENT_PLY = "fragments/{:04d}.ply"
@@ -172,9 +173,11 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
     from render.fragfile import write_fragments
     from render.imageio import write_png
     from render.renderer import render_frame
+    from sim.phases import clock
 
     camera, light, style, res = look_settings
     t0 = time.perf_counter()
+    phases = clock.totals()
     counts = _solver_counts(world)
     if frame > 0:
         n = spec.substeps_per_frame
@@ -183,24 +186,40 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
                 world.step()
             if bend is not None:
                 bend.after_step(world)
-    state = world.frame_state()
+    with clock.phase("frame_readback"):
+        state = world.frame_state()
     t1 = time.perf_counter()
-    frag = fragment_frame(state, frame)
-    write_fragments(work / FRAGMENT_PLY.format(frame), frag)
-    shapes = None
-    if inputs.terms.get("colliders"):
-        shapes = collider_frame(inputs.terms["colliders"], state.time, frame)
-        write_fragments(work / COLLIDER_PLY.format(frame), shapes)
-    write_png(work / FRAME_PNG.format(frame), render_frame(frag, camera, light, style, res, colliders=shapes,
-                                                               fields=fields))
+    with clock.phase("fragment_files"):
+        frag = fragment_frame(state, frame)
+        write_fragments(work / FRAGMENT_PLY.format(frame), frag)
+        shapes = None
+        if inputs.terms.get("colliders"):
+            shapes = collider_frame(inputs.terms["colliders"], state.time, frame)
+            write_fragments(work / COLLIDER_PLY.format(frame), shapes)
+    with clock.phase("render"):
+        image = render_frame(frag, camera, light, style, res, colliders=shapes, fields=fields)
+    with clock.phase("fragment_files"):
+        write_png(work / FRAME_PNG.format(frame), image)
     t2 = time.perf_counter()
+    phases = clock.since(phases, clock.totals())
     extra = {} if bend is None else {"bend_angle": round(bend.angle(state), 4)}
     extra.update({k: v - counts[k] for k, v in _solver_counts(world).items()})
     return {"frame": frame, "time": round(state.time, 9), "fragments": state.n_fragments,
             "broken_edges": state.broken_edges, "plastic_tets": state.plastic_tets, "nodes": world.n_nodes,
             "largest_fragments": _largest(state.tet_fragment),
             "collider_centers": [c.center_at(state.time).round(9).tolist() for c in inputs.terms["colliders"]],
-            **extra, "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4)}
+            **extra, "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4), "phases_s": _phase_record(phases, t2 - t0)}
+
+
+def _phase_record(phases: dict, seconds: float) -> dict:
+    """A frame's seconds per phase (sim.phases), with `other` what no phase holds (the solver's
+    own host work and kernels outside the phases, Python) and the spans last."""
+    spans = phases.pop(SPANS, {})
+    record = {k: round(v, 4) for k, v in sorted(phases.items(), key=lambda kv: -kv[1])}
+    record["other"] = round(max(seconds - sum(phases.values()), 0.0), 4)
+    if spans:
+        record[SPANS] = {k: round(v, 4) for k, v in spans.items()}
+    return record
 
 
 def _solver_counts(world) -> dict:

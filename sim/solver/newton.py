@@ -24,6 +24,7 @@ import taichi as ti
 
 from sim.errors import BlowUp
 from sim.model.body import FREE, Body, fill_leading, leading
+from sim.phases import clock
 from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
 from sim.solver import line_search
 from sim.solver.coarse import CoarseSpace
@@ -179,21 +180,26 @@ class ImplicitEuler(SolverProbes):
         aggregates if the topology or the boundary conditions changed."""
         n = self.body.n_nodes
         self.inertia.predict(n, time)
-        for term in self.terms:
-            term.begin_step(time, self.inertia.dt[None], n)
-        if self.coarse.stale(time):
-            self.coarse.rebuild()
-        elif self.system.stencil_terms:  # their pairs are new each step
-            self.coarse.couple()
+        with clock.phase("contact"):  # (the terms' pair searches; the others' hooks cost nothing)
+            for term in self.terms:
+                term.begin_step(time, self.inertia.dt[None], n)
+        with clock.phase("coarse_setup"):
+            if self.coarse.stale(time):
+                self.coarse.rebuild()
+            elif self.system.stencil_terms:  # their pairs are new each step
+                self.coarse.couple()
 
     def prepare_solve(self, refresh: bool) -> float:
         """Assemble at the current x, refresh the coarse matrix if asked, precondition the
         gradient; returns r0 . z0 (0 when there is nothing to solve)."""
         n, m = self.body.n_nodes, self.body.n_tets
-        self.system.assemble(n, m)
+        with clock.phase("assembly"):
+            self.system.assemble(n, m)
         if refresh:
-            self.coarse.refresh()
-        return self.pcg.start(n, m)
+            with clock.phase("coarse_setup"):
+                self.coarse.refresh()
+        with clock.phase("pcg"):
+            return self.pcg.start(n, m)
 
     def forcing_term(self, k: int, rz0: float, rz0_prev: float, eta_prev: float) -> float:
         """Relative CG tolerance of Newton solve k (module docstring)."""
@@ -270,7 +276,8 @@ class ImplicitEuler(SolverProbes):
         time, dt = self.last_advance
         self.inertia.dt[None] = dt
         if self.coarse.stale(time + dt):
-            self.coarse.rebuild()
+            with clock.phase("coarse_setup"):
+                self.coarse.rebuild()
         stats, _stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
         if not stats.converged and stats.finite:
             parts = self._solve_in_parts(time, dt, step_index)
@@ -321,8 +328,10 @@ class ImplicitEuler(SolverProbes):
             if k == 0 and s.forcing != "fixed":
                 floor = s.cg_tol**2 * rz0
             rz0_prev = rz0
-            stats.cg_iters += self.pcg.run(n, m, eta, floor, s.cg_max_iters, s.cg_check_every)
-            max_dx = self.line_search(tol)
+            with clock.phase("pcg"):
+                stats.cg_iters += self.pcg.run(n, m, eta, floor, s.cg_max_iters, s.cg_check_every)
+            with clock.phase("line_search"):
+                max_dx = self.line_search(tol)
             if max_dx == line_search.NON_FINITE:
                 stats.finite = False  # nothing to retry: finish_step reports the blow-up
                 return stats, False

@@ -21,6 +21,7 @@ from sim.model.impurity import tet_stiffness
 from sim.model.material import Material, law_terms, per_tet, wave_modulus
 from sim.model.mesh import TetMesh
 from sim.model.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
+from sim.phases import clock
 from sim.solver import SolverSettings
 from sim.state import nested, subset
 from sim.terms import registry
@@ -168,21 +169,25 @@ class World:
         self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
         if self.plastic.active:
-            self.plastic.flow(self.body.n_tets, st.dt)
-        self._chips_step()
+            with clock.phase("plasticity"):
+                self.plastic.flow(self.body.n_tets, st.dt)
+        with clock.phase("chips"):
+            self._chips_step()
         self.time += st.dt
         self.step_index += 1
         fs = self.fracture_settings
         if fs.enabled:
             new = self._break_and_redistribute(fs)
             self.broken_edges += new
-            failed = self.fracture.mark_failures(self.body.n_tets, fs.fail_below, fs.fail_stretch)
+            with clock.phase("fracture"):
+                failed = self.fracture.mark_failures(self.body.n_tets, fs.fail_below, fs.fail_stretch)
             if new or failed:
                 self._separate_faces()
             if failed:
-                self.fracture.harden_debris(self.body.n_tets)
-                if fs.rigid_debris:
-                    self._make_chips_rigid()
+                with clock.phase("chips"):
+                    self.fracture.harden_debris(self.body.n_tets)
+                    if fs.rigid_debris:
+                        self._make_chips_rigid()
         return stats
 
     def _chips_step(self) -> None:
@@ -202,25 +207,28 @@ class World:
         instead of waiting for the next step's load, by which time edges everywhere have passed
         their strength: without the rounds a slowly pulled bar's damage spreads along its length
         when the load per step is comparable to the strengths' scatter. Returns the new breaks."""
-        new = last = self.fracture.update(fs.max_break_fraction)
-        start = None
-        for _ in range(fs.redistribution_rounds):
-            if not last:
-                break
-            if start is None:  # x_n and x~ of the step, which every round solves for again
-                start = self.solver.step_start()
-            parent = self._separate_faces()  # the crack opens between rounds, as a crack
-            if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
-                carried = tuple(np.concatenate([a, a[parent]]) for a in start)
-                if not fs.separation_per_step:  # parents are nodes of the last topology, not the step's start
-                    start = carried
-                self.solver.set_step_start(*carried)
-            step = self.step_index - 1
-            self.solver.redo(step)
-            self._check_energy(step, self.time)
-            last = self.fracture.update(fs.max_break_fraction)
-            new += last
-            self.redistribution_solves += 1
+        with clock.phase("fracture"):
+            new = last = self.fracture.update(fs.max_break_fraction)
+        if not last or not fs.redistribution_rounds:
+            return new
+        with clock.span("redistribution_rounds"):
+            start = self.solver.step_start()  # x_n and x~ of the step, which every round solves for again
+            for _ in range(fs.redistribution_rounds):
+                if not last:
+                    break
+                parent = self._separate_faces()  # the crack opens between rounds, as a crack
+                if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
+                    carried = tuple(np.concatenate([a, a[parent]]) for a in start)
+                    if not fs.separation_per_step:  # parents are nodes of the last topology, not the step's start
+                        start = carried
+                    self.solver.set_step_start(*carried)
+                step = self.step_index - 1
+                self.solver.redo(step)
+                self._check_energy(step, self.time)
+                with clock.phase("fracture"):
+                    last = self.fracture.update(fs.max_break_fraction)
+                new += last
+                self.redistribution_solves += 1
         return new
 
     def _check_energy(self, step: int, time: float) -> None:
@@ -262,6 +270,10 @@ class World:
         redistribution rounds open a step's crack piecemeal, and then a crumb may keep any face
         the whole step opened, as if they had all broken at once (the parents are then nodes of
         the step's start)."""
+        with clock.phase("topology"):
+            return self._separate_faces_now()
+
+    def _separate_faces_now(self) -> np.ndarray | None:
         per_step = self.fracture_settings.separation_per_step
         start = (self._step_start if per_step else None) or self._topology_now()
         if per_step:
