@@ -11,7 +11,10 @@ Newton is inexact: solve k stops at the relative residual eta_k = 0.9 (|g_k| / |
 (Eisenstat & Walker 1996, choice 2, with their safeguard), capped at `forcing_max` and floored
 at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a step goes below cg_tol |g_0|
 (its first gradient), where Newton stops as converged: the last iterations then cost a few CG
-iterations instead of a full solve. Newton also stops when |g| has stalled (round-off) within
+iterations instead of a full solve. Once |g| stalls (no longer halves, after the second
+iteration) the rest of the solve asks CG for a tenth of the stalled |g| only: a redistribution
+round's re-solve of a crack starts near round-off, and 1e-3 of it would run CG to its cap on
+the rounding. Newton also stops when |g| has stalled within
 10 cg_tol |g_0|, besides the usual max |dx| <= newton_tol * h (of the Newton step itself: one
 that a line-search cap or backtracking cut short proves nothing). A step whose line search finds no
 decrease, or whose Newton solve has not converged in `newton_max_iters`, is redone as two, four,
@@ -40,6 +43,10 @@ EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
 # terms) when |g| no longer halves while already within 10 cg_tol |g_0|
 STALL, STALL_FLOOR = 0.25, 100.0
+# once |g| has stalled, the gradient is at the level Newton can resolve (round-off, or the few
+# nodes a crack's fresh faces leave loosely held): the rest of the solve asks CG for this fraction
+# of that level only, as Eisenstat & Walker's own forcing term would (0.9 times a ratio above STALL)
+STALLED_ETA = 0.1
 MAX_STEP_SPLITS = 3  # a stuck step is retried as 2, then 4, then 8 sub-steps
 
 
@@ -314,7 +321,7 @@ class ImplicitEuler(SolverProbes):
         stats = StepStats(converged=False)
         refresh = self.coarse.refresh_due() or refresh
         tol = s.newton_tol * self.length_scale
-        rz0_prev, eta, floor = 0.0, s.forcing_max, 0.0
+        rz0_prev, eta, floor, stalled = 0.0, s.forcing_max, 0.0, 0.0
         for k in range(s.newton_max_iters):
             stats.newton_iters += 1
             rz0 = self.prepare_solve(refresh and k == 0)
@@ -327,9 +334,11 @@ class ImplicitEuler(SolverProbes):
             eta = self.forcing_term(k, rz0, rz0_prev, eta)
             if k == 0 and s.forcing != "fixed":
                 floor = s.cg_tol**2 * rz0
+            if k > 1 and rz0 > STALL * rz0_prev and s.forcing != "fixed":
+                stalled = max(stalled, STALLED_ETA**2 * rz0)
             rz0_prev = rz0
             with clock.phase("pcg"):
-                stats.cg_iters += self.pcg.run(n, m, eta, floor, s.cg_max_iters, s.cg_check_every)
+                stats.cg_iters += self.pcg.run(n, m, eta, max(floor, stalled), s.cg_max_iters, s.cg_check_every)
             with clock.phase("line_search"):
                 max_dx = self.line_search(tol)
             if max_dx == line_search.NON_FINITE:

@@ -58,10 +58,10 @@ def size_record(summary: dict, wall: float, rss_mb: float) -> dict:
     seconds = [f["sim_s"] + f["render_s"] for f in measured]
     phases: dict = {}
     for f in measured:
-        for k, v in f["phases_s"].items():
+        for k, v in f.get("phases_s", {}).items():  # (older code: none)
             if k != "spans":
                 phases[k] = phases.get(k, 0.0) + v
-        for k, v in f["phases_s"].get("spans", {}).items():
+        for k, v in f.get("phases_s", {}).get("spans", {}).items():
             phases.setdefault("spans", {})
             phases["spans"][k] = phases["spans"].get(k, 0.0) + v
     spans = phases.pop("spans", {})
