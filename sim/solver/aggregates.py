@@ -219,7 +219,8 @@ class CoarseFactor:
             return None
 
     def solve(self, r: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """A_c^-1 r (into `out` if given: the dead modes' entries stay as they are, zero)."""
+        """A_c^-1 r, zero on the dead modes (into `out` if given, which may be longer)."""
         y = np.zeros(self.dim) if out is None else out
+        y.fill(0.0)
         y[self.live] = self.lu.solve(np.asarray(r[: self.dim], dtype=np.float64)[self.live])
         return y

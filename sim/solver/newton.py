@@ -14,9 +14,9 @@ at `cg_tol`, with |g| measured in the M^-1 norm; and no solve of a step goes bel
 iterations instead of a full solve. Once |g| stalls (no longer halves, after the second
 iteration) the rest of the solve asks CG for a tenth of the stalled |g| only: a redistribution
 round's re-solve of a crack starts near round-off, and 1e-3 of it would run CG to its cap on
-the rounding. Newton also stops when |g| has stalled within
-10 cg_tol |g_0|, besides the usual max |dx| <= newton_tol * h (of the Newton step itself: one
-that a line-search cap or backtracking cut short proves nothing). A step whose line search finds no
+the rounding. Newton also stops when |g| has stalled within 10 cg_tol |g_0|, besides the usual
+max |dx| <= newton_tol * h (of the Newton step itself: one that a line-search cap or
+backtracking cut short proves nothing). A step whose line search finds no
 decrease, or whose Newton solve has not converged in `newton_max_iters`, is redone as two, four,
 then eight sub-steps (a shorter step weighs inertia more against the stiff and switching terms, an
 impact or a fresh crack, and Newton converges again); a redistribution re-solve (redo) that has
