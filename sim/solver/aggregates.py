@@ -218,9 +218,7 @@ class CoarseFactor:
         except RuntimeError:  # not positive definite, or SuperLU's "Factor is exactly singular"
             return None
 
-    def solve(self, r: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """A_c^-1 r, zero on the dead modes (into `out` if given, which may be longer)."""
-        y = np.zeros(self.dim) if out is None else out
-        y.fill(0.0)
-        y[self.live] = self.lu.solve(np.asarray(r[: self.dim], dtype=np.float64)[self.live])
-        return y
+    def solve(self, r: np.ndarray, out: np.ndarray) -> None:
+        """out = A_c^-1 r, zero on the dead modes (r and out may be longer than A_c)."""
+        out.fill(0.0)
+        out[self.live] = self.lu.solve(np.asarray(r[: self.dim], dtype=np.float64)[self.live])
