@@ -82,6 +82,45 @@ def _lighter_kernel_debug_info(ti) -> None:
     ASTTransformerContext.get_pos_info = get_pos_info
 
 
+def _memoised_kernel_sources(ti) -> None:
+    """Taichi 1.7 reads a function's source again for every call of every ti.func it inlines (2,330
+    times in a two-frame run): inspect scans sys.modules and tokenizes the file, then each line is
+    run through textwrap. A source file does not change under a running process, and those steps
+    are pure functions of it, so each is done once per function or line. The kernels built, and
+    so the offline cache's keys, are the same. Only for the Taichi this project pins."""
+    if ti.__version__ != (1, 7, 4):
+        return
+    try:
+        from taichi.lang import kernel_impl
+    except ImportError:
+        return
+    if getattr(kernel_impl, "_fissure_memoised", False):
+        return
+    lookup_file, lookup_lines = kernel_impl.getsourcefile, kernel_impl.getsourcelines
+    files: dict = {}
+    lines: dict = {}
+
+    def getsourcefile(func):
+        if func not in files:
+            files[func] = lookup_file(func)
+        return files[func]
+
+    def getsourcelines(func):
+        if func not in lines:
+            lines[func] = lookup_lines(func)
+        found, start = lines[func]
+        return list(found), start
+
+    import functools
+    import textwrap
+    import types
+
+    kernel_impl.getsourcefile, kernel_impl.getsourcelines = getsourcefile, getsourcelines
+    kernel_impl.textwrap = types.SimpleNamespace(fill=functools.lru_cache(maxsize=None)(textwrap.fill),
+                                                 dedent=functools.lru_cache(maxsize=None)(textwrap.dedent))
+    kernel_impl._fissure_memoised = True
+
+
 def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = "f32") -> Runtime:
     """Initialise Taichi once per process. `auto` takes CUDA or Vulkan when present, else the CPU;
     `gpu` insists on one. A second call with the same settings is a no-op; with other settings it
@@ -98,6 +137,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, precision: str = 
     import taichi as ti
 
     _lighter_kernel_debug_info(ti)
+    _memoised_kernel_sources(ti)
     cache = kernel_cache_dir()
     kwargs = dict(
         default_fp=ti.f64 if precision == "f64" else ti.f32,
