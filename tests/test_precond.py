@@ -202,3 +202,16 @@ def test_inexact_newton_lands_where_a_tight_solve_does():
     fast, cg_fast, _ = _run(6, cg_tol=1e-4, newton_tol=1e-3)
     assert cg_fast < cg_tight
     assert np.abs(fast - tight).max() < 1e-3 * h  # the Newton tolerance of the scene
+
+
+def test_a_finer_mesh_gets_more_aggregates_one_per_so_many_free_nodes():
+    size = (0.4, 0.1, 0.1)
+    counts = {}
+    for per in (10, 10**6):  # a large count per aggregate leaves the floor, coarse_aggregates
+        with world(size, cell=0.025, material=SLAB, constraints=[fixed_end(size)], gravity=(0.0, -9.81, 0.0),
+                   coarse_aggregates=4, coarse_nodes_per_aggregate=per) as w:
+            free = int((w.body.nodes_numpy()["bc"] == FREE).sum())
+            assert w.solver.coarse.target_aggregates == max(4, free // per)
+            w.step()
+            counts[per] = w.solver.pre.layout.n_aggregates
+    assert counts[10] > 2 * counts[10**6], counts

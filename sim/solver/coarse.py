@@ -26,6 +26,9 @@ class CoarseSpace:
     def configure(self, settings, length_scale: float) -> None:
         self.settings = settings
         self.length_scale = float(length_scale)
+        # from the mesh as built, so node splitting during the run does not move the grid
+        free = int((leading(self.body.bc, self.body.n_nodes) == FREE).sum())
+        self.target_aggregates = max(settings.coarse_aggregates, free // settings.coarse_nodes_per_aggregate)
         self.refreshes = 0
         self.invalidate()
 
@@ -53,7 +56,7 @@ class CoarseSpace:
         self._weak = self.weak_tets()
         layout = None
         if s.preconditioner == "two_level" and free.any():
-            target = s.coarse_aggregates
+            target = self.target_aggregates
             for _ in range(4):  # coarser grids until the layout fits the buffers
                 grid = aggregate_grid(nodes["rest"][free], self.length_scale, target)
                 self._raw = node_aggregates(nodes["rest"], T, *grid, strong=~self._weak)

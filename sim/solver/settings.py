@@ -38,7 +38,11 @@ class SolverSettings:
                               doc="`two_level`: 3x3 block Jacobi plus a coarse correction on the rigid-body modes of "
                                   "node aggregates (follows cracks; ~5-20x fewer CG iterations on slabs); "
                                   "`block_jacobi` alone is cheaper per iteration and is there for comparison")
-    coarse_aggregates: int = 64  # about this many aggregates over the body's bounding box
+    # about this many aggregates over the body's bounding box, and more on a fine mesh: one per
+    # `coarse_nodes_per_aggregate` free nodes, so that an aggregate spans about as many cells at
+    # every resolution (a two-level method's CG count grows with the aggregates' size in cells)
+    coarse_aggregates: int = 64
+    coarse_nodes_per_aggregate: int = 100
     coarse_refresh_steps: int = 1  # recompute A_c every this many steps (and on topology change)
     # tets degraded below this do not join nodes into an aggregate: a crack's damaged zone is then
     # fine aggregates (single nodes at most), so the coarse solve holds its soft, nearly loose modes
@@ -51,8 +55,10 @@ class SolverSettings:
             raise SimInputError(f"preconditioner = {self.preconditioner!r}: expected one of {PRECONDITIONERS}")
         if self.forcing not in FORCINGS:
             raise SimInputError(f"forcing = {self.forcing!r}: expected one of {FORCINGS}")
-        if self.coarse_aggregates < 1 or self.coarse_refresh_steps < 1 or not 0 < self.forcing_max < 1:
-            raise SimInputError("coarse_aggregates, coarse_refresh_steps must be >= 1 and forcing_max in (0, 1)")
+        if (self.coarse_aggregates < 1 or self.coarse_nodes_per_aggregate < 1 or self.coarse_refresh_steps < 1
+                or not 0 < self.forcing_max < 1):
+            raise SimInputError("coarse_aggregates, coarse_nodes_per_aggregate, coarse_refresh_steps must be >= 1 "
+                                "and forcing_max in (0, 1)")
 
 
 @dataclass
