@@ -167,6 +167,7 @@ def test_a_chip_dropped_on_a_piece_comes_to_rest_on_it_not_inside_it():
     assert lowest[-1] < 0.01  # through the block, down to the ground
 
 
+@pytest.mark.slow  # 13 s; the free piece's case above stays in the fast tier
 def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
     """A chip's corner meets a piece that a constraint holds, and another chip, as it meets a free
     piece: thrown onto a block held fixed it comes to rest on the block's top; dropped onto a big
