@@ -1,6 +1,7 @@
 """Checkpoints (sim.world.checkpoint): a World put back into a stored state steps on bit for bit as
 the World that was never stopped, through fracture, node splitting, rigid chips, plastic flow,
 collider and ground contact with friction, and a coarse matrix refreshed only every few steps."""
+import pytest
 from helpers import checkpoint_round_trip, differing_keys
 
 from sim.model.material import Material
@@ -26,6 +27,7 @@ def _wedged_block():
                  terms={"ground": GroundSettings(friction=0.5), "colliders": (wedge,)})
 
 
+@pytest.mark.slow  # 15-25 s; a killed and resumed CLI run (test_cli_resume.py) stays in the fast tier
 def test_a_restored_world_steps_on_bit_for_bit():
     saved, expected, got = checkpoint_round_trip(_wedged_block, 47, 12)
     # the stored state holds what makes this hard: split nodes, chips, plastic flow, contacts
