@@ -115,6 +115,7 @@ def _memoised_kernel_sources(ti) -> None:
     import textwrap
     import types
 
+    getsourcefile.looked_up, getsourcelines.looked_up = files, lines  # (tests)
     kernel_impl.getsourcefile, kernel_impl.getsourcelines = getsourcefile, getsourcelines
     kernel_impl.textwrap = types.SimpleNamespace(fill=functools.lru_cache(maxsize=None)(textwrap.fill),
                                                  dedent=functools.lru_cache(maxsize=None)(textwrap.dedent))

@@ -22,6 +22,7 @@ def test_a_functions_source_is_read_once_and_is_what_inspect_reads():
 
     raw = lit_fraction.func.func  # the Python function behind the ti.func
     lines, start = kernel_impl.getsourcelines(raw)
+    assert raw in kernel_impl.getsourcelines.looked_up  # kept: later calls do not read the file again
     assert (lines, start) == inspect.getsourcelines(raw)
     assert kernel_impl.getsourcefile(raw) == inspect.getsourcefile(raw)
     lines.append("# a caller's edit of its copy")
