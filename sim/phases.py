@@ -1,5 +1,5 @@
 """Where a run's time goes: wall seconds per phase of the simulation (assembly, PCG, coarse
-set-up, fracture, topology, ...), for the per-phase breakdown a run reports (docs/performance.md).
+set-up, fracture, topology, ...), for the per-phase breakdown a run reports (docs/cli.md, summary.json's `phases_s`).
 
 Phases are exclusive: one started inside another pauses it, so the phases of a frame add up to
 its time. The device is synchronised at every phase boundary (a GPU runs kernels

@@ -27,10 +27,13 @@ class CoarseSpace:
         self.settings = settings
         self.length_scale = float(length_scale)
         # from the mesh as built, so node splitting during the run does not move the grid
-        free = int((leading(self.body.bc, self.body.n_nodes) == FREE).sum())
+        free = int(self._free_nodes().sum())
         self.target_aggregates = max(settings.coarse_aggregates, free // settings.coarse_nodes_per_aggregate)
         self.refreshes = 0
         self.invalidate()
+
+    def _free_nodes(self) -> np.ndarray:
+        return leading(self.body.bc, self.body.n_nodes) == FREE
 
     def invalidate(self) -> None:
         """Rebuild the aggregates before the next solve."""
@@ -85,7 +88,7 @@ class CoarseSpace:
         stencils = self.pre.system.host_stencils()
         if not self._available or (self._coupled == 0 and (stencils is None or not len(stencils))):
             return
-        free = leading(self.body.bc, self.body.n_nodes) == FREE
+        free = self._free_nodes()
         self.pre.load(self._coupled_layout(self.body.tets_numpy(), free, stencils))
         self.pre.active[None] = 0
         self._steps_since_refresh = None

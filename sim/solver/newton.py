@@ -328,13 +328,14 @@ class ImplicitEuler(SolverProbes):
             if not np.isfinite(rz0):  # (a NaN would read as converged: CG stops at once, dx = 0)
                 raise BlowUp(f"step {self.step_index} (t = {sum(self.last_advance):.4f} s): the Newton system is not "
                              f"finite (a NaN or an overflow in its gradient or its Hessian)")
-            if k > 0 and (rz0 <= floor or (rz0 > STALL * rz0_prev and rz0 <= STALL_FLOOR * floor)):
+            stalling = k > 0 and rz0 > STALL * rz0_prev  # |g| no longer halves (r.z stays above a quarter)
+            if k > 0 and (rz0 <= floor or (stalling and rz0 <= STALL_FLOOR * floor)):
                 stats.converged = True  # |g_k| <= cg_tol |g_0|, or stalled at round-off near it
                 break
             eta = self.forcing_term(k, rz0, rz0_prev, eta)
             if k == 0 and s.forcing != "fixed":
                 floor = s.cg_tol**2 * rz0
-            if k > 1 and rz0 > STALL * rz0_prev and s.forcing != "fixed":
+            if k > 1 and stalling and s.forcing != "fixed":
                 stalled = max(stalled, STALLED_ETA**2 * rz0)
             rz0_prev = rz0
             with clock.phase("pcg"):
