@@ -6,8 +6,9 @@ prints one JSON object, and with --table the Markdown table docs/scenes.md shows
 For each scene (default: every built-in scene with a full preset): the full preset's tet count,
 dt and materials (`fissure check NAME --preset full --json`), next to the paper's row; with
 --time-frames K (K >= 2) also its measured simulation seconds per frame, the mean over frames 2..K
-of `fissure run NAME --preset full --frames K` (frame 1 compiles the kernels), with the machine's
-load average before and after. The paper's s/frame is from its GPU; ours from this machine's
+of `fissure run NAME --preset full --frames K` (frame 1 compiles the kernels), the whole run's
+wall time per frame (set-up and rendering included), its solver counts and slowest frames, with
+the machine's load average before and after. The paper's s/frame is from its GPU; ours from this machine's
 CPU unless --arch says otherwise."""
 import argparse
 import json
@@ -56,8 +57,16 @@ def timed(name: str, frames: int, arch: str) -> dict:
         if done.returncode != 0:
             return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "failed"}
         summary = json.loads((Path(tmp) / name / "summary.json").read_text())
-    sims = [f["sim_s"] for f in summary["per_frame"]][1:]
+    per_frame = summary["per_frame"]
+    sims = [f["sim_s"] for f in per_frame][1:]
+    slowest = sorted(per_frame, key=lambda f: -f["sim_s"])[:3]
     return {"s_per_frame": round(sum(sims) / len(sims), 3), "frames": frames,
+            # the whole run as a user waits for it: set-up, every frame's simulation and rendering
+            "wall_s": summary["wall_s"], "wall_s_per_frame": round(summary["wall_s"] / frames, 3),
+            "render_s": summary["render_s"], "newton_iters": summary["newton_iters"],
+            "cg_iters": summary["cg_iters"], "broken_edges": summary["broken_edges"],
+            "fragments": summary["fragments"],
+            "slowest_frames": [{"frame": f["frame"], "sim_s": f["sim_s"]} for f in slowest],
             "load_avg": [round(load, 2), round(os.getloadavg()[0], 2)]}
 
 
