@@ -1,7 +1,7 @@
 """The built-in scenes' full presets against Mandal et al. 2022 (MIG 2022 supplement) Table 2:
 prints one JSON object, and with --table the Markdown table docs/scenes.md shows.
 
-    python tests/benchmarks/bench_scenes.py [NAME ...] [--time-frames K] [--table]
+    python tests/benchmarks/bench_scenes.py [NAME ...] [--time-frames K] [--table] [--checkout DIR]
 
 For each scene (default: every built-in scene with a full preset): the full preset's tet count,
 dt and materials (`fissure check NAME --preset full --json`), next to the paper's row; with
@@ -9,7 +9,8 @@ dt and materials (`fissure check NAME --preset full --json`), next to the paper'
 of `fissure run NAME --preset full --frames K` (frame 1 compiles the kernels), the whole run's
 wall time per frame (set-up and rendering included), its solver counts and slowest frames, with
 the machine's load average before and after. The paper's s/frame is from its GPU; ours from this machine's
-CPU unless --arch says otherwise."""
+CPU unless --arch says otherwise. --checkout DIR runs another checkout's code (its app/, sim/,
+render/ and scenes) with this interpreter, so that old and new code are timed by the same script."""
 import argparse
 import json
 import os
@@ -36,8 +37,11 @@ TABLE2 = {
 }
 
 
+CHECKOUT = [ROOT]  # the code that runs (--checkout)
+
+
 def fissure(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "app", *args], cwd=CHECKOUT[0], capture_output=True, text=True)
 
 
 def check(name: str) -> dict:
@@ -71,7 +75,9 @@ def timed(name: str, frames: int, arch: str) -> dict:
 
 
 def row(name: str, args) -> dict:
-    out = {"scene": name, "paper": TABLE2.get(name)}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=CHECKOUT[0], capture_output=True,
+                            text=True).stdout.strip()
+    out = {"scene": name, "commit": commit, "paper": TABLE2.get(name)}
     out["full"] = check(name)
     if args.time_frames >= 2 and "error" not in out["full"]:
         out["full"].update(timed(name, args.time_frames, args.arch))
@@ -106,7 +112,9 @@ def main(argv=None) -> int:
     parser.add_argument("--time-frames", type=int, default=0, help="time this many full-preset frames (>= 2; 0: skip)")
     parser.add_argument("--arch", default="cpu")
     parser.add_argument("--table", action="store_true", help="also print the Markdown table")
+    parser.add_argument("--checkout", type=Path, default=ROOT, help="run this checkout's code (default: this one)")
     args = parser.parse_args(argv)
+    CHECKOUT[0] = args.checkout.resolve()
     sys.path.insert(0, str(ROOT))
     from app.scene.load import builtin_scenes
 
