@@ -208,6 +208,28 @@ class Text:
 
 
 @dataclass(frozen=True)
+class FolderName:
+    """A string that names one folder inside another (a scene's outputs go to out/NAME): not
+    empty, not `.` or `..`, no path separator or control character, at most `max_length`
+    characters, so that no name reaches outside the folder it is joined to."""
+
+    max_length: int = 100
+
+    def describe(self, plural: bool = False) -> str:
+        return (f"a name of 1 to {self.max_length} characters with no / or \\ or control character, "
+                "not . or ..")
+
+    def check(self, value) -> str:
+        if not isinstance(value, str) or not value:
+            raise Invalid(f"expected {self.describe()}")
+        if value in (".", "..") or any(c in "/\\" or ord(c) < 32 or ord(c) == 127 for c in value):
+            raise Invalid(f"must be {self.describe()} (it names the folder out/NAME)")
+        if len(value) > self.max_length:
+            raise Invalid(f"must be at most {self.max_length} characters (it has {len(value)})")
+        return value
+
+
+@dataclass(frozen=True)
 class Choice:
     options: tuple[str, ...]
 

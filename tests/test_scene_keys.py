@@ -103,3 +103,20 @@ def test_a_byte_order_mark_is_not_a_statement_and_a_folder_is_not_a_mesh(load, t
         load(edit("size = [1.0, 0.125, 0.5]", 'mesh = "rock.msh"'))
     assert str(err.value) == (f'slab.toml: objects[0].mesh = "rock.msh": is a folder ({tmp_path / "rock.msh"}), '
                               "expected a tet mesh file")
+
+
+@pytest.mark.parametrize("name", ["../../elsewhere", "/tmp/abs", "..", ".", "a\\\\b", "a\\u0007b", "x" * 101])
+def test_a_scene_name_is_one_folder_name(load, name):
+    """[scene] name becomes out/NAME: a path, `..` or a control character would write (and with
+    --force delete) outside out/."""
+    with pytest.raises(UserError) as err:
+        load(edit("[scene]\n", f'[scene]\nname = "{name}"\n'))
+    assert str(err.value).startswith("slab.toml: scene.name = ") and "\n" not in str(err.value)
+
+
+def test_a_scene_name_may_have_spaces_and_dots_and_a_stem_that_is_no_name_is_refused(load):
+    assert load(edit("[scene]\n", '[scene]\nname = "steak v2.1 (final)"\n')).name == "steak v2.1 (final)"
+    assert load(BASE, name="my..scene.toml").name == "my..scene"
+    with pytest.raises(UserError) as err:
+        load(BASE, name="a\tb.toml")
+    assert str(err.value).startswith("a\tb.toml: scene.name (the file's stem; set [scene] name) = ")

@@ -17,7 +17,8 @@ import sys
 from dataclasses import MISSING, fields
 
 from app.paths import repo_root
-from sim.keys import Axis, Boolean, Choice, Integer, Keyframes, Outline, Real, Text, Vector, file_keys, format_number
+from sim.keys import (Axis, Boolean, Choice, FolderName, Integer, Keyframes, Outline, Real, Text, Vector, file_keys,
+                      format_number)
 
 HEADER = "| key | type | default | range | meaning |\n| --- | --- | --- | --- | --- |"
 _ROW = re.compile(r"^\| `([^`]+)` \|")
@@ -33,7 +34,8 @@ def type_text(rule) -> str:
         return "list of [t, x, y, z]"
     if isinstance(rule, Outline):
         return "list of [x, y]"
-    return {Real: "number", Integer: "integer", Boolean: "bool", Text: "string", Choice: "string"}[type(rule)]
+    return {Real: "number", Integer: "integer", Boolean: "bool", Text: "string", Choice: "string",
+            FolderName: "string"}[type(rule)]
 
 
 def _value_text(value, in_list: bool = False) -> str:
@@ -89,6 +91,8 @@ def range_text(rule, each: bool = False) -> str:
         return ", ".join(f'`"{o}"`' for o in rule.options)
     if isinstance(rule, Text):
         return "non-empty" if rule.nonempty else ""
+    if isinstance(rule, FolderName):
+        return f"a folder name: 1-{rule.max_length} characters, no `/`, `\\` or control characters, not `.` or `..`"
     if isinstance(rule, Keyframes):
         return "t >= 0, increasing"
     if isinstance(rule, Axis):

@@ -30,7 +30,7 @@ from app.scene.specs import (
     parse_res,
 )
 from sim.fracture.settings import FractureSettings
-from sim.keys import file_keys, format_value, suggest
+from sim.keys import FolderName, file_keys, format_value, suggest
 from sim.model.constraints import Constraint
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
@@ -193,6 +193,8 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     r = Reader(label)
     r.reject_unknown(raw, "", TOP_LEVEL, _top_level_hints())
     scene_table = r.table(raw, "scene")
+    if "name" not in scene_table:  # the file's stem names its outputs: it must be a folder name too
+        r.check(FolderName(), source.stem, "scene.name (the file's stem; set [scene] name)")
     scene = r.fields(SceneSpec, scene_table, "scene", name=source.stem)
     _check_substeps(r, scene["fps"], scene["dt"])
     materials = _materials(r, raw)

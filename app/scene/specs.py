@@ -18,7 +18,7 @@ from app.scene.objects import (
 )
 from app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
 from sim.fracture.settings import FractureSettings
-from sim.keys import Choice, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
+from sim.keys import Choice, FolderName, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
 from sim.terms.registry import GroundSettings, PieceContactSettings
@@ -114,7 +114,7 @@ class PresetSpec:
 class SceneSpec:
     """A whole validated scene. The [scene] table's keys are the fields with rules."""
 
-    name: str = key("", Text(nonempty=True),
+    name: str = key("", FolderName(),
             doc="name used in outputs (`out/NAME`) and in summary.json",
             default_text="the file's stem")
     description: str = key("", Text(),
