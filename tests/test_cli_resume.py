@@ -1,5 +1,6 @@
 """Resuming and rerunning into a run folder: a killed run resumed gives the same bytes as one never
-stopped, and a rerun needs --force while the earlier run survives until the new one is complete."""
+stopped, a rerun needs --force while the earlier run survives until the new one is complete, and one run at a
+time holds a folder."""
 import json
 
 from helpers import ROOT, run_fissure
@@ -97,3 +98,43 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     capsys.readouterr()
     assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
     assert capsys.readouterr().err == f"fissure: {out}: a complete run of tiny (3 frames); nothing to resume\n"
+
+
+def test_one_run_at_a_time_holds_a_folder_and_the_lock_dies_with_its_holder(tmp_path, capsys):
+    """A second run into a folder that a run is writing is refused in one line naming the holder's
+    pid, and writes nothing; a holder killed with SIGKILL does not block the next run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from app.cli.main import main
+    from app.run import outputs
+
+    out = tmp_path / "out"
+    tiny = ["run", str(TINY), "--precision", "f64", "--quiet", "--out", str(out)]
+    busy = (f"fissure: error: --out {out}: another fissure run is writing there (pid {{}}); wait for it to end or "
+            f"choose another folder\n")
+    with outputs.folder_lock(out):  # held as another run would hold it
+        assert main(tiny + ["--force"]) == 2
+        assert capsys.readouterr().err == busy.format(os.getpid())
+        assert [p.name for p in out.iterdir()] == [outputs.LOCK]
+    assert not out.exists()  # made for the lock alone, and nothing was written: gone again
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys; from pathlib import Path; from app.run import outputs\n"
+        "with outputs.folder_lock(Path(sys.argv[1])):\n"
+        "    print('held', flush=True); sys.stdin.read()\n"), str(out)],
+        cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        assert main(tiny) == 2
+        assert capsys.readouterr().err == busy.format(holder.pid)
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    assert (out / outputs.LOCK).is_file()  # left by the killed holder, and no obstacle
+    assert main(tiny) == 0
+    assert (out / "summary.json").is_file()
+    with outputs.folder_lock(out):
+        assert main(["render", str(out), "--quiet"]) == 2  # a re-render waits for no run either
+        assert capsys.readouterr().err.startswith(f"fissure: error: render {out}: another fissure run is writing")

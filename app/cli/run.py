@@ -83,14 +83,22 @@ def _unconverged_warning(name: str, summary: dict, shown: int = 8) -> str:
 
 def render_command(args) -> int:
     from app.errors import UserError
+    from app.run.outputs import folder_lock
+
+    run_dir = Path(args.dir)
+    if not run_dir.is_dir():
+        raise UserError(f"{run_dir}: no such folder")
+    with folder_lock(run_dir, f"render {run_dir}"):  # not while a run writes its frames
+        return _render(args, run_dir)
+
+
+def _render(args, run_dir: Path) -> int:
+    from app.errors import UserError
     from app.run import render_settings as look
     from app.run.progress import Progress
     from app.runtime import check_settings, init_taichi
     from app.scene.load import parse_res
 
-    run_dir = Path(args.dir)
-    if not run_dir.is_dir():
-        raise UserError(f"{run_dir}: no such folder")
     camera, light, style, res, records = look.load_all(run_dir)
     if args.res is not None:
         res = parse_res(args.res)

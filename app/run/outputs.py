@@ -8,9 +8,14 @@ a finished rerun takes the earlier one's place. A run never deletes what it did 
   render.json, checkpoint.npz) replaced by the new ones. Other files in the folder are never
   touched. A failed or interrupted rerun leaves the earlier run as it was (and its own frames in
   the staging folder, for --resume);
-- temporary files of a killed run (`.NNNN.partPID.png` ...) are removed by the next run."""
+- temporary files of a killed run (`.NNNN.partPID.png` ...) are removed by the next run;
+- one run at a time per folder: a run holds an OS lock on OUT/.fissure-lock from before it reads
+  the folder until it ends (the kernel drops it when the process dies, so a killed run never
+  blocks the next), and a second run into a locked folder is refused in one line naming the
+  holder's pid."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -18,9 +23,15 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+try:
+    import fcntl
+except ImportError:  # (not POSIX: no lock)
+    fcntl = None
+
 from app.errors import NothingToDo, UserError
 
 STAGING = ".fissure-next"
+LOCK = ".fissure-lock"
 SUMMARY = "summary.json"
 RENDER_JSON = "render.json"
 CHECKPOINT = "checkpoint.npz"
@@ -147,3 +158,54 @@ def check_output_folder(out: Path) -> None:
         sub = out / folder
         if sub.exists() and (not sub.is_dir() or not os.access(sub, os.W_OK | os.X_OK)):
             raise UserError(f"--out {out}: {sub} is {'not a folder' if not sub.is_dir() else 'not writable'}")
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path, name: str | None = None):
+    """Hold OUT's run lock while the block runs (module docstring); one line (UserError), starting
+    with `name` (default: `--out OUT`), if another run holds it or the folder cannot be made. A
+    folder made only to hold the lock is removed again if the run wrote nothing into it."""
+    name = name or f"--out {out}"
+    check_output_folder(out)
+    made = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"{name}: cannot write there ({err.strerror or err})") from None
+    fd = _acquire(out, name)
+    try:
+        yield
+    finally:
+        if made and [p.name for p in out.iterdir()] == [LOCK]:
+            (out / LOCK).unlink()
+            out.rmdir()
+        os.close(fd)
+
+
+def _acquire(out: Path, name: str) -> int:
+    """The open, locked OUT/.fissure-lock with this process's pid in it."""
+    path = out / LOCK
+    for _attempt in range(3):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as err:
+            raise UserError(f"{name}: cannot write there ({err.strerror or err})") from None
+        if fcntl is None:
+            return fd
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise UserError(f"{name}: another fissure run is writing there (pid {holder}); wait for it "
+                            f"to end or choose another folder") from None
+        try:  # the file may have been removed by a run that just ended: lock the one at the path
+            current = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            current = False
+        if current:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            return fd
+        os.close(fd)
+    raise UserError(f"{name}: could not lock {path} (other runs keep making and removing it)")

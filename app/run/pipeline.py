@@ -28,8 +28,13 @@ COLLIDER_PLY = "colliders/{:04d}.ply"
 
 def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False, resume: bool = False) -> dict:
     """Simulate and render `spec` into `out` (app.run.outputs says where exactly: an earlier run
-    there needs `force`, and survives until this one is complete); with `resume`, continue the
-    run whose checkpoint is there."""
+    there needs `force`, and survives until this one is complete; one run at a time holds the
+    folder); with `resume`, continue the run whose checkpoint is there."""
+    with outputs.folder_lock(out):
+        return _run_scene(spec, out, runtime, quiet, force, resume)
+
+
+def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool) -> dict:
     from sim.errors import BlowUp
 
     target = outputs.plan(out, force, resume)
