@@ -329,3 +329,17 @@ def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
     assert long_run_warning([50.0, 5.0], 700) is None  # 58 min
     assert long_run_warning([50.0, 5.0], 800) == ("fissure: warning: at 5 s a frame the 800 frames left take about "
                                                   "1.1 h (Ctrl-C stops it and keeps what is written)")
+
+
+def test_a_run_whose_steps_are_slow_warns_within_its_first_frame_and_only_once():
+    """(a dt of 5e-12 s makes 8e9 steps a frame: two frames would never come)"""
+    from app.run.progress import LongRunWatch
+
+    watch = LongRunWatch()
+    assert watch.step(0.01, 8_000_000_000) is None and watch.step(0.02, 8_000_000_000) is None
+    assert watch.step(0.01, 7_999_999_997) == ("fissure: warning: at 0.01 s a step the 7,999,999,997 steps left "
+                                               "take about 2.2e+04 h (Ctrl-C stops it and keeps what is written)")
+    assert watch.step(0.01, 7_999_999_996) is None and watch.frame([50.0, 5.0], 800) is None  # said once
+    quick = LongRunWatch()
+    assert [quick.step(0.01, 1000) for _ in range(5)] == [None] * 5  # 10 s left
+    assert quick.frame([50.0, 5.0], 800).startswith("fissure: warning: at 5 s a frame the 800 frames left")

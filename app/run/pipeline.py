@@ -17,7 +17,7 @@ from app.run import checkpoint, kernel_sets, outputs
 from app.run import render_settings as look
 from app.run.collider_mesh import collider_frame
 from app.run.fragments import fragment_frame
-from app.run.progress import Progress, long_run_warning
+from app.run.progress import LongRunWatch, Progress
 from render.atomic import write_json
 from sim.phases import SPANS
 
@@ -68,7 +68,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
         progress.message(f"{spec.name}: resuming at frame {first} of {spec.frames}")
     schedule = checkpoint.Schedule(spec.checkpoint_every)
     frame_seconds: list[float] = []
-    warned = False
+    watch = LongRunWatch()
     frame = first
     where = f"{target.work}" + (f" (the earlier run in {out} is as it was; --resume continues this one)"
                                 if target.staged else "")
@@ -76,7 +76,8 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
         for frame in range(first, spec.frames):
             t0 = time.perf_counter()
             record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
-                                  _step_reporter(progress, world, frame, first, cache_note))
+                                  _step_reporter(progress, world, frame, first, cache_note, watch,
+                                                 spec.frames - frame - 1))
             t1 = time.perf_counter()
             if frame == max(first, 1):  # its kernels are compiled (Taichi writes them to the cache at exit)
                 kernel_sets.record(runtime.cache_dir, kernels)
@@ -88,10 +89,9 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
             progress.update(frame + 1, f"fragments {record['fragments']} broken {record['broken_edges']}")
             if frame > 0:
                 frame_seconds.append(t1 - t0)
-                warning = None if warned else long_run_warning(frame_seconds, spec.frames - frame - 1)
+                warning = watch.frame(frame_seconds, spec.frames - frame - 1)
                 if warning:
                     print(warning, file=sys.stderr)
-                    warned = True
             if frame < spec.frames - 1 and schedule.due(frame):
                 timings["wall_s"] = time.perf_counter() - started
                 schedule.write(t1 - t0, target.work / outputs.CHECKPOINT, frame, world, summary, timings, key)
@@ -152,9 +152,11 @@ def _bend_tracker(spec, mesh):
     return BendTracker(spec.measure.bend_axis, length)
 
 
-def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir: str | None):
-    """What _write_frame calls around each step: progress inside the frame, and for the run's
-    first step the note that it compiles the kernels (into cache_dir; None: they are cached)."""
+def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir: str | None,
+                   long_run: LongRunWatch, frames_after: int):
+    """What _write_frame calls around each step: progress inside the frame, for the run's first
+    step the note that it compiles the kernels (into cache_dir; None: they are cached), and the
+    warning of a run that will take hours (`frames_after` frames follow this one)."""
     start = time.perf_counter()
     counts = _solver_counts(world)
 
@@ -162,8 +164,13 @@ def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir:
     def around(k: int, n: int):
         first_step = frame == max(first, 1) and k == 0
         watch = progress.compiling(cache_dir) if (first_step and cache_dir) else contextlib.nullcontext()
+        t0 = time.perf_counter()
         with watch:
             yield
+        if not first_step:
+            warning = long_run.step(time.perf_counter() - t0, n - k - 1 + n * frames_after)
+            if warning:
+                print(warning, file=sys.stderr)
         now = _solver_counts(world)
         progress.step(frame, k + 1, n, now["newton_iters"] - counts["newton_iters"],
                       now["cg_iters"] - counts["cg_iters"], start)

@@ -91,6 +91,7 @@ class Progress:
 
 LONG_RUN_S = 3600.0
 MEASURED_FRAMES = 2  # simulated frames the rate is measured over (the first includes kernel compiles)
+MEASURED_STEPS = 3  # steps the rate is measured over (after the run's first, which compiles)
 
 
 def long_run_warning(sim_frame_seconds: list[float], frames_left: int) -> str | None:
@@ -99,8 +100,36 @@ def long_run_warning(sim_frame_seconds: list[float], frames_left: int) -> str | 
     if len(sim_frame_seconds) < MEASURED_FRAMES:
         return None
     rate = min(sim_frame_seconds[-MEASURED_FRAMES:])  # the faster: compiles and noise only slow a frame
-    left = rate * frames_left
+    return _long_run_text(rate, "frame", frames_left)
+
+
+def _long_run_text(rate: float, unit: str, left_count: int) -> str | None:
+    left = rate * left_count
     if left <= LONG_RUN_S:
         return None
-    return (f"fissure: warning: at {rate:.3g} s a frame the {frames_left} frames left take about "
+    return (f"fissure: warning: at {rate:.3g} s a {unit} the {left_count:,} {unit}s left take about "
             f"{left / 3600:.2g} h (Ctrl-C stops it and keeps what is written)")
+
+
+class LongRunWatch:
+    """Warns once that the rest of the run would take more than an hour: from the steps measured
+    so far (a run whose every step is slow says so within its first frame, not after two), or
+    from its frames (long_run_warning)."""
+
+    def __init__(self):
+        self.warned = False
+        self.step_seconds: list[float] = []
+
+    def step(self, seconds: float, steps_left: int) -> str | None:
+        """After a step that compiled nothing: its seconds and the steps of the run still to go."""
+        self.step_seconds.append(seconds)
+        if self.warned or len(self.step_seconds) < MEASURED_STEPS:
+            return None
+        return self._once(_long_run_text(min(self.step_seconds[-MEASURED_STEPS:]), "step", steps_left))
+
+    def frame(self, sim_frame_seconds: list[float], frames_left: int) -> str | None:
+        return None if self.warned else self._once(long_run_warning(sim_frame_seconds, frames_left))
+
+    def _once(self, warning: str | None) -> str | None:
+        self.warned = self.warned or warning is not None
+        return warning
