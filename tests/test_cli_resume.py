@@ -90,6 +90,13 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     assert main(tiny + ["--out", str(broken), "--resume"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a readable checkpoint" in err
+    cut = tmp_path / "cut"  # a real checkpoint cut short (a full disk, a copy killed half way)
+    (cut / "frames").mkdir(parents=True)
+    whole = (out / ".fissure-next" / "checkpoint.npz").read_bytes()
+    (cut / "checkpoint.npz").write_bytes(whole[: len(whole) // 2])
+    assert main(tiny + ["--out", str(cut), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a readable checkpoint" in err
     assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
     assert main(tiny + ["--out", str(other), "--seed", "11"]) == 0
     assert _same_files(out, other) == [] and not (out / ".fissure-next").exists()

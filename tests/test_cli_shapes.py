@@ -243,8 +243,15 @@ def test_the_mesh_cache(tmp_path, mesh_cache, monkeypatch):
     monkeypatch.setenv("FISSURE_CACHE_DIR", str(mesh_cache.parent))
     other_seed = build_parts(load_scene(str(path)).with_overrides(seed=5))[0]
     assert len(list(mesh_cache.glob("*.npz"))) == 2 and not np.array_equal(first.X, other_seed.X)
-    (next(mesh_cache.glob("*.npz"))).write_bytes(b"not an npz")  # a broken entry is made again
-    assert len(build_parts(load_scene(str(path)))[0].T) == len(first.T)
+    entry = next(p for p in mesh_cache.glob("*.npz") if np.array_equal(np.load(p)["X"], first.X))
+    good = entry.read_bytes()
+    bad_indices = mesh_cache / "bad.npz"
+    np.savez(bad_indices, X=first.X, T=first.T + len(first.X))
+    for broken in (b"not an npz", good[: len(good) // 2], bad_indices.read_bytes()):  # garbled, cut short
+        entry.write_bytes(broken)  # a broken entry is made again
+        again = build_parts(load_scene(str(path)))[0]
+        assert np.array_equal(again.T, first.T) and entry.read_bytes() == good
+    bad_indices.unlink()
     assert not list(mesh_cache.glob(".*"))  # no temporary files left
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -44,12 +45,14 @@ def mesh_key(record: dict) -> str:
 
 def load(key: str) -> tuple[np.ndarray, np.ndarray] | None:
     path = cache_dir() / f"{key}.npz"
-    try:
+    try:  # a truncated or garbled entry (a killed writer, a full disk) is a miss: the mesh is made again
         with np.load(path) as data:
             X, T = data["X"], data["T"]
-    except (OSError, KeyError, ValueError, EOFError):
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile):
         return None
     if X.ndim != 2 or X.shape[1:] != (3,) or T.ndim != 2 or T.shape[1:] != (4,) or X.dtype != np.float64:
+        return None
+    if not np.issubdtype(T.dtype, np.integer) or (T.size and (T.min() < 0 or T.max() >= len(X))):
         return None
     return X, T
 

@@ -9,6 +9,7 @@ import hashlib
 import json
 import math
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,7 +65,7 @@ def load(path: Path) -> Checkpoint:
             arrays = {key: data[key] for key in data.files}
         meta = json.loads(arrays.pop(META).tobytes())
         return Checkpoint(int(meta["frame"]), meta["fingerprint"], meta["summary"], meta["timings"], arrays)
-    except (OSError, ValueError, KeyError, TypeError) as err:
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as err:  # (cut short: BadZipFile)
         raise UserError(f"--resume: {path}: not a readable checkpoint ({err}); --force starts the run over") from None
 
 
