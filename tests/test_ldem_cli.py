@@ -76,6 +76,7 @@ def test_sweep_writes_table_exponents_and_seeds(tmp_path):
     ("ldem", "tension", "--size", "50", "--dt-safety", "1.5"),
     ("ldem", "sweep", "tension", "--sizes", "50", "--fields", "2"),
     ("ldem", "sweep", "compression", "--fields", "0"),
+    ("ldem", "tension", "--size", "50", "--seed", "-1"),
     ("ldem", "sweep", "torsion"),
 ])
 def test_bad_arguments_exit_2_with_one_line(args, tmp_path):

@@ -93,6 +93,15 @@ def test_bad_preview_flags_are_one_line_exit_2(tmp_path):
     assert not (tmp_path / "p.jpg").exists()
 
 
+def test_a_small_preview_is_drawn_without_its_legend(tmp_path):
+    import cv2
+
+    for res in ("32x24", "160x120"):
+        done = run_fissure("preview", "slab", "--res", res, "--out", tmp_path / f"{res}.png")
+        assert done.returncode == 0, done.stderr
+        assert cv2.imread(str(tmp_path / f"{res}.png")).shape[:2] == tuple(int(v) for v in res.split("x"))[::-1]
+
+
 def test_watch_renders_again_when_an_image_is_saved(tmp_path):
     (tmp_path / "s.toml").write_text(SCENE)
     _flaws(tmp_path / "flaws.png", left_weak=True)

@@ -38,10 +38,20 @@ def _nonneg(text):
     return value
 
 
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 0")
+    return value
+
+
 def _common(p) -> None:
     p.add_argument("--lc", type=_nonneg, default=1.5, metavar="MM",
                    help="correlation length of the G_f field [mm] (below the 5 mm module: independent bars; default 1.5)")
-    p.add_argument("--seed", type=int, default=1, help="random-field seed (a sweep uses seed + k for field k)")
+    p.add_argument("--seed", type=_seed, default=1, help="random-field seed (a sweep uses seed + k for field k)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--bc", choices=("constrained", "free"), default="constrained",
                    help="compression platens: hold x, z of the loaded faces or leave them free")

@@ -138,11 +138,17 @@ def render_preview(spec, res, cut: Cut | None = None):
     return image, _histogram(strength, strongest), counts
 
 
+LEGEND_MIN = (160, 120)  # pixels
+
+
 def legend(image: np.ndarray, lut: np.ndarray, reference: float, fibres: bool, cut: Cut | None) -> None:
-    """A colour bar with its scale (and the stroke and cut notes) drawn onto the image in place."""
+    """A colour bar with its scale (and the stroke and cut notes) drawn onto the image in place;
+    none on an image smaller than LEGEND_MIN (it would cover it)."""
     import cv2
 
     h, w = image.shape[:2]
+    if w < LEGEND_MIN[0] or h < LEGEND_MIN[1]:
+        return
     bar_h, bar_w = max(int(0.5 * h), 40), max(w // 60, 8)
     x0, y0 = w - bar_w - max(w // 8, 60), (h - bar_h) // 2
     ramp = lut[np.linspace(255, 0, bar_h).astype(np.int64)]
