@@ -120,3 +120,15 @@ def test_a_scene_name_may_have_spaces_and_dots_and_a_stem_that_is_no_name_is_ref
     with pytest.raises(UserError) as err:
         load(BASE, name="a\tb.toml")
     assert str(err.value).startswith("a\tb.toml: scene.name (the file's stem; set [scene] name) = ")
+
+
+def test_more_colliders_than_the_solver_holds_are_refused_when_read(load):
+    from sim.terms.contact.collider_spec import MAX_COLLIDERS
+
+    def colliders(n):
+        return "".join(COLLIDER.replace('name = "wedge"', f'name = "wedge{i}"') for i in range(n))
+
+    assert len(load(BASE + colliders(MAX_COLLIDERS)).colliders) == MAX_COLLIDERS
+    with pytest.raises(UserError) as err:
+        load(BASE + colliders(MAX_COLLIDERS + 1))
+    assert str(err.value) == f"slab.toml: colliders: {MAX_COLLIDERS + 1} [[colliders]] tables: at most {MAX_COLLIDERS}"

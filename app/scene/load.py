@@ -131,8 +131,12 @@ def _terms(r: Reader, raw: dict) -> dict:
     out = {}
     for table, e in TERM_TABLES.items():
         if e.many:
+            tables = r.table_array(raw, table, required=False)
+            limit = getattr(e.settings, "MAX_ITEMS", None)
+            if limit is not None and len(tables) > limit:
+                r.fail(table, f"{len(tables)} [[{table}]] tables: at most {limit}")
             items = tuple(read_settings(r, e.settings, t, join(table, i), {"name": f"{table.rstrip('s')}{i}"})
-                          for i, t in enumerate(r.table_array(raw, table, required=False)))
+                          for i, t in enumerate(tables))
             r.unique_names(items, table)
             out[e.name] = items
         else:

@@ -4,6 +4,7 @@ that pushes the solids with it is sim.terms.contact.colliders."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -23,9 +24,14 @@ _SHAPE_DOC = (
     "(pointing down: it splits what it is pushed into)")
 
 
+MAX_COLLIDERS = 8  # the collider term's buffers (sim.terms.contact.colliders)
+
+
 @dataclass(frozen=True)
 class Collider:
     """[[colliders]]: a rigid shape moving along a prescribed path (sim.terms.contact.colliders)."""
+
+    MAX_ITEMS: ClassVar[int] = MAX_COLLIDERS  # [[colliders]] tables a scene may have
 
     shape: str = key(rule=Choice(SHAPES), aliases=("type", "kind"), doc=_SHAPE_DOC)
     center: tuple = key((0.0, 0.0, 0.0), _VEC3, ("position", "centre"),

@@ -33,13 +33,12 @@ import taichi as ti
 
 from sim.model.body import FREE, fill_leading, leading
 from sim.terms.contact import penalty
-from sim.terms.contact.collider_spec import SHAPES
+from sim.terms.contact.collider_spec import MAX_COLLIDERS, SHAPES
 from sim.terms.contact.penalty import ELASTIC_PENALTY
 from sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
-MAX_COLLIDERS = 8
 PENETRATION_LIMIT = 0.25  # element sizes: no line-search step takes a node deeper than this
 SEARCH_ITERS = 24  # ternary and bisection iterations of the collision check (range / 1.5^24 ~ 6e-5)
 
