@@ -129,6 +129,8 @@ def _degenerate_mesh_scene(tmp_path):
     (lambda p: _bad_scene(p, TINY.read_text().replace("E = 1e6", "E = 1e6\nyoungs = 3")), "unknown key"),
     (lambda p: _bad_scene(p, TINY.read_text().replace("nu = 0.3", "nu = 0.5")), "nu = 0.5: must be in (-1, 0.5)"),
     (lambda p: p / "missing.toml", "no such scene file"),
+    (lambda p: p / ("x" * 300 + ".toml"), "not a usable file name (File name too long)"),
+    (lambda p: _bad_scene(p, "[scene]\na = " + "[" * 100_000 + "]" * 100_000), "nested too deeply to read"),
     (_degenerate_mesh_scene, "(near-)zero volume"),
     (lambda p: _bad_scene(p, TINY.read_text().replace("region_max = [-0.19, 0.3, 0.1]", "region_max = [-0.29, 0.3, 0.1]")),
      "contains no mesh node"),
@@ -150,6 +152,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, make, expect)
     (["--arch", "tpu"], "--arch tpu"),
     (["--bogus"], "unrecognized arguments"),
     (["--checkpoint-every", "-1"], "--checkpoint-every -1: expected an integer >= 0"),
+    (["--out", "y" * 300], "not a usable folder name (File name too long)"),
 ])
 def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
     done = run_fissure("run", TINY, "--out", tmp_path / "out", *args)

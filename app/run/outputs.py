@@ -147,6 +147,10 @@ def replace_earlier_run(target: Target) -> None:
 def check_output_folder(out: Path) -> None:
     """One line (UserError) if the run could not write into `out`: a file in the way, a
     read-only folder; checked before anything is computed or written."""
+    try:
+        out.exists()
+    except (OSError, ValueError) as err:  # (a name too long for the file system, a NUL in it)
+        raise UserError(f"--out {str(out)!r}: not a usable folder name ({getattr(err, 'strerror', None) or err})") from None
     for parent in [out, *out.parents]:
         if parent.exists():
             if not parent.is_dir():

@@ -234,11 +234,15 @@ def _locate(arg) -> tuple[Path, str]:
     path = Path(text).expanduser()
     builtins = _builtin_paths()
     bare_name = Path(text).name == text and not text.endswith(".toml")
-    if path.is_file():
+    try:  # (a name too long for the file system, a NUL in it)
+        is_file, is_dir = path.is_file(), path.is_dir()
+    except (OSError, ValueError) as err:
+        raise UserError(f"{text!r}: not a usable file name ({getattr(err, 'strerror', None) or err})") from None
+    if is_file:
         return path, text
     if bare_name and text in builtins:
         return builtins[text], f"{text}.toml"
-    if path.is_dir():
+    if is_dir:
         raise UserError(f"{text}: is a folder (expected a .toml scene file)")
     if bare_name:
         raise UserError(f"{text}: no such scene file or built-in scene "
@@ -260,6 +264,8 @@ def _read_toml(path: Path, label: str) -> dict:
         raise UserError(f"{label}: not a UTF-8 text file (expected a TOML scene file)") from None
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise UserError(f"{label}: invalid TOML: nested too deeply to read") from None
     except tomllib.TOMLDecodeError as err:
         reason = str(err)
         where = re.fullmatch(r"(.*) \((at line \d+, column \d+|at end of document)\)", reason, flags=re.S)
