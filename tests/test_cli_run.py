@@ -124,8 +124,17 @@ def _degenerate_mesh_scene(tmp_path):
     return _bad_scene(tmp_path, text)
 
 
+def _mesh_file_scene(tmp_path, name, data):
+    (tmp_path / name).write_bytes(data)
+    text = TINY.read_text().replace('size = [0.4, 0.1, 0.1]\ncenter = [0.0, 0.2, 0.0]\ncell_size = 0.05',
+                                    f'mesh = "{name}"')
+    return _bad_scene(tmp_path, text)
+
+
 @pytest.mark.parametrize("make, expect", [
     (lambda p: _bad_scene(p, "[scene\nfps = 2"), "invalid TOML"),
+    (lambda p: _mesh_file_scene(p, "empty.vtu", b""), "empty.vtu: cannot read mesh"),
+    (lambda p: _mesh_file_scene(p, "junk.vtu", b"\x00garbage" * 50), "junk.vtu: cannot read mesh"),
     (lambda p: _bad_scene(p, TINY.read_text().replace("E = 1e6", "E = 1e6\nyoungs = 3")), "unknown key"),
     (lambda p: _bad_scene(p, TINY.read_text().replace("nu = 0.3", "nu = 0.5")), "nu = 0.5: must be in (-1, 0.5)"),
     (lambda p: p / "missing.toml", "no such scene file"),

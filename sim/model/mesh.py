@@ -5,6 +5,8 @@ det[x1-x0, x2-x0, x3-x0] > 0), a material id per tet and, where an object has fi
 fibre direction per tet."""
 from __future__ import annotations
 
+import contextlib
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -183,8 +185,12 @@ def load_tet_mesh(path, scale=1.0, translate=(0.0, 0.0, 0.0), material=0) -> Tet
         raise MeshError(f"{name}: no such mesh file")
     import meshio
 
-    try:
-        m = meshio.read(path)
+    said = io.StringIO()
+    try:  # (meshio prints its own complaint about some files, then exits: kept off the terminal)
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            m = meshio.read(path)
+    except SystemExit:
+        raise MeshError(f"{name}: cannot read mesh: not a {path.suffix.lower()} file meshio can read") from None
     except Exception as err:  # meshio raises many types; all mean "unreadable"
         reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise MeshError(f"{name}: cannot read mesh: {reason}") from None
