@@ -85,7 +85,13 @@ def test_the_preview_follows_the_painted_image_and_the_cut_shows_the_inside(tmp_
 
 
 def test_bad_preview_flags_are_one_line_exit_2(tmp_path):
+    (tmp_path / "afile").write_text("mine")
+    (tmp_path / "folder.png").mkdir()
     for args, message in ((["--cut", "w=1"], "--cut w=1: expected AXIS=VALUE with AXIS x, y or z, e.g. --cut x=0.1"),
+                          (["--out", str(tmp_path / "afile" / "p.png")],
+                           f"--out {tmp_path / 'afile'}: {tmp_path / 'afile'} is a file, expected a folder"),
+                          (["--out", str(tmp_path / "folder.png")],
+                           f"--out {tmp_path / 'folder.png'}: is a folder, expected a .png file"),
                           (["--cut", "x=big"], "--cut x=big: 'big' is not a number"),
                           (["--out", str(tmp_path / "p.jpg")], f"--out {tmp_path / 'p.jpg'}: expected a .png file")):
         done = run_fissure("preview", "slab", *args)

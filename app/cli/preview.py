@@ -6,6 +6,8 @@ import sys
 import time
 from pathlib import Path
 
+from app.errors import UserError
+
 POLL_S = 0.3
 
 
@@ -56,6 +58,17 @@ def _stamp(files) -> tuple:
     return tuple(out)
 
 
+def _check_out(out: Path) -> None:
+    """One line (UserError) if the picture could not be written at `out`, before it is rendered."""
+    from app.run.outputs import check_output_folder
+
+    if out.suffix.lower() != ".png":
+        raise UserError(f"--out {out}: expected a .png file")
+    if out.is_dir():
+        raise UserError(f"--out {out}: is a folder, expected a .png file")
+    check_output_folder(out.parent)
+
+
 def _render_once(args, res, cut) -> tuple:
     import cv2
 
@@ -65,14 +78,14 @@ def _render_once(args, res, cut) -> tuple:
 
     spec = load_scene(args.scene).with_overrides(preset=args.preset, seed=args.seed)
     out = Path(args.out) if args.out else Path("out") / spec.name / "preview.png"
-    if out.suffix.lower() != ".png":
-        from app.errors import UserError
-
-        raise UserError(f"--out {out}: expected a .png file")
+    _check_out(out)
     start = time.perf_counter()
     image, histogram, counts = render_preview(spec, res, cut)
     ok, data = cv2.imencode(".png", image[:, :, ::-1])
-    write_bytes(out, data.tobytes())
+    try:
+        write_bytes(out, data.tobytes())
+    except OSError as err:
+        raise UserError(f"--out {out}: cannot write there ({err.strerror or err})") from None
     print(histogram)
     print(f"preview: {counts['tets']} tets, {counts['edges']} edges, {counts['strokes']} fibre strokes -> {out} "
           f"({time.perf_counter() - start:.1f} s)", file=sys.stderr)
@@ -80,7 +93,6 @@ def _render_once(args, res, cut) -> tuple:
 
 
 def run_preview(args) -> int:
-    from app.errors import UserError
     from app.run.preview import Cut
     from app.runtime import init_taichi
     from app.scene.load import parse_res
