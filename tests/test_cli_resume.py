@@ -60,6 +60,7 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     tiny = ["run", str(TINY), "--precision", "f64", "--quiet"]
     assert main(tiny + ["--out", str(out)]) == 0
     (out / "frames" / "notes.txt").write_text("mine")
+    (out / "frames" / "9999.png").write_bytes(b"mine too")  # numbered, but no frame of the 3-frame run
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert main(tiny + ["--out", str(out), "--seed", "11"]) == 2
     assert capsys.readouterr().err == (f"fissure: error: --out {out} holds a complete run of tiny (3 frames); --force "
@@ -99,8 +100,9 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     assert err.count("\n") == 1 and "not a readable checkpoint" in err
     assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0
     assert main(tiny + ["--out", str(other), "--seed", "11"]) == 0
-    assert _same_files(out, other) == [] and not (out / ".fissure-next").exists()
+    assert _same_files(out, other) == ["frames/9999.png"] and not (out / ".fissure-next").exists()  # (the user's)
     assert (out / "frames" / "notes.txt").read_text() == "mine"  # not the run's: never touched
+    assert (out / "frames" / "9999.png").read_bytes() == b"mine too"
     assert json.loads((out / "summary.json").read_text())["seed"] == 11
     capsys.readouterr()
     assert main(tiny + ["--out", str(out), "--seed", "11", "--resume"]) == 0

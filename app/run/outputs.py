@@ -4,9 +4,9 @@ a finished rerun takes the earlier one's place. A run never deletes what it did 
 - into a folder without a run it writes directly;
 - into a folder with one it needs --force (or --resume), and then writes into the hidden staging
   folder OUT/.fissure-next, so the earlier run stays whole until the new one is complete; only
-  then are the earlier run's files (the numbered frames/fragments/colliders files, summary.json,
-  render.json, checkpoint.npz) replaced by the new ones. Other files in the folder are never
-  touched. A failed or interrupted rerun leaves the earlier run as it was (and its own frames in
+  then are the earlier run's files (the numbered frames/fragments/colliders files of the frames its
+  summary counts, summary.json, render.json, checkpoint.npz) replaced by the new ones. Other files
+  in the folder are never touched. A failed or interrupted rerun leaves the earlier run as it was (and its own frames in
   the staging folder, for --resume);
 - temporary files of a killed run (`.NNNN.partPID.png` ...) are removed by the next run;
 - one run at a time per folder: a run holds an OS lock on OUT/.fissure-lock from before it reads
@@ -48,10 +48,18 @@ def numbered(folder: Path, suffix: str) -> list[Path]:
     return sorted(files, key=lambda p: int(p.stem))
 
 
-def run_files(folder: Path) -> list[Path]:
-    """The files of a run in `folder`: numbered frame files and the run's records."""
-    files = [p for name, suffix in OUTPUT_FOLDERS for p in numbered(folder / name, suffix)]
+def run_files(folder: Path, frames: int | None = None) -> list[Path]:
+    """The files of a run in `folder`: numbered frame files (below `frames` if given) and the run's
+    records."""
+    files = [p for name, suffix in OUTPUT_FOLDERS for p in numbered(folder / name, suffix)
+             if frames is None or int(p.stem) < frames]
     return files + [folder / name for name in RUN_FILES if (folder / name).is_file()]
+
+
+def _frames_of_run(folder: Path) -> int | None:
+    """How many frames the run in `folder` was to write (its summary says), None if unknown."""
+    frames = _summary(folder).get("frames")
+    return frames if isinstance(frames, int) and not isinstance(frames, bool) and frames >= 0 else None
 
 
 @dataclass(frozen=True)
@@ -82,7 +90,8 @@ def _status(folder: Path) -> str | None:
 def describe_run(folder: Path) -> str:
     """A few words on the run in `folder` for an error line: its status and frames."""
     summary = _summary(folder)
-    frames = len(numbered(folder / "frames", ".png"))
+    limit = _frames_of_run(folder)
+    frames = len([p for p in numbered(folder / "frames", ".png") if limit is None or int(p.stem) < limit])
     if {"status", "scene"} <= summary.keys():
         return f"a {summary['status']} run of {summary['scene']} ({frames} frames)"
     return f"a run's files ({frames} frames)" if frames else "a run's files"
@@ -132,9 +141,10 @@ def remove_stale_parts(folder: Path) -> None:
 
 
 def replace_earlier_run(target: Target) -> None:
-    """A complete staged run takes the earlier run's place: the earlier run's files go, the new
-    ones are moved in (renames within one file system), summary.json last."""
-    for old in run_files(target.out):
+    """A complete staged run takes the earlier run's place: the earlier run's files go (the frames
+    its summary counts; every numbered file if it has none), the new ones are moved in (renames
+    within one file system), summary.json last."""
+    for old in run_files(target.out, _frames_of_run(target.out)):
         old.unlink()
     new = run_files(target.work)
     for path in sorted(new, key=lambda p: p.name == SUMMARY):
