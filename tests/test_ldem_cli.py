@@ -86,3 +86,17 @@ def test_bad_arguments_exit_2_with_one_line(args, tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("fissure: error:") and "Traceback" not in r.stderr
     assert not out.exists()
+
+
+def test_an_earlier_result_or_a_folder_it_cannot_write_is_refused_before_the_simulation(tmp_path):
+    earlier = tmp_path / "earlier"
+    earlier.mkdir()
+    (earlier / "summary.json").write_text("mine")
+    (tmp_path / "afile").write_text("mine")
+    for out, message in ((earlier, f"--out {earlier} holds an earlier result (summary.json); --force replaces it, "
+                                   "or choose another --out"),
+                         (tmp_path / "afile" / "below", f"--out {tmp_path / 'afile' / 'below'}: {tmp_path / 'afile'} "
+                                                        "is a file, expected a folder")):
+        r = run_fissure("ldem", "tension", "--size", "50", "--out", out, "--quiet")
+        assert r.returncode == 2 and r.stderr == f"fissure: error: {message}\n", r.stderr
+    assert (earlier / "summary.json").read_text() == "mine"

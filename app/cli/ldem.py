@@ -7,6 +7,7 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
 
 from app.errors import RunFailed, UserError
 
@@ -53,6 +54,7 @@ def _common(p) -> None:
                    help="correlation length of the G_f field [mm] (below the 5 mm module: independent bars; default 1.5)")
     p.add_argument("--seed", type=_seed, default=1, help="random-field seed (a sweep uses seed + k for field k)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--force", action="store_true", help="replace an earlier result in --out")
     p.add_argument("--bc", choices=("constrained", "free"), default="constrained",
                    help="compression platens: hold x, z of the loaded faces or leave them free")
     p.add_argument("--top-x", choices=("free", "held"), default="free",
@@ -118,9 +120,30 @@ def _spec(args, test: str, size: str, seed: int):
                         strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety, top_x=args.top_x)
 
 
-def _check_out(path: str) -> None:
-    if os.path.exists(path) and not os.path.isdir(path):
+RESULT_FILES = ("summary.json", "sweep.json")  # what an earlier `fissure ldem` left in a folder
+
+
+def _check_out(path: str, force: bool) -> None:
+    """One line (UserError) before the simulation if its results could not be written to `path`,
+    or would replace an earlier result there without --force."""
+    from app.run.outputs import check_output_folder
+
+    out = Path(path)
+    if out.exists() and not out.is_dir():
         raise UserError(f"--out {path}: exists and is not a folder")
+    check_output_folder(out)
+    earlier = [name for name in RESULT_FILES if (out / name).exists()]
+    if earlier and not force:
+        raise UserError(f"--out {path} holds an earlier result ({earlier[0]}); --force replaces it, or choose "
+                        f"another --out")
+
+
+def _write(write, path: str, *args) -> None:
+    """Write the results; a failure now (a full disk) is one line, exit 1."""
+    try:
+        write(path, *args)
+    except OSError as err:
+        raise RunFailed(f"cannot write {err.filename or path} ({err.strerror or err}); the results are lost") from None
 
 
 def _init(args):
@@ -135,7 +158,7 @@ def _single(args) -> int:
 
     size = _size(args.test, args.size)
     spec = _spec(args, args.test, size, args.seed)
-    _check_out(args.out)
+    _check_out(args.out, args.force)
     _init(args)
     last = [0.0]
 
@@ -152,7 +175,7 @@ def _single(args) -> int:
         raise UserError(str(err)) from None
     except BlowUp as err:
         raise RunFailed(str(err)) from None
-    write_single(args.out, result)
+    _write(write_single, args.out, result)
     s = result["summary"]
     kin, unit = ("phi", "urad") if args.test == "bending" else ("eps", "um/m")
     print(f"{args.test} {size}: sigma_u {s['sigma_u_MPa']:.3f} MPa, {kin}_u {s['eps_u'] * 1e6:.0f} {unit}, "
@@ -172,7 +195,7 @@ def _sweep(args) -> int:
     sizes = [_size(test, str(s)) for s in (args.sizes or defaults)]
     if len(set(sizes)) < 2:
         raise UserError(f"--sizes {' '.join(args.sizes or [])}: a sweep needs at least two different sizes")
-    _check_out(args.out)
+    _check_out(args.out, args.force)
     base = _spec(args, test, sizes[0], args.seed)
     specs = sweep_specs(base, sizes, args.fields)
     cores = os.cpu_count() or 1
@@ -198,7 +221,7 @@ def _sweep(args) -> int:
                   boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
                   top_x=args.top_x if test == "tension" else None, strain_rate=results[0]["summary"]["strain_rate"], damping=results[0]["summary"]["damping"],
                   dt_safety=results[0]["summary"]["dt_safety"])
-    write_sweep(args.out, config, results, summary, wall)
+    _write(write_sweep, args.out, config, results, summary, wall)
     print(sweep_table_text(summary, test))
     print(f"{len(specs)} specimens in {wall:.1f} s ({workers} worker{'s' if workers > 1 else ''}) -> {args.out}")
     return 0
