@@ -129,8 +129,6 @@ def _check_out(path: str, force: bool) -> None:
     from app.run.outputs import check_output_folder
 
     out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {path}: exists and is not a folder")
     check_output_folder(out)
     earlier = [name for name in RESULT_FILES if (out / name).exists()]
     if earlier and not force:

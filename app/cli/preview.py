@@ -64,9 +64,13 @@ def _check_out(out: Path) -> None:
 
     if out.suffix.lower() != ".png":
         raise UserError(f"--out {out}: expected a .png file")
-    if out.is_dir():
-        raise UserError(f"--out {out}: is a folder, expected a .png file")
     check_output_folder(out.parent)
+    try:
+        is_dir = out.is_dir()
+    except (OSError, ValueError) as err:  # (a name too long for the file system)
+        raise UserError(f"--out {str(out)!r}: not a usable file name ({getattr(err, 'strerror', None) or err})") from None
+    if is_dir:
+        raise UserError(f"--out {out}: is a folder, expected a .png file")
 
 
 def _render_once(args, res, cut) -> tuple:

@@ -6,8 +6,8 @@ a finished rerun takes the earlier one's place. A run never deletes what it did 
   folder OUT/.fissure-next, so the earlier run stays whole until the new one is complete; only
   then are the earlier run's files (the numbered frames/fragments/colliders files of the frames its
   summary counts, summary.json, render.json, checkpoint.npz) replaced by the new ones. Other files
-  in the folder are never touched. A failed or interrupted rerun leaves the earlier run as it was (and its own frames in
-  the staging folder, for --resume);
+  in the folder are never touched. A failed or interrupted rerun leaves the earlier run as it was
+  (and its own frames in the staging folder, for --resume);
 - temporary files of a killed run (`.NNNN.partPID.png` ...) are removed by the next run;
 - one run at a time per folder: a run holds an OS lock on OUT/.fissure-lock from before it reads
   the folder until it ends (the kernel drops it when the process dies, so a killed run never
@@ -48,11 +48,15 @@ def numbered(folder: Path, suffix: str) -> list[Path]:
     return sorted(files, key=lambda p: int(p.stem))
 
 
+def numbered_below(folder: Path, suffix: str, frames: int | None) -> list[Path]:
+    """numbered(folder, suffix) of the frames below `frames` (all if None)."""
+    return [p for p in numbered(folder, suffix) if frames is None or int(p.stem) < frames]
+
+
 def run_files(folder: Path, frames: int | None = None) -> list[Path]:
     """The files of a run in `folder`: numbered frame files (below `frames` if given) and the run's
     records."""
-    files = [p for name, suffix in OUTPUT_FOLDERS for p in numbered(folder / name, suffix)
-             if frames is None or int(p.stem) < frames]
+    files = [p for name, suffix in OUTPUT_FOLDERS for p in numbered_below(folder / name, suffix, frames)]
     return files + [folder / name for name in RUN_FILES if (folder / name).is_file()]
 
 
@@ -90,8 +94,7 @@ def _status(folder: Path) -> str | None:
 def describe_run(folder: Path) -> str:
     """A few words on the run in `folder` for an error line: its status and frames."""
     summary = _summary(folder)
-    limit = _frames_of_run(folder)
-    frames = len([p for p in numbered(folder / "frames", ".png") if limit is None or int(p.stem) < limit])
+    frames = len(numbered_below(folder / "frames", ".png", _frames_of_run(folder)))
     if {"status", "scene"} <= summary.keys():
         return f"a {summary['status']} run of {summary['scene']} ({frames} frames)"
     return f"a run's files ({frames} frames)" if frames else "a run's files"
@@ -190,9 +193,10 @@ def folder_lock(out: Path, name: str | None = None):
     try:
         yield
     finally:
-        if made and [p.name for p in out.iterdir()] == [LOCK]:
-            (out / LOCK).unlink()
-            out.rmdir()
+        with contextlib.suppress(OSError):  # (the folder gone meanwhile: nothing to tidy)
+            if made and [p.name for p in out.iterdir()] == [LOCK]:
+                (out / LOCK).unlink()
+                out.rmdir()
         os.close(fd)
 
 
