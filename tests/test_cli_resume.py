@@ -76,7 +76,7 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     monkeypatch.setattr(World, "step", stopping_step)
     assert main(tiny[:-1] + ["--out", str(out), "--seed", "11", "--force"]) == 130
     err = capsys.readouterr().err
-    assert f"are in {out / '.fissure-next'} (the earlier run in {out} is as it was" in err
+    assert f"are in {out / '.fissure-next'} (the earlier run in {out} is as it was; --resume continues this one)" in err
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and ".fissure-next" not in p.parts} == before
     assert (out / ".fissure-next" / "checkpoint.npz").is_file()
 
@@ -147,3 +147,24 @@ def test_one_run_at_a_time_holds_a_folder_and_the_lock_dies_with_its_holder(tmp_
     with outputs.folder_lock(out):
         assert main(["render", str(out), "--quiet"]) == 2  # a re-render waits for no run either
         assert capsys.readouterr().err.startswith(f"fissure: error: render {out}: another fissure run is writing")
+
+
+def test_a_rerun_stopped_before_its_first_checkpoint_does_not_offer_resume(tmp_path, monkeypatch, capsys):
+    from app.cli.main import main
+    from sim.world import World
+
+    out = tmp_path / "out"
+    tiny = ["run", str(TINY), "--precision", "f64", "--quiet", "--out", str(out)]
+    assert main(tiny) == 0
+    real_step = World.step
+
+    def stopping_step(self):
+        if self.step_index >= 2:  # in frame 1: no checkpoint yet
+            raise KeyboardInterrupt
+        return real_step(self)
+
+    monkeypatch.setattr(World, "step", stopping_step)
+    capsys.readouterr()
+    assert main(tiny[:-3] + ["--out", str(out), "--force"]) == 130
+    err = capsys.readouterr().err
+    assert f"(the earlier run in {out} is as it was)" in err and "--resume" not in err

@@ -70,8 +70,12 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
     frame_seconds: list[float] = []
     watch = LongRunWatch()
     frame = first
-    where = f"{target.work}" + (f" (the earlier run in {out} is as it was; --resume continues this one)"
-                                if target.staged else "")
+
+    def where() -> str:  # (--resume is named only once there is a checkpoint to continue from)
+        resumable = (target.work / outputs.CHECKPOINT).is_file()
+        return f"{target.work}" + (f" (the earlier run in {out} is as it was"
+                                   f"{'; --resume continues this one' if resumable else ''})" if target.staged else "")
+
     try:
         for frame in range(first, spec.frames):
             t0 = time.perf_counter()
@@ -101,16 +105,16 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
         with contextlib.suppress(OSError):
             _finish(summary, world, started, timings, target.work)
         raise RunFailed(f"cannot write {err.filename or out} ({err.strerror or err}) during frame {frame}; "
-                        f"frames 0..{frame - 1} are in {where}") from None
+                        f"frames 0..{frame - 1} are in {where()}") from None
     except BlowUp as err:
         summary["status"] = "failed"
         _finish(summary, world, started, timings, target.work)
-        raise RunFailed(f"{err}; frames 0..{frame - 1} are in {where}") from None
+        raise RunFailed(f"{err}; frames 0..{frame - 1} are in {where()}") from None
     except KeyboardInterrupt as stop:
         what = "terminated" if isinstance(stop, Terminated) else "interrupted"
         summary["status"] = what
         _finish(summary, world, started, timings, target.work)
-        progress.message(f"{what} during frame {frame} (t = {world.time:.3f} s); frames 0..{frame - 1} are in {where}")
+        progress.message(f"{what} during frame {frame} (t = {world.time:.3f} s); frames 0..{frame - 1} are in {where()}")
         raise
     _finish(summary, world, started, timings, target.work)
     (target.work / outputs.CHECKPOINT).unlink(missing_ok=True)
