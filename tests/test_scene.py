@@ -230,6 +230,13 @@ def test_an_impurity_image_must_exist_relative_to_the_scene_file(load, tmp_path)
     with pytest.raises(UserError, match=r'^slab.toml: objects\[0\].impurity\[0\].image = "none.png": no such image '
                                         r'file \(.*none.png\)$'):
         load(text)
+    (tmp_path / "none.png").mkdir()
+    with pytest.raises(UserError, match=r'^slab.toml: objects\[0\].impurity\[0\].image = "none.png": is a folder '
+                                        r'\(.*none.png\), expected an image file$'):
+        load(text)
+    with pytest.raises(UserError, match=r'^slab.toml: objects\[0\].impurity\[0\].image = "x+\.\.\.: not a usable '
+                                        r'file name \(File name too long\)$'):
+        load(text.replace("none.png", "x" * 300 + ".png"))
 
 
 @pytest.mark.parametrize("material, table, message", FIBROUS, ids=[str(t[1][1])[40:80] for t in FIBROUS])

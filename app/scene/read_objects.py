@@ -89,8 +89,14 @@ def check_bounds(r: Reader, raw: dict, values: dict, path: str) -> None:
 
 
 def _image_file(r: Reader, text: str, path: str, base_dir: Path) -> Path:
-    file = (base_dir / text).resolve()
-    if not file.is_file():
+    try:
+        file = (base_dir / text).resolve()
+        kind = "file" if file.is_file() else "folder" if file.is_dir() else None
+    except (OSError, ValueError) as err:  # (a name too long for the file system, a NUL in it)
+        r.fail(path, f"not a usable file name ({getattr(err, 'strerror', None) or err})", text)
+    if kind == "folder":
+        r.fail(path, f"is a folder ({file}), expected an image file", text)
+    if kind is None:
         r.fail(path, f"no such image file ({file})", text)
     return file
 
