@@ -145,9 +145,11 @@ def test_check_text_reports_each_mesh(tmp_path):
     ("crossing.ply", "crossing.ply intersects itself: triangles"),
     ("fin.obj", "fin.obj is not manifold: 3 edges are shared by more than two triangles"),
     ("pinched.glb", "pinched.glb is not manifold: 1 vertex joins separate sheets of the surface"),
+    ("garbage.obj", "cannot read garbage.obj as a surface ("),  # (why: by what trimesh finds installed)
 ])
 def test_bad_surfaces_are_refused_in_one_line(tmp_path, name, problem):
     write_surfaces(tmp_path)
+    (tmp_path / "garbage.obj").write_bytes(b"\x00\xff\xfegarbage\x01")
     path = scene(tmp_path, f'[[objects]]\nmaterial = "wax"\nsurface = "{name}"\ncell_size = 0.05\n')
     rc, out, err = check(path)
     assert rc == 2 and out == ""

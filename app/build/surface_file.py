@@ -42,6 +42,8 @@ def _load(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
         mesh = trimesh.load(str(path), force="mesh", process=True, validate=False)
     except Exception as err:  # trimesh raises many types for unreadable files; all mean that
         reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        if isinstance(err, ImportError) and err.name in ("charset_normalizer", "chardet"):
+            reason = "its bytes are not UTF-8 text"  # (trimesh looks for a module to guess the encoding)
         raise UserError(f"{what}: cannot read {path.name} as a surface ({reason})") from None
     V = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
     F = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
