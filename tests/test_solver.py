@@ -205,3 +205,18 @@ def test_a_step_redone_in_halves_counts_by_the_halves_that_it_keeps(monkeypatch,
             assert dts == pytest.approx([dt, dt / 2, dt / 2])
         assert solver.substepped_steps == 1
         assert solver.unconverged_steps == int(fail_all)
+
+
+def test_a_node_too_fast_stops_the_run_with_where_it_is_and_where_it_was_at_rest():
+    """(the message said only when: 'node speed 2e+03 m/s exceeds 1000 m/s')"""
+    from sim.errors import BlowUp
+
+    with world(size=(0.2, 0.1, 0.1), gravity=(0.0, -9.81, 0.0), max_speed=1e-3) as w:
+        with pytest.raises(BlowUp) as err:
+            w.step()
+        nodes = w.body.nodes_numpy(("x", "v", "rest"))
+    i = int(np.argmax(np.linalg.norm(nodes["v"], axis=1)))
+    x, rest = nodes["x"][i], nodes["rest"][i]
+    assert str(err.value) == (f"step 0 (t = 0.0050 s): node {i} at ({x[0]:.3g}, {x[1]:.3g}, {x[2]:.3g}) m "
+                              f"(at rest ({rest[0]:.3g}, {rest[1]:.3g}, {rest[2]:.3g}) m) moves at "
+                              f"{np.linalg.norm(nodes['v'][i]):.3g} m/s, above 0.001 m/s")

@@ -262,8 +262,18 @@ class ImplicitEuler(SolverProbes):
         """Velocities from the solved positions (finish_step); stops if a node is too fast."""
         vmax = self.finish_step(self.body.n_nodes)
         if not vmax <= self.settings.max_speed:
-            raise BlowUp(f"step {step_index} (t = {time_end:.4f} s): node speed {vmax:.3g} m/s exceeds "
-                         f"{self.settings.max_speed:g} m/s")
+            raise BlowUp(f"step {step_index} (t = {time_end:.4f} s): {self._fastest_node()} moves at {vmax:.3g} m/s, "
+                         f"above {self.settings.max_speed:g} m/s")
+
+    def _fastest_node(self) -> str:
+        """Where a blow-up is: the fastest node (a non-finite speed counts as the fastest), where it is
+        and where it was at rest (host; only when the run stops)."""
+        nodes = self.body.nodes_numpy(("x", "v", "rest"))
+        speed = np.nan_to_num(np.linalg.norm(nodes["v"], axis=1), nan=np.inf)
+        i = int(np.argmax(speed))
+        x, rest = nodes["x"][i], nodes["rest"][i]
+        return (f"node {i} at ({x[0]:.3g}, {x[1]:.3g}, {x[2]:.3g}) m "
+                f"(at rest ({rest[0]:.3g}, {rest[1]:.3g}, {rest[2]:.3g}) m)")
 
     def _solve_step(self, time: float) -> tuple[StepStats, bool]:
         """Predict and run Newton at the current dt; returns the stats and whether the line
