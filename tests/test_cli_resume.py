@@ -168,3 +168,19 @@ def test_a_rerun_stopped_before_its_first_checkpoint_does_not_offer_resume(tmp_p
     assert main(tiny[:-3] + ["--out", str(out), "--force"]) == 130
     err = capsys.readouterr().err
     assert f"(the earlier run in {out} is as it was)" in err and "--resume" not in err
+
+
+def test_a_stop_in_a_checkpoint_write_counts_the_frame_before_it_as_written(tmp_path, monkeypatch, capsys):
+    """(it said "during frame 1 ... frames 0..0" with frame 1's files all written)"""
+    from app.cli.main import main
+    from app.run import checkpoint
+
+    def stopped_save(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(checkpoint, "save", stopped_save)
+    out = tmp_path / "out"
+    assert main(["run", str(TINY), "--precision", "f64", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted while writing the checkpoint after frame 1 (t = " in err and "; frames 0..1 are in " in err
+    assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]

@@ -76,12 +76,14 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
         return f"{target.work}" + (f" (the earlier run in {out} is as it was"
                                    f"{'; --resume continues this one' if resumable else ''})" if target.staged else "")
 
+    done = first  # frames whose files are all written (a stop in a checkpoint write comes after one)
     try:
         for frame in range(first, spec.frames):
             t0 = time.perf_counter()
             record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
                                   _step_reporter(progress, world, frame, first, cache_note, watch,
                                                  spec.frames - frame - 1))
+            done = frame + 1
             t1 = time.perf_counter()
             if frame == max(first, 1):  # its kernels are compiled (Taichi writes them to the cache at exit)
                 kernel_sets.record(runtime.cache_dir, kernels)
@@ -104,23 +106,28 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
         summary["status"] = "failed"
         with contextlib.suppress(OSError):
             _finish(summary, world, started, timings, target.work)
-        raise RunFailed(f"cannot write {err.filename or out} ({err.strerror or err}) during frame {frame}; "
-                        f"frames 0..{frame - 1} are in {where()}") from None
+        raise RunFailed(f"cannot write {err.filename or out} ({err.strerror or err}) {_when(frame, done)}; "
+                        f"frames 0..{done - 1} are in {where()}") from None
     except BlowUp as err:
         summary["status"] = "failed"
         _finish(summary, world, started, timings, target.work)
-        raise RunFailed(f"{err}; frames 0..{frame - 1} are in {where()}") from None
+        raise RunFailed(f"{err}; frames 0..{done - 1} are in {where()}") from None
     except KeyboardInterrupt as stop:
         what = "terminated" if isinstance(stop, Terminated) else "interrupted"
         summary["status"] = what
         _finish(summary, world, started, timings, target.work)
-        progress.message(f"{what} during frame {frame} (t = {world.time:.3f} s); frames 0..{frame - 1} are in {where()}")
+        progress.message(f"{what} {_when(frame, done)} (t = {world.time:.3f} s); frames 0..{done - 1} are in {where()}")
         raise
     _finish(summary, world, started, timings, target.work)
     (target.work / outputs.CHECKPOINT).unlink(missing_ok=True)
     if target.staged:
         outputs.replace_earlier_run(target)
     return summary
+
+
+def _when(frame: int, done: int) -> str:
+    """When a run stopped, for its message: within frame `frame`, or after it (in its checkpoint)."""
+    return f"while writing the checkpoint after frame {frame}" if done > frame else f"during frame {frame}"
 
 
 def _resume(path: Path, key: str, world) -> tuple[int, dict, dict]:
