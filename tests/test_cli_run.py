@@ -186,9 +186,11 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
     proc.send_signal(getattr(signal, signame))
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == code
-    assert f"{status} during frame" in stderr and "Traceback" not in stderr
+    assert (f"{status} during frame" in stderr or f"{status} while writing the checkpoint after frame" in stderr)
+    assert "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == status and summary["frames_written"] >= 3
+    assert f"; frames 0..{summary['frames_written'] - 1} are in {out}" in stderr  # wherever the signal landed
     written = sorted(p.name for p in (out / "frames").iterdir())
     assert written == [f"{i:04d}.png" for i in range(summary["frames_written"])]
     assert len(list((out / "fragments").iterdir())) == summary["frames_written"]
