@@ -106,6 +106,11 @@ def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_pa
     from render.imageio import read_png
 
     assert read_png(run_dir / "frames" / "0001.png").shape == (24, 32, 3)
+    before = {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()}
+    (run_dir / "fragments" / "0002.ply").write_bytes(b"ply\nformat ascii 1.0\nbroken")
+    done = run_fissure("render", run_dir, "--res", "64x48", "--quiet")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "(no frame was replaced)" in done.stderr
+    assert {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()} == before  # not a mixed set
 
 
 def _bad_scene(tmp_path, text):

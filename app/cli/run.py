@@ -1,6 +1,7 @@
 """`fissure run SCENE ...` (simulate and render) and `fissure render DIR` (re-render from files)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 
@@ -118,12 +119,23 @@ def _render(args, run_dir: Path) -> int:
     fields = look.fields_of(records)  # a steak's fat: its impurity image, as the run drew it
 
     progress = Progress(len(plys), f"render {run_dir.name}", args.quiet)
-    for i, ply in enumerate(plys):
-        try:
+    # every frame under a temporary name first (the killed-run pattern the next run cleans up), then
+    # all renamed: a fragment file that fails half way leaves the earlier frames as they were
+    frames = run_dir / "frames"
+    frames.mkdir(exist_ok=True)
+    staged = [(frames / f".{ply.stem}.part{os.getpid()}.png", frames / f"{ply.stem}.png") for ply in plys]
+    try:
+        for i, (ply, (tmp, _final)) in enumerate(zip(plys, staged)):
             shapes = run_dir / "colliders" / ply.name
-            render_file(ply, run_dir / "frames" / f"{ply.stem}.png", camera, light, style, res,
-                        colliders_path=shapes if shapes.is_file() else None, fields=fields)
-        except RenderFileError as err:
-            raise UserError(str(err)) from None
-        progress.update(i + 1)
+            render_file(ply, tmp, camera, light, style, res, colliders_path=shapes if shapes.is_file() else None,
+                        fields=fields)
+            progress.update(i + 1)
+    except RenderFileError as err:
+        raise UserError(f"{err} (no frame was replaced)") from None
+    finally:
+        if not all(tmp.is_file() for tmp, _final in staged):
+            for tmp, _final in staged:
+                tmp.unlink(missing_ok=True)
+    for tmp, final in staged:
+        os.replace(tmp, final)
     return 0
