@@ -2,8 +2,12 @@
 so the assets are found next to the `app` package rather than through package data."""
 from __future__ import annotations
 
+import errno
 import hashlib
+import os
 from pathlib import Path
+
+_ABSENT = (errno.ENOENT, errno.ENOTDIR, errno.ELOOP)  # nothing there: a usable name all the same
 
 
 def repo_root() -> Path:
@@ -30,3 +34,15 @@ def source_digest(sources) -> str:
             h.update(str(f.relative_to(root)).encode())
             h.update(f.read_bytes())
     return h.hexdigest()
+
+
+def unusable_name(path: Path) -> str | None:
+    """Why the file system cannot take the name `path` (too long, a NUL in it), or None if it can
+    (whether or not something is there)."""
+    try:
+        os.stat(path)
+    except ValueError as err:
+        return str(err)
+    except OSError as err:
+        return None if err.errno in _ABSENT else (err.strerror or str(err))
+    return None

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from app.errors import UserError
+from app.paths import unusable_name
 
 POLL_S = 0.3
 
@@ -65,11 +66,10 @@ def _check_out(out: Path) -> None:
     if out.suffix.lower() != ".png":
         raise UserError(f"--out {out}: expected a .png file")
     check_output_folder(out.parent)
-    try:
-        is_dir = out.is_dir()
-    except (OSError, ValueError) as err:  # (a name too long for the file system)
-        raise UserError(f"--out {str(out)!r}: not a usable file name ({getattr(err, 'strerror', None) or err})") from None
-    if is_dir:
+    why = unusable_name(out)
+    if why:
+        raise UserError(f"--out {str(out)!r}: not a usable file name ({why})")
+    if out.is_dir():
         raise UserError(f"--out {out}: is a folder, expected a .png file")
 
 

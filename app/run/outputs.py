@@ -29,6 +29,7 @@ except ImportError:  # (not POSIX: no lock)
     fcntl = None
 
 from app.errors import NothingToDo, UserError
+from app.paths import unusable_name
 
 STAGING = ".fissure-next"
 LOCK = ".fissure-lock"
@@ -103,8 +104,8 @@ def describe_run(folder: Path) -> str:
 def plan(out: Path, force: bool, resume: bool) -> Target:
     """Where this run writes, by the rules of the module docstring; one line (UserError) when the
     folder holds a run and neither --force nor --resume was given. `resume` and `force` together:
-    continue if there is a checkpoint, else start over."""
-    check_output_folder(out)
+    continue if there is a checkpoint, else start over. Called under folder_lock(out), which has
+    checked that the folder can be written."""
     staging = out / STAGING
     if _status(staging) == "complete" and not (staging / CHECKPOINT).exists():
         replace_earlier_run(Target(out, staging))  # a rerun stopped between finishing and moving in
@@ -160,10 +161,9 @@ def replace_earlier_run(target: Target) -> None:
 def check_output_folder(out: Path) -> None:
     """One line (UserError) if the run could not write into `out`: a file in the way, a
     read-only folder; checked before anything is computed or written."""
-    try:
-        out.exists()
-    except (OSError, ValueError) as err:  # (a name too long for the file system, a NUL in it)
-        raise UserError(f"--out {str(out)!r}: not a usable folder name ({getattr(err, 'strerror', None) or err})") from None
+    why = unusable_name(out)
+    if why:
+        raise UserError(f"--out {str(out)!r}: not a usable folder name ({why})")
     for parent in [out, *out.parents]:
         if parent.exists():
             if not parent.is_dir():

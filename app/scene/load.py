@@ -15,7 +15,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from app.errors import UserError
-from app.paths import scenes_dir
+from app.paths import scenes_dir, unusable_name
 from app.scene.materials import LOOK_KINDS, LookSpec, MaterialSpec
 from app.scene.objects import FibreSpec, ImpuritySpec, ObjectSpec, RegionSpec
 from app.scene.read_objects import check_bounds, read_object
@@ -234,15 +234,14 @@ def _locate(arg) -> tuple[Path, str]:
     path = Path(text).expanduser()
     builtins = _builtin_paths()
     bare_name = Path(text).name == text and not text.endswith(".toml")
-    try:  # (a name too long for the file system, a NUL in it)
-        is_file, is_dir = path.is_file(), path.is_dir()
-    except (OSError, ValueError) as err:
-        raise UserError(f"{text!r}: not a usable file name ({getattr(err, 'strerror', None) or err})") from None
-    if is_file:
+    why = unusable_name(path)
+    if why:
+        raise UserError(f"{text!r}: not a usable file name ({why})")
+    if path.is_file():
         return path, text
     if bare_name and text in builtins:
         return builtins[text], f"{text}.toml"
-    if is_dir:
+    if path.is_dir():
         raise UserError(f"{text}: is a folder (expected a .toml scene file)")
     if bare_name:
         raise UserError(f"{text}: no such scene file or built-in scene "

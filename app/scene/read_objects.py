@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from app.paths import unusable_name
 from app.scene.objects import (
     MESH_SUFFIXES,
     OBJECT_TABLES,
@@ -89,14 +90,14 @@ def check_bounds(r: Reader, raw: dict, values: dict, path: str) -> None:
 
 
 def _image_file(r: Reader, text: str, path: str, base_dir: Path) -> Path:
-    try:
-        file = (base_dir / text).resolve()
-        kind = "file" if file.is_file() else "folder" if file.is_dir() else None
-    except (OSError, ValueError) as err:  # (a name too long for the file system, a NUL in it)
-        r.fail(path, f"not a usable file name ({getattr(err, 'strerror', None) or err})", text)
-    if kind == "folder":
+    file = base_dir / text
+    why = unusable_name(file)
+    if why:
+        r.fail(path, f"not a usable file name ({why})", text)
+    file = file.resolve()
+    if file.is_dir():
         r.fail(path, f"is a folder ({file}), expected an image file", text)
-    if kind is None:
+    if not file.is_file():
         r.fail(path, f"no such image file ({file})", text)
     return file
 
