@@ -17,7 +17,7 @@ not exactly the format below raises FrameFileError naming the file and the probl
 
 Triangles are counter-clockwise seen from outside, and a triangle's three vertices belong to one
 fragment. Each fragment is a closed surface that shares no vertex with another: the simulation
-writes one vertex per node (app.run.fragments). Files of the earlier versions, with `crack` (version 1)
+writes one vertex per node, or the objects' embedded surface (app.run.fragments, docs/cli.md). Files of the earlier versions, with `crack` (version 1)
 and `material` (version 2) on the vertices and nothing on the faces, are read too: a triangle
 takes its first vertex's crack flag and material (those writers duplicated vertices on the rims
 of cracks and where materials meet, so a triangle's vertices agreed).

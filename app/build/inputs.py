@@ -61,16 +61,20 @@ def build_parts(spec) -> list[TetMesh]:
     return parts
 
 
+def object_regions(obj, material_ids: dict) -> list[Region]:
+    """The object's [[objects.regions]] in the world."""
+    return [Region(material_ids[reg.material], reg.shape, center=tuple(np.add(obj.center, reg.center)),
+                   size=tuple(reg.size), radius=reg.radius, axis=tuple(reg.axis), height=reg.height)
+            for reg in obj.regions]
+
+
 def _regions(obj, part: TetMesh, material_ids: dict, i: int) -> np.ndarray:
     centroids = part.centroids()
-    regions = []
-    for j, reg in enumerate(obj.regions):
-        region = Region(material_ids[reg.material], reg.shape, center=tuple(np.add(obj.center, reg.center)),
-                        size=tuple(reg.size), radius=reg.radius, axis=tuple(reg.axis), height=reg.height)
+    regions = object_regions(obj, material_ids)
+    for j, (reg, region) in enumerate(zip(obj.regions, regions)):
         if not region.contains(centroids).any():
             raise UserError(f"objects[{i}] ({obj.name}): regions[{j}] ({reg.shape} of {reg.material}) contains no tet "
                             f"of the object (its center is relative to the object's center {list(obj.center)})")
-        regions.append(region)
     return region_materials(centroids, int(part.tet_material[0]), regions)
 
 

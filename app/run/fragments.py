@@ -7,10 +7,17 @@ from render.fragfile import FragmentFrame
 from sim.world import FrameState
 
 
-def fragment_frame(state: FrameState, frame: int) -> FragmentFrame:
-    """One vertex per node the surface uses. A node belongs to one fragment (nodes split by the
-    face-connected groups of tets around them, sim.fracture.topology), so each fragment is a closed
-    surface over its own vertices; crack flag and material go on the triangles."""
+def fragment_frame(state: FrameState, frame: int, embedded=None) -> FragmentFrame:
+    """The tets' surface, or with `embedded` (sim.meshing.embedded.EmbeddedSurface) the objects' own
+    surfaces carried by the tets. From the tets: one vertex per node the surface uses. A node
+    belongs to one fragment (nodes split by the face-connected groups of tets around them,
+    sim.fracture.topology), so each fragment is a closed surface over its own vertices; crack flag
+    and material go on the triangles."""
+    if embedded is not None:
+        e = embedded.frame(state.positions, state.tets, state.rest_tets, state.triangles, state.triangle_tet,
+                           state.crack, state.triangle_fragment, state.triangle_material)
+        return FragmentFrame(positions=e.positions, rest=e.rest, fragment=e.fragment, faces=e.faces,
+                             face_crack=e.face_crack, face_material=e.face_material, frame=frame, time=state.time)
     used, faces = np.unique(state.triangles.reshape(-1), return_inverse=True)
     vertex_fragment = np.zeros(len(used), dtype=np.int32)
     vertex_fragment[faces] = np.repeat(state.triangle_fragment, 3)

@@ -16,6 +16,7 @@ from app.errors import RunFailed, Terminated, UserError
 from app.run import checkpoint, kernel_sets, outputs
 from app.run import render_settings as look
 from app.run.collider_mesh import collider_frame
+from app.build import render_surface
 from app.run.fragments import fragment_frame
 from app.run.progress import LongRunWatch, Progress
 from render.atomic import write_json
@@ -51,6 +52,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
             bend.restore(summary)
     started = time.perf_counter() - timings["wall_s"]
     look_settings = look.render_settings(spec, inputs.mesh)
+    embedded = render_surface.embedded_surface(spec, inputs.mesh)
     field_records = look.field_records(spec, inputs.mesh)
     fields = look.fields_of(field_records)  # what render.json's records give a re-render, too
     try:
@@ -82,7 +84,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
             t0 = time.perf_counter()
             record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
                                   _step_reporter(progress, world, frame, first, cache_note, watch,
-                                                 spec.frames - frame - 1))
+                                                 spec.frames - frame - 1), embedded)
             done = frame + 1
             t1 = time.perf_counter()
             if frame == max(first, 1):  # its kernels are compiled (Taichi writes them to the cache at exit)
@@ -190,9 +192,10 @@ def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir:
 
 
 def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fields=None, bend=None,
-                 around_step=None) -> dict:
+                 around_step=None, embedded=None) -> dict:
     """Step to frame `frame` (frame 0 is the rest state), write its files; its summary record.
-    `around_step(k, n)`, a context manager, wraps step k of the frame's n (progress)."""
+    `around_step(k, n)`, a context manager, wraps step k of the frame's n (progress); `embedded`:
+    the render surface (app.build.render_surface), None for the tets' own."""
     from render.fragfile import write_fragments
     from render.imageio import write_png
     from render.renderer import render_frame
@@ -213,7 +216,7 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
         state = world.frame_state()
     t1 = time.perf_counter()
     with clock.phase("fragment_files"):
-        frag = fragment_frame(state, frame)
+        frag = fragment_frame(state, frame, embedded)
         write_fragments(work / FRAGMENT_PLY.format(frame), frag)
         shapes = None
         if inputs.terms.get("colliders"):

@@ -62,6 +62,15 @@ class RenderSpec:
             doc="RGB albedo of the ground plane")
     shadow_map: int = key(1024, SHADOW_MAP, ("shadow_res", "shadow_map_size"),
             doc="shadow map resolution (texels per side)")
+    surface: str = key("embedded", Choice(("embedded", "tets")), ("render_surface", "surface_mode"),
+            doc="what the fragment files and the frames draw: `embedded`, each object's own surface (its shape, "
+                "its surface file) carried by the tets and cut where they separate, each tet face drawn as "
+                "`subdivisions`^2 triangles on the shape; or `tets`, the tets' own faces. An object read from a "
+                "tet mesh file, and one whose faces already lie on its shape (a box), is drawn from its faces "
+                "either way")
+    subdivisions: int = key(3, Integer(ge=1, le=8), ("surface_subdivisions", "subdivide"),
+            doc="with `surface = \"embedded\"`: each surface triangle of the tets is drawn as this many "
+                "squared triangles (1: the tets' faces as they are)")
 
 
 @dataclass(frozen=True, kw_only=True)

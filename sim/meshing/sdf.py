@@ -256,3 +256,24 @@ def axis_frame(axis) -> np.ndarray:
     x = e - (e @ y) * y
     x /= np.linalg.norm(x)
     return np.stack([x, y, np.cross(x, y)])
+
+
+def closest_on_surface(shape: Shape, points: np.ndarray, step: float, iterations: int = 4) -> np.ndarray:
+    """The points moved onto the shape's zero level set along its gradient (central differences of
+    width `step`): p <- p - d(p) grad d / |grad d|^2, exact in one iteration for a true distance,
+    converging for the others (the shape's own frame); a point stops once |d| is below step / 100."""
+    p = np.array(points, dtype=np.float64)
+    offsets = np.eye(3) * step
+    active = np.arange(len(p))
+    for _ in range(iterations):
+        q = p[active]
+        d = shape.sdf(q)
+        going = np.abs(d) > 1e-2 * step
+        active, q, d = active[going], q[going], d[going]
+        if not len(active):
+            break
+        grad = np.stack([shape.sdf(q + offsets[k]) - shape.sdf(q - offsets[k]) for k in range(3)], axis=1) / (2 * step)
+        norm2 = np.einsum("pd,pd->p", grad, grad)
+        ok = norm2 > 1e-12
+        p[active[ok]] = q[ok] - (d[ok] / norm2[ok])[:, None] * grad[ok]
+    return p

@@ -131,6 +131,26 @@ class TriangleSurface:
         P = self.V[self.F]
         return float(np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1).sum() / 2.0)
 
+    def closest(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """The closest point of the surface to each point within `radius` of it (the point itself
+        where no triangle comes that near)."""
+        from sim.collision.host_pairs import closest_points
+
+        p = np.asarray(points, dtype=np.float64)
+        out = p.copy()
+        i, j = box_pairs(p - radius, p + radius, self._tri_lo, self._tri_hi, max(radius, self._cell))
+        if not len(i):
+            return out
+        P = self.V[self.F[j]]
+        bary = closest_points(p[i], P[:, 0], P[:, 1], P[:, 2])
+        q = np.einsum("pk,pkd->pd", bary, P)
+        d = np.linalg.norm(q - p[i], axis=1)
+        order = np.lexsort((d, i))  # per point, its nearest first
+        first = order[np.r_[True, i[order][1:] != i[order][:-1]]]
+        near = d[first] <= radius
+        out[i[first][near]] = q[first][near]
+        return out
+
     def classify(self, points: np.ndarray) -> np.ndarray:
         """+1 inside, -1 outside (int8): the parity of the crossings of a ray along +x, points on
         one line (the lattice's) sharing its crossings."""

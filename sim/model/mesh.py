@@ -27,6 +27,7 @@ class TetMesh:
     tet_fibre: np.ndarray | None = None  # float64 [m, 3] unit fibre directions (None: no fibres)
     cell_fibre: np.ndarray | None = None  # float64 [m, 3] the file's `fibre` cell data, as read
     impurity: list = field(default_factory=list)  # sim.model.impurity.Binding: layers and their tets
+    object_nodes: np.ndarray | None = None  # int64 [objects + 1]: object k's nodes are [k], [k + 1] (merge)
 
     @property
     def n_vertices(self) -> int:
@@ -59,7 +60,8 @@ def merge(meshes: list[TetMesh]) -> TetMesh:
         fibre = np.concatenate([np.zeros((m.n_tets, 3)) if m.tet_fibre is None else m.tet_fibre for m in meshes])
     tet_offset = np.cumsum([0] + [m.n_tets for m in meshes])
     impurity = [b.shifted(int(o)) for m, o in zip(meshes, tet_offset) for b in m.impurity]
-    return TetMesh(X, T, mat, [w for m in meshes for w in m.warnings], tet_fibre=fibre, impurity=impurity)
+    return TetMesh(X, T, mat, [w for m in meshes for w in m.warnings], tet_fibre=fibre, impurity=impurity,
+                   object_nodes=offset.astype(np.int64))
 
 
 # ---------------------------------------------------------------------------------------------

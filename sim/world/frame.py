@@ -23,3 +23,6 @@ class FrameState:
     n_fragments: int
     broken_edges: int
     plastic_tets: int = 0  # tets that have flowed plastically so far
+    triangle_tet: np.ndarray | None = None  # [K] the tet each triangle bounds
+    tets: np.ndarray | None = None  # [m, 4] current node ids
+    rest_tets: np.ndarray | None = None  # [m, 4] rest node ids (the mesh as built)

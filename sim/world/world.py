@@ -337,5 +337,6 @@ class World:
             triangle_material=self.mesh.tet_material[surf.tet], tet_fragment=tet_frag,
             n_fragments=int(tet_frag.max()) + 1 if len(tet_frag) else 0, broken_edges=self.broken_edges,
             plastic_tets=self.plastic.plastic_tets(self.body.n_tets),
+            triangle_tet=surf.tet, tets=T_cur, rest_tets=self.mesh.T,
         )
 
