@@ -329,7 +329,7 @@ def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
     tets = box_bcc_tet_count((0.4, 0.1, 0.1), 0.0001)  # 4.8e10
     assert "a run needs about" in done.stderr and f"about {tets:.3g} tets" in done.stderr and "free" in done.stderr
     out = tmp_path / "out"
-    for args in (("run", huge, "--out", out), ("run", TINY, "--out", out, "--res", "100000x100000"),
+    for args in (("run", huge, "--out", out), ("run", TINY, "--out", out, "--res", "40000x40000"),
                  ("run", TINY, "--out", out, "--max-memory", "10M")):
         done = run_fissure(*args, "--quiet")
         assert done.returncode == 2 and "a run needs about" in done.stderr and "Traceback" not in done.stderr, done.stderr

@@ -322,3 +322,67 @@ def test_a_slice_stack_grades_the_strength_through_the_body_and_stiffness_follow
     stiff = tet_stiffness(inputs.mesh.n_tets, inputs.mesh.centroids(), inputs.mesh.impurity)
     z = (inputs.mesh.centroids()[:, 2] + 0.2) / 0.4
     assert np.allclose(stiff, 1.0 - 0.75 * z, atol=3e-3)
+
+
+HEADER_CASES = {  # name: (pixels, imwrite flags)
+    "grey.png": (np.uint8, (37, 53), []), "grey16.png": (np.uint16, (37, 53), []),
+    "rgb.png": (np.uint8, (37, 53, 3), []), "rgba16.png": (np.uint16, (37, 53, 4), []),
+    "grey.jpg": (np.uint8, (37, 53), []), "colour.jpg": (np.uint8, (37, 53, 3), []),
+    "colour.bmp": (np.uint8, (37, 53, 3), []), "alpha.bmp": (np.uint8, (37, 53, 4), []),
+    "lossy.webp": (np.uint8, (37, 53, 3), [cv2.IMWRITE_WEBP_QUALITY, 80]),
+    "lossless.webp": (np.uint8, (37, 53, 4), [cv2.IMWRITE_WEBP_QUALITY, 101]),
+    "grey.tif": (np.uint8, (37, 53), []), "rgb16.tif": (np.uint16, (37, 53, 3), []),
+    "float.tif": (np.float32, (37, 53, 3), []),
+}
+
+
+@pytest.mark.parametrize("name", HEADER_CASES)
+def test_an_images_header_gives_its_size_and_at_least_its_decoded_bytes(tmp_path, name):
+    """The memory estimate reads images' sizes from their headers, before decoding them: exact width
+    and height, and no fewer bytes than OpenCV's decoded pixels take."""
+    from app.build.image_header import image_header
+
+    dtype, shape, flags = HEADER_CASES[name]
+    rng = np.random.default_rng(1)
+    pixels = (rng.random(shape) * (np.iinfo(dtype).max if dtype != np.float32 else 1)).astype(dtype)
+    assert cv2.imwrite(str(tmp_path / name), pixels, flags)
+    decoded = cv2.imread(str(tmp_path / name), cv2.IMREAD_UNCHANGED)
+    header = image_header(tmp_path / name)
+    assert (header.width, header.height) == (decoded.shape[1], decoded.shape[0])
+    assert decoded.nbytes <= header.decoded_bytes <= 4 / 3 * decoded.nbytes  # (webp: BGR counted as BGRA)
+    (tmp_path / "cut.png").write_bytes((tmp_path / name).read_bytes()[:10])
+    assert image_header(tmp_path / "cut.png") is None and image_header(tmp_path / "nosuch.png") is None
+
+
+def _channel_values_widening_everything(image, channel, invert, gamma):
+    """How channel_values made its numbers when it widened the whole image to float64 first."""
+    v = image.astype(np.float64) / (255.0 if image.dtype == np.uint8 else 65535.0)
+    if v.ndim == 2:
+        out = v
+    elif channel == "luminance":
+        out = v[..., :3][..., ::-1] @ np.array([0.2126, 0.7152, 0.0722])
+    else:
+        out = v[..., {"b": 0, "g": 1, "r": 2, "a": 3}[channel]]
+    if invert:
+        out = 1.0 - out
+    return out ** gamma if gamma != 1.0 else out
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+def test_channel_values_are_the_numbers_of_widening_the_whole_image_bit_for_bit(dtype, tmp_path):
+    """channel_values picks the channel before widening and widens colour a block of rows at a time
+    (the peak is one float64 plane, not four): the values, and so the goldens, keep every bit."""
+    from app.build.images import ROWS_AT_ONCE, direction_pixels
+
+    rng = np.random.default_rng(2)
+    image = rng.integers(0, np.iinfo(dtype).max, (2 * ROWS_AT_ONCE + 3, 41, 4), dtype=dtype)
+    for channel, invert, gamma in (("luminance", False, 1.0), ("luminance", True, 2.2), ("r", True, 0.5),
+                                   ("a", False, 2.0), ("g", False, 1.0)):
+        got = channel_values(image, channel, invert, gamma, "what", tmp_path)
+        assert got.dtype == np.float64 and got.flags.c_contiguous
+        assert got.tobytes() == _channel_values_widening_everything(image, channel, invert, gamma).tobytes()
+    grey = image[..., 0]
+    assert channel_values(grey, "luminance", True, 3.0, "w", tmp_path).tobytes() == \
+        _channel_values_widening_everything(grey, "luminance", True, 3.0).tobytes()
+    wide = image.astype(np.float64) / np.iinfo(dtype).max
+    assert direction_pixels(image, "w", tmp_path).tobytes() == (2.0 * wide[..., 2::-1][..., :3] - 1.0).tobytes()

@@ -157,3 +157,12 @@ def test_bad_builder_arguments_raise():
         build_lattice((2, 2, 2), mass_rule="lumped")
     with pytest.raises(SimInputError):
         LdemMaterial(nu=0.5)
+
+
+@pytest.mark.parametrize("modules", [(1, 1, 1), (10, 10, 1), (3, 5, 7), (2, 4, 39)])
+def test_lattice_counts_without_building_it(modules):
+    """The LDEM memory guard counts nodes and bars from the modules alone, before building."""
+    from sim.ldem.lattice import lattice_counts
+
+    lattice = build_lattice(modules)
+    assert lattice_counts(modules) == (lattice.n_nodes, lattice.n_bars)

@@ -16,7 +16,8 @@ from app.paths import source_digest
 from render.atomic import atomic_path
 
 # the code that decides a mesh (files, or folders of them): a change in any of these makes new keys
-MESHER_SOURCES = ("sim/meshing", "app/build/shapes.py", "app/build/outline_image.py", "app/build/surface_file.py")
+MESHER_SOURCES = ("sim/meshing", "app/build/shapes.py", "app/build/outline_image.py", "app/build/images.py",
+                  "app/build/surface_file.py")
 _SOURCE_DIGEST: str | None = None
 
 

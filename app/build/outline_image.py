@@ -8,20 +8,27 @@ from pathlib import Path
 
 import numpy as np
 
-from app.build.images import read_image
+from app.build.images import by_rows, read_image, unit_values
 from app.errors import UserError
 
 MIN_PIECE = 1e-3  # pieces (and holes) smaller than this share of the largest piece are specks: dropped
 SIMPLIFY_PIXELS = 0.5
+_LUMA_BGR = np.array([0.0722, 0.7152, 0.2126])
+
+
+def _dark(block: np.ndarray) -> np.ndarray:
+    return unit_values(block)[..., :3] @ _LUMA_BGR < 0.5
 
 
 def silhouette_mask(image: np.ndarray) -> np.ndarray:
-    """True where the silhouette is."""
-    v = image.astype(np.float64) / (255.0 if image.dtype == np.uint8 else 65535.0 if image.dtype == np.uint16 else 1.0)
-    if v.ndim == 3 and v.shape[2] in (2, 4) and v[..., -1].min() < 0.5:
-        return v[..., -1] >= 0.5
-    grey = v if v.ndim == 2 else (v[..., :3] @ np.array([0.0722, 0.7152, 0.2126]) if v.shape[2] >= 3 else v[..., 0])
-    return grey < 0.5
+    """True where the silhouette is (a colour image is widened to float64 a block of rows at a time)."""
+    if image.ndim == 3 and image.shape[2] in (2, 4):
+        alpha = unit_values(image[..., -1])
+        if alpha.min() < 0.5:
+            return alpha >= 0.5
+    if image.ndim == 2:
+        return unit_values(image) < 0.5
+    return by_rows(image, _dark) if image.shape[2] >= 3 else unit_values(image[..., 0]) < 0.5
 
 
 def silhouette_loops(path: Path, width: float, axis, what: str) -> tuple:

@@ -72,6 +72,8 @@ def _common(p) -> None:
     p.add_argument("--threads", type=_positive(int), default=None, help="CPU threads (default: all)")
     p.add_argument("--precision", choices=("f32", "f64"), default="f32")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--max-memory", default=None,
+                   help="refuse a lattice that would need more memory than this, e.g. 8G (default: what is free)")
 
 
 def register(subparsers) -> None:
@@ -136,6 +138,16 @@ def _check_out(path: str, force: bool) -> None:
                         f"another --out")
 
 
+def _check_memory(args, test: str, size: str, specimens: int = 1) -> None:
+    """One line (UserError) before the lattice is built if `specimens` of it at once need more
+    memory than --max-memory, else than the machine has free."""
+    from app.run.guards import check_lattice_memory, parse_memory
+    from sim.ldem.rigs import rig_modules
+
+    limit = parse_memory(args.max_memory) if args.max_memory is not None else None
+    check_lattice_memory(f"--size {size}", rig_modules(test, size), specimens, limit)
+
+
 def _write(write, path: str, *args) -> None:
     """Write the results; a failure now (a full disk) is one line, exit 1."""
     try:
@@ -156,6 +168,7 @@ def _single(args) -> int:
 
     size = _size(args.test, args.size)
     spec = _spec(args, args.test, size, args.seed)
+    _check_memory(args, args.test, size)
     _check_out(args.out, args.force)
     _init(args)
     last = [0.0]
@@ -186,7 +199,8 @@ def _sweep(args) -> int:
     from app.ldem.study import run_sweep, summarise, sweep_specs, sweep_table_text, write_sweep
     from app.run.progress import Progress
     from sim.errors import BlowUp, SimInputError
-    from sim.ldem.rigs import COMPRESSION_SIZES_MM, TENSION_SIZES_MM
+    from sim.ldem.lattice import lattice_counts
+    from sim.ldem.rigs import COMPRESSION_SIZES_MM, TENSION_SIZES_MM, rig_modules
 
     test = args.sweep_test
     defaults = {"tension": TENSION_SIZES_MM, "bending": BEAMS, "compression": COMPRESSION_SIZES_MM}[test]
@@ -198,6 +212,8 @@ def _sweep(args) -> int:
     specs = sweep_specs(base, sizes, args.fields)
     cores = os.cpu_count() or 1
     workers = min(args.workers, len(specs))
+    # the largest lattice, in every worker at once (each process builds its own)
+    _check_memory(args, test, max(sizes, key=lambda s: lattice_counts(rig_modules(test, s))[1]), workers)
     threads = args.threads if args.threads else (max(1, cores // workers) if workers > 1 else None)
     if workers == 1:
         _init(args)

@@ -80,9 +80,15 @@ def _render_once(args, res, cut) -> tuple:
     from app.scene.load import load_scene
     from render.atomic import write_bytes
 
-    spec = load_scene(args.scene).with_overrides(preset=args.preset, seed=args.seed)
+    from app.run.guards import check_resources, frame_samples
+    from app.runtime import init_taichi
+
+    spec = load_scene(args.scene).with_overrides(preset=args.preset, seed=args.seed, res=res)
     out = Path(args.out) if args.out else Path("out") / spec.name / "preview.png"
     _check_out(out)
+    frame_samples(res, spec.render.supersample, f"--res {res[0]}x{res[1]}")
+    check_resources(spec)  # (its frame buffers at this --res included)
+    init_taichi("cpu", None, "f32")  # (once checked: a no-op on later renders of --watch)
     start = time.perf_counter()
     image, histogram, counts = render_preview(spec, res, cut)
     ok, data = cv2.imencode(".png", image[:, :, ::-1])
@@ -98,12 +104,10 @@ def _render_once(args, res, cut) -> tuple:
 
 def run_preview(args) -> int:
     from app.run.preview import Cut
-    from app.runtime import init_taichi
     from app.scene.load import parse_res
 
     res = parse_res(args.res)
     cut = Cut.parse(args.cut) if args.cut is not None else None
-    init_taichi("cpu", None, "f32")
     if not args.watch:
         _render_once(args, res, cut)
         return 0

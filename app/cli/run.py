@@ -52,8 +52,10 @@ def run_command(args) -> int:
     spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed,
                                checkpoint_every=args.checkpoint_every)
     check_settings(args.arch, args.threads, args.precision)
-    from app.run.guards import check_resources, parse_memory
+    from app.run.guards import check_resources, frame_samples, parse_memory
 
+    if res is not None:
+        frame_samples(res, spec.render.supersample, f"--res {res[0]}x{res[1]}")
     check_resources(spec, parse_memory(args.max_memory) if args.max_memory is not None else None)
     out = Path(args.out) if args.out else Path("out") / spec.name
     runtime = init_taichi(args.arch, args.threads, args.precision)

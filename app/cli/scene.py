@@ -116,7 +116,7 @@ def _qualities(parts) -> list[dict]:
     return out
 
 
-def report(spec, parts, need_bytes: float) -> dict:
+def report(spec, parts, estimate) -> dict:
     """What `fissure check --json` prints: what the scene will do, for tools."""
     import numpy as np
 
@@ -140,7 +140,7 @@ def report(spec, parts, need_bytes: float) -> dict:
             "max_dihedral": max(q["max_dihedral"] for q in qualities),
             "shortest_edge": min(q["shortest_edge"] for q in qualities),
             "bounds": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist()},
-            "memory_bytes": need_bytes, "materials": materials, "objects": objects}
+            "memory_bytes": estimate.bytes, "image_bytes": estimate.image_bytes, "materials": materials, "objects": objects}
 
 
 def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
@@ -188,6 +188,12 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
     return lines
 
 
+def resources_line(tets: int, estimate) -> str:
+    """The tets meshed and the memory the run was estimated to need (before meshing), the images' share named."""
+    images = f", {estimate.image_bytes / 1e9:.2g} GB of it images" if estimate.image_bytes else ""
+    return f"resources    {tets} tets; the run needs about {estimate.bytes / 1e9:.2g} GB{images}"
+
+
 def run_check(args) -> int:
     from app.build.images import check_images
     from app.build.inputs import build_parts
@@ -196,17 +202,16 @@ def run_check(args) -> int:
 
     spec = load_scene(args.scene).with_overrides(preset=args.preset)
     limit = parse_memory(args.max_memory) if args.max_memory is not None else None
-    _, need = check_resources(spec, limit)
+    estimate = check_resources(spec, limit)
     images = check_images(spec)
     parts = build_parts(spec)  # meshes every object (cached), as a run would
     if args.json:
         import json
 
-        print(json.dumps(report(spec, parts, need), indent=2))
+        print(json.dumps(report(spec, parts, estimate), indent=2))
         return 0
     print("\n".join(summary_lines(spec, mesh_lines(spec, parts))))
-    tets = sum(p.n_tets for p in parts)
-    print(f"resources    {tets} tets; the run needs about {need / 1e9:.2g} GB")
+    print(resources_line(sum(p.n_tets for p in parts), estimate))
     if images:
         print(f"images       {images} read and checked")
     print(f"ok: {args.scene} is a valid scene")

@@ -180,6 +180,16 @@ def build_lattice(modules, material: LdemMaterial | None = None, *, boundary_are
     return _from_grid(_node_grid(nx, ny, nz), (nx, ny, nz), mat, boundary_area, mass_rule)
 
 
+def lattice_counts(modules) -> tuple[int, int]:
+    """(nodes, bars) of the lattice of nx x ny x nz modules, without building it: the corner and centre
+    grids, the longitudinal bars of each, and 8 diagonals a module."""
+    nx, ny, nz = (int(m) for m in modules)
+    corner, centre = (nx + 1) * (ny + 1) * (nz + 1), nx * ny * nz
+    corner_bars = nx * (ny + 1) * (nz + 1) + (nx + 1) * ny * (nz + 1) + (nx + 1) * (ny + 1) * nz
+    centre_bars = (nx - 1) * ny * nz + nx * (ny - 1) * nz + nx * ny * (nz - 1)
+    return corner + centre, corner_bars + centre_bars + 8 * centre
+
+
 def single_bar(diagonal: bool = False, material: LdemMaterial | None = None) -> Lattice:
     """Two nodes and one bar (longitudinal along x, or a diagonal): for checking the bar law
     on its own. Masses are the bar's halves."""

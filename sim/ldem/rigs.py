@@ -57,6 +57,17 @@ def _modules(size_mm: float, L: float) -> int:
     return int(round(n))
 
 
+def rig_modules(test: str, size, material: LdemMaterial | None = None) -> tuple[int, int, int]:
+    """The lattice's modules (nx, ny, nz) of `test` at `size`, without building it: a plate one
+    module thick, a cube, or a beam of Table 4."""
+    L = (material or LdemMaterial()).L
+    if test == "bending":
+        length_mm, _, depth_mm, thick_mm = BEAMS_MM[size]
+        return tuple(_modules(d, L) for d in (length_mm, depth_mm, thick_mm))
+    n = _modules(float(size), L)
+    return (n, n, 1) if test == "tension" else (n, n, n)
+
+
 def _probe(nodes, axis: int, sign: float, scale: float = 1.0):
     w = np.zeros(3)
     w[axis] = sign * scale
@@ -77,7 +88,7 @@ def tension(size_mm: float, material: LdemMaterial | None = None, *, boundary_ar
         raise SimInputError(f"top_x = {top_x!r}: expected one of {', '.join(GRIPS)}")
     mat = material or LdemMaterial()
     n = _modules(size_mm, mat.L)
-    lat = build_lattice((n, n, 1), mat, boundary_area=boundary_area, mass_rule=mass_rule)
+    lat = build_lattice(rig_modules("tension", size_mm, mat), mat, boundary_area=boundary_area, mass_rule=mass_rule)
     free = np.ones((lat.n_nodes, 3))
     drive = np.zeros((lat.n_nodes, 3))
     free[:, 2] = 0.0
@@ -104,7 +115,7 @@ def bending(size: str, material: LdemMaterial | None = None, *, boundary_area: s
         raise SimInputError(f"beam size = {size!r}: expected one of {', '.join(BEAMS_MM)}")
     mat = material or LdemMaterial()
     length_mm, span_mm, depth_mm, thick_mm = BEAMS_MM[size]
-    nx, ny, nz = (_modules(d, mat.L) for d in (length_mm, depth_mm, thick_mm))
+    nx, ny, nz = rig_modules("bending", size, mat)
     ns = _modules(span_mm, mat.L)
     if (nx - ns) % 2 or nx % 2:
         raise SimInputError(f"beam {size}: span and length must leave whole modules either side")
@@ -141,7 +152,8 @@ def compression(size_mm: float, platens: str = "constrained", material: LdemMate
         raise SimInputError(f"platens = {platens!r}: expected one of {', '.join(PLATENS)}")
     mat = material or LdemMaterial()
     n = _modules(size_mm, mat.L)
-    lat = build_lattice((n, n, n), mat, boundary_area=boundary_area, mass_rule=mass_rule)
+    lat = build_lattice(rig_modules("compression", size_mm, mat), mat, boundary_area=boundary_area,
+                        mass_rule=mass_rule)
     bottom, top = lat.nodes_where(1, 0), lat.nodes_where(1, 2 * n)
     free = np.ones((lat.n_nodes, 3))
     drive = np.zeros((lat.n_nodes, 3))

@@ -183,17 +183,7 @@ def load_tet_mesh(path, scale=1.0, translate=(0.0, 0.0, 0.0), material=0) -> Tet
         raise MeshError(f"{name}: unsupported mesh format '{path.suffix}' (expected one of {', '.join(MESH_SUFFIXES)})")
     if not path.is_file():
         raise MeshError(f"{name}: no such mesh file")
-    import meshio
-
-    said = io.StringIO()
-    try:  # (meshio prints its own complaint about some files, then exits: kept off the terminal)
-        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
-            m = meshio.read(path)
-    except SystemExit:
-        raise MeshError(f"{name}: cannot read mesh: not a {path.suffix.lower()} file meshio can read") from None
-    except Exception as err:  # meshio raises many types; all mean "unreadable"
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise MeshError(f"{name}: cannot read mesh: {reason}") from None
+    m = read_mesh_file(path)
     blocks = [c.data for c in m.cells if c.type == "tetra"]
     if not blocks:
         kinds = sorted({c.type for c in m.cells}) or ["none"]
@@ -208,6 +198,22 @@ def load_tet_mesh(path, scale=1.0, translate=(0.0, 0.0, 0.0), material=0) -> Tet
     mesh = validate_tets(X, T, name, material=material)
     mesh.cell_fibre = _tet_cell_vectors(m, "fibre", name)
     return mesh
+
+
+def read_mesh_file(path):
+    """The meshio.Mesh of a file; one MeshError line naming it if meshio cannot read it."""
+    import meshio
+
+    name = str(path)
+    said = io.StringIO()
+    try:  # (meshio prints its own complaint about some files, then exits: kept off the terminal)
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            return meshio.read(path)
+    except SystemExit:
+        raise MeshError(f"{name}: cannot read mesh: not a {Path(path).suffix.lower()} file meshio can read") from None
+    except Exception as err:  # meshio raises many types; all mean "unreadable"
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise MeshError(f"{name}: cannot read mesh: {reason}") from None
 
 
 def _tet_cell_vectors(m, key: str, name: str) -> np.ndarray | None:
