@@ -244,9 +244,11 @@ keyframes = [[0.0, 0.0, 0.4, 0.0], [0.08, 0.0, 0.27, 0.0]]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["colliders"] == [{"name": "ball", "shape": "sphere", "size": [0.05, 0.0, 0.0], "rotation": [0.0, 0.0, 0.0]}]
     for f in summary["per_frame"]:
-        ball = read_fragments(out / "colliders" / f"{f['frame']:04d}.ply")
+        shapes = read_fragments(out / "colliders" / f"{f['frame']:04d}.ply")
+        ball = shapes.positions[shapes.fragment == 0]  # (the constraints' clamps come after it)
         centre = np.array(f["collider_centers"][0])
-        assert np.allclose(np.linalg.norm(ball.positions - centre, axis=1), 0.05, atol=1e-6)
+        assert np.allclose(np.linalg.norm(ball - centre, axis=1), 0.05, atol=1e-6)
+        assert set(shapes.fragment.tolist()) == {0, 1, 2}
     assert summary["per_frame"][-1]["collider_centers"] == [[0.0, 0.27, 0.0]]
     with_ball = read_png(out / "frames" / "0000.png").astype(int)
     assert np.abs(with_ball - read_png(plain / "frames" / "0000.png").astype(int)).max() > 50  # it is drawn

@@ -17,7 +17,7 @@ def test_docs_describe_every_key():
     rule, default, meaning), one for every key the loader accepts."""
     terms = tuple(TERM_TABLES)  # the terms' own tables, in registry order (sim.terms.registry)
     assert terms[:4] == ("ground", "colliders", "damping", "contact")
-    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", *terms, "solver", "fracture", "camera",
+    assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "props", *terms, "solver", "fracture", "camera",
                          "light", "render", "measure", "presets")
     from app.scene.docs import updated
 

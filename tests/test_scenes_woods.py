@@ -66,7 +66,9 @@ def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(tmp_path):
     assert 25 < np.degrees(np.arccos(axial)) < 65  # a helix: neither a ring (0) nor a slit along the tube (90)
     assert tangential > 0 and abs(radial) < 0.5  # its sense follows the twist's; a surface through the wall
     # the held end stayed put; the twisted end went with its grip: x = p + u t + R(w t) (X - p)
-    in_hold = np.all((last.rest >= HOLD[0]) & (last.rest <= HOLD[1]), axis=1)
+    # (a surface point within a cell of the hold's edge may lie in a tet with a free corner)
+    deep = np.array(HOLD[1]) - [0.042, 0.0, 0.0]
+    in_hold = np.all((last.rest >= HOLD[0]) & (last.rest <= deep), axis=1)
     assert np.abs(last.positions[in_hold] - last.rest[in_hold]).max() < 1e-6
     spec = load_scene("tube").with_overrides(preset="golden")
     grip = next(c for c in spec.constraints if c.type == "kinematic")

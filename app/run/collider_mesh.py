@@ -58,12 +58,18 @@ def local_mesh(collider):
         np.array([[0, 1, 2], [0, 2, 3]])
 
 
-def collider_frame(colliders, time: float, frame: int) -> FragmentFrame:
-    """Every collider at `time`, as one frame."""
+def collider_frame(colliders, time: float, frame: int, clamps=(), props=()) -> FragmentFrame:
+    """Every collider at `time`, then the scene's props (app.scene.specs.PropSpec) and the
+    constraints' clamps (app.run.clamps), as one frame (fragment id: the shape's place in that
+    order)."""
+    from app.run.clamps import clamp_parts
+
     points, faces, ids, offset = [], [], [], 0
-    for j, c in enumerate(colliders):
-        p, f = local_mesh(c)
-        points.append(p @ c.rotation_matrix().T + c.center_at(time))
+    shapes = [(p @ c.rotation_matrix().T + c.center_at(time), f) for c in (*colliders, *props)
+              for p, f in [local_mesh(c)]]
+    shapes += [(p, np.arange(len(p)).reshape(-1, 3)) for p in clamp_parts(list(clamps), time)]
+    for j, (p, f) in enumerate(shapes):
+        points.append(p)
         faces.append(np.asarray(f) + offset)
         ids.append(np.full(len(p), j))
         offset += len(p)

@@ -15,6 +15,7 @@ from app.build.inputs import build_inputs, build_world
 from app.errors import RunFailed, Terminated, UserError
 from app.run import checkpoint, kernel_sets, outputs
 from app.run import render_settings as look
+from app.run.clamps import clamps as clamp_boxes
 from app.run.collider_mesh import collider_frame
 from app.build import render_surface
 from app.run.fragments import fragment_frame
@@ -53,6 +54,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
     started = time.perf_counter() - timings["wall_s"]
     look_settings = look.render_settings(spec, inputs.mesh)
     embedded = render_surface.embedded_surface(spec, inputs.mesh)
+    clamps = clamp_boxes(inputs.constraints, inputs.mesh) if spec.render.clamps else []
     field_records = look.field_records(spec, inputs.mesh)
     fields = look.fields_of(field_records)  # what render.json's records give a re-render, too
     try:
@@ -84,7 +86,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
             t0 = time.perf_counter()
             record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
                                   _step_reporter(progress, world, frame, first, cache_note, watch,
-                                                 spec.frames - frame - 1), embedded)
+                                                 spec.frames - frame - 1), embedded, clamps)
             done = frame + 1
             t1 = time.perf_counter()
             if frame == max(first, 1):  # its kernels are compiled (Taichi writes them to the cache at exit)
@@ -192,10 +194,11 @@ def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir:
 
 
 def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fields=None, bend=None,
-                 around_step=None, embedded=None) -> dict:
+                 around_step=None, embedded=None, clamps=()) -> dict:
     """Step to frame `frame` (frame 0 is the rest state), write its files; its summary record.
     `around_step(k, n)`, a context manager, wraps step k of the frame's n (progress); `embedded`:
-    the render surface (app.build.render_surface), None for the tets' own."""
+    the render surface (app.build.render_surface), None for the tets' own; `clamps`: the
+    constraints drawn (app.run.clamps)."""
     from render.fragfile import write_fragments
     from render.imageio import write_png
     from render.renderer import render_frame
@@ -219,8 +222,8 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
         frag = fragment_frame(state, frame, embedded)
         write_fragments(work / FRAGMENT_PLY.format(frame), frag)
         shapes = None
-        if inputs.terms.get("colliders"):
-            shapes = collider_frame(inputs.terms["colliders"], state.time, frame)
+        if inputs.terms.get("colliders") or clamps or spec.props:
+            shapes = collider_frame(inputs.terms.get("colliders") or (), state.time, frame, clamps, spec.props)
             write_fragments(work / COLLIDER_PLY.format(frame), shapes)
     with clock.phase("render"):
         image = render_frame(frag, camera, light, style, res, colliders=shapes, fields=fields)

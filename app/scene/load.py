@@ -25,6 +25,7 @@ from app.scene.specs import (
     LightSpec,
     MeasureSpec,
     PresetSpec,
+    PropSpec,
     RenderSpec,
     SceneSpec,
     parse_res,
@@ -51,6 +52,7 @@ TERM_TABLES = {e.table: e for e in registry.TERMS if e.table}
 SECTIONS = {
     "scene": SceneSpec, "materials.NAME": MaterialSpec, "materials.NAME.look": LookSpec, "[objects]": ObjectSpec, "objects.fibre": FibreSpec,
     "[objects.regions]": RegionSpec, "[objects.impurity]": ImpuritySpec, "[constraints]": Constraint,
+    "[props]": PropSpec,
     **{(f"[{t}]" if e.many else t): e.settings for t, e in TERM_TABLES.items()}, **PLAIN_TABLES,
     "presets.NAME": PresetSpec,
 }
@@ -209,6 +211,9 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
     constraints = tuple(_constraint(r, t, i)
                         for i, t in enumerate(r.table_array(raw, "constraints", required=False)))
     r.unique_names(constraints, "constraints")
+    props = tuple(read_settings(r, PropSpec, t, join("props", i), {"name": f"prop{i}"})
+                  for i, t in enumerate(r.table_array(raw, "props", required=False)))
+    r.unique_names(props, "props")
     terms = _terms(r, raw)
     not_keys = {"solver": {"dt": scene["dt"], "gravity": scene["gravity"]}}  # the [scene] table's
     plain = {name: read_settings(r, cls, r.table(raw, name), name, **not_keys.get(name, {}))
@@ -220,7 +225,7 @@ def build_scene(raw: dict, label: str, source: Path) -> SceneSpec:
         if p.fps is not None:
             _check_substeps(r, p.fps, scene["dt"], preset=name)
     scene["default_preset"] = _default_preset(r, scene_table, scene["default_preset"], presets)
-    return SceneSpec(source=source, materials=materials, objects=objects, constraints=constraints,
+    return SceneSpec(source=source, materials=materials, objects=objects, constraints=constraints, props=props,
                      terms=terms, presets=presets, **scene, **plain)
 
 

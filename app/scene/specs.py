@@ -18,7 +18,7 @@ from app.scene.objects import (
 )
 from app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
 from sim.fracture.settings import FractureSettings
-from sim.keys import Choice, FolderName, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
+from sim.keys import Boolean, Choice, FolderName, Integer, Invalid, KeyProblem, Real, Text, Vector, format_value, key, suggest
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
 from sim.terms.registry import GroundSettings, PieceContactSettings
@@ -68,9 +68,53 @@ class RenderSpec:
                 "`subdivisions`^2 triangles on the shape; or `tets`, the tets' own faces. An object read from a "
                 "tet mesh file, and one whose faces already lie on its shape (a box), is drawn from its faces "
                 "either way")
+    clamps: bool = key(True, Boolean(), ("draw_constraints", "draw_clamps"),
+            doc="draw each constraint's held end as a clamp in the colliders' colour (a box round the held "
+                "nodes that stands out of the object where they reach its outside, moved as the constraint "
+                "moves them, gone once released); `false` for constraints that hold a large part of a solid "
+                "(a hand's grip)")
     subdivisions: int = key(3, Integer(ge=1, le=8), ("surface_subdivisions", "subdivide"),
             doc="with `surface = \"embedded\"`: each surface triangle of the tets is drawn as this many "
                 "squared triangles (1: the tets' faces as they are)")
+
+
+PROP_SHAPES = ("box", "sphere", "cylinder", "wedge")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PropSpec:
+    """[[props]]: a shape drawn in the colliders' colour that takes no part in the simulation (a
+    stand under a roller, a table, a bench): set dressing."""
+
+    shape: str = key(rule=Choice(PROP_SHAPES), aliases=("type", "kind"),
+            doc="as a collider's (`[[colliders]]`): box = `size` its full extents; sphere = radius `size[0]`; "
+                "cylinder = radius `size[0]`, length `size[1]` along local y; wedge as a collider's")
+    size: Vec3 = key(rule=Vector(3, Real(ge=0)), aliases=("dimensions", "extent"),
+            doc="dimensions (m) as `shape` says; unused components are ignored",
+            range_text="each >= 0; the components the shape uses > 0")
+    center: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("position", "centre"), doc="centre (m)")
+    rotation: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("rotate", "euler"),
+            doc="degrees about x, then y, then z (local to world)")
+    name: str = key("", Text(nonempty=True), doc="name in messages", default_text='`"prop<i>"`',
+            range_text="non-empty, unique")
+
+    def check_keys(self, given) -> None:
+        from sim.terms.contact.collider_spec import SIZE_COMPONENTS
+
+        need = SIZE_COMPONENTS[self.shape]
+        if not all(self.size[k] > 0 for k in need):
+            raise KeyProblem("size", f"a {self.shape} needs components {', '.join(str(k + 1) for k in need)} > 0",
+                             self.size)
+
+    def rotation_matrix(self):
+        from sim.terms.contact.collider_spec import euler_rotation
+
+        return euler_rotation(self.rotation)
+
+    def center_at(self, time: float):
+        import numpy as np
+
+        return np.asarray(self.center, dtype=np.float64)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -152,6 +196,7 @@ class SceneSpec:
     materials: dict[str, MaterialSpec] = field(hash=False)
     objects: tuple[ObjectSpec, ...]
     constraints: tuple  # sim.model.constraints.Constraint
+    props: tuple = field(default=(), hash=False)  # PropSpec: drawn, not simulated
     terms: dict = field(hash=False)  # registry name -> settings of the node and stencil terms (sim.terms.registry)
     solver: SolverSettings
     fracture: FractureSettings

@@ -95,6 +95,8 @@ class EmbeddedSurface:
         faces = _outer_faces(np.asarray(T, dtype=np.int64))
         self.n = np.ones(len(solids), dtype=np.int64)
         self.material_at = [s.material_at for s in solids]
+        self._bound = None  # (nodes, weights, frame) of the last topology (frame)
+        self._bound_for: tuple = ()
         self.node_place = self.X.copy()  # rest nodes on the outer surface: on the shape
         self._edges = np.zeros(0, np.int64)  # codes lo * n_rest + hi of the outer edges, sorted
         self._edge_place: list[np.ndarray] = []
@@ -166,16 +168,30 @@ class EmbeddedSurface:
               triangle_tet: np.ndarray, crack: np.ndarray, triangle_fragment: np.ndarray,
               triangle_material: np.ndarray) -> EmbeddedFrame:
         """The render surface of the surface triangles (current node ids, outward), each carried by
-        its tet (current nodes T_cur, rest nodes T_rest) at positions x."""
+        its tet (current nodes T_cur, rest nodes T_rest) at positions x. What depends on the
+        topology only (the vertices, their tets' nodes and weights, the triangles) is made again
+        only when it has changed since the last call; then a frame costs one weighted gather."""
+        topology = (triangles, triangle_tet, crack, T_cur[triangle_tet], triangle_fragment, triangle_material)
+        if self._bound is None or not all(np.array_equal(a, b) for a, b in zip(topology, self._bound_for)):
+            self._bound = self._bind(T_cur, T_rest, triangles, triangle_tet, crack, triangle_fragment,
+                                     triangle_material, len(x))
+            self._bound_for = tuple(np.array(a, copy=True) for a in topology)
+        nodes, weights, out = self._bound
+        positions = np.einsum("vk,vkd->vd", weights, np.asarray(x, dtype=np.float64)[nodes])
+        return EmbeddedFrame(positions, out.rest, out.fragment, out.faces, out.face_crack, out.face_material,
+                             out.face_source)
+
+    def _bind(self, T_cur, T_rest, triangles, triangle_tet, crack, triangle_fragment, triangle_material, n_nodes):
+        """(nodes [V, 4], weights [V, 4], the frame but its positions) of the surface triangles."""
         parts = []
         solid_of = self.node_solid[T_rest[triangle_tet, 0]]
         for n in np.unique(self.n[solid_of]) if len(triangles) else []:
             pick = np.flatnonzero(self.n[solid_of] == n)
-            parts.append(self._triangles(int(n), x, T_cur, T_rest, triangles[pick], triangle_tet[pick], crack[pick],
-                                         pick))
-        out = self._joined(parts, crack, triangle_fragment, triangle_material, len(x) + len(triangles) + 1)
+            parts.append(self._triangles(int(n), T_cur, T_rest, triangles[pick], triangle_tet[pick], crack[pick], pick))
+        nodes, weights, out = self._joined(parts, crack, triangle_fragment, triangle_material,
+                                           n_nodes + len(triangles) + 1)
         self._regions(out, solid_of)
-        return out
+        return nodes, weights, out
 
     def _regions(self, out: EmbeddedFrame, solid_of: np.ndarray) -> None:
         """Each triangle of an object of material regions takes the region's material at its rest
@@ -188,8 +204,9 @@ class EmbeddedSurface:
             if len(mine):
                 out.face_material[mine] = material_at(out.rest[out.faces[mine]].mean(axis=1))
 
-    def _triangles(self, n, x, T_cur, T_rest, tri, tet, crack, index):
-        """Points (keys, rest places, current places) and sub-triangles of the triangles of one n."""
+    def _triangles(self, n, T_cur, T_rest, tri, tet, crack, index):
+        """Points (keys, rest places, their tets' nodes now and weights) and sub-triangles of the
+        triangles of one n."""
         k = len(tri)
         local = np.argmax(T_cur[tet][:, None, :] == tri[:, :, None], axis=2)  # [K, 3] corner in its tet
         rest_corner = T_rest[tet[:, None], local]
@@ -221,13 +238,16 @@ class EmbeddedSurface:
         outer = np.flatnonzero(~crack)
         if len(inner) and len(outer):
             rest[outer[:, None], inner[None, :]] = self._in_face(rest_corner[outer], grid[inner], n)
-        places = _carried(rest, self.X[T_rest[tet]], x[T_cur[tet]])
+        weights = _weights(rest, self.X[T_rest[tet]])
+        nodes = np.repeat(T_cur[tet][:, None, :], g, axis=1)
         for q in np.flatnonzero(kind == 2):  # a corner the shape did not move is its node, exactly
             c = int(np.argmax(grid[q]))
             still = (self.node_place[rest_corner[:, c]] == self.X[rest_corner[:, c]]).all(axis=1)
-            places[still, q] = x[tri[still, c]]
+            weights[still, q] = (1.0, 0.0, 0.0, 0.0)
+            nodes[still, q, 0] = tri[still, c]
         faces = (np.arange(k)[:, None, None] * g + subs[None, :, :]).reshape(-1, 3)
-        return keys.reshape(-1, 5), rest.reshape(-1, 3), places.reshape(-1, 3), faces, np.repeat(index, len(subs))
+        return (keys.reshape(-1, 5), rest.reshape(-1, 3), nodes.reshape(-1, 4), weights.reshape(-1, 4), faces,
+                np.repeat(index, len(subs)))
 
     def _on_edge(self, lo, hi, s, n):
         """Rest places of the points s / n along edges (lo, hi): on the shape where the edge is an
@@ -260,17 +280,18 @@ class EmbeddedSurface:
         return out
 
     @staticmethod
-    def _joined(parts, crack, triangle_fragment, triangle_material, base: int) -> EmbeddedFrame:
+    def _joined(parts, crack, triangle_fragment, triangle_material, base: int):
+        """(nodes, weights, frame but its positions) of the parts' points, each point shared by
+        the triangles whose key it is (module docstring), taken from its first use."""
         if not parts:
             z = np.zeros((0, 3))
-            return EmbeddedFrame(z, z, np.zeros(0, np.int32), np.zeros((0, 3), np.int32), np.zeros(0, np.uint8),
-                                 np.zeros(0, np.uint16), np.zeros(0, np.int64))
+            return (np.zeros((0, 4), np.int64), np.zeros((0, 4)),
+                    EmbeddedFrame(z, z, np.zeros(0, np.int32), np.zeros((0, 3), np.int32), np.zeros(0, np.uint8),
+                                  np.zeros(0, np.uint16), np.zeros(0, np.int64)))
         offsets = np.cumsum([0] + [len(p[0]) for p in parts])
-        keys = np.concatenate([p[0] for p in parts])
-        rest = np.concatenate([p[1] for p in parts])
-        places = np.concatenate([p[2] for p in parts])
-        faces = np.concatenate([p[3] + o for p, o in zip(parts, offsets)])
-        source = np.concatenate([p[4] for p in parts])
+        keys, rest, nodes, weights = (np.concatenate([p[i] for p in parts]) for i in range(4))
+        faces = np.concatenate([p[4] + o for p, o in zip(parts, offsets)])
+        source = np.concatenate([p[5] for p in parts])
         order = np.argsort(source, kind="stable")  # the triangles' own order, whatever their n
         faces, source = faces[order], source[order]
         code = (((keys[:, 0] * base + keys[:, 1]) * base + keys[:, 2]) * 16 + keys[:, 3]) * 2 + keys[:, 4]
@@ -278,9 +299,10 @@ class EmbeddedSurface:
         inverse = inverse.reshape(-1)
         fragment = np.zeros(len(first), dtype=np.int32)
         fragment[inverse[faces.reshape(-1)]] = np.repeat(triangle_fragment[source], 3)
-        return EmbeddedFrame(positions=places[first], rest=rest[first], fragment=fragment,
-                             faces=inverse[faces].astype(np.int32), face_crack=crack[source].astype(np.uint8),
-                             face_material=triangle_material[source].astype(np.uint16), face_source=source)
+        frame = EmbeddedFrame(positions=np.zeros((len(first), 3)), rest=rest[first], fragment=fragment,
+                              faces=inverse[faces].astype(np.int32), face_crack=crack[source].astype(np.uint8),
+                              face_material=triangle_material[source].astype(np.uint16), face_source=source)
+        return nodes[first], weights[first], frame
 
 
 def _outer_faces(T: np.ndarray) -> np.ndarray:
@@ -290,10 +312,9 @@ def _outer_faces(T: np.ndarray) -> np.ndarray:
     return faces[first[count == 1]]
 
 
-def _carried(rest: np.ndarray, rest_tet: np.ndarray, now_tet: np.ndarray) -> np.ndarray:
-    """Places now of rest points [K, G, 3] carried by their tets (rest corners [K, 4, 3], corners
-    now [K, 4, 3]): the points' barycentric coordinates in the tet at rest, applied now."""
+def _weights(rest: np.ndarray, rest_tet: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates [K, G, 4] of rest points [K, G, 3] in their tets (rest corners
+    [K, 4, 3]): they carry a point as its tet moves, exactly for an affine motion."""
     D = np.transpose(rest_tet[:, 1:] - rest_tet[:, :1], (0, 2, 1))  # columns: edges from corner 0
-    w = np.linalg.solve(D, np.transpose(rest - rest_tet[:, :1], (0, 2, 1)))  # [K, 3, G]
-    E = np.transpose(now_tet[:, 1:] - now_tet[:, :1], (0, 2, 1))
-    return now_tet[:, :1] + np.transpose(E @ w, (0, 2, 1))
+    w = np.transpose(np.linalg.solve(D, np.transpose(rest - rest_tet[:, :1], (0, 2, 1))), (0, 2, 1))
+    return np.concatenate([1.0 - w.sum(axis=2, keepdims=True), w], axis=2)

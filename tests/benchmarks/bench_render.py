@@ -6,6 +6,11 @@ ms_shade the shading and resolve passes; ms_host the numpy preparation (normals,
 ms_total one whole render_frame call.
 
     python tests/benchmarks/bench_render.py --tris 100000 --res 640x480 [--supersample 1]
+    python tests/benchmarks/bench_render.py --run DIR [DIR ...] --res 1280x720
+
+With --run, each run folder's own fragment files are drawn with its render.json's camera, light and
+looks (as `fissure render` does, without writing PNGs): one JSON line per folder with its
+triangles per frame and the median ms per frame over its frames (after one that compiles).
 """
 import argparse
 import json
@@ -33,6 +38,25 @@ def scene(n_tris: int, n_pieces: int = 8):
     return merge(*pieces)
 
 
+def run_folder(run_dir: Path, res) -> dict:
+    """Median ms per frame of drawing a run folder's fragment files with its own look."""
+    from app.run import render_settings as look
+    from render.fragfile import read_fragments
+    from render.renderer import render_frame
+
+    camera, light, style, _res, records = look.load_all(run_dir)
+    fields = look.fields_of(records)
+    frames = [read_fragments(p) for p in sorted((run_dir / "fragments").glob("[0-9][0-9][0-9][0-9].ply"))]
+    render_frame(frames[0], camera, light, style, res, fields=fields)  # compiles
+    ms = []
+    for frame in frames:
+        start = time.perf_counter()
+        render_frame(frame, camera, light, style, res, fields=fields)
+        ms.append(1e3 * (time.perf_counter() - start))
+    return {"run": str(run_dir), "res": f"{res[0]}x{res[1]}", "frames": len(frames),
+            "tris_per_frame": round(statistics.mean(len(f.faces) for f in frames)), "ms_per_frame": round(statistics.median(ms), 1)}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tris", type=int, default=100_000)
@@ -42,12 +66,17 @@ def main(argv=None) -> int:
     parser.add_argument("--frames", type=int, default=7)
     parser.add_argument("--arch", default="cpu")
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--run", nargs="+", type=Path, default=None)
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.res.lower().split("x"))
 
     from app.runtime import init_taichi
 
     runtime = init_taichi(args.arch, args.threads, "f32")
+    if args.run:
+        for run_dir in args.run:
+            print(json.dumps(run_folder(run_dir, (width, height)) | {"arch": runtime.arch}))
+        return 0
     from render.camera import Camera, Light
     from render.renderer import Renderer
     from render.style import Style

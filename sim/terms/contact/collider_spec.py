@@ -89,11 +89,7 @@ class Collider:
         return np.asarray(self.center, dtype=np.float64) + t * np.asarray(self.velocity, dtype=np.float64)
 
     def rotation_matrix(self) -> np.ndarray:
-        ax, ay, az = np.radians(self.rotation)
-        rx = np.array([[1, 0, 0], [0, np.cos(ax), -np.sin(ax)], [0, np.sin(ax), np.cos(ax)]])
-        ry = np.array([[np.cos(ay), 0, np.sin(ay)], [0, 1, 0], [-np.sin(ay), 0, np.cos(ay)]])
-        rz = np.array([[np.cos(az), -np.sin(az), 0], [np.sin(az), np.cos(az), 0], [0, 0, 1]])
-        return rz @ ry @ rx
+        return euler_rotation(self.rotation)
 
     def edge_radius_for(self, length_scale: float) -> float:
         """The rounding of box and wedge edges: the given one or EDGE_RADIUS element sizes, at
@@ -116,3 +112,12 @@ class Collider:
         if self.shape == "cylinder":
             return float(np.hypot(s[0], 0.5 * s[1]))
         return float(0.5 * np.linalg.norm(s))
+
+
+def euler_rotation(degrees) -> np.ndarray:
+    """Local to world: degrees about x, then y, then z."""
+    ax, ay, az = np.radians(degrees)
+    rx = np.array([[1, 0, 0], [0, np.cos(ax), -np.sin(ax)], [0, np.sin(ax), np.cos(ax)]])
+    ry = np.array([[np.cos(ay), 0, np.sin(ay)], [0, 1, 0], [-np.sin(ay), 0, np.cos(ay)]])
+    rz = np.array([[np.cos(az), -np.sin(az), 0], [np.sin(az), np.cos(az), 0], [0, 0, 1]])
+    return rz @ ry @ rx
