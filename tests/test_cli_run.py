@@ -31,6 +31,38 @@ def tiny_runs(tmp_path_factory):
     return outs
 
 
+PROP = """
+[[props]]
+name = "stand"
+shape = "box"
+size = [0.1, 0.2, 0.3]
+center = [0.0, -0.1, 0.0]
+rotation = [0.0, 90.0, 0.0]
+"""
+
+
+def test_a_run_draws_its_clamps_or_its_props_and_neither_takes_part(tiny_runs, tmp_path):
+    """The tiny bar draws a clamp per constraint in its colliders' files; with `clamps = false` and
+    a prop it draws the prop only, where the scene puts it; the simulation is the same."""
+    from render.fragfile import read_fragments
+
+    clamps = read_fragments(tiny_runs["a"] / "colliders" / "0001.ply")
+    assert sorted(set(clamps.fragment.tolist())) == [0, 1] and len(clamps.faces) == 2 * 12  # hinge, grip
+    scene = tmp_path / "props.toml"
+    scene.write_text(TINY.read_text().replace("[camera]", PROP + "\n[camera]") + "clamps = false\n")
+    out = tmp_path / "props"
+    done = run_fissure("run", scene, "--out", out, "--quiet")
+    assert done.returncode == 0, done.stderr
+    frame = read_fragments(out / "colliders" / "0001.ply")
+    assert set(frame.fragment.tolist()) == {0} and len(frame.faces) == 12
+    stand = frame.positions.astype(np.float64)
+    assert np.allclose(stand.min(axis=0), [-0.15, -0.2, -0.05], atol=1e-6)  # turned 90 degrees about y
+    assert np.allclose(stand.max(axis=0), [0.15, 0.0, 0.05], atol=1e-6)
+    drawn, plain = (json.loads((d / "summary.json").read_text()) for d in (out, tiny_runs["a"]))
+    assert drawn["broken_edges"] == plain["broken_edges"]
+    assert drawn["newton_iters"] == plain["newton_iters"] and drawn["cg_iters"] == plain["cg_iters"]
+
+
 def test_run_writes_frames_fragments_and_summary(tiny_runs):
     out = tiny_runs["a"]
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png", "0002.png"]

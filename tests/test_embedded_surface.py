@@ -134,33 +134,31 @@ cell_size = 0.05
 """
 
 
-def _bar_run(tmp_path, surface: str):
-    """A cylinder bar through `fissure run`; its fragment file of frame 1."""
+def test_a_run_writes_the_embedded_surface_nearer_the_shape_than_the_tets(tmp_path):
+    """The cylinder bar through `fissure run`: its fragment file's side lies on the cylinder at rest
+    at its vertices, and far nearer to it between them than the tets' own faces (of the same mesh)."""
+    from app.build.inputs import build_mesh
+    from app.scene.load import load_scene
     from render.fragfile import read_fragments
     from tests.helpers import run_fissure
 
     text = (Path(__file__).parent / "data" / "tiny.toml").read_text()
     text = text[:text.index("[[objects]]")] + CYLINDER_BAR + "\n" + text[text.index("[[constraints]]"):]
-    scene = tmp_path / f"bar_{surface}.toml"
-    scene.write_text(text + f'surface = "{surface}"\n')
-    done = run_fissure("run", scene, "--frames", "2", "--quiet", "--out", tmp_path / surface)
+    scene = tmp_path / "bar.toml"
+    scene.write_text(text)
+    done = run_fissure("run", scene, "--frames", "2", "--quiet", "--out", tmp_path / "out")
     assert done.returncode == 0, done.stderr
-    return read_fragments(tmp_path / surface / "fragments" / "0001.ply")
-
-
-def test_a_run_writes_the_surface_it_is_asked_for(tmp_path):
-    """The cylinder bar's fragment files: with `surface = "embedded"` its side lies on the cylinder at
-    rest at its vertices and far nearer to it between them than the tets' facets do."""
+    frame = read_fragments(tmp_path / "out" / "fragments" / "0001.ply")
+    assert len(frame.faces) % 9 == 0  # each face of the tets drawn as 3^2
+    mesh, _ = build_mesh(load_scene(str(scene)))
+    graph = EdgeGraph.from_tets(mesh.T.astype(np.int64), mesh.n_vertices)
+    tets = topology.surface(graph, mesh.T, np.zeros(len(graph.faces), bool)).triangles
+    radius = lambda p: np.hypot(p[..., 1] - 0.2, p[..., 2])
     sag = {}
-    for surface in ("embedded", "tets"):
-        frame = _bar_run(tmp_path, surface)
-        faces = frame.faces[frame.face_crack == 0]
-        rest = frame.rest.astype(np.float64)
-        on_side = np.abs(rest[faces][:, :, 0]).max(axis=1) < 0.2 - 1e-4  # (not the end caps)
-        corners = rest[faces[on_side]]
-        radius = lambda p: np.hypot(p[..., 1] - 0.2, p[..., 2])
+    for what, points, faces in (("embedded", frame.rest.astype(np.float64), frame.faces[frame.face_crack == 0]),
+                                ("tets", mesh.X, tets)):
+        on_side = np.abs(points[faces][:, :, 0]).max(axis=1) < 0.2 - 1e-4  # (not the end caps)
+        corners = points[faces[on_side]]
         assert np.abs(radius(corners) - 0.05).max() < 1e-6
-        sag[surface] = (0.05 - radius(corners.mean(axis=1))).max()
-        if surface == "embedded":
-            assert len(frame.faces) % 9 == 0  # each face of the tets drawn as 3^2
+        sag[what] = (0.05 - radius(corners.mean(axis=1))).max()
     assert sag["embedded"] < 0.25 * sag["tets"], sag
