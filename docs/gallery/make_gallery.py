@@ -14,7 +14,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 TELLING: dict[str, int] = {"slab": 6, "slab_impurities": 8, "steak": 4, "loaf": 6, "pizza": 4, "tube": 3, "gold_pure": 11, "gold_alloy": 12}  # scene -> frame (0-based) that shows what it is about
-TILE = (320, 240)  # contact-sheet tile (width, height)
+TILE = (640, 480)  # each scene's frame and its contact-sheet tile (width, height)
 
 
 def frame_count(name: str) -> int:
@@ -43,8 +43,8 @@ def contact_sheet(pngs: list[Path], columns: int = 4) -> Path:
     tiles = []
     for png in pngs:
         img = cv2.resize(cv2.imread(str(png)), TILE, interpolation=cv2.INTER_AREA)
-        cv2.putText(img, png.stem, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 2, cv2.LINE_AA)
-        cv2.putText(img, png.stem, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (250, 250, 250), 1, cv2.LINE_AA)
+        cv2.putText(img, png.stem, (12, 34), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (20, 20, 20), 3, cv2.LINE_AA)
+        cv2.putText(img, png.stem, (12, 34), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (250, 250, 250), 2, cv2.LINE_AA)
         tiles.append(img)
     blank = np.full_like(tiles[0], 255)
     tiles += [blank] * (-len(tiles) % columns)
