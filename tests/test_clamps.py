@@ -37,16 +37,6 @@ def test_a_kinematic_clamp_moves_as_its_nodes_and_goes_when_released():
     assert clamp.corners_at(0.6) is None
 
 
-PROPS = """
-[[props]]
-name = "stand"
-shape = "box"
-size = [0.1, 0.2, 0.3]
-center = [0.0, -0.1, 0.0]
-rotation = [0.0, 90.0, 0.0]
-"""
-
-
 def test_a_prop_without_the_size_its_shape_needs_is_refused_naming_it(tmp_path):
     from pathlib import Path
 
@@ -57,6 +47,6 @@ def test_a_prop_without_the_size_its_shape_needs_is_refused_naming_it(tmp_path):
 
     text = (Path(__file__).parent / "data" / "tiny.toml").read_text()
     scene = tmp_path / "bad.toml"
-    scene.write_text(text.replace("[camera]", PROPS.replace("[0.1, 0.2, 0.3]", "[0.1, 0.0, 0.3]") + "\n[camera]"))
+    scene.write_text(text.replace("[camera]", '[[props]]\nshape = "box"\nsize = [0.1, 0.0, 0.3]\n\n[camera]'))
     with pytest.raises(UserError, match=r"props\[0\]\.size.*a box needs components 1, 2, 3 > 0"):
         load_scene(str(scene))

@@ -11,13 +11,13 @@ import sys
 import time
 from pathlib import Path
 
+from app.build import render_surface
 from app.build.inputs import build_inputs, build_world
 from app.errors import RunFailed, Terminated, UserError
 from app.run import checkpoint, kernel_sets, outputs
 from app.run import render_settings as look
 from app.run.clamps import clamps as clamp_boxes
 from app.run.collider_mesh import collider_frame
-from app.build import render_surface
 from app.run.fragments import fragment_frame
 from app.run.progress import LongRunWatch, Progress
 from render.atomic import write_json
