@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.errors import BlowUp, SimInputError
-from sim.fracture import topology
+from sim.fracture import limp, topology
 from sim.fracture.chips import loose_chips
 from sim.fracture.settings import FractureSettings
 from sim.model.body import FREE, Body, lumped_masses
@@ -105,6 +105,7 @@ class World:
         self.redistribution_solves = 0  # steps solved again after their breaks (World._break_and_redistribute)
         self.splits = 0
         self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
+        self._followers = None  # sim.fracture.limp.LimpFollowers of the current tets (None: find again)
         self._topology_changed()
 
     def _material_arrays(self, materials: list[Material]) -> dict:
@@ -188,7 +189,23 @@ class World:
                     self.fracture.harden_debris(self.body.n_tets)
                     if fs.rigid_debris:
                         self._make_chips_rigid()
+                self._followers = None
+            self._carry_limp_nodes()
         return stats
+
+    def _carry_limp_nodes(self) -> None:
+        """The free nodes only limp tets hold move with the nodes of their tets that something
+        holds (sim.fracture.limp); found again after every change of the tets or their nodes."""
+        if self._followers is None:
+            nodes = self.body.nodes_numpy(("bc", "rest"))
+            self._followers = limp.limp_followers(self.body.tets_numpy(), self.body.degradation_numpy(), nodes["bc"],
+                                                  nodes["rest"])
+        if self._followers.empty:
+            return
+        state = self.body.nodes_numpy(("x", "v"))
+        limp.carry(self._followers, state["x"], state["v"])
+        self.body.set_positions(state["x"])
+        self.body.set_velocities(state["v"])
 
     def _chips_step(self) -> None:
         """The rigid chips move after the solve, meeting the ground and what the terms show them
@@ -318,7 +335,8 @@ class World:
 
     def _topology_changed(self) -> None:
         """Tell the terms the topology after node splitting (contact between pieces looks for
-        pairs on its surface)."""
+        pairs on its surface); the limp nodes are found again."""
+        self._followers = None
         listening = [t for t in self.terms.values() if type(t).topology_changed is not Term.topology_changed]
         if not listening:  # (the tets' read-back is for them: most scenes have none)
             return
