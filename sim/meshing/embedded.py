@@ -99,9 +99,9 @@ class EmbeddedSurface:
         self._bound_for: tuple = ()
         self.node_place = self.X.copy()  # rest nodes on the outer surface: on the shape
         self._edges = np.zeros(0, np.int64)  # codes lo * n_rest + hi of the outer edges, sorted
-        self._edge_place: list[np.ndarray] = []
+        self._edge_place = np.zeros((0, 1, 3))  # [edge, step - 1]: their points on the shape
         self._faces = np.zeros(0, np.int64)  # codes of the outer faces' sorted rest nodes, sorted
-        self._face_place: list[np.ndarray] = []
+        self._face_place = np.zeros((0, 1, 3))  # [face, grid point]: their inner points on the shape
         self._place(faces, solids)
 
     @property
@@ -126,9 +126,11 @@ class EmbeddedSurface:
             mine_f = self.node_solid[lo[:, 0]] == s
             nodes = np.unique(edges[mine_e])
             moved = self._project(solid, self.X[nodes], np.full(len(nodes), solid.cell_size))
-            if np.abs(moved - self.X[nodes]).max(initial=0.0) <= FLAT * solid.cell_size:
-                probe = self._edge_points(edges[mine_e], 2)[:, 0]
-                if np.abs(self._project(solid, probe, np.full(len(probe), solid.cell_size)) - probe).max(initial=0.0) <= FLAT * solid.cell_size:
+            flat = FLAT * solid.cell_size
+            if np.abs(moved - self.X[nodes]).max(initial=0.0) <= flat:
+                probe = self._edge_points(edges[mine_e], 2)[:, 0]  # the edges' midpoints
+                off = self._project(solid, probe, np.full(len(probe), solid.cell_size)) - probe
+                if np.abs(off).max(initial=0.0) <= flat:
                     continue  # its faces lie on its shape: drawn as they are
             self.node_place[nodes] = moved
             n = solid.subdivisions
