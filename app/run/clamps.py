@@ -24,14 +24,9 @@ class Clamp:
     def corners_at(self, time: float) -> np.ndarray | None:
         """The box's 8 corners (render.primitives.box's order) at `time`; None once released."""
         c = self.constraint
-        corners = box(self.lo, self.hi).positions.astype(np.float64)
-        if c.type != "kinematic":
-            return corners
-        if time > c.until:
+        if c.type == "kinematic" and time > c.until:
             return None
-        pivot = c.pivot_point()
-        return pivot + time * np.asarray(c.velocity, dtype=np.float64) + (corners - pivot) @ _rotation(
-            np.asarray(c.angular_velocity, dtype=np.float64) * time).T
+        return c.moved(box(self.lo, self.hi).positions, time)
 
 
 def clamps(constraints, mesh) -> list[Clamp]:
@@ -63,13 +58,3 @@ def clamp_parts(items: list[Clamp], time: float):
         if corners is not None:
             parts.append(corners[faces].reshape(-1, 3))
     return parts
-
-
-def _rotation(w: np.ndarray) -> np.ndarray:
-    """exp([w]x) (Rodrigues), the rotation sim.rigid.rotation applies to a constraint's nodes."""
-    theta = float(np.linalg.norm(w))
-    if theta == 0.0:
-        return np.eye(3)
-    k = w / theta
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * (K @ K)

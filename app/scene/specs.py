@@ -18,7 +18,7 @@ from app.scene.objects import (
 )
 from app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
 from sim.fracture.settings import FractureSettings
-from sim.keys import Boolean, Choice, FolderName, Integer, Invalid, KeyProblem, Real, Text, Vector, format_value, key, suggest
+from sim.keys import Boolean, Choice, FolderName, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
 from sim.solver.settings import SolverSettings
 from sim.terms import registry
 from sim.terms.registry import GroundSettings, PieceContactSettings
@@ -99,12 +99,9 @@ class PropSpec:
             range_text="non-empty, unique")
 
     def check_keys(self, given) -> None:
-        from sim.terms.contact.collider_spec import SIZE_COMPONENTS
+        from sim.terms.contact.collider_spec import check_size
 
-        need = SIZE_COMPONENTS[self.shape]
-        if not all(self.size[k] > 0 for k in need):
-            raise KeyProblem("size", f"a {self.shape} needs components {', '.join(str(k + 1) for k in need)} > 0",
-                             self.size)
+        check_size(self.shape, self.size)
 
     def rotation_matrix(self):
         from sim.terms.contact.collider_spec import euler_rotation

@@ -62,6 +62,23 @@ class Constraint:
             return np.asarray(self.pivot, dtype=np.float64)
         return 0.5 * (np.asarray(self.region_min, dtype=np.float64) + np.asarray(self.region_max, dtype=np.float64))
 
+    def moved(self, X: np.ndarray, time: float) -> np.ndarray:
+        """Where the constraint has moved rest points X by `time` (the class docstring's rigid
+        motion; a fixed constraint's points stay), on the host: what sim.terms.inertia does to its
+        nodes on the device, with R by Rodrigues' formula as sim.rigid.rotation."""
+        X = np.asarray(X, dtype=np.float64)
+        if self.type != "kinematic":
+            return X.copy()
+        w = np.asarray(self.angular_velocity, dtype=np.float64) * time
+        theta = float(np.linalg.norm(w))
+        R = np.eye(3)
+        if theta > 0.0:
+            k = w / theta
+            K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            R += np.sin(theta) * K + (1.0 - np.cos(theta)) * (K @ K)
+        pivot = self.pivot_point()
+        return pivot + time * np.asarray(self.velocity, dtype=np.float64) + (X - pivot) @ R.T
+
 
 def constrained_nodes(X: np.ndarray, constraints: list[Constraint]):
     """Per-node bc kind, prescribed velocity, release time, angular velocity and pivot (later

@@ -66,12 +66,7 @@ class Collider:
     def check_keys(self, given) -> None:
         """The size components the shape uses are given and > 0; a path is keyframes or a
         centre and velocity, not both (sim.keys.KeyProblem)."""
-        need = SIZE_COMPONENTS[self.shape]
-        if need and self.size is None:
-            raise KeyProblem("size", f"missing (a {self.shape} needs it: docs/scenes.md)", ABSENT)
-        if need and not all(self.size[k] > 0 for k in need):
-            raise KeyProblem("size", f"a {self.shape} needs components {', '.join(str(k + 1) for k in need)} > 0",
-                             self.size)
+        check_size(self.shape, self.size)
         for other in ("velocity", "center"):
             if self.keyframes and other in given:
                 raise KeyProblem("keyframes", f"give keyframes or {other}, not both (the first keyframe is the start)",
@@ -112,6 +107,15 @@ class Collider:
         if self.shape == "cylinder":
             return float(np.hypot(s[0], 0.5 * s[1]))
         return float(0.5 * np.linalg.norm(s))
+
+
+def check_size(shape: str, size) -> None:
+    """The size components `shape` uses are given and > 0 (sim.keys.KeyProblem on `size`)."""
+    need = SIZE_COMPONENTS[shape]
+    if need and size is None:
+        raise KeyProblem("size", f"missing (a {shape} needs it: docs/scenes.md)", ABSENT)
+    if need and not all(size[k] > 0 for k in need):
+        raise KeyProblem("size", f"a {shape} needs components {', '.join(str(k + 1) for k in need)} > 0", size)
 
 
 def euler_rotation(degrees) -> np.ndarray:
