@@ -24,6 +24,32 @@ def taichi_runtime():
 
 
 @pytest.fixture(scope="session")
+def golden_run(tmp_path_factory):
+    """`golden_run(scene)`: the run folder of exactly what makes the scene's goldens
+    (assets/golden/make_golden.golden_args), run once per worker. The golden test and the scene's
+    physics test read the same run; both carry `xdist_group(f"golden_{scene}")` so that one
+    worker runs them. Readers must not change the folder."""
+    import sys
+
+    from helpers import run_fissure
+
+    sys.path.insert(0, str(ROOT / "assets" / "golden"))
+    from make_golden import golden_args
+
+    runs = {}
+
+    def run(scene: str) -> Path:
+        if scene not in runs:
+            out = tmp_path_factory.mktemp("golden") / scene
+            done = run_fissure(*golden_args(scene), "--out", out)
+            assert done.returncode == 0, done.stderr
+            runs[scene] = out
+        return runs[scene]
+
+    return run
+
+
+@pytest.fixture(scope="session")
 def repo_root() -> Path:
     return ROOT
 

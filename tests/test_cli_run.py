@@ -18,12 +18,11 @@ SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "fra
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
     """Two runs with the scene's seed, one with another seed, and the scene of two materials
-    (fibres, plastic core) with all threads and with one (a thread count is part of Taichi's
-    kernel-cache key: every count compiles afresh, so one comparison covers every kernel)."""
+    (fibres, plastic core) twice."""
     base = tmp_path_factory.mktemp("runs")
     outs = {}
     for name, scene, extra in (("a", TINY, []), ("b", TINY, []), ("other", TINY, ["--seed", "11"]),
-                               ("mat_a", TINY_MATERIALS, []), ("mat_b", TINY_MATERIALS, ["--threads", "1"])):
+                               ("mat_a", TINY_MATERIALS, []), ("mat_b", TINY_MATERIALS, [])):
         outs[name] = base / name
         done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
         assert done.returncode == 0, done.stderr
@@ -93,8 +92,8 @@ def test_every_frame_record_breaks_its_time_into_phases(tiny_runs):
             assert {"assembly", "pcg", "line_search", "fracture"} <= phases.keys()
 
 
-def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_does_not(tiny_runs):
-    """(the slab bar with the same seed twice; the two-material bar with 1 and all threads)"""
+def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tiny_runs):
+    """(the slab bar with the same seed twice; the two-material bar twice)"""
     a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]
     for sub in ("fragments/0002.ply", "frames/0002.png", "fragments/0000.ply"):
         assert (a / sub).read_bytes() == (b / sub).read_bytes(), sub
@@ -108,6 +107,18 @@ def test_same_seed_gives_identical_bytes_for_any_thread_count_and_another_seed_d
     from render.fragfile import read_fragments
 
     assert set(read_fragments(ma / "fragments" / "0002.ply").face_material.tolist()) == {0, 1}
+
+
+@pytest.mark.slow  # 20-30 s: one thread compiles every kernel again
+def test_one_thread_gives_the_bytes_of_all_threads(tiny_runs, tmp_path):
+    """The two-material bar (fibres, direction-dependent strength, plastic flow) with one thread
+    against all: a thread count is part of Taichi's kernel-cache key, so every kernel is compiled
+    afresh and one comparison covers every kernel's reductions."""
+    out = tmp_path / "one_thread"
+    done = run_fissure("run", TINY_MATERIALS, "--out", out, "--quiet", "--threads", "1")
+    assert done.returncode == 0, done.stderr
+    for sub in ("fragments/0002.ply", "frames/0002.png"):
+        assert (out / sub).read_bytes() == (tiny_runs["mat_a"] / sub).read_bytes(), sub
 
 
 def test_a_run_whose_steps_miss_the_newton_tolerance_says_so_and_names_the_frames(tmp_path):

@@ -8,7 +8,7 @@ from helpers import ROOT, run_fissure
 
 GOLDEN = ROOT / "assets" / "golden" / "slab_quick"
 sys.path.insert(0, str(ROOT / "assets" / "golden"))
-from make_golden import ARGS, FRAMES, GOLDENS, golden_args, golden_dir  # noqa: E402  (the test runs exactly what made the goldens)
+from make_golden import ARGS, FRAMES, GOLDENS, golden_dir  # noqa: E402  (the test runs exactly what made the goldens)
 
 
 @pytest.fixture(scope="module")
@@ -30,13 +30,16 @@ def test_quick_slab_frames_match_the_goldens(slab_run, tmp_path):
         assert result.passed, result.reason
 
 
-@pytest.mark.parametrize("scene", [s for s in GOLDENS if s != "slab"])
-def test_scene_frames_match_the_goldens(scene, tmp_path):
+# these scenes' physics tests (tests/test_scenes_*.py) read the same run (conftest golden_run)
+SHARED_RUNS = ("steak", "loaf", "column", "tube")
+
+
+@pytest.mark.parametrize("scene", [pytest.param(s, marks=pytest.mark.xdist_group(f"golden_{s}"))
+                                   if s in SHARED_RUNS else s for s in GOLDENS if s != "slab"])
+def test_scene_frames_match_the_goldens(scene, golden_run, tmp_path):
     from render.compare import check_golden
 
-    out = tmp_path / scene
-    done = run_fissure(*golden_args(scene), "--out", out)
-    assert done.returncode == 0, done.stderr
+    out = golden_run(scene)
     names = sorted(p.name for p in (out / "frames").glob("*.png"))
     assert names == [f"{i:04d}.png" for i in range(GOLDENS[scene][1])]
     for name in names:

@@ -4,7 +4,7 @@ from its outputs (summary.json, the fragment files)."""
 import json
 
 import numpy as np
-from helpers import run_fissure
+import pytest
 
 
 def _rigid_misfit(rest, now):
@@ -20,7 +20,8 @@ def _rigid_misfit(rest, now):
     return float(np.linalg.norm(a @ rot - b, axis=1).max() / np.linalg.norm(a, axis=1).max())
 
 
-def test_the_struck_porcelain_column_shatters_brittly(tmp_path):
+@pytest.mark.xdist_group("golden_column")
+def test_the_struck_porcelain_column_shatters_brittly(golden_run):
     """Intact at rest; the hammer ball reaches it at t = 0.0125 s, and by the next frame (t = 0.04 s)
     it has shattered (in this coarse preset, from its foot up, where the blow bends it most):
     five or more pieces of different sizes, each at least 2 % of the column (not one clean
@@ -32,9 +33,7 @@ def test_the_struck_porcelain_column_shatters_brittly(tmp_path):
     a piece without cutting it through)."""
     from render.fragfile import read_fragments
 
-    out = tmp_path / "column"
-    done = run_fissure("run", "column", "--preset", "golden", "--frames", "3", "--quiet", "--out", out)
-    assert done.returncode == 0, done.stderr
+    out = golden_run("column")  # its golden preset's run, shared with tests/test_golden.py
     summary = json.loads((out / "summary.json").read_text())
     n = summary["n_tets"]
     frames = summary["per_frame"]

@@ -12,10 +12,9 @@ from helpers import ROOT, run_fissure, scene_world
 SCENES = ROOT / "assets" / "scenes"
 
 
-def _golden_run(tmp_path, scene, frames=3):
-    out = tmp_path / scene
-    done = run_fissure("run", scene, "--preset", "golden", "--frames", str(frames), "--quiet", "--out", out)
-    assert done.returncode == 0, done.stderr
+def _golden_run(golden_run, scene):
+    """The scene's golden run (its `golden` preset, 3 frames), shared with tests/test_golden.py."""
+    out = golden_run(scene)
     return out, json.loads((out / "summary.json").read_text())
 
 
@@ -28,12 +27,13 @@ def _crack_faces(frame):
     return R[crack].mean(axis=1), n[crack] / (2 * area[crack, None]), area[crack], crack
 
 
-def test_the_steak_tears_along_its_grain_and_through_its_fat(tmp_path):
+@pytest.mark.xdist_group("golden_steak")
+def test_the_steak_tears_along_its_grain_and_through_its_fat(golden_run):
     import cv2
 
     from render.fragfile import read_fragments
 
-    out, summary = _golden_run(tmp_path, "steak")
+    out, summary = _golden_run(golden_run, "steak")
     big = summary["per_frame"][-1]["largest_fragments"]
     assert len(big) >= 2 and big[1] > 0.2 * summary["n_tets"]  # torn in two
     frame = read_fragments(out / "fragments" / "0002.ply")
@@ -65,10 +65,11 @@ def test_the_steak_tears_along_its_grain_and_through_its_fat(tmp_path):
     assert in_fat > 2.0 * share, (in_fat, share)
 
 
-def test_the_loaf_comes_apart_in_two_halves_and_its_meat_core_tears_too(tmp_path):
+@pytest.mark.xdist_group("golden_loaf")
+def test_the_loaf_comes_apart_in_two_halves_and_its_meat_core_tears_too(golden_run):
     from render.fragfile import read_fragments
 
-    out, summary = _golden_run(tmp_path, "loaf")
+    out, summary = _golden_run(golden_run, "loaf")
     assert summary["separated_time"] is not None
     frame = read_fragments(out / "fragments" / "0002.ply")
     tets = summary["n_tets"]

@@ -3,7 +3,7 @@ preset, few frames), and the behaviour it is meant to show measured from its out
 import json
 
 import numpy as np
-from helpers import run_fissure
+import pytest
 
 
 def _main_fragment_of_rest_region(frame, lo, hi):
@@ -38,7 +38,8 @@ def _crack_normal_in_tube_frame(frame, piece):
     return main * np.sign(main[0])
 
 
-def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(tmp_path):
+@pytest.mark.xdist_group("golden_tube")
+def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(golden_run):
     """The tube held at its left end and twisted at its right about its axis: the twist loads
     its wall in shear, whose largest tension is at 45 degrees to the axis, so the brittle wall
     tears along a helix. By the golden preset's last frame the held end and the twisted end are
@@ -49,9 +50,7 @@ def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(tmp_path):
     from app.scene.load import load_scene
     from render.fragfile import read_fragments
 
-    out = tmp_path / "tube"
-    done = run_fissure("run", "tube", "--preset", "golden", "--quiet", "--out", out)
-    assert done.returncode == 0, done.stderr
+    out = golden_run("tube")  # its golden preset's run, shared with tests/test_golden.py
     summary = json.loads((out / "summary.json").read_text())
     assert summary["per_frame"][0]["fragments"] == 1  # whole at rest
     frames = sorted((out / "fragments").glob("*.ply"))
