@@ -92,6 +92,33 @@ def test_every_frame_record_breaks_its_time_into_phases(tiny_runs):
             assert {"assembly", "pcg", "line_search", "fracture"} <= phases.keys()
 
 
+def test_a_run_records_its_constraints_forces_energies_and_momenta_per_frame_and_in_curves_csv(tiny_runs):
+    """Each frame's record holds the hinge's and the grip's reactions and the grip's displacement
+    (velocity x time); curves.csv has a row per frame with the same numbers. The bar is whole at
+    rest: nothing pulls (frame 0), then the grip pulls it towards +x and the hinge holds it back."""
+    import csv
+
+    summary = json.loads((tiny_runs["a"] / "summary.json").read_text())
+    records = summary["per_frame"]
+    for record in records:
+        assert [c["name"] for c in record["constraints"]] == ["hinge", "grip"]
+        assert set(record["energy"]) == {"kinetic", "elastic", "gravity"}
+        assert set(record["momentum"]) == {"linear", "angular"}
+        grip = record["constraints"][1]
+        assert grip["displacement"] == pytest.approx([0.5 * record["time"], 0.2 * record["time"], 0.0], abs=1e-9)
+    rest, pulled = records[0], records[1]
+    assert rest["energy"]["kinetic"] == 0.0 and rest["energy"]["elastic"] == pytest.approx(0.0, abs=1e-9)
+    assert pulled["constraints"][1]["force"][0] > 0.0 > pulled["constraints"][0]["force"][0]
+    with open(tiny_runs["a"] / "curves.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["frame"]) for r in rows] == [r["frame"] for r in records]
+    for row, record in zip(rows, records):
+        assert float(row["grip_fx"]) == record["constraints"][1]["force"][0]
+        assert float(row["hinge_my"]) == record["constraints"][0]["moment"][1]
+        assert float(row["energy_elastic"]) == record["energy"]["elastic"]
+        assert float(row["momentum_linear_y"]) == record["momentum"]["linear"][1]
+
+
 def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tiny_runs):
     """(the slab bar with the same seed twice; the two-material bar twice)"""
     a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]

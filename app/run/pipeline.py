@@ -18,6 +18,7 @@ from app.run import checkpoint, kernel_sets, outputs
 from app.run import render_settings as look
 from app.run.clamps import clamps as clamp_boxes
 from app.run.collider_mesh import collider_frame
+from app.run.curves import frame_measures, write_curves
 from app.run.fragments import fragment_frame
 from app.run.progress import LongRunWatch, Progress
 from render.atomic import write_json
@@ -217,6 +218,7 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
                 bend.after_step(world)
     with clock.phase("frame_readback"):
         state = world.frame_state()
+        measured = frame_measures(world)
     t1 = time.perf_counter()
     with clock.phase("fragment_files"):
         frag = fragment_frame(state, frame, embedded)
@@ -237,7 +239,7 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
             "broken_edges": state.broken_edges, "plastic_tets": state.plastic_tets, "nodes": world.n_nodes,
             "largest_fragments": _largest(state.tet_fragment),
             "collider_centers": [c.center_at(state.time).round(9).tolist() for c in inputs.terms["colliders"]],
-            **extra, "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4), "phases_s": _phase_record(phases, t2 - t0)}
+            **measured, **extra, "sim_s": round(t1 - t0, 4), "render_s": round(t2 - t1, 4), "phases_s": _phase_record(phases, t2 - t0)}
 
 
 def _phase_record(phases: dict, seconds: float) -> dict:
@@ -295,3 +297,4 @@ def _finish(summary, world, started, timings, out: Path) -> None:
     # per_frame last, so the headline numbers are at the top of the file
     summary["per_frame"] = summary.pop("per_frame")
     write_json(out / "summary.json", summary)
+    write_curves(out, summary["per_frame"])

@@ -140,6 +140,22 @@ class IncrementalPotential:
             self.grad[i] = g
             self.block_inv[i] = Kinv
 
+    @ti.kernel
+    def tet_forces(self, n: ti.i32, m: ti.i32, out: ti.types.ndarray()):
+        """out[i] = the tet terms' gradient dE/dx_i at every node, held ones included (the force
+        what holds a node must balance: sim.world.measures), gathered over the node->slot CSR.
+        slot_vec is scratch between solves."""
+        for t in range(m):
+            g0, g1, g2, g3 = self.law.gradient(t, self.tet_F(t))
+            self.slot_vec[4 * t] = g0
+            self.slot_vec[4 * t + 1] = g1
+            self.slot_vec[4 * t + 2] = g2
+            self.slot_vec[4 * t + 3] = g3
+        for i in range(n):
+            g = self.gather(i, self.slot_vec)
+            for c in ti.static(range(3)):
+                out[i, c] = g[c]
+
     @ti.func
     def product_slots(self, vecs: ti.template(), m):
         """slot_vec[4t + a] = (H_t v)_a, the per-tet products before gathering."""

@@ -26,7 +26,7 @@ from sim.solver import SolverSettings
 from sim.state import nested, subset
 from sim.terms import registry
 from sim.terms.contract import RunScale, Term, Topology
-from sim.world import pool
+from sim.world import measures, pool
 from sim.world.frame import FrameState
 
 # a tet holding an elastic energy density above this many times the stiffest P-wave modulus
@@ -59,6 +59,7 @@ class World:
         defaults, and one its settings leave out (no colliders, no contact between pieces) is
         not compiled in."""
         self.mesh = mesh
+        self.constraints = list(constraints)
         self.settings = settings
         self.fracture_settings = fracture
         self.term_settings = registry.scene_terms(terms)
@@ -192,6 +193,17 @@ class World:
                 self._followers = None
             self._carry_limp_nodes()
         return stats
+
+    def measures(self) -> dict:
+        """Now: each constraint's reaction, the energies and the momenta (sim.world.measures)."""
+        n, m = self.body.n_nodes, self.body.n_tets
+        nodes = self.body.nodes_numpy(("x", "v", "rest", "mass", "bc"))
+        forces = np.zeros((n, 3))
+        self.solver.system.tet_forces(n, m, forces)
+        gravity = self.settings.gravity
+        return {"constraints": measures.constraint_loads(self.constraints, self.time, nodes, forces, gravity),
+                "energy": measures.energies(nodes, self.solver.system.elastic_energy(m), gravity),
+                "momentum": measures.momenta(nodes)}
 
     def _carry_limp_nodes(self) -> None:
         """The free nodes only limp tets hold move with the nodes of their tets that something

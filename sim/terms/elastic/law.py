@@ -67,6 +67,17 @@ class TetLaw:
         return P
 
     @ti.func
+    def gradient(self, t, F):
+        """Weighted gradient w_k P_k b_a of each vertex a, summed over the terms; nothing stored
+        (what assemble returns first, for forces read between solves)."""
+        b = fem.shape_gradients(self.body.Binv[t])
+        P = ti.Matrix.zero(float, 3, 3)
+        for k in ti.static(range(len(self.terms))):
+            wk = self.terms[k].weight(t)
+            P += wk * self.terms[k].pk1(t, _where_weighted(wk, F))
+        return P @ b[0], P @ b[1], P @ b[2], P @ b[3]
+
+    @ti.func
     def assemble(self, t, F, project):
         """Weighted gradient w_k P_k b_a and diagonal blocks w_k K_k,a of each vertex a (shape
         gradients b_a), summed over the terms, with the terms' product data stored."""
