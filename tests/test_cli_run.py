@@ -102,7 +102,7 @@ def test_a_run_records_its_constraints_forces_energies_and_momenta_per_frame_and
     records = summary["per_frame"]
     for record in records:
         assert [c["name"] for c in record["constraints"]] == ["hinge", "grip"]
-        assert set(record["energy"]) == {"kinetic", "elastic", "gravity"}
+        assert set(record["energy"]) == {"kinetic", "elastic", "gravity", "work", "dissipated"}
         assert set(record["momentum"]) == {"linear", "angular"}
         grip = record["constraints"][1]
         assert grip["displacement"] == pytest.approx([0.5 * record["time"], 0.2 * record["time"], 0.0], abs=1e-9)
@@ -116,6 +116,7 @@ def test_a_run_records_its_constraints_forces_energies_and_momenta_per_frame_and
         assert float(row["grip_fx"]) == record["constraints"][1]["force"][0]
         assert float(row["hinge_my"]) == record["constraints"][0]["moment"][1]
         assert float(row["energy_elastic"]) == record["energy"]["elastic"]
+        assert float(row["grip_work"]) == record["constraints"][1]["work"] >= 0.0
         assert float(row["momentum_linear_y"]) == record["momentum"]["linear"][1]
 
 

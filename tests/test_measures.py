@@ -104,3 +104,37 @@ def test_a_falling_body_s_energy_and_momentum_follow_backward_euler_in_closed_fo
     total = {k: v["energy"]["kinetic"] + v["energy"]["gravity"] for k, v in (("start", start), ("now", now))}
     assert abs(total["now"] - total["start"] + 12 * M * (dt * G) ** 2 / 2) < 1e-6 * M * (dt * G) ** 2
     assert now["energy"]["elastic"] < 1e-9 * now["energy"]["kinetic"]
+
+
+def test_a_slowly_pulled_elastic_bar_stores_the_work_its_grip_does():
+    """Pulled slowly (inertia and backward Euler's damping small), the grip's work goes into
+    elastic energy: what is dissipated is under 2 % of it, the hold does none, and the work is
+    the force-displacement curve's area (trapezoids over the frames' records)."""
+    material = Material(E=1e6, nu=0.3, density=1e3, strength=1e9)
+    cons = [fixed_end(SIZE), pulled_end(SIZE, (0.02, 0.0, 0.0))]
+    with world(SIZE, material=material, constraints=cons, dt=0.02) as w:
+        force, stretch = [0.0], [0.0]
+        for _ in range(10):
+            w.step()
+            grip = w.measures()["constraints"][1]
+            force.append(grip.force[0])
+            stretch.append(grip.displacement[0])
+        now = w.measures()
+    hold, grip = now["constraints"]
+    energy = now["energy"]
+    assert hold.work == 0.0 and grip.work > 0.0 and energy["work"] == grip.work
+    assert abs(energy["elastic"] / grip.work - 1.0) < 0.02 and 0.0 <= energy["dissipated"] < 0.02 * grip.work, energy
+    area = float(np.sum(0.5 * (np.array(force[1:]) + force[:-1]) * np.diff(stretch)))
+    assert abs(area / grip.work - 1.0) < 1e-6, (area, grip.work)
+
+
+def test_a_bar_under_a_sudden_dead_load_dissipates_what_it_stores():
+    """Gravity switched on at rest: the bar swings past its static stretch and backward Euler's
+    damping settles it. At rest, of the work gravity did half is stored (Clapeyron) and the other
+    half was dissipated: dissipated = elastic, with no work from the fixed hold."""
+    with world(SIZE, constraints=[fixed_end(SIZE, side=1)], gravity=(-G, 0.0, 0.0), dt=0.01) as w:
+        for _ in range(60):
+            w.step()
+        energy = w.measures()["energy"]
+    assert energy["work"] == 0.0 and energy["kinetic"] < 1e-6 * energy["elastic"]
+    assert abs(energy["dissipated"] / energy["elastic"] - 1.0) < 0.02, energy

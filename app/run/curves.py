@@ -23,7 +23,8 @@ def frame_measures(world) -> dict:
     return {
         "constraints": [{"name": c.name, "nodes": c.nodes, "force": _vec(c.force), "moment": _vec(c.moment),
                          "centre": _vec(c.centre), "displacement": _vec(c.displacement),
-                         "rotation": _vec(c.rotation)} for c in m["constraints"]],
+                         "rotation": _vec(c.rotation), "work": float(f"{c.work:.9g}")}
+                        for c in m["constraints"]],
         "energy": {k: float(f"{v:.9g}") for k, v in m["energy"].items()},
         "momentum": {k: _vec(v) for k, v in m["momentum"].items()},
     }
@@ -35,6 +36,7 @@ def _columns(first: dict) -> list[tuple[str, tuple]]:
     for k, c in enumerate(first.get("constraints", [])):
         for key, short in (("force", "f"), ("moment", "m"), ("displacement", "u"), ("rotation", "r")):
             cols += [(f"{c['name']}_{short}{a}", ("constraints", k, key, i)) for i, a in enumerate(_AXES)]
+        cols.append((f"{c['name']}_work", ("constraints", k, "work")))
     cols += [(f"energy_{k}", ("energy", k)) for k in first.get("energy", {})]
     for k in first.get("momentum", {}):
         cols += [(f"momentum_{k}_{a}", ("momentum", k, i)) for i, a in enumerate(_AXES)]

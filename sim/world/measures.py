@@ -32,6 +32,7 @@ class ConstraintLoad:
     centre: np.ndarray  # f64[3] m, the held nodes' centroid now
     displacement: np.ndarray  # f64[3] m, the prescribed translation so far (velocity x time held)
     rotation: np.ndarray  # f64[3] rad, the prescribed rotation vector so far
+    work: float = 0.0  # J, done on the body so far (the trapezoidal sum of its power over the steps)
 
 
 def constraint_of_nodes(rest: np.ndarray, bc: np.ndarray, constraints: list[Constraint]) -> np.ndarray:
@@ -55,24 +56,40 @@ def held_acceleration(c: Constraint, x: np.ndarray, time: float) -> np.ndarray:
     return np.cross(w, np.cross(w, r))
 
 
-def constraint_loads(constraints: list[Constraint], time: float, nodes: dict, tet_forces: np.ndarray,
-                     gravity) -> list[ConstraintLoad]:
-    """Each constraint's reaction (the module docstring) from the nodes' `x, rest, mass, bc` and
-    the tet terms' gradient at every node."""
+def _held_reactions(constraints: list[Constraint], time: float, nodes: dict, tet_forces: np.ndarray, gravity):
+    """Per constraint k: (k, its held nodes' mask, their positions, their reactions R_i)."""
     owner = constraint_of_nodes(nodes["rest"], nodes["bc"], constraints)
     g = np.asarray(gravity, dtype=np.float64)
-    loads = []
     for k, c in enumerate(constraints):
         mine = owner == k
         x = nodes["x"][mine].astype(np.float64)
         m = nodes["mass"][mine].astype(np.float64)[:, None]
-        R = tet_forces[mine] + m * (held_acceleration(c, x, time) - g)
+        yield k, mine, x, tet_forces[mine] + m * (held_acceleration(c, x, time) - g)
+
+
+def constraint_loads(constraints: list[Constraint], time: float, nodes: dict, tet_forces: np.ndarray,
+                     gravity, work=None) -> list[ConstraintLoad]:
+    """Each constraint's reaction (the module docstring) from the nodes' `x, rest, mass, bc` and
+    the tet terms' gradient at every node; `work`: what each has done so far (World)."""
+    loads = []
+    for k, mine, x, R in _held_reactions(constraints, time, nodes, tet_forces, gravity):
+        c = constraints[k]
         centre = x.mean(axis=0) if len(x) else np.zeros(3)
         held = min(time, c.until) if c.type == "kinematic" else 0.0
         loads.append(ConstraintLoad(
             c.name or f"constraint{k}", int(mine.sum()), R.sum(axis=0), np.cross(x - centre, R).sum(axis=0), centre,
-            held * np.asarray(c.velocity, dtype=np.float64), held * np.asarray(c.angular_velocity, dtype=np.float64)))
+            held * np.asarray(c.velocity, dtype=np.float64), held * np.asarray(c.angular_velocity, dtype=np.float64),
+            0.0 if work is None else float(work[k])))
     return loads
+
+
+def constraint_powers(constraints: list[Constraint], time: float, nodes: dict, tet_forces: np.ndarray,
+                      gravity) -> np.ndarray:
+    """f64[C]: the power sum R_i . v_i each constraint puts into the body now (W)."""
+    powers = np.zeros(len(constraints))
+    for k, mine, _x, R in _held_reactions(constraints, time, nodes, tet_forces, gravity):
+        powers[k] = float(np.sum(R * nodes["v"][mine].astype(np.float64)))
+    return powers
 
 
 def energies(nodes: dict, elastic: float, gravity) -> dict:

@@ -108,6 +108,9 @@ class World:
         self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
         self._followers = None  # sim.fracture.limp.LimpFollowers of the current tets (None: find again)
         self._topology_changed()
+        self.constraint_work = np.zeros(len(self.constraints))  # J done on the body so far, per constraint
+        self._constraint_power = None  # W per constraint at the last step's end (None: not yet known)
+        self.rest_energy = self._energies(self.body.nodes_numpy(("x", "v", "mass")))  # at t = 0
 
     def _material_arrays(self, materials: list[Material]) -> dict:
         """The per-tet arrays of the materials (sim.model.material.per_tet), their moduli scaled
@@ -140,6 +143,8 @@ class World:
         state = {name: getattr(self, name) for name in self.SCALARS}
         state["separated_at"] = np.asarray(self.separated_at if self.separated_at else (), dtype=np.float64)
         state.update({name: getattr(self, name) for name in self.MASKS})
+        state["constraint_work"] = self.constraint_work
+        state["constraint_power"] = np.asarray(() if self._constraint_power is None else self._constraint_power)
         for prefix, part in self._parts():
             state.update(nested(prefix, part.snapshot()))
         return state
@@ -155,6 +160,9 @@ class World:
         self.separated_at = (int(sep[0]), float(sep[1])) if sep.size else None
         for name in self.MASKS:
             setattr(self, name, np.array(state[name], dtype=bool))
+        self.constraint_work = np.array(state.get("constraint_work", np.zeros(len(self.constraints))), dtype=np.float64)
+        power = np.asarray(state.get("constraint_power", ()), dtype=np.float64)
+        self._constraint_power = power if power.size else None
         self._topology_changed()
 
     def close(self) -> None:
@@ -167,6 +175,8 @@ class World:
 
     def step(self):
         self._step_start = None
+        if self.constraints and self._constraint_power is None:
+            self._constraint_power = self._powers()
         stats = self.solver.step(self.time, self.step_index)
         self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
@@ -192,18 +202,38 @@ class World:
                         self._make_chips_rigid()
                 self._followers = None
             self._carry_limp_nodes()
+        if self.constraints:
+            power = self._powers()
+            self.constraint_work += 0.5 * (self._constraint_power + power) * st.dt
+            self._constraint_power = power
         return stats
 
     def measures(self) -> dict:
-        """Now: each constraint's reaction, the energies and the momenta (sim.world.measures)."""
+        """Now: each constraint's reaction and work, the energies (with the work done on the body
+        and what it has lost: `dissipated`) and the momenta (sim.world.measures)."""
+        nodes, forces = self._held_state()
+        gravity = self.settings.gravity
+        energy = self._energies(nodes)
+        work = float(self.constraint_work.sum())
+        mechanical = sum(energy.values()) - sum(self.rest_energy.values())
+        energy.update({"work": work, "dissipated": work - mechanical})
+        return {"constraints": measures.constraint_loads(self.constraints, self.time, nodes, forces, gravity,
+                                                         self.constraint_work),
+                "energy": energy, "momentum": measures.momenta(nodes)}
+
+    def _held_state(self) -> tuple[dict, np.ndarray]:
+        """The nodes' state and the tet terms' gradient at every node (sim.world.measures)."""
         n, m = self.body.n_nodes, self.body.n_tets
         nodes = self.body.nodes_numpy(("x", "v", "rest", "mass", "bc"))
         forces = np.zeros((n, 3))
         self.solver.system.tet_forces(n, m, forces)
-        gravity = self.settings.gravity
-        return {"constraints": measures.constraint_loads(self.constraints, self.time, nodes, forces, gravity),
-                "energy": measures.energies(nodes, self.solver.system.elastic_energy(m), gravity),
-                "momentum": measures.momenta(nodes)}
+        return nodes, forces
+
+    def _energies(self, nodes: dict) -> dict:
+        return measures.energies(nodes, self.solver.system.elastic_energy(self.body.n_tets), self.settings.gravity)
+
+    def _powers(self) -> np.ndarray:
+        return measures.constraint_powers(self.constraints, self.time, *self._held_state(), self.settings.gravity)
 
     def _carry_limp_nodes(self) -> None:
         """The free nodes only limp tets hold move with the nodes of their tets that something
