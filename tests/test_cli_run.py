@@ -11,6 +11,8 @@ pytestmark = pytest.mark.xdist_group("test_cli_run")  # its module fixtures are 
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 TINY_MATERIALS = ROOT / "tests" / "data" / "tiny_materials.toml"
+# the bars are 2 cells thick: the one warning a --quiet run of them prints (docs/physics.md#locking)
+LOCKING_WARNING = "fissure: warning: objects[0] (bar): 2.0 cells through its thinnest part (0.1 m, at ("
 SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "frames", "dt", "substeps_per_frame",
                 "broken_edges", "fragments", "wall_s", "s_per_frame", "per_frame"}
 
@@ -26,7 +28,7 @@ def tiny_runs(tmp_path_factory):
         outs[name] = base / name
         done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
         assert done.returncode == 0, done.stderr
-        assert done.stderr == "" and done.stdout == ""
+        assert done.stdout == "" and all(line.startswith(LOCKING_WARNING) for line in done.stderr.splitlines())
     return outs
 
 

@@ -57,8 +57,25 @@ def build_parts(spec) -> list[TetMesh]:
             part.impurity = _impurity(obj, part, i, spec.seed + 1009 * i, spec.source.parent)
         except (MeshError, SimInputError) as err:
             raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
+        _measure_thinnest(part, obj, f"objects[{i}] ({obj.name})")
         parts.append(part)
     return parts
+
+
+def _measure_thinnest(part: TetMesh, obj, what: str) -> None:
+    """The object's thinnest part in cells (its cell_size; a mesh file's mean edge length), and a
+    warning below LOCKING_CELLS (docs/physics.md#locking)."""
+    from sim.model.quality import edge_lengths
+    from sim.model.thickness import LOCKING_CELLS, thinnest_part
+
+    cell = obj.cell_size if obj.generated else float(edge_lengths(part.X, part.T).mean())
+    part.thinnest = thin = thinnest_part(part.X, part.T, cell)
+    if thin.cells < LOCKING_CELLS:
+        at = ", ".join(f"{v:.3g}" for v in thin.where)
+        part.warnings.append(
+            f"{what}: {thin.cells:.1f} cells through its thinnest part ({thin.thickness:.3g} m, at ({at})); "
+            f"linear tets bend too stiffly with fewer than {LOCKING_CELLS:g} (a beam of 2 cells about 23 % too "
+            "stiff, of 4 about 6 %: docs/physics.md#locking); a smaller cell_size bends as it should")
 
 
 def object_regions(obj, material_ids: dict) -> list[Region]:

@@ -1,6 +1,8 @@
 """`fissure check FILE_OR_NAME [--preset P] [--json]` and `fissure scenes`."""
 from __future__ import annotations
 
+import sys
+
 
 def register(subparsers) -> None:
     check = subparsers.add_parser("check", help="validate a scene file and print a short summary",
@@ -93,7 +95,16 @@ def mesh_lines(spec, parts) -> list[str]:
     """Per object: its tets, vertices, edges and their quality."""
     return [f"  mesh       {q['n_tets']} tets, {q['n_vertices']} vertices, {q['n_edges']} edges; dihedral angles "
             f"{q['min_dihedral']:.1f}..{q['max_dihedral']:.1f} deg, shortest edge {q['shortest_edge']:.3g} m, "
-            f"volume {q['volume']:.4g} m^3" for q in _qualities(parts)]
+            f"volume {q['volume']:.4g} m^3; {_thinnest_text(part)}" for q, part in zip(_qualities(parts), parts)]
+
+
+def _thinnest_text(part) -> str:
+    from sim.model.thickness import PROBE_CELLS
+
+    thin = part.thinnest
+    if thin is None or thin.cells == float("inf"):
+        return f"over {PROBE_CELLS:g} cells through everywhere"
+    return f"{thin.cells:.1f} cells through its thinnest part ({thin.thickness:.3g} m)"
 
 
 def _edge_count(T) -> int:
@@ -128,7 +139,7 @@ def report(spec, parts, estimate) -> dict:
                         "cell_size": o.cell_size if o.generated else None,
                         "n_tets": q["n_tets"], "n_vertices": q["n_vertices"], "n_edges": q["n_edges"],
                         "volume": q["volume"], "min_dihedral": q["min_dihedral"], "max_dihedral": q["max_dihedral"],
-                        "shortest_edge": q["shortest_edge"],
+                        "shortest_edge": q["shortest_edge"], **_thinnest_record(part),
                         "bounds": {"min": part.X.min(axis=0).tolist(), "max": part.X.max(axis=0).tolist()}})
     materials = [{"name": m.name, "E": m.E, "nu": m.nu, "density": m.density, "strength": m.strength}
                  for m in spec.materials.values()]
@@ -141,6 +152,14 @@ def report(spec, parts, estimate) -> dict:
             "shortest_edge": min(q["shortest_edge"] for q in qualities),
             "bounds": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist()},
             "memory_bytes": estimate.bytes, "image_bytes": estimate.image_bytes, "materials": materials, "objects": objects}
+
+
+def _thinnest_record(part) -> dict:
+    """check --json's `thinnest` (m) and `cells_through` of an object (null: thicker than the probe)."""
+    thin = part.thinnest
+    finite = thin is not None and thin.cells != float("inf")
+    return {"thinnest": round(thin.thickness, 6) if finite else None,
+            "cells_through": round(thin.cells, 3) if finite else None}
 
 
 def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
@@ -205,6 +224,9 @@ def run_check(args) -> int:
     estimate = check_resources(spec, limit)
     images = check_images(spec)
     parts = build_parts(spec)  # meshes every object (cached), as a run would
+    for part in parts:
+        for warning in part.warnings:
+            print(f"fissure: warning: {warning}", file=sys.stderr)
     if args.json:
         import json
 

@@ -28,6 +28,7 @@ class TetMesh:
     cell_fibre: np.ndarray | None = None  # float64 [m, 3] the file's `fibre` cell data, as read
     impurity: list = field(default_factory=list)  # sim.model.impurity.Binding: layers and their tets
     object_nodes: np.ndarray | None = None  # int64 [objects + 1]: object k's nodes are [k], [k + 1] (merge)
+    thinnest: object | None = None  # sim.model.thickness.Thinnest of one object's mesh (None: not measured)
 
     @property
     def n_vertices(self) -> int:
