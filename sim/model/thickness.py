@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from sim.model.quality import face_normals
 
 # a part thicker than this many cells counts as thick (the probe goes no further)
 PROBE_CELLS = 8.0
@@ -28,10 +27,25 @@ class Thinnest:
 
 def boundary_faces(X: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(centroids [K, 3], outward unit normals [K, 3]) of the faces that only one tet has."""
-    faces = T[:, _OPPOSITE].reshape(-1, 3)
-    _, inverse, counts = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True, return_counts=True)
-    outer = counts[inverse.reshape(-1)] == 1
-    return X[faces[outer]].mean(axis=1), face_normals(X, T).reshape(-1, 3)[outer]
+    faces = T[:, _OPPOSITE].reshape(-1, 3).astype(np.int64)
+    s = np.sort(faces, axis=1)
+    n = np.int64(max(len(X), 1))
+    key = (s[:, 0] * n + s[:, 1]) * n + s[:, 2] if len(X) < 2 ** 21 else None
+    if key is None:  # (too many vertices for one int64 key)
+        _, inverse, counts = np.unique(s, axis=0, return_inverse=True, return_counts=True)
+        outer = np.flatnonzero(counts[inverse.reshape(-1)] == 1)
+    else:
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        single = np.ones(len(k), dtype=bool)
+        single[1:] &= k[1:] != k[:-1]
+        single[:-1] &= k[:-1] != k[1:]
+        outer = np.sort(order[single])
+    P = X[faces[outer]]
+    normal = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    off = X[T.reshape(-1)[outer]]  # face 4 t + k is the one opposite vertex k of tet t
+    normal[np.einsum("ij,ij->i", normal, P[:, 0] - off) < 0] *= -1.0
+    return P.mean(axis=1), normal / np.linalg.norm(normal, axis=1, keepdims=True)
 
 
 def thinnest_part(X: np.ndarray, T: np.ndarray, cell: float) -> Thinnest:
@@ -51,7 +65,8 @@ def thinnest_part(X: np.ndarray, T: np.ndarray, cell: float) -> Thinnest:
         ids = np.flatnonzero(open_)
         if not len(ids):
             break
-        dist, j = tree.query(centre[ids] - s * normal[ids])
+        dist, j = tree.query(centre[ids] - s * normal[ids], distance_upper_bound=0.75 * cell)
+        j = np.minimum(j, len(centre) - 1)  # (a probe with no face that near: dist inf, j = len)
         back = centre[ids] - centre[j]
         depth = np.einsum("ij,ij->i", back, normal[ids])
         aside = np.linalg.norm(back - depth[:, None] * normal[ids], axis=1)
