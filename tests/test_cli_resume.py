@@ -59,6 +59,7 @@ def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_c
     out, other = tmp_path / "out", tmp_path / "other"
     tiny = ["run", str(TINY), "--precision", "f64", "--quiet"]
     assert main(tiny + ["--out", str(out)]) == 0
+    capsys.readouterr()  # (its one warning: the bar is 2 cells thick, docs/physics.md#locking)
     (out / "frames" / "notes.txt").write_text("mine")
     (out / "frames" / "9999.png").write_bytes(b"mine too")  # numbered, but no frame of the 3-frame run
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
@@ -144,6 +145,7 @@ def test_one_run_at_a_time_holds_a_folder_and_the_lock_dies_with_its_holder(tmp_
     assert (out / outputs.LOCK).is_file()  # left by the killed holder, and no obstacle
     assert main(tiny) == 0
     assert (out / "summary.json").is_file()
+    capsys.readouterr()  # (the run's locking warning)
     with outputs.folder_lock(out):
         assert main(["render", str(out), "--quiet"]) == 2  # a re-render waits for no run either
         assert capsys.readouterr().err.startswith(f"fissure: error: render {out}: another fissure run is writing")

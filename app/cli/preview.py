@@ -8,6 +8,7 @@ from pathlib import Path
 
 from app.errors import UserError
 from app.paths import unusable_name
+from app.scene.overrides import add_set_flag
 
 POLL_S = 0.3
 
@@ -21,6 +22,7 @@ def register(subparsers) -> None:
                     "its images.")
     p.add_argument("scene", metavar="SCENE", help="a built-in scene name or a .toml file")
     p.add_argument("--preset", default=None, help="apply this preset (default: the scene's default_preset)")
+    add_set_flag(p)
     p.add_argument("--out", default=None, help="the PNG to write (default: out/SCENE/preview.png)")
     p.add_argument("--res", default="640x480", help="image size WxH (default 640x480)")
     p.add_argument("--cut", default=None, metavar="AXIS=VALUE",
@@ -83,7 +85,7 @@ def _render_once(args, res, cut) -> tuple:
     from app.run.guards import check_resources, frame_samples
     from app.runtime import init_taichi
 
-    spec = load_scene(args.scene).with_overrides(preset=args.preset, seed=args.seed, res=res)
+    spec = load_scene(args.scene, args.settings).with_overrides(preset=args.preset, seed=args.seed, res=res)
     out = Path(args.out) if args.out else Path("out") / spec.name / "preview.png"
     _check_out(out)
     frame_samples(res, spec.render.supersample, f"--res {res[0]}x{res[1]}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from app.scene.overrides import add_set_flag
+
 
 def _runtime_flags(parser) -> None:
     parser.add_argument("--arch", default="cpu", help="cpu (default), gpu (CUDA/Vulkan, error if none) or auto")
@@ -30,6 +32,7 @@ def register(subparsers) -> None:
                      help="write checkpoint.npz every K frames, 0 for never (default: each frame while cheap)")
     run.add_argument("--max-memory", default=None,
                      help="refuse a run that would need more memory than this, e.g. 8G (default: what is free)")
+    add_set_flag(run)
     _runtime_flags(run)
     run.set_defaults(handler=run_command)
 
@@ -47,7 +50,7 @@ def run_command(args) -> int:
     from app.runtime import check_settings, init_taichi
     from app.scene.load import load_scene, parse_res
 
-    spec = load_scene(args.scene)
+    spec = load_scene(args.scene, args.settings)
     res = parse_res(args.res) if args.res is not None else None
     spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed,
                                checkpoint_every=args.checkpoint_every)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from app.scene.overrides import add_set_flag
+
 
 def register(subparsers) -> None:
     check = subparsers.add_parser("check", help="validate a scene file and print a short summary",
@@ -12,6 +14,7 @@ def register(subparsers) -> None:
                        help="apply this [presets.NAME] table (default: the scene's default_preset)")
     check.add_argument("--max-memory", default=None,
                        help="refuse a scene whose run would need more memory than this, e.g. 8G (default: what is free)")
+    add_set_flag(check)
     check.add_argument("--json", action="store_true",
                        help="print one JSON object (tets, vertices, edges, dt, materials, objects and their bounds) "
                             "instead of the summary")
@@ -219,7 +222,7 @@ def run_check(args) -> int:
     from app.run.guards import check_resources, parse_memory
     from app.scene.load import load_scene
 
-    spec = load_scene(args.scene).with_overrides(preset=args.preset)
+    spec = load_scene(args.scene, args.settings).with_overrides(preset=args.preset)
     limit = parse_memory(args.max_memory) if args.max_memory is not None else None
     estimate = check_resources(spec, limit)
     images = check_images(spec)

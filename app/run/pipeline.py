@@ -42,8 +42,6 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
 
     target = outputs.plan(out, force, resume)
     inputs = build_inputs(spec)  # bad meshes and constraints fail here, before anything is written
-    for warning in inputs.mesh.warnings:
-        print(f"fissure: warning: {warning}", file=sys.stderr)
     world = build_world(spec, inputs)
     bend = _bend_tracker(spec, inputs.mesh)
     key = checkpoint.fingerprint(spec, runtime)
@@ -63,6 +61,8 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
         look.save(target.work, *look_settings, fields=field_records)
     except OSError as err:
         raise UserError(f"--out {out}: cannot write there ({err.strerror or err})") from None
+    for warning in inputs.mesh.warnings:  # (once nothing can refuse the run: an error stays one line)
+        print(f"fissure: warning: {warning}", file=sys.stderr)
     if summary is None:
         summary = _summary_head(spec, runtime, world)
     summary["frames"] = spec.frames
@@ -271,7 +271,7 @@ def _summary_head(spec, runtime, world) -> dict:
     import taichi as ti
 
     return {
-        "scene": spec.name, "preset": spec.preset, "seed": spec.seed, "arch": runtime.arch,
+        "scene": spec.name, "preset": spec.preset, "settings": list(spec.settings), "seed": spec.seed, "arch": runtime.arch,
         "precision": runtime.precision, "threads": runtime.threads, "taichi": ".".join(map(str, ti.__version__)),
         "n_vertices": world.mesh.n_vertices, "n_tets": world.mesh.n_tets, "n_edges": world.graph.n_edges,
         "frames": spec.frames, "fps": spec.fps, "dt": spec.dt, "substeps_per_frame": spec.substeps_per_frame,

@@ -277,10 +277,19 @@ def _read_toml(path: Path, label: str) -> dict:
         raise UserError(f"{label}: invalid TOML{reason}".replace("\n", " ")) from None
 
 
-def load_scene(arg) -> SceneSpec:
-    """`arg`: a built-in scene name ("slab") or a path to a .toml file."""
+def load_scene(arg, settings=()) -> SceneSpec:
+    """`arg`: a built-in scene name ("slab") or a path to a .toml file; `settings`: `--set
+    KEY=VALUE` texts, applied to the file before it is validated (app.scene.overrides)."""
+    from app.scene.overrides import apply_settings, parse_setting
+
     path, label = _locate(arg)
-    return build_scene(_read_toml(path, label), label, path.resolve())
+    raw = _read_toml(path, label)
+    if not settings:
+        return build_scene(raw, label, path.resolve())
+    parsed = [parse_setting(text) for text in settings]
+    raw, pinned = apply_settings(raw, parsed)
+    spec = build_scene(raw, f"{label} with --set", path.resolve())
+    return dataclasses.replace(spec, pinned=pinned, settings=tuple(s.text for s in parsed))
 
 
 def builtin_scenes() -> list[tuple[str, str, Path]]:

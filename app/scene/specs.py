@@ -203,6 +203,8 @@ class SceneSpec:
     measure: MeasureSpec
     presets: dict[str, PresetSpec] = field(hash=False)
     preset: str = ""  # the preset applied by with_overrides ("" = none)
+    settings: tuple = ()  # the `--set KEY=VALUE` texts applied (app.scene.overrides)
+    pinned: frozenset = field(default=frozenset(), hash=False)  # paths those set that a preset leaves alone
 
     @property
     def ground(self) -> GroundSettings:
@@ -245,23 +247,29 @@ class SceneSpec:
             raise UserError(f"--preset {name}: no such preset in {self.source.name} ({have})")
         p = self.presets[name]
         objects = tuple(
-            dataclasses.replace(o, cell_size=p.cell_size) if p.cell_size is not None and o.generated else o
-            for o in self.objects
+            dataclasses.replace(o, cell_size=p.cell_size)
+            if p.cell_size is not None and o.generated and ("objects", i, "cell_size") not in self.pinned else o
+            for i, o in enumerate(self.objects)
         )
+
+        def chosen(table: str, key: str, mine, theirs):  # file < preset < --set
+            return mine if theirs is None or (table, key) in self.pinned else theirs
+
         render = dataclasses.replace(
             self.render,
-            res=self.render.res if p.res is None else p.res,
-            supersample=self.render.supersample if p.supersample is None else p.supersample,
-            shadow_map=self.render.shadow_map if p.shadow_map is None else p.shadow_map,
+            res=chosen("render", "res", self.render.res, p.res),
+            supersample=chosen("render", "supersample", self.render.supersample, p.supersample),
+            shadow_map=chosen("render", "shadow_map", self.render.shadow_map, p.shadow_map),
         )
-        frames = self.frames if p.frames is None else p.frames
-        fps = self.fps if p.fps is None else p.fps
+        frames = chosen("scene", "frames", self.frames, p.frames)
+        fps = chosen("scene", "fps", self.fps, p.fps)
         return dataclasses.replace(self, frames=frames, fps=fps, objects=objects, render=render, preset=name)
 
     def to_dict(self, path=str) -> dict:
         """Plain JSON data (summary.json): vectors as lists, paths as `path(p)` (their text), an
         infinite `until` as null; adds `substeps_per_frame`."""
         out = _plain(self, path)
+        out.pop("pinned")  # (how the presets were applied: the values are in the rest)
         terms = out.pop("terms")
         out.update({registry.entry(name).table: value for name, value in terms.items()})
         out["substeps_per_frame"] = self.substeps_per_frame
