@@ -13,6 +13,7 @@ from app.errors import RunFailed, UserError
 
 TESTS = ("tension", "bending", "compression")
 BEAMS = ("small", "medium", "large")
+MODULE_MM = 5.0  # the lattice module (sim.ldem.material.LdemMaterial.L)
 
 
 def _positive(kind=float):
@@ -66,8 +67,9 @@ def _common(p) -> None:
     p.add_argument("--boundary-area", choices=("full", "continuum"), default="full",
                    help="face bars with their eq. 10 area (full, default) or halved/quartered (continuum)")
     p.add_argument("--mass-rule", choices=("paper", "volume", "bars"), default="paper", help="lumped-mass rule")
-    p.add_argument("--field-method", choices=("auto", "independent", "fft", "spectral"), default="auto",
-                   help="random-field generator (auto: independent below the module size, else fft)")
+    p.add_argument("--field-method", choices=("auto", "independent", "fft", "spectral", "poles"), default="auto",
+                   help="random-field generator (auto: independent below the module size, else fft; poles: "
+                        "Weibull values on a grid spaced Lc, interpolated trilinearly, Lc >= 0.35 module)")
     p.add_argument("--arch", choices=("cpu", "gpu", "auto"), default="cpu")
     p.add_argument("--threads", type=_positive(int), default=None, help="CPU threads (default: all)")
     p.add_argument("--precision", choices=("f32", "f64"), default="f32")
@@ -117,6 +119,12 @@ def _spec(args, test: str, size: str, seed: int):
 
     if args.dt_safety is not None and args.dt_safety > 1:
         raise UserError(f"--dt-safety {args.dt_safety}: expected a fraction of the critical step, <= 1")
+    if args.field_method == "poles":
+        from sim.model.random_field import POLES_MIN_LC
+
+        if not args.lc >= POLES_MIN_LC * MODULE_MM:
+            raise UserError(f"--lc {args.lc:g}: --field-method poles needs a pole spacing of at least "
+                            f"{POLES_MIN_LC:g} of the {MODULE_MM:g} mm module ({POLES_MIN_LC * MODULE_MM:g} mm)")
     return SpecimenSpec(test=test, size=size, lc_mm=args.lc, seed=seed, platens=args.bc,
                         boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
                         strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety, top_x=args.top_x)

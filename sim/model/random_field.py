@@ -23,7 +23,9 @@ MAX_GRID_CELLS = 1 << 24
 # FFT grid spacing as a fraction of Lc; nearest-node sampling then misplaces a point by <= Lc/12.
 GRID_PER_LC = 6
 SPECTRAL_WAVES = 256
-METHODS = ("auto", "independent", "fft", "spectral")
+METHODS = ("auto", "independent", "fft", "spectral", "poles")
+# the pole grid (method "poles") is spaced Lc; below this fraction of the points' module it is refused
+POLES_MIN_LC = 0.35
 
 
 def weibull_scale_shape(mean: float, cv: float) -> tuple[float, float]:
@@ -179,6 +181,8 @@ def gaussian_field(points, corr_length: float, seed: int, *, method: str = "auto
     rng = np.random.default_rng(seed)
     if method == "auto":
         method = "fft" if resolved(pts, corr_length, spacing) else "independent"
+    if method == "poles":
+        raise ValueError("method 'poles' makes Weibull values directly (weibull_field), not a Gaussian field")
     if method != "independent" and corr_length <= 0:
         raise ValueError(f"corr_length = {corr_length}: method {method!r} needs a positive length")
     if method == "independent" or len(pts) == 0:
@@ -201,7 +205,44 @@ def weibull_field(points, mean: float, *, cv: float | None = None, shape: float 
         raise ValueError(f"method = {method!r}: expected one of {', '.join(METHODS)}")
     if method == "auto":
         method = "fft" if resolved(pts, corr_length, spacing) else "independent"
+    if method == "poles":
+        return pole_field(pts, beta, gamma, corr_length, seed, spacing)
     if method == "independent":
         # eq. 17 with its uniform r drawn directly; same law as Phi of an independent normal.
         return weibull_from_uniform(np.random.default_rng(seed).random(len(pts)), beta, gamma)
     return _weibull_from_gaussian(gaussian_field(pts, corr_length, seed, method=method), beta, gamma)
+
+
+def pole_weights(pts: np.ndarray, corr_length: float) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """(pole indices [n, 8] into a grid of `shape` (C order), trilinear weights [n, 8], shape) of
+    every point in the regular pole grid spaced `corr_length` from the points' lower corner."""
+    lo = pts.min(axis=0)
+    rel = (pts - lo) / corr_length
+    shape = tuple(int(s) for s in np.floor(rel.max(axis=0)).astype(np.int64) + 2)
+    base = np.minimum(np.floor(rel).astype(np.int64), np.array(shape) - 2)
+    t = rel - base
+    ids, weights = [], []
+    for corner in range(8):
+        bits = np.array([(corner >> 2) & 1, (corner >> 1) & 1, corner & 1])
+        ijk = base + bits
+        ids.append(np.ravel_multi_index(ijk.T, shape))
+        weights.append(np.prod(np.where(bits == 1, t, 1.0 - t), axis=1))
+    return np.stack(ids, axis=1), np.stack(weights, axis=1), shape
+
+
+def pole_field(pts: np.ndarray, beta: float, gamma: float, corr_length: float, seed: int,
+               spacing: float | None = None) -> np.ndarray:
+    """The LDEM group's construction (their public code, BNRT-Public/DEM): independent Weibull
+    values at the poles of a regular grid spaced Lc over the points' bounding box, interpolated
+    trilinearly to each point. The mean is the Weibull mean everywhere; a point's CV is the
+    Weibull CV times sqrt(sum of its squared weights) (1 at a pole, (2/3)^(3/2) = 0.54 averaged
+    over a cell), and two points are correlated only through the poles they share (none beyond
+    2 Lc along any axis). Lc below POLES_MIN_LC of the points' module (their spacing) is refused,
+    as that code refuses it."""
+    spacing = point_spacing(pts) if spacing is None else spacing
+    if not corr_length >= POLES_MIN_LC * spacing or corr_length <= 0:
+        raise ValueError(f"corr_length = {corr_length:g}: the pole grid needs at least {POLES_MIN_LC:g} of the "
+                         f"module ({POLES_MIN_LC * spacing:.3g})")
+    ids, weights, shape = pole_weights(pts, float(corr_length))
+    poles = weibull_from_uniform(np.random.default_rng(seed).random(int(np.prod(shape))), beta, gamma)
+    return np.sum(weights * poles[ids], axis=1)
