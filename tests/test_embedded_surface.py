@@ -28,11 +28,11 @@ def _surface(shape, X, T, n=3):
     return EmbeddedSurface(X, T, [SolidSurface(0, len(X), CELL, closest, n)])
 
 
-def _frame(emb, x, T_cur, T_rest, graph, separated):
+def _frame(emb, x, T_cur, T_rest, graph, separated, v=None):
     surf = topology.surface(graph, T_cur, separated)
     frag = topology.fragments(graph, separated)
     return emb.frame(x, T_cur, T_rest, surf.triangles, surf.tet, surf.crack, frag[surf.tet],
-                     np.zeros(len(T_rest), np.int32)[surf.tet]), surf
+                     np.zeros(len(T_rest), np.int32)[surf.tet], v), surf
 
 
 def _edges_used_twice(points, faces) -> bool:
@@ -76,6 +76,19 @@ def test_it_moves_exactly_as_the_tets_under_an_affine_motion(ball):
     emb = _surface(shape, X, T)
     frame, _ = _frame(emb, X @ A.T + b, T, T, graph, np.zeros(len(graph.faces), bool))
     assert np.abs(frame.positions - (frame.rest @ A.T + b)).max() < 1e-12
+    assert frame.velocities is None  # (not asked for)
+
+
+def test_its_vertices_move_with_the_velocity_of_a_rigid_motion(ball):
+    """Nodes spinning about a point and drifting: each drawn vertex, a weighted sum of its tet's
+    nodes, has the rigid motion's velocity at its own place."""
+    shape, X, T = ball
+    graph = EdgeGraph.from_tets(T, len(X))
+    omega, drift, pivot = np.array([0.0, 2.0, -1.0]), np.array([0.3, -0.1, 0.2]), np.array([0.05, 0.0, 0.0])
+    v = drift + np.cross(omega, X - pivot)
+    frame, _ = _frame(_surface(shape, X, T), X, T, T, graph, np.zeros(len(graph.faces), bool), v)
+    want = drift + np.cross(omega, frame.positions - pivot)
+    assert frame.velocities.shape == frame.positions.shape and np.abs(frame.velocities - want).max() < 1e-12
 
 
 def test_a_cut_splits_the_surface_on_the_crack_without_stretch_or_holes(ball):

@@ -58,6 +58,7 @@ class EmbeddedFrame:
     face_crack: np.ndarray
     face_material: np.ndarray
     face_source: np.ndarray  # the surface triangle of the tets each triangle is a part of
+    velocities: np.ndarray | None = None  # [V, 3] when the frame was given the node velocities
 
 
 def barycentric_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -168,11 +169,12 @@ class EmbeddedSurface:
     # -- a frame ------------------------------------------------------------------------------
     def frame(self, x: np.ndarray, T_cur: np.ndarray, T_rest: np.ndarray, triangles: np.ndarray,
               triangle_tet: np.ndarray, crack: np.ndarray, triangle_fragment: np.ndarray,
-              triangle_material: np.ndarray) -> EmbeddedFrame:
+              triangle_material: np.ndarray, v: np.ndarray | None = None) -> EmbeddedFrame:
         """The render surface of the surface triangles (current node ids, outward), each carried by
         its tet (current nodes T_cur, rest nodes T_rest) at positions x. What depends on the
         topology only (the vertices, their tets' nodes and weights, the triangles) is made again
-        only when it has changed since the last call; then a frame costs one weighted gather."""
+        only when it has changed since the last call; then a frame costs one weighted gather (two
+        with the node velocities `v`: a vertex moves as the same combination of its tet's nodes)."""
         topology = (triangles, triangle_tet, crack, T_cur[triangle_tet], triangle_fragment, triangle_material)
         if self._bound is None or not all(np.array_equal(a, b) for a, b in zip(topology, self._bound_for)):
             self._bound = self._bind(T_cur, T_rest, triangles, triangle_tet, crack, triangle_fragment,
@@ -180,8 +182,9 @@ class EmbeddedSurface:
             self._bound_for = tuple(np.array(a, copy=True) for a in topology)
         nodes, weights, out = self._bound
         positions = np.einsum("vk,vkd->vd", weights, np.asarray(x, dtype=np.float64)[nodes])
+        velocities = None if v is None else np.einsum("vk,vkd->vd", weights, np.asarray(v, dtype=np.float64)[nodes])
         return EmbeddedFrame(positions, out.rest, out.fragment, out.faces, out.face_crack, out.face_material,
-                             out.face_source)
+                             out.face_source, velocities)
 
     def _bind(self, T_cur, T_rest, triangles, triangle_tet, crack, triangle_fragment, triangle_material, n_nodes):
         """(nodes [V, 4], weights [V, 4], the frame but its positions) of the surface triangles."""
