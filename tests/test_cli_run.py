@@ -199,6 +199,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, make, expect)
     (["--bogus"], "unrecognized arguments"),
     (["--checkpoint-every", "-1"], "--checkpoint-every -1: expected an integer >= 0"),
     (["--out", "y" * 300], "not a usable folder name (File name too long)"),
+    (["--export", "fbx"], "--format fbx: unknown format, expected one of obj, glb, vtu, usd"),
 ])
 def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
     done = run_fissure("run", TINY, "--out", tmp_path / "out", *args)
@@ -254,6 +255,36 @@ def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_pat
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["frames_written"] == 2
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]
+
+
+def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
+    """The run of two materials, in every format: the pieces, faces and velocities of its last
+    frame; and `run --export` writes the same once the run is complete."""
+    import meshio
+    import trimesh
+
+    from app.cli.main import main
+    from render.fragfile import read_fragments
+
+    run = tiny_runs["mat_a"]
+    last = read_fragments(run / "fragments" / "0002.ply")
+    names = [f"piece_{i}" for i in np.unique(last.fragment)]
+    assert last.velocities is not None and np.abs(last.velocities).max() > 0
+    for fmt in ("obj", "glb", "vtu"):
+        assert main(["export", str(run), "--format", fmt, "--out", str(tmp_path / fmt), "--quiet"]) == 0
+    text = (tmp_path / "obj" / "0002.obj").read_text()
+    assert [line[2:] for line in text.splitlines() if line.startswith("g ")] == names
+    assert text.count("\nf ") == len(last.faces) and text.count("\nv ") == len(last.positions)
+    scene = trimesh.load(tmp_path / "glb" / "0002.glb")
+    assert sorted(scene.graph.nodes_geometry) and sum(len(g.faces) for g in scene.geometry.values()) == len(last.faces)
+    mesh = meshio.read(tmp_path / "vtu" / "0002.vtu")
+    assert np.array_equal(mesh.point_data["velocity"], last.velocities)
+    assert np.array_equal(mesh.cell_data["material"][0], last.face_material) and len(set(last.face_material)) == 2
+    out = tmp_path / "run"
+    done = run_fissure("run", TINY_MATERIALS, "--out", out, "--quiet", "--export", "vtu")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert (out / "exports" / "vtu" / "0002.vtu").read_bytes() == (tmp_path / "vtu" / "0002.vtu").read_bytes()
+    assert (out / "exports" / "vtu" / "fragments.pvd").read_bytes() == (tmp_path / "vtu" / "fragments.pvd").read_bytes()
 
 
 def test_a_run_with_a_collider_writes_and_draws_it(tiny_runs, tmp_path):

@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     "app.cli.scene",  # check, scenes
     "app.cli.preview",  # preview
     "app.cli.ldem",  # ldem tension|sweep
+    "app.cli.export",  # export
 )
 
 

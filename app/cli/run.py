@@ -30,6 +30,9 @@ def register(subparsers) -> None:
                      help="write checkpoint.npz every K frames, 0 for never (default: each frame while cheap)")
     run.add_argument("--max-memory", default=None,
                      help="refuse a run that would need more memory than this, e.g. 8G (default: what is free)")
+    run.add_argument("--export", action="append", default=[], metavar="FORMAT",
+                     help="once the run is complete, export its frames (obj, glb, vtu or usd) into OUT/exports; "
+                          "may be given more than once")
     _runtime_flags(run)
     run.set_defaults(handler=run_command)
 
@@ -52,6 +55,10 @@ def run_command(args) -> int:
     spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed,
                                checkpoint_every=args.checkpoint_every)
     check_settings(args.arch, args.threads, args.precision)
+    from app.export.exporter import export_run, format_module
+
+    for fmt in args.export:  # an unknown format or a missing library is refused before the run
+        format_module(fmt)
     from app.run.guards import check_resources, frame_samples, parse_memory
 
     if res is not None:
@@ -62,6 +69,8 @@ def run_command(args) -> int:
     from app.run.pipeline import run_scene
 
     summary = run_scene(spec, out, runtime, quiet=args.quiet, force=args.force, resume=args.resume)
+    for fmt in args.export:  # the run's own exports: an earlier run's in the folder are replaced
+        export_run(out, fmt, force=True)
     if not args.quiet:
         import sys
 

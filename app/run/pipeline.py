@@ -59,7 +59,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
     fields = look.fields_of(field_records)  # what render.json's records give a re-render, too
     try:
         outputs.prepare(target)
-        look.save(target.work, *look_settings, fields=field_records)
+        look.save(target.work, *look_settings, fields=field_records, materials=list(spec.materials))
     except OSError as err:
         raise UserError(f"--out {out}: cannot write there ({err.strerror or err})") from None
     if summary is None:

@@ -181,9 +181,12 @@ def fields_of(records: dict) -> dict:
     return {int(m): layer_field(rec, f"render.json fields.{m}") for m, rec in records.items()}
 
 
-def save(run_dir: Path, camera: Camera, light: Light, style: Style, res, fields: dict | None = None) -> None:
+def save(run_dir: Path, camera: Camera, light: Light, style: Style, res, fields: dict | None = None,
+         materials=()) -> None:
+    """`materials`: the materials' names in id order (what exports name them by)."""
     write_json(run_dir / RENDER_JSON, {"camera": asdict(camera), "light": asdict(light), "style": style.as_dict(),
-                                       "res": list(res), "fields": {str(m): r for m, r in (fields or {}).items()}})
+                                       "res": list(res), "fields": {str(m): r for m, r in (fields or {}).items()},
+                                       "materials": list(materials)})
 
 
 def load(run_dir: Path) -> tuple[Camera, Light, Style, tuple[int, int]]:
