@@ -259,7 +259,8 @@ def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_pat
 
 def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
     """The run of two materials, in every format: the pieces, faces and velocities of its last
-    frame; and `run --export` writes the same once the run is complete."""
+    frame; and `run --export vtu` writes the same once the run is complete, with each frame's tets
+    and their fields beside the surface."""
     import meshio
     import trimesh
 
@@ -284,7 +285,18 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
     done = run_fissure("run", TINY_MATERIALS, "--out", out, "--quiet", "--export", "vtu")
     assert done.returncode == 0 and done.stderr == "", done.stderr
     assert (out / "exports" / "vtu" / "0002.vtu").read_bytes() == (tmp_path / "vtu" / "0002.vtu").read_bytes()
-    assert (out / "exports" / "vtu" / "fragments.pvd").read_bytes() == (tmp_path / "vtu" / "fragments.pvd").read_bytes()
+    assert sorted(p.name for p in (out / "tets").iterdir()) == ["0000.vtu", "0001.vtu", "0002.vtu"]
+    series = (out / "exports" / "vtu" / "fragments.pvd").read_text()
+    assert series.count('part="1"') == 3 and 'file="0002_tets.vtu"' in series
+    tets = meshio.read(out / "exports" / "vtu" / "0002_tets.vtu")
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(tets.cells_dict["tetra"]) == summary["n_tets"] and len(tets.points) == summary["n_nodes_final"]
+    cells = {k: v[0] for k, v in tets.cell_data.items()}
+    assert cells["fragment"].max() + 1 == summary["per_frame"][2]["fragments"]
+    assert set(np.unique(cells["material"])) == {0, 1} and cells["fibre"].shape == (summary["n_tets"], 3)
+    assert 0 < cells["damage"].max() <= 1 and cells["degradation"].min() >= 0 and cells["degradation"].max() <= 1
+    assert (cells["damage"] > 0).sum() >= 1 and (cells["plastic_flow"] >= 0).all()
+    assert tets.point_data["velocity"].shape == tets.points.shape
 
 
 def test_a_run_with_a_collider_writes_and_draws_it(tiny_runs, tmp_path):

@@ -284,3 +284,16 @@ def test_a_bad_fragment_file_names_itself_and_leaves_nothing(run_dir, capsys):
     err = capsys.readouterr().err
     assert "0001.ply" in err and err.count("\n") == 1
     assert not (run_dir / "exports").exists() and not [p for p in run_dir.rglob(".*")]
+
+
+def test_the_tets_a_run_wrote_are_the_second_part_of_their_frames(run_dir):
+    """A run with `--export vtu` writes tets/NNNN.vtu (tests/test_cli_run.py checks their fields);
+    the export copies each beside its frame's surface and lists it as part 1."""
+    tet = meshio.Mesh(np.eye(4, 3), [("tetra", np.array([[0, 1, 2, 3]]))], cell_data={"damage": [np.array([0.5])]})
+    (run_dir / "tets").mkdir()
+    meshio.write(run_dir / "tets" / "0001.vtu", tet)
+    assert export(run_dir, "--format", "vtu") == 0
+    out = run_dir / "exports" / "vtu"
+    parts = [(d.get("part"), d.get("file")) for d in ET.parse(out / "fragments.pvd").getroot().find("Collection")]
+    assert parts == [("0", "0000.vtu"), ("0", "0001.vtu"), ("1", "0001_tets.vtu"), ("0", "0002.vtu")]
+    assert (out / "0001_tets.vtu").read_bytes() == (run_dir / "tets" / "0001.vtu").read_bytes()

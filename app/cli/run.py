@@ -32,7 +32,7 @@ def register(subparsers) -> None:
                      help="refuse a run that would need more memory than this, e.g. 8G (default: what is free)")
     run.add_argument("--export", action="append", default=[], metavar="FORMAT",
                      help="once the run is complete, export its frames (obj, glb, vtu or usd) into OUT/exports; "
-                          "may be given more than once")
+                          "may be given more than once; vtu also writes each frame's tets (OUT/tets)")
     _runtime_flags(run)
     run.set_defaults(handler=run_command)
 
@@ -68,7 +68,8 @@ def run_command(args) -> int:
     runtime = init_taichi(args.arch, args.threads, args.precision)
     from app.run.pipeline import run_scene
 
-    summary = run_scene(spec, out, runtime, quiet=args.quiet, force=args.force, resume=args.resume)
+    summary = run_scene(spec, out, runtime, quiet=args.quiet, force=args.force, resume=args.resume,
+                        tets="vtu" in args.export)
     for fmt in args.export:  # the run's own exports: an earlier run's in the folder are replaced
         export_run(out, fmt, force=True)
     if not args.quiet:

@@ -1,5 +1,5 @@
 """`fissure export`: a run folder's fragment files into another format. Each format is a module
-of this package with `outputs(frames)` (the names it writes) and `write(run, stage, each_frame)`;
+of this package with `outputs(run)` (the names it writes) and `write(run, stage, each_frame)`;
 USD writes one file, the others a file per frame in a folder.
 
 Nothing is half written: the export goes into a hidden staging folder beside its output and is
@@ -45,7 +45,7 @@ def export_run(run_dir, fmt: str, frames: str | None = None, out=None, force: bo
     module = format_module(fmt)
     run = open_run(run_dir, frames)
     out = Path(out) if out is not None else default_out(run.path, fmt)
-    names = [out.name] if fmt == "usd" else module.outputs(run.frames)
+    names = [out.name] if fmt == "usd" else module.outputs(run)
     folder = out.parent if fmt == "usd" else out
     _check_out(out, fmt, folder, names, force)
     base = folder.parent  # the staging folder goes in the nearest folder there is (and nothing is made before)

@@ -21,8 +21,8 @@ FLOAT, UINT = 5126, 5125  # glTF component types
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-def outputs(frames: list[int]) -> list[str]:
-    return [f"{f:04d}.glb" for f in frames]
+def outputs(run: RunFolder) -> list[str]:
+    return [f"{f:04d}.glb" for f in run.frames]
 
 
 def write(run: RunFolder, stage: Path, each_frame) -> None:

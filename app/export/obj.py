@@ -13,8 +13,8 @@ from render.atomic import write_text
 LIBRARY = "materials.mtl"
 
 
-def outputs(frames: list[int]) -> list[str]:
-    return [f"{f:04d}.obj" for f in frames] + [LIBRARY]
+def outputs(run: RunFolder) -> list[str]:
+    return [f"{f:04d}.obj" for f in run.frames] + [LIBRARY]
 
 
 def material_name(run: RunFolder, material: int, crack: int) -> str:

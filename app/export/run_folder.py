@@ -11,7 +11,7 @@ from pathlib import Path
 from app.errors import UserError
 from app.run.outputs import numbered
 from render.errors import FrameFileError
-from render.fragfile import FragmentFrame, read_fragments
+from render.fragfile import read_fragments
 
 DEFAULT_FPS = 25.0  # the scene's default, for a folder that records no frame rate
 _STAMP = re.compile(rb"comment fissure frame (-?\d+) time (\S+)")

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.export.pieces import piece_name, pieces, velocities
+from app.export.pieces import pieces, velocities
 from app.export.run_folder import RunFolder
 
 
@@ -45,13 +45,11 @@ def write(run: RunFolder, path: Path, each_frame) -> None:
     prims: dict[int, _PiecePrim] = {}
     first = run.frames[0]
     for k, frame in run.each():
-        present = {}
+        present = {piece.fragment: piece for piece in pieces(frame)}
         v = velocities(frame)
-        for piece in pieces(frame):
-            if piece.fragment not in prims:
-                prims[piece.fragment] = _PiecePrim(stage, Sdf.Path(f"/fissure/pieces/{piece.name}"), piece.fragment,
-                                                   first, k)
-            present[piece.fragment] = piece
+        for fid, piece in present.items():
+            if fid not in prims:
+                prims[fid] = _PiecePrim(stage, Sdf.Path(f"/fissure/pieces/{piece.name}"), fid, first, k)
         for fid, prim in prims.items():
             if fid in present:
                 prim.sample(frame, present[fid], v, k, looks)
@@ -75,6 +73,12 @@ class _Looks:
     def colour(self, material: int, crack: int) -> tuple:
         look = self.run.material(material)
         return look.interior if crack else look.surface
+
+    def face_colours(self, material: np.ndarray, crack: np.ndarray) -> np.ndarray:
+        """f32[k, 3] the colour of each face of these materials and sides."""
+        n = int(material.max()) + 1 if len(material) else 0
+        table = np.array([[self.colour(m, c) for c in (0, 1)] for m in range(n)], np.float32).reshape(n, 2, 3)
+        return table[material.astype(np.int64), crack.astype(np.int64)]
 
     def material(self, material: int, crack: int):
         from pxr import Gf, Sdf, UsdShade
@@ -128,8 +132,7 @@ class _PiecePrim:
         self.rest.Set(Vt.Vec3fArray.FromNumpy(frame.rest[piece.vertices]), t)
         self.material_id.Set(Vt.IntArray.FromNumpy(piece.material.astype(np.int32)), t)
         self.crack.Set(Vt.IntArray.FromNumpy(piece.crack.astype(np.int32)), t)
-        colours = np.array([looks.colour(int(a), int(c)) for a, c in zip(piece.material, piece.crack)], np.float32)
-        self.colour.Set(Vt.Vec3fArray.FromNumpy(colours.reshape(-1, 3)), t)
+        self.colour.Set(Vt.Vec3fArray.FromNumpy(looks.face_colours(piece.material, piece.crack)), t)
         groups = {(mat, crack): faces for mat, crack, faces in piece.groups()}
         for key in groups:
             if key not in self.subsets:
@@ -165,10 +168,8 @@ class _PiecePrim:
         from pxr import Vt
 
         m = self.mesh
-        for attr in (m.GetPointsAttr(), m.GetVelocitiesAttr(), self.rest.GetAttr()):
+        for attr in (m.GetPointsAttr(), m.GetVelocitiesAttr(), self.rest.GetAttr(), self.colour.GetAttr()):
             attr.Set(Vt.Vec3fArray(), t)
         for attr in (m.GetFaceVertexCountsAttr(), m.GetFaceVertexIndicesAttr(), self.material_id.GetAttr(),
-                     self.crack.GetAttr(), self.colour.GetAttr()):
-            attr.Set(Vt.IntArray() if attr.GetTypeName() == "int[]" else Vt.Vec3fArray(), t)
-        for subset in self.subsets.values():
-            subset.GetIndicesAttr().Set(Vt.IntArray(), t)
+                     self.crack.GetAttr(), *(subset.GetIndicesAttr() for subset in self.subsets.values())):
+            attr.Set(Vt.IntArray(), t)

@@ -1,9 +1,11 @@
 """VTU per frame and a PVD time series, for ParaView: NNNN.vtu holds the frame's surface triangles
 (the fragment files' surface) with point data `velocity`, `rest` and `fragment` and cell data
-`crack`, `material` and `fragment`; fragments.pvd lists the frames at their times. The run writes
-no tets, so the tets' own fields (damage, degradation, plastic state, fibre) are not in it."""
+`crack`, `material` and `fragment`; where the run wrote the frame's tets (`fissure run --export
+vtu`: DIR/tets/NNNN.vtu, app.run.tet_file) they come as NNNN_tets.vtu, the frame's second part.
+fragments.pvd lists the frames at their times."""
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -11,19 +13,26 @@ import numpy as np
 
 from app.export.pieces import velocities
 from app.export.run_folder import RunFolder
+from app.run.tet_file import TET_VTU
 from render.atomic import write_text
 
 SERIES = "fragments.pvd"
 
 
-def outputs(frames: list[int]) -> list[str]:
-    return [f"{f:04d}.vtu" for f in frames] + [SERIES]
+def tet_files(run: RunFolder) -> dict:
+    """{frame: the run's tet file of it} of the chosen frames that have one."""
+    return {k: run.path / TET_VTU.format(k) for k in run.frames if (run.path / TET_VTU.format(k)).is_file()}
+
+
+def outputs(run: RunFolder) -> list[str]:
+    return [f"{f:04d}.vtu" for f in run.frames] + [f"{f:04d}_tets.vtu" for f in tet_files(run)] + [SERIES]
 
 
 def write(run: RunFolder, stage: Path, each_frame) -> None:
     import meshio
 
     entries = []
+    tets = tet_files(run)
     for k, frame in run.each():
         name = f"{k:04d}.vtu"
         mesh = meshio.Mesh(
@@ -33,6 +42,9 @@ def write(run: RunFolder, stage: Path, each_frame) -> None:
                        "fragment": [frame.face_fragment]})
         meshio.write(stage / name, mesh, file_format="vtu")
         entries.append(f'    <DataSet timestep="{frame.time!r}" part="0" file={quoteattr(name)}/>')
+        if k in tets:
+            shutil.copyfile(tets[k], stage / f"{k:04d}_tets.vtu")
+            entries.append(f'    <DataSet timestep="{frame.time!r}" part="1" file="{k:04d}_tets.vtu"/>')
         each_frame()
     write_text(stage / SERIES, "\n".join(['<?xml version="1.0"?>',
                                           '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',

@@ -36,10 +36,10 @@ LOCK = ".fissure-lock"
 SUMMARY = "summary.json"
 RENDER_JSON = "render.json"
 CHECKPOINT = "checkpoint.npz"
-OUTPUT_FOLDERS = (("frames", ".png"), ("fragments", ".ply"), ("colliders", ".ply"))
+OUTPUT_FOLDERS = (("frames", ".png"), ("fragments", ".ply"), ("colliders", ".ply"), ("tets", ".vtu"))
 RUN_FILES = (SUMMARY, RENDER_JSON, CHECKPOINT)
 # the temporary names render.atomic writes under: a run killed mid-write leaves one behind
-_STALE_PART = re.compile(r"\.(\d{4,}|summary|render|checkpoint)\.part\d+\.(png|ply|json|npz)")
+_STALE_PART = re.compile(r"\.(\d{4,}|summary|render|checkpoint)\.part\d+\.(png|ply|vtu|json|npz)")
 
 
 def numbered(folder: Path, suffix: str) -> list[Path]:

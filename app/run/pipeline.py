@@ -20,6 +20,7 @@ from app.run.clamps import clamps as clamp_boxes
 from app.run.collider_mesh import collider_frame
 from app.run.fragments import fragment_frame
 from app.run.progress import LongRunWatch, Progress
+from app.run.tet_file import TET_VTU, write_tets
 from render.atomic import write_json
 from sim.phases import SPANS
 
@@ -28,15 +29,17 @@ FRAGMENT_PLY = "fragments/{:04d}.ply"
 COLLIDER_PLY = "colliders/{:04d}.ply"
 
 
-def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False, resume: bool = False) -> dict:
+def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False, resume: bool = False,
+              tets: bool = False) -> dict:
     """Simulate and render `spec` into `out` (app.run.outputs says where exactly: an earlier run
     there needs `force`, and survives until this one is complete; one run at a time holds the
-    folder); with `resume`, continue the run whose checkpoint is there."""
+    folder); with `resume`, continue the run whose checkpoint is there; with `tets`, write each
+    frame's tets too (app.run.tet_file)."""
     with outputs.folder_lock(out):
-        return _run_scene(spec, out, runtime, quiet, force, resume)
+        return _run_scene(spec, out, runtime, quiet, force, resume, tets)
 
 
-def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool) -> dict:
+def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool, tets: bool = False) -> dict:
     from sim.errors import BlowUp
 
     target = outputs.plan(out, force, resume)
@@ -86,7 +89,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool)
             t0 = time.perf_counter()
             record = _write_frame(world, inputs, spec, frame, target.work, look_settings, fields, bend,
                                   _step_reporter(progress, world, frame, first, cache_note, watch,
-                                                 spec.frames - frame - 1), embedded, clamps)
+                                                 spec.frames - frame - 1), embedded, clamps, tets)
             done = frame + 1
             t1 = time.perf_counter()
             if frame == max(first, 1):  # its kernels are compiled (Taichi writes them to the cache at exit)
@@ -194,11 +197,11 @@ def _step_reporter(progress: Progress, world, frame: int, first: int, cache_dir:
 
 
 def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fields=None, bend=None,
-                 around_step=None, embedded=None, clamps=()) -> dict:
+                 around_step=None, embedded=None, clamps=(), tets=False) -> dict:
     """Step to frame `frame` (frame 0 is the rest state), write its files; its summary record.
     `around_step(k, n)`, a context manager, wraps step k of the frame's n (progress); `embedded`:
     the render surface (app.build.render_surface), None for the tets' own; `clamps`: the
-    constraints drawn (app.run.clamps)."""
+    constraints drawn (app.run.clamps); `tets`: write the frame's tets (app.run.tet_file)."""
     from render.fragfile import write_fragments
     from render.imageio import write_png
     from render.renderer import render_frame
@@ -225,6 +228,8 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
         if inputs.terms.get("colliders") or clamps or spec.props:
             shapes = collider_frame(inputs.terms.get("colliders") or (), state.time, frame, clamps, spec.props)
             write_fragments(work / COLLIDER_PLY.format(frame), shapes)
+        if tets:
+            write_tets(work / TET_VTU.format(frame), world.tet_state())
     with clock.phase("render"):
         image = render_frame(frag, camera, light, style, res, colliders=shapes, fields=fields)
     with clock.phase("fragment_files"):

@@ -26,3 +26,21 @@ class FrameState:
     triangle_tet: np.ndarray | None = None  # [K] the tet each triangle bounds
     tets: np.ndarray | None = None  # [m, 4] current node ids
     rest_tets: np.ndarray | None = None  # [m, 4] rest node ids (the mesh as built)
+
+
+@dataclass
+class TetState:
+    """The tets of one instant with their fracture and plastic state, for an exporter (numpy,
+    current node numbering)."""
+
+    time: float
+    positions: np.ndarray  # [n, 3]
+    velocities: np.ndarray  # [n, 3]
+    tets: np.ndarray  # [m, 4] current node ids
+    fragment: np.ndarray  # [m]
+    material: np.ndarray  # [m] material id
+    damage: np.ndarray  # [m] the share of the tet's six edges that are broken
+    degradation: np.ndarray  # [m] the stiffness factor f_e in [0, 1] (1: intact)
+    plastic_flow: np.ndarray  # [m] accumulated dt * von Mises stress of its flowing steps, Pa s (0: never flowed)
+    fibre: np.ndarray  # [m, 3] unit fibre direction (0 where the material has none)
+    chip: np.ndarray  # [m] bool: a loose failed tet moving as a rigid chip

@@ -27,7 +27,7 @@ from sim.state import nested, subset
 from sim.terms import registry
 from sim.terms.contract import RunScale, Term, Topology
 from sim.world import pool
-from sim.world.frame import FrameState
+from sim.world.frame import FrameState, TetState
 
 # a tet holding an elastic energy density above this many times the stiffest P-wave modulus
 # (lam + 2 mu, plus the fibres') is strained by several hundred per cent: the solve has blown up
@@ -37,7 +37,7 @@ BLOW_UP_ENERGY_DENSITY = 10.0
 # the random stream (of the run's seed) that draws which would-be crumbs may come loose ("de")
 CRUMB_STREAM = 0x6465
 
-__all__ = ["BLOW_UP_ENERGY_DENSITY", "Constraint", "FractureSettings", "FrameState", "World"]
+__all__ = ["BLOW_UP_ENERGY_DENSITY", "Constraint", "FractureSettings", "FrameState", "TetState", "World"]
 
 
 @dataclass(frozen=True)
@@ -343,6 +343,20 @@ class World:
         now = Topology(self.graph, self.body.tets_numpy(), self.mesh.T, self.face_separated, self.body.n_nodes)
         for term in listening:
             term.topology_changed(now)
+
+    def tet_state(self) -> TetState:
+        """The tets now, with their damage (broken share of their edges), degradation, plastic flow
+        and fibre."""
+        nodes = self.body.nodes_numpy(("x", "v"))
+        m = self.body.n_tets
+        broken = self.fracture.broken_mask()[self.graph.tet_edges]
+        flow = self.plastic.alpha.to_numpy()[:m].astype(np.float64) if self.plastic.active else np.zeros(m)
+        fibre = self.mesh.tet_fibre if self.mesh.tet_fibre is not None else np.zeros((m, 3))
+        return TetState(
+            time=self.time, positions=nodes["x"], velocities=nodes["v"], tets=self.body.tets_numpy(),
+            fragment=topology.fragments(self.graph, self.face_separated), material=self.mesh.tet_material,
+            damage=broken.mean(axis=1), degradation=self.body.degradation_numpy(), plastic_flow=flow,
+            fibre=np.asarray(fibre, dtype=np.float64), chip=self.is_chip.copy())
 
     def frame_state(self) -> FrameState:
         nodes = self.body.nodes_numpy()
