@@ -297,3 +297,26 @@ def test_the_tets_a_run_wrote_are_the_second_part_of_their_frames(run_dir):
     parts = [(d.get("part"), d.get("file")) for d in ET.parse(out / "fragments.pvd").getroot().find("Collection")]
     assert parts == [("0", "0000.vtu"), ("0", "0001.vtu"), ("1", "0001_tets.vtu"), ("0", "0002.vtu")]
     assert (out / "0001_tets.vtu").read_bytes() == (run_dir / "tets" / "0001.vtu").read_bytes()
+
+
+@pytest.mark.parametrize("fmt", ["obj", "glb", "vtu", "usd"])
+def test_a_frame_without_pieces_exports_as_an_empty_frame(run_dir, fmt):
+    if fmt == "usd":
+        pytest.importorskip("pxr")
+    empty = FragmentFrame(np.zeros((0, 3)), np.zeros((0, 3)), [], np.zeros((0, 3)), frame=3, time=3 / FPS)
+    write_fragments(run_dir / "fragments" / "0003.ply", empty)
+    assert export(run_dir, "--format", fmt, "--frames", "2:") == 0
+    out = run_dir / "exports"
+    if fmt == "glb":
+        assert len(trimesh.load(out / "glb" / "0003.glb").geometry) == 0
+    elif fmt == "vtu":  # (meshio reads no empty mesh)
+        piece = ET.parse(out / "vtu" / "0003.vtu").getroot().find("UnstructuredGrid/Piece")
+        assert (piece.get("NumberOfPoints"), piece.get("NumberOfCells")) == ("0", "0")
+    elif fmt == "obj":
+        assert "\nf " not in (out / "obj" / "0003.obj").read_text()
+    else:
+        from pxr import Usd, UsdGeom
+
+        stage = Usd.Stage.Open(str(out / "fragments.usdc"))
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/fissure/pieces/piece_3"))
+        assert len(mesh.GetPointsAttr().Get(2)) == 8 and len(mesh.GetPointsAttr().Get(3)) == 0

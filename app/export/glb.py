@@ -48,14 +48,17 @@ def encode_frame(run: RunFolder, frame, number: int) -> bytes:
         nodes.append({"name": piece.name, "mesh": len(meshes), "extras": {"fragment": piece.fragment}})
         meshes.append({"name": piece.name, "primitives": primitives})
     used = int(frame.face_material.max()) + 1 if len(frame.faces) else 0
+    scene = {"name": run.scene, "nodes": list(range(len(nodes)))}
     doc = {"asset": {"version": "2.0", "generator": "fissure"},
            "extras": {"frame": number, "time": frame.time},
-           "scene": 0, "scenes": [{"name": run.scene, "nodes": list(range(len(nodes)))}],
-           "nodes": nodes, "meshes": meshes,
+           "scene": 0, "scenes": [scene], "nodes": nodes, "meshes": meshes,
            "materials": _materials(run, max(used, len(run.materials))), **blob.json()}
-    if not meshes:
-        for key in ("meshes", "accessors", "bufferViews", "buffers"):
-            doc.pop(key, None)
+    if not meshes:  # (glTF allows no empty arrays: a frame without pieces is a scene without nodes)
+        for key in ("nodes", "meshes", "accessors", "bufferViews", "buffers"):
+            doc.pop(key)
+        scene.pop("nodes")
+    if not doc["materials"]:
+        doc.pop("materials")
     return _glb(doc, blob.data())
 
 

@@ -28,6 +28,23 @@ def outputs(run: RunFolder) -> list[str]:
     return [f"{f:04d}.vtu" for f in run.frames] + [f"{f:04d}_tets.vtu" for f in tet_files(run)] + [SERIES]
 
 
+# (meshio writes no mesh without points: a frame without pieces is this, which VTK reads)
+EMPTY_VTU = """<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">
+  <UnstructuredGrid>
+    <Piece NumberOfPoints="0" NumberOfCells="0">
+      <Points><DataArray type="Float32" NumberOfComponents="3" format="ascii"></DataArray></Points>
+      <Cells>
+        <DataArray type="Int32" Name="connectivity" format="ascii"></DataArray>
+        <DataArray type="Int32" Name="offsets" format="ascii"></DataArray>
+        <DataArray type="UInt8" Name="types" format="ascii"></DataArray>
+      </Cells>
+    </Piece>
+  </UnstructuredGrid>
+</VTKFile>
+"""
+
+
 def write(run: RunFolder, stage: Path, each_frame) -> None:
     import meshio
 
@@ -35,12 +52,10 @@ def write(run: RunFolder, stage: Path, each_frame) -> None:
     tets = tet_files(run)
     for k, frame in run.each():
         name = f"{k:04d}.vtu"
-        mesh = meshio.Mesh(
-            frame.positions, [("triangle", frame.faces)],
-            point_data={"velocity": velocities(frame), "rest": frame.rest, "fragment": frame.fragment},
-            cell_data={"crack": [frame.face_crack.astype(np.int32)], "material": [frame.face_material.astype(np.int32)],
-                       "fragment": [frame.face_fragment]})
-        meshio.write(stage / name, mesh, file_format="vtu")
+        if len(frame.faces):
+            meshio.write(stage / name, _surface(frame), file_format="vtu")
+        else:
+            write_text(stage / name, EMPTY_VTU)
         entries.append(f'    <DataSet timestep="{frame.time!r}" part="0" file={quoteattr(name)}/>')
         if k in tets:
             shutil.copyfile(tets[k], stage / f"{k:04d}_tets.vtu")
@@ -49,3 +64,13 @@ def write(run: RunFolder, stage: Path, each_frame) -> None:
     write_text(stage / SERIES, "\n".join(['<?xml version="1.0"?>',
                                           '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
                                           "  <Collection>", *entries, "  </Collection>", "</VTKFile>", ""]))
+
+
+def _surface(frame):
+    import meshio
+
+    return meshio.Mesh(
+        frame.positions, [("triangle", frame.faces)],
+        point_data={"velocity": velocities(frame), "rest": frame.rest, "fragment": frame.fragment},
+        cell_data={"crack": [frame.face_crack.astype(np.int32)], "material": [frame.face_material.astype(np.int32)],
+                   "fragment": [frame.face_fragment]})
