@@ -281,6 +281,17 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
     mesh = meshio.read(tmp_path / "vtu" / "0002.vtu")
     assert np.array_equal(mesh.point_data["velocity"], last.velocities)
     assert np.array_equal(mesh.cell_data["material"][0], last.face_material) and len(set(last.face_material)) == 2
+    try:
+        from pxr import Usd, UsdGeom
+    except ImportError:  # (the usd extra: tests/test_export.py reads a stage back where it is installed)
+        Usd = None
+    if Usd is not None:
+        assert main(["export", str(run), "--format", "usd", "--out", str(tmp_path / "run.usda"), "--quiet"]) == 0
+        stage = Usd.Stage.Open(str(tmp_path / "run.usda"))
+        prims = {p.GetName(): UsdGeom.Mesh(p) for p in stage.GetPrimAtPath("/fissure/pieces").GetChildren()}
+        assert sorted(prims) == sorted(names)  # every piece of any frame (here the last has them all)
+        faces = sum(len(m.GetFaceVertexCountsAttr().Get(2)) for m in prims.values())
+        assert faces == len(last.faces) and stage.GetTimeCodesPerSecond() == 25.0
     out = tmp_path / "run"
     done = run_fissure("run", TINY_MATERIALS, "--out", out, "--quiet", "--export", "vtu")
     assert done.returncode == 0 and done.stderr == "", done.stderr
