@@ -4,7 +4,7 @@ a finished rerun takes the earlier one's place. A run never deletes what it did 
 - into a folder without a run it writes directly;
 - into a folder with one it needs --force (or --resume), and then writes into the hidden staging
   folder OUT/.fissure-next, so the earlier run stays whole until the new one is complete; only
-  then are the earlier run's files (the numbered frames/fragments/colliders files of the frames its
+  then are the earlier run's files (the numbered frames/fragments/colliders/tets files of the frames its
   summary counts, summary.json, render.json, checkpoint.npz) replaced by the new ones. Other files
   in the folder are never touched. A failed or interrupted rerun leaves the earlier run as it was
   (and its own frames in the staging folder, for --resume);
