@@ -102,6 +102,14 @@ def test_every_fragment_is_closed_oriented_and_uses_only_its_own_vertices(torn):
     assert used.all()
 
 
+def test_each_vertex_carries_its_nodes_velocity(torn):
+    """The tets' own surface: a vertex per node, with the node's velocity (in the file's f32)."""
+    state, _T, frame, _overlaps = torn
+    used = np.unique(state.triangles)
+    assert np.array_equal(frame.velocities, state.velocities[used].astype(np.float32))
+    assert np.abs(frame.velocities).max() > 0.01  # (the slab is being torn)
+
+
 def test_each_fragment_encloses_exactly_its_tets_volume(torn):
     state, T, frame, _overlaps = torn
     x = state.positions.astype(np.float32).astype(np.float64)  # the file's precision
