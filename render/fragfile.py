@@ -253,18 +253,19 @@ def decode_fragments(data: bytes, path="<bytes>") -> FragmentFrame:
     positions = np.stack([vertices[a] for a in "xyz"], axis=1)
     rest = np.stack([vertices["r" + a] for a in "xyz"], axis=1)
     fragment = vertices["fragment"]
+    corners = None  # (version 4: the file's triangles, whose vertices must agree on the flags)
     if "weld" in vdtype.names:  # back to the surface as written
         weld = vertices["weld"]
         copies = {"position": positions, "rest": rest, "velocity": velocities, "fragment": fragment}
         problem = _index_problem(index, n) or _weld_problem(weld) or _copies_problem(copies, weld)
         if problem:
             raise FrameFileError(path, problem)
-        index = weld[index]
+        corners, index = index, weld[index]
         positions, rest, velocities, fragment = (_welded(a, weld) for a in copies.values())
     frame = FragmentFrame(
         positions=positions, rest=rest, fragment=fragment, faces=index, face_crack=crack, face_material=material,
         frame=frame_no, time=time, velocities=velocities)
-    problem = frame_problem(frame)
+    problem = frame_problem(frame) or (_corners_problem(vertices, corners) if corners is not None else None)
     if problem:
         raise FrameFileError(path, problem)
     return frame
@@ -277,6 +278,16 @@ def _index_problem(index: np.ndarray, n: int) -> str | None:
     row = index[bad[0]]
     value = row[(row < 0) | (row >= n)][0]
     return f"face {int(bad[0])} has vertex index {value} out of range 0..{n - 1}"
+
+
+def _corners_problem(vertices: np.ndarray, index: np.ndarray) -> str | None:
+    """A triangle's three vertices carry its crack flag and material: they must agree."""
+    for name in ("crack", "material"):
+        corners = vertices[name][index]
+        bad = np.flatnonzero((corners != corners[:, :1]).any(axis=1))
+        if len(bad):
+            return f"face {int(bad[0])} has vertices of {name} {corners[bad[0]].tolist()}, expected one"
+    return None
 
 
 def _weld_problem(weld: np.ndarray) -> str | None:

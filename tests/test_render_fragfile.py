@@ -190,6 +190,9 @@ def corrupt(data: bytes, how: str) -> bytes:
         at = faces_at + 1  # the first face's vertex indices: a vertex of fragment 0, two of fragment 2
         zero, two = (int(np.flatnonzero(vertices["fragment"] == f)[0]) for f in (0, 2))
         return header + body[:at] + np.int32([zero, two, two]).tobytes() + body[at + 12:]
+    if how == "corner-flags":
+        at = int(first_face[1]) * VERTEX_BYTES + 40  # the crack flag of the first face's second vertex
+        return header + body[:at] + bytes([1 - body[at]]) + body[at + 1:]
     if how == "weld-gap":
         at = (n - 1) * VERTEX_BYTES + 43  # the last vertex's weld
         return header + body[:at] + np.int32(vertices["weld"].max() + 5).tobytes() + body[at + 4:]
@@ -202,6 +205,7 @@ def corrupt(data: bytes, how: str) -> bytes:
     ("no-stamp", "comment fissure frame"), ("quad", "4 vertices"), ("index", "out of range"),
     ("negative-index", "out of range"), ("nan", "non-finite"), ("crack-flag", "face 0 has crack = 7"),
     ("mixed-fragments", "joins vertices of fragments"), ("weld-gap", "without a gap"),
+    ("corner-flags", "has vertices of crack"),
 ])
 def test_malformed_files_name_file_and_problem(tmp_path, frame, how, expect):
     path = tmp_path / f"{how}.ply"
