@@ -240,6 +240,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, make, expect)
     (["--bogus"], "unrecognized arguments"),
     (["--checkpoint-every", "-1"], "--checkpoint-every -1: expected an integer >= 0"),
     (["--out", "y" * 300], "not a usable folder name (File name too long)"),
+    (["--export", "fbx"], "--format fbx: unknown format, expected one of obj, glb, vtu, usd"),
 ])
 def test_bad_flags_are_one_line_exit_2(tmp_path, args, expect):
     done = run_fissure("run", TINY, "--out", tmp_path / "out", *args)
@@ -295,6 +296,59 @@ def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_pat
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["frames_written"] == 2
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]
+
+
+def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
+    """The run of two materials, in every format: the pieces, faces and velocities of its last
+    frame; and `run --export vtu` writes the same once the run is complete, with each frame's tets
+    and their fields beside the surface."""
+    import meshio
+    import trimesh
+
+    from app.cli.main import main
+    from render.fragfile import read_fragments
+
+    run = tiny_runs["mat_a"]
+    last = read_fragments(run / "fragments" / "0002.ply")
+    names = [f"piece_{i}" for i in np.unique(last.fragment)]
+    assert last.velocities is not None and np.abs(last.velocities).max() > 0
+    for fmt in ("obj", "glb", "vtu"):
+        assert main(["export", str(run), "--format", fmt, "--out", str(tmp_path / fmt), "--quiet"]) == 0
+    text = (tmp_path / "obj" / "0002.obj").read_text()
+    assert [line[2:] for line in text.splitlines() if line.startswith("g ")] == names
+    assert text.count("\nf ") == len(last.faces) and text.count("\nv ") == len(last.positions)
+    scene = trimesh.load(tmp_path / "glb" / "0002.glb")
+    assert sorted(scene.graph.nodes_geometry) and sum(len(g.faces) for g in scene.geometry.values()) == len(last.faces)
+    mesh = meshio.read(tmp_path / "vtu" / "0002.vtu")
+    assert np.array_equal(mesh.point_data["velocity"], last.velocities)
+    assert np.array_equal(mesh.cell_data["material"][0], last.face_material) and len(set(last.face_material)) == 2
+    try:
+        from pxr import Usd, UsdGeom
+    except ImportError:  # (the usd extra: tests/test_export.py reads a stage back where it is installed)
+        Usd = None
+    if Usd is not None:
+        assert main(["export", str(run), "--format", "usd", "--out", str(tmp_path / "run.usda"), "--quiet"]) == 0
+        stage = Usd.Stage.Open(str(tmp_path / "run.usda"))
+        prims = {p.GetName(): UsdGeom.Mesh(p) for p in stage.GetPrimAtPath("/fissure/pieces").GetChildren()}
+        assert sorted(prims) == sorted(names)  # every piece of any frame (here the last has them all)
+        faces = sum(len(m.GetFaceVertexCountsAttr().Get(2)) for m in prims.values())
+        assert faces == len(last.faces) and stage.GetTimeCodesPerSecond() == 25.0
+    out = tmp_path / "run"
+    done = run_fissure("run", TINY_MATERIALS, "--out", out, "--quiet", "--export", "vtu")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert (out / "exports" / "vtu" / "0002.vtu").read_bytes() == (tmp_path / "vtu" / "0002.vtu").read_bytes()
+    assert sorted(p.name for p in (out / "tets").iterdir()) == ["0000.vtu", "0001.vtu", "0002.vtu"]
+    series = (out / "exports" / "vtu" / "fragments.pvd").read_text()
+    assert series.count('part="1"') == 3 and 'file="0002_tets.vtu"' in series
+    tets = meshio.read(out / "exports" / "vtu" / "0002_tets.vtu")
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(tets.cells_dict["tetra"]) == summary["n_tets"] and len(tets.points) == summary["n_nodes_final"]
+    cells = {k: v[0] for k, v in tets.cell_data.items()}
+    assert cells["fragment"].max() + 1 == summary["per_frame"][2]["fragments"]
+    assert set(np.unique(cells["material"])) == {0, 1} and cells["fibre"].shape == (summary["n_tets"], 3)
+    assert 0 < cells["damage"].max() <= 1 and cells["degradation"].min() >= 0 and cells["degradation"].max() <= 1
+    assert (cells["damage"] > 0).sum() >= 1 and (cells["plastic_flow"] >= 0).all()
+    assert tets.point_data["velocity"].shape == tets.points.shape
 
 
 def test_a_run_with_a_collider_writes_and_draws_it(tiny_runs, tmp_path):
