@@ -292,7 +292,9 @@ def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_pat
     status = main(["run", str(TINY), "--out", str(out), "--precision", "f64", "--quiet"])
     err = capsys.readouterr().err
     assert status == 1
-    assert err.startswith("fissure: run failed: step 10 (t = 0.0500 s)") and "frames 0..1" in err
+    assert err.startswith(LOCKING_WARNING) and err.count("\n") == 2  # the bar is 2 cells thick
+    failed = err.splitlines()[1]
+    assert failed.startswith("fissure: run failed: step 10 (t = 0.0500 s)") and "frames 0..1" in failed
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["frames_written"] == 2
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000.png", "0001.png"]
@@ -335,7 +337,7 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
         assert faces == len(last.faces) and stage.GetTimeCodesPerSecond() == 25.0
     out = tmp_path / "run"
     done = run_fissure("run", TINY_MATERIALS, "--out", out, "--quiet", "--export", "vtu")
-    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert done.returncode == 0 and done.stderr.startswith(LOCKING_WARNING) and done.stderr.count("\n") == 1
     assert (out / "exports" / "vtu" / "0002.vtu").read_bytes() == (tmp_path / "vtu" / "0002.vtu").read_bytes()
     assert sorted(p.name for p in (out / "tets").iterdir()) == ["0000.vtu", "0001.vtu", "0002.vtu"]
     series = (out / "exports" / "vtu" / "fragments.pvd").read_text()
@@ -395,7 +397,9 @@ def test_version_threads_and_a_users_kernel_cache(tmp_path):
     done = run_fissure("run", TINY, "--out", tmp_path / "t", "--frames", "1", "--quiet", "--threads", "9999",
                        env={"TI_OFFLINE_CACHE_FILE_PATH": str(tmp_path / "cache"), "FISSURE_CACHE_DIR": ""})
     assert done.returncode == 0, done.stderr
-    assert done.stderr == f"fissure: --threads 9999: this machine has {cpu_cores()} cores; using {cpu_cores()}\n"
+    note, warning = done.stderr.splitlines()
+    assert note == f"fissure: --threads 9999: this machine has {cpu_cores()} cores; using {cpu_cores()}"
+    assert warning.startswith(LOCKING_WARNING)
     assert json.loads((tmp_path / "t" / "summary.json").read_text())["threads"] == cpu_cores()
     assert any((tmp_path / "cache").iterdir())  # the user's cache folder is used, without a warning
 

@@ -42,9 +42,13 @@ def export_run(run_dir, fmt: str, frames: str | None = None, out=None, force: bo
                progress=None) -> Path:
     """Export the run in `run_dir` (the frames `frames` selects, app.export.run_folder) to `out`
     (default_out); `progress(done, total)` after each frame. Returns the output path."""
-    module = format_module(fmt)
+    if fmt not in FORMATS:
+        raise UserError(f"--format {fmt}: unknown format, expected one of {', '.join(FORMATS)}")
     run = open_run(run_dir, frames)
     out = Path(out) if out is not None else default_out(run.path, fmt)
+    if fmt == "usd":  # (a bad name is said before a missing library)
+        _check_out(out, fmt, out.parent, [out.name], force)
+    module = format_module(fmt)
     names = [out.name] if fmt == "usd" else module.outputs(run)
     folder = out.parent if fmt == "usd" else out
     _check_out(out, fmt, folder, names, force)
