@@ -12,8 +12,9 @@ sample's rest position, so a crack face shows the inside of the material at that
                `streak_scale`) and white fat (`fat_color`) where a rest-space field supplied with
                the frame is above `fat_threshold` (blended over +- `fat_softness`; app supplies the
                impurity image that weakens the steak: the same projection)
-    gold       metal: specular and environment reflection tinted by `color` (Schlick Fresnel),
-               reflections of a sky/ground gradient (the style's background and ground)
+    gold       metal of Fresnel colour `color`: a GGX highlight of the key light and reflections of
+               a sky (the style's background above a soft horizon, a bright region about the
+               key light) and the ground, both blurred by `roughness` (render.microfacet)
     alloy      a redder gold with `speckle_color` (copper) speckles (`speckle`, `speckle_scale`)
     porcelain  glossy white glaze (`color`) on the outer faces (sharp white highlight, clear-coat
                reflection); crack faces show the matte body (`interior_color`)
@@ -21,8 +22,9 @@ sample's rest position, so a crack face shows the inside of the material at that
                rest bounds (`bounds_min`, `bounds_max`), pale crumb (`color`) with pores (`pores`,
                `pore_scale`) inside
 
-Every kind but plain also has `specular`, `shininess`, `reflection` (how much of the environment
-it mirrors), `tint` (how much its fragments' brightness varies) and `seed` (of its noise).
+Every kind but plain also has `specular`, `reflection` (how much of the environment it mirrors),
+`tint` (how much its fragments' brightness varies) and `seed` (of its noise); the metals have
+`roughness`, the others a Blinn-Phong `shininess`.
 
 Pure numpy (app imports it to validate and record looks). For the kernels each material's look is
 one f32 row (`pack`): a header (`kind`, `has_field`) then the kind's own parameters by name, at the
@@ -68,7 +70,8 @@ PARAMS: dict[str, dict[str, object]] = {
     "bounds_min": {"bread": None},  # app: the material's rest bounds
     "bounds_max": {"bread": None},
     "specular": {"wood": 0.06, "steak": 0.25, "gold": 1.0, "alloy": 1.0, "porcelain": 0.9, "bread": 0.02},
-    "shininess": {"wood": 24.0, "steak": 50.0, "gold": 40.0, "alloy": 40.0, "porcelain": 200.0, "bread": 8.0},
+    "shininess": {"wood": 24.0, "steak": 50.0, "porcelain": 200.0, "bread": 8.0},
+    "roughness": {"gold": 0.25, "alloy": 0.32},
     "reflection": {"wood": 0.0, "steak": 0.0, "gold": 1.0, "alloy": 1.0, "porcelain": 1.0, "bread": 0.0},
     "tint": {k: 0.5 for k in _ALL},
     "seed": {k: 0 for k in _ALL},

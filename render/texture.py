@@ -10,10 +10,16 @@ literal is wrapped."""
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
 from render.looks import KIND_ID, LAYOUT
+from render.microfacet import (SCHLICK_POWER, dominant_direction, environment_weight, ggx_highlight, horizon_blend,
+                               key_glow)
 from render.noise import cells, f32, fbm, hash3, mix, smooth, unit_of, value_noise
 from render.raster import vec3
 
-Surface = ti.types.struct(albedo=vec3, spec=vec3, shininess=ti.f32, refl=vec3)
+# What look_light needs of a sample. roughness = 0: a dielectric, lit with a Blinn-Phong highlight
+# of colour `spec` and exponent `shininess`, mirroring the environment in colour `refl`.
+# roughness > 0: a metal of Fresnel colour f0, lit with a GGX highlight (times `spec`) and the
+# roughness-blurred environment (times `refl`), Fresnel applied there (render.microfacet).
+Surface = ti.types.struct(albedo=vec3, spec=vec3, shininess=ti.f32, refl=vec3, roughness=ti.f32, f0=vec3)
 
 PLAIN, WOOD, STEAK, GOLD, ALLOY, PORCELAIN, BREAD = (KIND_ID[k] for k in (
     "plain", "wood", "steak", "gold", "alloy", "porcelain", "bread"))
@@ -24,7 +30,6 @@ MIN_SCALE = 1e-6
 # A look's noise seed: its `seed` spread by a prime, plus its kind, so two looks of different
 # kinds with the same seed do not draw the same noise.
 SEED_STRIDE = 977
-SCHLICK_POWER = 5.0
 
 # Wood. The rings wobble slowly around and along the log: the wobble noise's features are
 # WOOD_WOBBLE_SIZE ring spacings across and WOOD_WOBBLE_STRETCH times longer along the axis, and
@@ -56,10 +61,12 @@ METAL_DIFFUSE = 0.06
 ALLOY_SPECK_IN, ALLOY_SPECK_OUT = 0.32, 0.42  # a speckle's solid radius and where its soft edge ends, in cells
 # A crack face: grainy (grains METAL_CRACK_GRAIN of the speckle scale, plus METAL_CRACK_GRAIN_MIN
 # metres; its colour scaled by METAL_CRACK_SHADE_LOW to LOW + SPAN) and duller than the polished
-# outside.
+# outside: METAL_CRACK_ROUGHEN of the way from its roughness to 1, reflecting a little less.
 METAL_CRACK_GRAIN, METAL_CRACK_GRAIN_MIN = 0.25, 0.0005
 METAL_CRACK_SHADE_LOW, METAL_CRACK_SHADE_SPAN = 0.8, 0.2
-METAL_CRACK_SHINE, METAL_CRACK_REFLECTION = 0.25, 0.55
+METAL_CRACK_ROUGHEN, METAL_CRACK_REFLECTION = 0.5, 0.55
+# roughness 0 means a dielectric to look_light: a metal is never smoother than this
+METAL_MIN_ROUGHNESS = 0.02
 METAL_CRACK_SEED = 9
 
 # Porcelain: the glaze's Fresnel reflectance at normal incidence (a glass of index ~1.5); a crack
@@ -91,6 +98,15 @@ BREAD_BROWN_SEED, BREAD_PORE_SEED, BREAD_CRUMB_SEED, BREAD_BLISTER_SEED = 1, 2, 
 ENV_DESATURATE, ENV_SKY_GAIN, ENV_GROUND_GAIN = 0.7, 1.15, 0.25
 # A wide, soft horizon: a flat face's reflections change across it with the view direction.
 ENV_HORIZON_LOW, ENV_HORIZON_HIGH = -0.55, 0.3
+# A metal's horizon is narrower (its roughness blurs it), so a bent face shows the horizon as a
+# line that follows the bend; the key light's region of sky is brighter by up to KEY_GLOW_GAIN
+# times the key's intensity (render.microfacet.key_glow gives its shape).
+METAL_HORIZON_LOW, METAL_HORIZON_HIGH = -0.12, 0.12
+KEY_GLOW_GAIN = 0.8
+METAL_GROUND_SUNLIT = 1.0
+# The far ground is darker (METAL_HORIZON_DARK less at the horizon, full by METAL_HORIZON_FAR below
+# it): a dark band under a bright sky, the line a polished bend shows.
+METAL_HORIZON_DARK, METAL_HORIZON_FAR = 0.6, 0.5
 
 
 @ti.func
@@ -126,23 +142,17 @@ def split_along(d, axis):
 
 
 @ti.func
-def schlick(f0, cos_theta):
-    k = ti.pow(f32(1.0) - ti.min(ti.max(cos_theta, f32(0.0)), f32(1.0)), f32(SCHLICK_POWER))
-    return f0 + (vec3(1.0, 1.0, 1.0) - f0) * k
-
-
-@ti.func
 def dielectric(looks: ti.template(), m, kind: ti.template(), albedo, shininess):
     """A surface with the kind's white highlight and no reflection."""
     return Surface(albedo=albedo, spec=param(looks, m, kind, "specular") * vec3(1.0, 1.0, 1.0), shininess=shininess,
-                   refl=vec3(0.0, 0.0, 0.0))
+                   refl=vec3(0.0, 0.0, 0.0), roughness=f32(0.0), f0=vec3(0.0, 0.0, 0.0))
 
 
 @ti.func
 def plain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
     """Black, no highlight: never drawn (the shader lights plain faces without a look)."""
     return Surface(albedo=vec3(0.0, 0.0, 0.0), spec=vec3(0.0, 0.0, 0.0), shininess=f32(0.0),
-                   refl=vec3(0.0, 0.0, 0.0))
+                   refl=vec3(0.0, 0.0, 0.0), roughness=f32(0.0), f0=vec3(0.0, 0.0, 0.0))
 
 
 @ti.func
@@ -203,21 +213,22 @@ def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
 
 @ti.func
 def metal(looks: ti.template(), m, kind: ti.template(), f0, grain_scale, seed, rest, crack, tint, cos_view):
-    """Gold and alloy from their Fresnel colour f0 (the tint goes into it): Schlick Fresnel
-    tints the highlight and the reflection; a crack face is grainy and duller."""
+    """Gold and alloy from their Fresnel colour f0 (the tint goes into it): a GGX highlight and
+    the environment, both Fresnel-tinted (look_light); a crack face is grainy, rougher and
+    reflects less."""
     f = f0
-    shininess = param(looks, m, kind, "shininess")
+    roughness = param(looks, m, kind, "roughness")
     reflection = param(looks, m, kind, "reflection")
     if crack:
         grain = value_noise(rest / (f32(METAL_CRACK_GRAIN) * grain_scale + f32(METAL_CRACK_GRAIN_MIN)),
                             seed + ti.u32(METAL_CRACK_SEED))
         f *= f32(METAL_CRACK_SHADE_LOW) + f32(METAL_CRACK_SHADE_SPAN) * grain
-        shininess *= f32(METAL_CRACK_SHINE)
+        roughness = mix(roughness, f32(1.0), f32(METAL_CRACK_ROUGHEN))
         reflection *= f32(METAL_CRACK_REFLECTION)
     f *= tint
-    fresnel = schlick(f, cos_view)
-    return Surface(albedo=f32(METAL_DIFFUSE) * f, spec=param(looks, m, kind, "specular") * fresnel,
-                   shininess=shininess, refl=reflection * fresnel)
+    return Surface(albedo=f32(METAL_DIFFUSE) * f, spec=param(looks, m, kind, "specular") * vec3(1.0, 1.0, 1.0),
+                   shininess=f32(0.0), refl=reflection * vec3(1.0, 1.0, 1.0),
+                   roughness=ti.min(ti.max(roughness, f32(METAL_MIN_ROUGHNESS)), f32(1.0)), f0=f)
 
 
 @ti.func
@@ -319,30 +330,68 @@ def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_vi
 
 
 @ti.func
+def sky_radiance(scene, up):
+    """The sky in reflections at height `up` (0 at the horizon, 1 straight up): background_bottom
+    to background_top, mostly desaturated and a little brighter (ENV_*)."""
+    sky = scene.sky_bottom + (scene.sky_top - scene.sky_bottom) * ti.sqrt(up)
+    grey = sky.dot(vec3(0.2126, 0.7152, 0.0722))
+    return mix(sky, vec3(grey, grey, grey), f32(ENV_DESATURATE)) * f32(ENV_SKY_GAIN)
+
+
+@ti.func
+def ground_radiance(scene, lights, sunlit):
+    """The ground in reflections: in the ambient light plus `sunlit` times the key's (ENV_GROUND_GAIN
+    of the background without a ground)."""
+    ground = scene.sky_bottom * f32(ENV_GROUND_GAIN)
+    if scene.ground:
+        ground = scene.ground_albedo * (lights.ambient + sunlit * lights.key * ti.max(lights.key_dir.y, f32(0.0)))
+    return ground
+
+
+@ti.func
 def environment(scene, lights, r):
     """Radiance from direction r: the sky gradient above the horizon (background_bottom at the
     horizon, background_top straight up), the lit ground below it, blended across the horizon."""
-    up = ti.min(ti.max(r.y, f32(0.0)), f32(1.0))
-    sky = scene.sky_bottom + (scene.sky_top - scene.sky_bottom) * ti.sqrt(up)
-    grey = sky.dot(vec3(0.2126, 0.7152, 0.0722))
-    sky = mix(sky, vec3(grey, grey, grey), f32(ENV_DESATURATE)) * f32(ENV_SKY_GAIN)
-    ground = scene.sky_bottom * f32(ENV_GROUND_GAIN)
-    if scene.ground:
-        ground = scene.ground_albedo * lights.ambient
-    return mix(ground, sky, smooth(f32(ENV_HORIZON_LOW), f32(ENV_HORIZON_HIGH), r.y))
+    sky = sky_radiance(scene, ti.min(ti.max(r.y, f32(0.0)), f32(1.0)))
+    return mix(ground_radiance(scene, lights, f32(0.0)), sky, smooth(f32(ENV_HORIZON_LOW), f32(ENV_HORIZON_HIGH), r.y))
+
+
+@ti.func
+def metal_environment(scene, lights, normal, r, roughness):
+    """What a metal of this roughness reflects about the mirror direction r: the sky of
+    `environment` with a bright region about the key light; the ground in the key's light too (a
+    metal's faces mostly see the ground in front of it, out of its shadow), darker towards the
+    horizon; a narrower horizon (METAL_HORIZON_*); all blurred with roughness (render.microfacet)."""
+    d = dominant_direction(normal, r, roughness)
+    sky = sky_radiance(scene, ti.min(ti.max(d.y, f32(0.0)), f32(1.0)))
+    sky += f32(KEY_GLOW_GAIN) * lights.key * key_glow(d, lights.key_dir, roughness) * vec3(1.0, 1.0, 1.0)
+    above = horizon_blend(d.y, f32(METAL_HORIZON_LOW), f32(METAL_HORIZON_HIGH), roughness)
+    near = f32(1.0) - horizon_blend(-d.y, f32(0.0), f32(METAL_HORIZON_FAR), roughness)
+    ground = ground_radiance(scene, lights, f32(METAL_GROUND_SUNLIT)) * (f32(1.0) - f32(METAL_HORIZON_DARK) * near)
+    return mix(ground, sky, above)
 
 
 @ti.func
 def look_light(lights, scene, surface, normal, view_dir, lit):
-    """Lambert key (shadowed) + fill + ambient on the albedo, a Blinn-Phong highlight in the
-    surface's specular colour, and the environment reflected in its reflection colour."""
+    """Lambert key (shadowed) + fill + ambient on the albedo; a dielectric adds a Blinn-Phong
+    highlight in its specular colour and the environment in its reflection colour, a metal a GGX
+    highlight and the blurred environment, Fresnel-weighted (render.microfacet)."""
     n_key = ti.max(normal.dot(lights.key_dir), f32(0.0))
     n_fill = ti.max(normal.dot(lights.fill_dir), f32(0.0))
     colour = surface.albedo * (lights.ambient + lights.key * lit * n_key + lights.fill * n_fill)
-    if n_key > f32(0.0):
-        d = lights.key_dir - view_dir
-        half = d / ti.sqrt(ti.max(d.dot(d), f32(1e-30)))
-        colour += surface.spec * lights.key * lit * ti.pow(ti.max(normal.dot(half), f32(0.0)), surface.shininess)
     r = view_dir - f32(2.0) * view_dir.dot(normal) * normal
-    colour += surface.refl * environment(scene, lights, r)
+    if surface.roughness > f32(0.0):
+        colour += surface.spec * lights.key * lit * ggx_highlight(surface.f0, surface.roughness, normal, view_dir,
+                                                                  lights.key_dir)
+        colour += surface.refl * environment_weight(surface.f0, surface.roughness, -view_dir.dot(normal)) * (
+            metal_environment(scene, lights, normal, r, surface.roughness))
+        # the highlight of a point light outshines the display: scale it down whole rather than clip
+        # each channel, so a gold highlight stays gold instead of turning white
+        colour /= ti.max(ti.max(colour.x, ti.max(colour.y, colour.z)), f32(1.0))
+    else:
+        if n_key > f32(0.0):
+            d = lights.key_dir - view_dir
+            half = d / ti.sqrt(ti.max(d.dot(d), f32(1e-30)))
+            colour += surface.spec * lights.key * lit * ti.pow(ti.max(normal.dot(half), f32(0.0)), surface.shininess)
+        colour += surface.refl * environment(scene, lights, r)
     return colour

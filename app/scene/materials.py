@@ -22,9 +22,9 @@ class LookSpec:
     kind: str = key("plain", Choice(LOOK_KINDS), ("type", "look", "style"),
             doc="the look: `wood` rings about an axis, grain streaks along it, darker heartwood near it; `steak` "
                 "muscle red with streaks along the fibres and white fat where an impurity layer is 1; `gold` "
-                "metal (tinted highlight, reflections of the sky/ground); `alloy` a redder gold with copper "
-                "speckles; `porcelain` glossy white glaze, a matte body on the cracks; `bread` golden-brown "
-                "crust, pale crumb with pores")
+                "metal (a microfacet highlight and reflections of the sky and ground, Fresnel-tinted); `alloy` "
+                "a redder gold with copper speckles; `porcelain` glossy white glaze, a matte body on the cracks; "
+                "`bread` golden-brown crust, pale crumb with pores")
     color: Vec3 | None = key(None, RGB, ("colour", "base_color"),
             doc="the base colour: wood's early wood, steak's muscle, a metal's reflectance at normal incidence, "
                 "porcelain's glaze, bread's crumb")
@@ -94,10 +94,14 @@ class LookSpec:
     specular: float | None = key(None, Real(ge=0, le=4), ("spec",),
             doc="strength of the key light's highlight (for metals, times the Fresnel-tinted colour)")
     shininess: float | None = key(None, Real(gt=0, le=10000), ("gloss", "exponent"),
-            doc="Blinn-Phong exponent: larger is a smaller, sharper highlight")
+            doc="not `gold`, `alloy`: Blinn-Phong exponent: larger is a smaller, sharper highlight")
+    roughness: float | None = key(None, UNIT, ("metal_roughness",),
+            doc="`gold`, `alloy`: microfacet (GGX) roughness: 0 a mirror, 1 matte; rougher is a lower, wider "
+                "highlight and a blurrier reflection of the sky")
     reflection: float | None = key(None, Real(ge=0, le=2), ("reflectivity", "env"),
             doc="strength of the reflected environment (the sky gradient of `[render]` above the horizon, the "
-                "ground below), times Fresnel")
+                "ground below; for metals also a bright region of sky about the key light, all blurred by "
+                "`roughness`), times Fresnel")
     tint: float | None = key(None, UNIT, ("piece_tint", "fragment_tint"),
             doc="how much fragments differ in brightness (1: within +-15 %), so pieces stay apart; no hue shift")
     seed: int | None = key(None, Integer(ge=0, le=2**24 - 1), ("noise_seed",),

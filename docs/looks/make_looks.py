@@ -17,7 +17,7 @@ sys.path.insert(0, str(HERE.parents[1]))
 KINDS = ("plain", "wood", "steak", "gold", "alloy", "porcelain", "bread")
 HALF = 0.15  # the cube is [-0.15, 0.15]^3 at rest (30 cm: a loaf, a big steak, a block of wood)
 CUT = 0.025  # cut across x at x = CUT
-RES = (320, 240)
+RES = (480, 360)
 
 
 def fat_image(path: Path) -> None:
@@ -60,6 +60,62 @@ def cut_cube():
         faces=np.concatenate([left.faces, right.faces + n]), face_crack=np.concatenate(crack))
 
 
+BAR = (0.30, 0.032, 0.028)  # the metals' bar: length along x, height, depth (gold_pure's ingot)
+BEND_DEG = 70.0  # the bar's bend, over its middle BEND_SPAN of its length
+BEND_SPAN = 0.5
+METALS = ("gold", "alloy")  # drawn on the bent bar too: its highlights and reflections follow the bend
+
+
+def bent_bar(n: int = 96):
+    """gold_pure's bar after the punch: straight at rest, bent at its middle (the ends up), each
+    of its four sides its own vertices so that normals are smooth along the bend and the edges
+    stay sharp; the ends closed by flat caps."""
+    length, height, depth = BAR
+    half_arc = BEND_SPAN * length / 2
+    radius = half_arc / math.radians(BEND_DEG / 2)
+    x = np.linspace(-length / 2, length / 2, n + 1)
+    corners = [(0.0, -depth / 2), (height, -depth / 2), (height, depth / 2), (0.0, depth / 2)]  # (y, z), round x
+    rest, faces, start = [], [], 0
+    for side in range(4):
+        (y0, z0), (y1, z1) = corners[side], corners[(side + 1) % 4]
+        for y, z in ((y0, z0), (y1, z1)):
+            rest.append(np.stack([x, np.full_like(x, y), np.full_like(x, z)], -1))
+        i = start + np.arange(n)
+        j = i + n + 1
+        faces += [np.stack([i, i + 1, j + 1], -1), np.stack([i, j + 1, j], -1)]
+        start += 2 * (n + 1)
+    for end, flip in ((0, False), (n, True)):
+        cap = [start + k for k in range(4)]
+        rest.append(np.array([[x[end], y, z] for y, z in corners]))
+        tris = [(cap[0], cap[1], cap[2]), (cap[0], cap[2], cap[3])]
+        faces.append(np.array([t[::-1] for t in tris] if flip else tris))
+        start += 4
+    rest = np.concatenate(rest)
+    faces = np.concatenate(faces)
+    # orient outward: the sides as built turn one way; flip all if the first side's normal points in
+    a, b, c = rest[faces[0]]
+    if np.cross(b - a, c - a)[2] > 0:
+        faces = faces[:, ::-1]
+    theta = np.clip(rest[:, 0], -half_arc, half_arc) / radius
+    beyond = rest[:, 0] - np.clip(rest[:, 0], -half_arc, half_arc)
+    out = radius - (rest[:, 1] - height / 2)  # the neutral axis at mid-height; the centre of the bend above
+    positions = np.stack([out * np.sin(theta) + beyond * np.cos(theta), radius - out * np.cos(theta)
+                          + beyond * np.sin(theta), rest[:, 2]], -1)
+    positions[:, 1] -= positions[:, 1].min()
+    from render.fragfile import FragmentFrame
+
+    return FragmentFrame(positions=positions, rest=rest, fragment=np.zeros(len(rest)), faces=faces)
+
+
+def bar_set_up():
+    """Camera and light of the bent bar: in front of it and above; the light behind it, so that its
+    top face carries the key's highlight where the bend turns that face to it."""
+    from render.camera import Camera, Light
+
+    return (Camera(position=(0.1, 0.22, 0.3), target=(0.0, 0.04, 0.0), fov_deg=40.0),
+            Light(direction=(-0.25, 1.0, -0.55)))
+
+
 def main(kinds) -> int:
     from app.runtime import init_taichi
 
@@ -93,6 +149,9 @@ def main(kinds) -> int:
                                       "projection": {"kind": "planar", "axis": "x", "lo": lo, "hi": hi}})}
         write_png(HERE / f"{kind}.png", render_frame(frame, camera, light, style, RES, fields=fields))
         print(f"wrote {HERE / f'{kind}.png'}")
+        if kind in METALS:
+            write_png(HERE / f"{kind}_bar.png", render_frame(bent_bar(), *bar_set_up(), style, RES))
+            print(f"wrote {HERE / f'{kind}_bar.png'}")
     return 0
 
 
