@@ -9,9 +9,10 @@ sample's rest position, so a crack face shows the inside of the material at that
                along the axis (`grain`, `grain_scale`), heartwood (`heart_color`) within
                `heart_radius` of the axis
     steak      muscle red (`color`) with streaks along the fibres (`axis`, `streak`,
-               `streak_scale`) and white fat (`fat_color`) where a rest-space field supplied with
-               the frame is above `fat_threshold` (blended over +- `fat_softness`; app supplies the
-               impurity image that weakens the steak: the same projection)
+               `streak_scale`), torn fibre bundles on its crack faces, and pale fat (`fat_color`,
+               glossier: `fat_specular`) where a rest-space field supplied with the frame is above
+               `fat_threshold` (blended over +- `fat_softness`; app supplies the impurity image
+               that weakens the steak: the same projection)
     gold       metal of Fresnel colour `color`: a GGX highlight of the key light and reflections of
                a sky (the style's background above a soft horizon, a bright region about the
                key light) and the ground, both blurred by `roughness` (render.microfacet)
@@ -46,7 +47,7 @@ PARAMS: dict[str, dict[str, object]] = {
               "alloy": (0.96, 0.50, 0.22), "porcelain": (0.86, 0.87, 0.87), "bread": (0.80, 0.62, 0.36)},
     "ring_color": {"wood": (0.30, 0.15, 0.06)},
     "heart_color": {"wood": (0.42, 0.21, 0.08)},
-    "fat_color": {"steak": (0.86, 0.78, 0.64)},
+    "fat_color": {"steak": (0.90, 0.84, 0.72)},
     "speckle_color": {"alloy": (0.85, 0.30, 0.14)},
     "interior_color": {"porcelain": (0.70, 0.69, 0.65)},
     "crust_color": {"bread": (0.40, 0.17, 0.04)},
@@ -62,6 +63,7 @@ PARAMS: dict[str, dict[str, object]] = {
     "streak_scale": {"steak": 0.003},
     "fat_threshold": {"steak": 0.5},
     "fat_softness": {"steak": 0.15},
+    "fat_specular": {"steak": 0.6},
     "speckle": {"alloy": 0.12},
     "speckle_scale": {"alloy": 0.01},
     "crust_depth": {"bread": 0.012},

@@ -52,8 +52,13 @@ WOOD_RING_SEED, WOOD_GRAIN_SEED = 3, 11
 STEAK_FIBRE_STRETCH, STEAK_COARSE_OCTAVES = 12.0, 3
 STEAK_FINE_SIZE, STEAK_FINE_STRETCH, STEAK_FINE_STREAK = 0.3, 5.0, 0.5
 STEAK_FAT_LOW, STEAK_FAT_SPAN = 0.94, 0.12  # the fat's brightness: 0.94 to 1.06
-STEAK_FAT_SHINE = 0.6  # fat is less glossy than wet muscle
 STEAK_FINE_SEED = 5
+# A crack face tears between the fibre bundles: bundles STEAK_BUNDLE_SIZE streak scales across and
+# STEAK_BUNDLE_STRETCH along the fibres, their brightness +- STEAK_BUNDLE_STREAK, and where a
+# bundle's noise is below 1 - STEAK_SEAM_FROM a seam up to STEAK_SEAM_SHADE darker between them.
+STEAK_BUNDLE_SIZE, STEAK_BUNDLE_STRETCH, STEAK_BUNDLE_STREAK = 0.45, 40.0, 0.3
+STEAK_SEAM_FROM, STEAK_SEAM_SHADE = 0.6, 0.45
+STEAK_BUNDLE_SEED = 13
 
 # Gold and alloy. A metal's diffuse is a small share of its Fresnel colour: nearly all of its
 # light is the highlight and the reflection.
@@ -191,7 +196,9 @@ def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_vi
 
 @ti.func
 def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
-    """Muscle streaked along the fibres; fat where the supplied field is above fat_threshold."""
+    """Muscle streaked along the fibres; fat where the supplied field is above fat_threshold, paler
+    and glossier than the lean. A crack face is torn muscle: its fibre bundles show as fine
+    streaks along the fibres with dark seams between them."""
     seed = look_seed(looks, m, "steak")
     axis = param3(looks, m, "steak", "axis")
     radial, along = split_along(rest, axis)  # no origin: the noise is about the rest-space origin
@@ -202,13 +209,20 @@ def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
     streak = param(looks, m, "steak", "streak")
     muscle = param3(looks, m, "steak", "color") * (f32(1.0) + streak * (f32(2.0) * coarse - f32(1.0))
                                                     + f32(STEAK_FINE_STREAK) * streak * (f32(2.0) * fine - f32(1.0)))
+    if crack:
+        bundle = value_noise(radial / (f32(STEAK_BUNDLE_SIZE) * scale)
+                             + axis * (along / (f32(STEAK_BUNDLE_STRETCH) * scale)), seed + ti.u32(STEAK_BUNDLE_SEED))
+        seam = smooth(f32(STEAK_SEAM_FROM), f32(1.0), f32(1.0) - bundle)
+        muscle *= (f32(1.0) + f32(STEAK_BUNDLE_STREAK) * (f32(2.0) * bundle - f32(1.0))) * (
+            f32(1.0) - f32(STEAK_SEAM_SHADE) * seam)
     threshold, softness = param(looks, m, "steak", "fat_threshold"), param(looks, m, "steak", "fat_softness")
     fat = smooth(threshold - softness, threshold + softness, field_value)
     fat *= param(looks, m, "steak", "has_field")
     fat_colour = param3(looks, m, "steak", "fat_color") * (f32(STEAK_FAT_LOW) + f32(STEAK_FAT_SPAN) * fine)
-    shininess = param(looks, m, "steak", "shininess")
-    shininess = mix(shininess, shininess * f32(STEAK_FAT_SHINE), fat)
-    return dielectric(looks, m, "steak", mix(muscle, fat_colour, fat) * tint, shininess)
+    surface = dielectric(looks, m, "steak", mix(muscle, fat_colour, fat) * tint, param(looks, m, "steak", "shininess"))
+    surface.spec = mix(param(looks, m, "steak", "specular"), param(looks, m, "steak", "fat_specular"), fat) * vec3(
+        1.0, 1.0, 1.0)
+    return surface
 
 
 @ti.func

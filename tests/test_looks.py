@@ -364,3 +364,72 @@ def test_render_json_carries_the_looks_and_the_fat_and_refuses_a_changed_image(t
     cv2.imwrite(str(fat_image), np.zeros((8, 8), np.uint8))
     with pytest.raises(UserError, match="has changed since the run"):
         look.fields_of(records2)
+
+
+def linear(srgb: np.ndarray) -> np.ndarray:
+    """Linear RGB of 8-bit sRGB codes: brightness is compared there, where light adds."""
+    c = srgb.astype(float) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _fat_and_lean(fat_image, **params):
+    """A face-on steak under a dim headlight whose fat is fat_image: (linear image, fat mask, lean
+    mask) of the pixels well inside either."""
+    from app.run.render_settings import layer_field
+
+    res = (96, 72)
+    record = {"image": str(fat_image), "channel": "luminance", "invert": False, "gamma": 1.0,
+              "projection": {"kind": "planar", "axis": "z", "lo": [-0.5, -0.5, -0.5], "hi": [0.5, 0.5, 0.5]}}
+    field = layer_field(record)
+    style = looking("steak", streak=0.0, tint=0.0, fat_softness=0.0, **params)
+    dim = Light(direction=(0.0, 0.0, 1.0), intensity=0.3, ambient=0.1, fill=0.0)  # nothing near white
+    image = linear(render_frame(face_on(), CLOSE, dim, style, res, fields={0: field}))
+    rest = rest_under_pixels(CLOSE, res)
+    covered = image.max(axis=2) > 0
+    value = np.zeros(res[::-1])
+    value[covered] = field(rest[covered])
+    return image, covered & (value > 0.9), covered & (value < 0.1)
+
+
+def test_steak_fat_is_paler_and_glossier_than_the_lean(fat_image):
+    matte, fat, lean = _fat_and_lean(fat_image, specular=0.0, fat_specular=0.0)
+    assert fat.sum() > 100 and lean.sum() > 100
+    luminance = matte @ np.array([0.2126, 0.7152, 0.0722])
+    assert luminance[fat].mean() > 2 * luminance[lean].mean()
+    saturation = (matte.max(axis=2) - matte.min(axis=2)) / np.maximum(matte.max(axis=2), 1e-6)
+    assert saturation[fat].mean() < 0.5 * saturation[lean].mean()  # pale: nearer white than red
+    # the headlight's highlight (the middle of the square faces it) adds more on the fat
+    glossy, _, _ = _fat_and_lean(fat_image)
+    gain = (glossy - matte).sum(axis=2)
+    assert gain[fat].max() > 1.5 * gain[lean].max(), (gain[fat].max(), gain[lean].max())
+
+
+def _gradient_along_and_across(axis):
+    """Mean |change| of brightness between neighbouring pixels along x and along y of a face-on
+    steak crack face whose fibres run along `axis`."""
+    crack = face_on()
+    crack.face_crack[:] = 1
+    style = looking("steak", axis=axis, tint=0.0, specular=0.0)
+    image = render_frame(crack, CLOSE, HEADLIGHT, style, (128, 96)).astype(float)[..., 0]
+    inner = image[8:-8, 24:-24]
+    return np.abs(np.diff(inner, axis=1)).mean(), np.abs(np.diff(inner, axis=0)).mean()
+
+
+def test_a_steak_crack_face_shows_its_fibres_as_streaks_along_their_direction():
+    along_x, across_x = _gradient_along_and_across((1.0, 0.0, 0.0))
+    assert across_x > 2 * along_x, (along_x, across_x)  # little change along the fibres, much across
+    along_y, across_y = _gradient_along_and_across((0.0, 1.0, 0.0))
+    assert along_y > 2 * across_y, (along_y, across_y)  # x is now across them
+
+
+def test_a_steak_look_without_an_axis_takes_its_uniform_fibre_direction(tmp_path):
+    from app.run.render_settings import material_looks
+    from app.scene.load import load_scene
+
+    fibre = 'fibre = { field = "uniform", direction = [0.0, 0.0, 1.0] }'
+    fibrous = 'fibre_stiffness = 2.0\nlook = { kind = "steak"'
+    spec = load_scene(_scene(tmp_path, fibrous + " }", fibre))
+    assert material_looks(spec)[0].get("axis") == pytest.approx((0.0, 0.0, 1.0))
+    spec = load_scene(_scene(tmp_path, fibrous + ", axis = [0, 1, 0] }", fibre))
+    assert material_looks(spec)[0].get("axis") == pytest.approx((0.0, 1.0, 0.0))  # given: kept
+    assert material_looks(load_scene(_scene(tmp_path, 'look = { kind = "steak" }')))[0].get("axis") == (1.0, 0.0, 0.0)

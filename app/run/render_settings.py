@@ -69,7 +69,7 @@ def material_looks(spec, mesh=None) -> tuple[Look, ...]:
     """The Look of each material, in material order, with the rest-space defaults filled in."""
     bounds = material_bounds(spec, mesh)
     looks = []
-    for m, material in enumerate(spec.materials.values()):
+    for m, (name, material) in enumerate(spec.materials.items()):
         look_spec = material.look
         if look_spec is None or look_spec.kind == "plain":
             looks.append(Look())
@@ -79,11 +79,25 @@ def material_looks(spec, mesh=None) -> tuple[Look, ...]:
         centre = tuple(float(v) for v in np.add(lo, hi) / 2)
         if look_spec.kind == "wood" and params.get("origin") is None:
             params["origin"] = centre
+        if look_spec.kind in ("wood", "steak") and params.get("axis") is None:
+            axis = uniform_fibre(spec, name)
+            if axis is not None:
+                params["axis"] = axis
         if look_spec.kind == "bread":
             params.setdefault("bounds_min", tuple(map(float, lo)))
             params.setdefault("bounds_max", tuple(map(float, hi)))
         looks.append(Look(look_spec.kind, params))
     return tuple(looks)
+
+
+def uniform_fibre(spec, material: str) -> tuple | None:
+    """The fibre direction of the first object made of `material` whose fibres are `uniform` (a
+    wood's grain, a steak's fibres: the axis their look streaks along when it gives none)."""
+    for obj in spec.objects:
+        fibre = getattr(obj, "fibre", None)
+        if obj.material == material and fibre is not None and fibre.field == "uniform":
+            return tuple(float(v) for v in fibre.direction)
+    return None
 
 
 def field_records(spec, mesh) -> dict[int, dict]:

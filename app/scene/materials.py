@@ -21,7 +21,8 @@ class LookSpec:
 
     kind: str = key("plain", Choice(LOOK_KINDS), ("type", "look", "style"),
             doc="the look: `wood` rings about an axis, grain streaks along it, darker heartwood near it; `steak` "
-                "muscle red with streaks along the fibres and white fat where an impurity layer is 1; `gold` "
+                "muscle red with streaks along the fibres, torn fibre bundles on its cracks, and pale, glossy fat "
+                "where an impurity layer is 1; `gold` "
                 "metal (a microfacet highlight and reflections of the sky and ground, Fresnel-tinted); `alloy` "
                 "a redder gold with copper speckles; `porcelain` glossy white glaze, a matte body on the cracks; "
                 "`bread` golden-brown crust, pale crumb with pores")
@@ -33,7 +34,7 @@ class LookSpec:
     heart_color: Vec3 | None = key(None, RGB, ("heart_colour", "heartwood_color"),
             doc="`wood`: the early wood near the axis (heartwood)")
     fat_color: Vec3 | None = key(None, RGB, ("fat_colour",),
-            doc="`steak`: the fat")
+            doc="`steak`: the fat (paler than the lean)")
     speckle_color: Vec3 | None = key(None, RGB, ("speckle_colour", "copper_color"),
             doc="`alloy`: the copper speckles")
     interior_color: Vec3 | None = key(None, RGB, ("interior_colour", "body_color"),
@@ -41,8 +42,10 @@ class LookSpec:
     crust_color: Vec3 | None = key(None, RGB, ("crust_colour",),
             doc="`bread`: the crust")
     axis: Vec3 | None = key(None, Vector(3, Real(), nonzero=True), ("direction", "fibre_axis", "fiber_axis"),
-            doc="`wood`: the log's axis (rings about it, grain along it); `steak`: the fibre direction (give the "
-                "fibre table's direction)")
+            doc="`wood`: the log's axis (rings about it, grain along it); `steak`: the fibre direction (its "
+                "streaks, and the torn fibre bundles of its crack faces, run along it)",
+            default_text="the `direction` of the first object made of the material whose `fibre` is `uniform`, "
+                         "else `[1, 0, 0]`")
     origin: Vec3 | None = key(None, VEC3, ("center", "centre", "pith"),
             doc="`wood`: a point on the log's axis (absolute rest coordinates, m); put it outside the object for "
                 "flat-sawn boards",
@@ -72,6 +75,9 @@ class LookSpec:
             doc="`steak`: the layer value where muscle turns to fat")
     fat_softness: float | None = key(None, Real(ge=0, le=0.5),
             doc="`steak`: half-width of the blend around `fat_threshold` (0: a hard edge)")
+    fat_specular: float | None = key(None, Real(ge=0, le=4), ("fat_gloss",),
+            doc="`steak`: strength of the key light's highlight on the fat (`specular` is the lean's): fat is "
+                "glossier than the muscle")
     speckle: float | None = key(None, UNIT, ("speckles", "speckle_density"),
             doc="`alloy`: the share of cells of size `speckle_scale` that hold a speckle")
     speckle_scale: float | None = key(None, LENGTH, ("speckle_size",),

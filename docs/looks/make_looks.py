@@ -136,7 +136,8 @@ def main(kinds) -> int:
     lo, hi = (-HALF, 0.0, -HALF), (HALF, 2 * HALF, HALF)
     camera = Camera(position=(0.375, 0.5, 0.85), target=(0.1, 0.125, 0.0), fov_deg=40.0)
     light = Light(direction=(-0.5, 1.0, 0.6))
-    params = {"wood": {"axis": (0.0, 0.0, 1.0), "origin": (-0.22, 0.05, 0.0)},
+    # the wood's and the steak's fibres run along z, in the plane of the cut: its faces split along the grain
+    params = {"wood": {"axis": (0.0, 0.0, 1.0), "origin": (-0.22, 0.05, 0.0)}, "steak": {"axis": (0.0, 0.0, 1.0)},
               "bread": {"bounds_min": lo, "bounds_max": hi}}
     for kind in kinds:
         look = Look(kind, params.get(kind, {}))
