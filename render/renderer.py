@@ -42,6 +42,7 @@ class Prepared:
     looks: np.ndarray = None  # f32[M, ROW_WIDTH] packed looks (render.looks.pack_all)
     face_field: np.ndarray = None  # i32[K]: slot of the supplied field the face needs, -1: none
     field_materials: tuple = ()  # material id of each field slot
+    face_size: np.ndarray = None  # f32[K]: the size of the face's fragment at rest (piece_sizes)
 
     @property
     def size(self) -> float:
@@ -59,7 +60,8 @@ def prepare(frame: FragmentFrame, style: Style, albedo: np.ndarray | None = None
         one = np.zeros((1, 3), np.float32)
         none = np.full(1, -1, np.int32)
         return Prepared(one, np.zeros((1, 3), np.int32), one, np.zeros(1, np.int32), 0, np.zeros(3), np.zeros(3),
-                        rest=one, face_look=none, looks=pack_all((), 1), face_field=none)
+                        rest=one, face_look=none, looks=pack_all((), 1), face_field=none,
+                        face_size=np.zeros(1, np.float32))
     crack_face = frame.face_crack
     materials = frame.face_material.astype(np.int64)
     n_mat = int(materials.max()) + 1
@@ -88,7 +90,19 @@ def prepare(frame: FragmentFrame, style: Style, albedo: np.ndarray | None = None
         flat=crack_face.astype(np.int32), n_faces=k,
         lo=frame.positions.min(axis=0).astype(float), hi=frame.positions.max(axis=0).astype(float),
         rest=rest, face_look=face_look, looks=pack_all(style.looks, n_mat, tuple(slots)), face_field=face_field,
-        field_materials=tuple(slots))
+        field_materials=tuple(slots), face_size=piece_sizes(frame)[frame.face_fragment])
+
+
+def piece_sizes(frame: FragmentFrame) -> np.ndarray:
+    """f32[n_fragments]: the diagonal of each fragment's rest bounding box (m), what a look knows of
+    how big a piece is (a wood's splinters); 0 for an id with no vertices."""
+    n = frame.n_fragments
+    lo = np.full((n, 3), np.inf)
+    hi = np.full((n, 3), -np.inf)
+    np.minimum.at(lo, frame.fragment, frame.rest)
+    np.maximum.at(hi, frame.fragment, frame.rest)
+    size = np.linalg.norm(hi - lo, axis=1)
+    return np.where(np.isfinite(size), size, 0.0).astype(np.float32)
 
 
 def look_of(style: Style, material: int) -> Look:
@@ -162,7 +176,7 @@ class Renderer:
         shade.shade(keys, shadow_keys, prep.points, vertex_normals, prep.faces, prep.albedo, prep.flat,
                     shade.SRGB_THRESHOLDS, shade.SRGB_START, rgb, ss, _view_arg(cam),
                     _lights_arg(light, camera, prep, style), _shadow_arg(sun, prep.n_faces > 0),
-                    _scene_arg(prep, style), prep.rest, prep.face_look, prep.looks,
+                    _scene_arg(prep, style), prep.rest, prep.face_look, prep.face_size, prep.looks,
                     values if values is not None else _NO_FIELD, int(values is not None),
                     int(bool((prep.face_look >= 0).any())))
         clock.lap("shade")

@@ -136,7 +136,8 @@ def hit_weights(t, origin, ray, points: ti.template(), faces: ti.template()):
 @ti.func
 def surface_colour(t, origin, ray, points: ti.template(), normals: ti.template(), faces: ti.template(),
                    albedo: ti.template(), flat: ti.template(), lights, shadow, shadow_keys: ti.template(),
-                   depth, rest: ti.template(), face_look: ti.template(), looks: ti.template(), scene, field_value, use_looks: ti.template()):
+                   depth, rest: ti.template(), face_look: ti.template(), face_size: ti.template(), looks: ti.template(),
+                   scene, field_value, use_looks: ti.template()):
     ia, ib, ic = faces[t, 0], faces[t, 1], faces[t, 2]
     a = vec3(points[ia, 0], points[ia, 1], points[ia, 2])
     b = vec3(points[ib, 0], points[ib, 1], points[ib, 2])
@@ -169,7 +170,7 @@ def surface_colour(t, origin, ray, points: ti.template(), normals: ti.template()
     else:  # a solid texture of the rest position, interpolated at the exact hit point
         look = face_look[t]
         p_rest = rest_at(rest, ia, ib, ic, wb, wc)
-        surface = look_surface(looks, look, p_rest, flat[t], field_value, colour, -normal.dot(view_dir))
+        surface = look_surface(looks, look, p_rest, flat[t], field_value, colour, -normal.dot(view_dir), face_size[t])
         colour = look_light(lights, scene, surface, normal, view_dir, lit)
     return colour
 
@@ -190,7 +191,7 @@ def ground_colour(scene, lights, shadow, shadow_keys: ti.template(), hit, sky_co
 @ti.func
 def sample_colour(keys: ti.template(), shadow_keys: ti.template(), points: ti.template(), normals: ti.template(),
                   faces: ti.template(), albedo: ti.template(), flat: ti.template(), rest: ti.template(), face_look: ti.template(),
-                  looks: ti.template(), fields: ti.template(), has_fields, cam, lights,
+                  face_size: ti.template(), looks: ti.template(), fields: ti.template(), has_fields, cam, lights,
                   shadow, scene, y, x, use_looks: ti.template()):
     """Linear colour of key-buffer sample (y, x): the triangle that won it, the ground if that is
     nearer, else the background."""
@@ -212,7 +213,7 @@ def sample_colour(keys: ti.template(), shadow_keys: ti.template(), points: ti.te
             if has_fields:
                 field_value = fields[y, x]
         colour = surface_colour(key_triangle(key), cam.origin, ray, points, normals, faces, albedo, flat,
-                                lights, shadow, shadow_keys, depth, rest, face_look, looks, scene, field_value,
+                                lights, shadow, shadow_keys, depth, rest, face_look, face_size, looks, scene, field_value,
                                 use_looks)
     return colour
 
@@ -270,18 +271,20 @@ def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.nd
           flat: ti.types.ndarray(dtype=ti.i32, ndim=1), thresholds: ti.types.ndarray(dtype=ti.f32, ndim=1),
           start: ti.types.ndarray(dtype=ti.i32, ndim=1), rgb: ti.types.ndarray(dtype=ti.u8, ndim=3), samples: ti.i32,
           cam: ViewArg, lights: LightsArg, shadow: ShadowArg, scene: SceneArg, rest: F32Arr2,
-          face_look: ti.types.ndarray(dtype=ti.i32, ndim=1), looks: F32Arr2, fields: F32Arr2, has_fields: ti.i32,
+          face_look: ti.types.ndarray(dtype=ti.i32, ndim=1), face_size: ti.types.ndarray(dtype=ti.f32, ndim=1),
+          looks: F32Arr2, fields: F32Arr2, has_fields: ti.i32,
           use_looks: ti.template()):
     """One thread per output pixel: shade its samples x samples key-buffer samples, box-filter them
     in linear space, write the 8-bit sRGB code. Faces with face_look >= 0 are drawn in the look of
-    that row of `looks` at their rest positions (albedo is then the fragment's tint); `fields`
+    that row of `looks` at their rest positions (albedo is then the fragment's tint; face_size its
+    fragment's size at rest, render.renderer.piece_sizes); `fields`
     holds the supplied rest-space field per key-buffer sample when has_fields. `use_looks` (0 or
     1) picks the kernel instance: frames without looks run one that has no look code in it."""
     for y, x in ti.ndrange(rgb.shape[0], rgb.shape[1]):
         total = vec3(0.0, 0.0, 0.0)
         for sy, sx in ti.ndrange(samples, samples):
-            total += sample_colour(keys, shadow_keys, points, normals, faces, albedo, flat, rest, face_look, looks,
-                                   fields, has_fields, cam, lights, shadow, scene, y * samples + sy,
+            total += sample_colour(keys, shadow_keys, points, normals, faces, albedo, flat, rest, face_look, face_size,
+                                   looks, fields, has_fields, cam, lights, shadow, scene, y * samples + sy,
                                    x * samples + sx, use_looks)
         linear = total / f32(samples * samples)
         for ch in ti.static(range(3)):

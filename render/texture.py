@@ -45,6 +45,10 @@ WOOD_GRAIN_STRETCH, WOOD_GRAIN_OCTAVES = 60.0, 3
 # Torn fibres on a crack face: a little lighter and rougher than a planed face.
 WOOD_CRACK_LIGHTEN, WOOD_CRACK_SHINE = 1.06, 0.5
 WOOD_RING_SEED, WOOD_GRAIN_SEED = 3, 11
+# A splinter at splinter_lighten = 1: WOOD_SPLINTER_DESATURATE of the way to grey and
+# WOOD_SPLINTER_BRIGHTEN times brighter; a piece WOOD_SPLINTER_FADE times splinter_size across is
+# the log's colour again.
+WOOD_SPLINTER_DESATURATE, WOOD_SPLINTER_BRIGHTEN, WOOD_SPLINTER_FADE = 0.45, 1.6, 2.0
 
 # Steak: coarse streaks STEAK_FIBRE_STRETCH times longer along the fibres than across, and a fine
 # texture (STEAK_FINE_SIZE streak scales across, STEAK_FINE_STRETCH along) at STEAK_FINE_STREAK
@@ -154,14 +158,14 @@ def dielectric(looks: ti.template(), m, kind: ti.template(), albedo, shininess):
 
 
 @ti.func
-def plain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def plain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Black, no highlight: never drawn (the shader lights plain faces without a look)."""
     return Surface(albedo=vec3(0.0, 0.0, 0.0), spec=vec3(0.0, 0.0, 0.0), shininess=f32(0.0),
                    refl=vec3(0.0, 0.0, 0.0), roughness=f32(0.0), f0=vec3(0.0, 0.0, 0.0))
 
 
 @ti.func
-def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Growth rings about the axis, latewood in each, heartwood near the axis, grain along it."""
     seed = look_seed(looks, m, "wood")
     axis = param3(looks, m, "wood", "axis")
@@ -191,11 +195,19 @@ def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_vi
     if crack:
         albedo *= f32(WOOD_CRACK_LIGHTEN)
         shininess *= f32(WOOD_CRACK_SHINE)
-    return dielectric(looks, m, "wood", albedo * tint, shininess)
+    # a splinter (a piece under splinter_size across; fading out by twice that) is thin, freshly
+    # torn fibre: lighter and less saturated than the log it came off, so it reads as a splinter
+    splinter_size = scale_param(looks, m, "wood", "splinter_size")
+    splinter = (f32(1.0) - smooth(splinter_size, f32(WOOD_SPLINTER_FADE) * splinter_size, size)) * param(
+        looks, m, "wood", "splinter_lighten")
+    grey = albedo.dot(vec3(0.2126, 0.7152, 0.0722))
+    pale = ti.min(mix(albedo, vec3(grey, grey, grey), f32(WOOD_SPLINTER_DESATURATE)) * f32(WOOD_SPLINTER_BRIGHTEN),
+                  vec3(1.0, 1.0, 1.0))
+    return dielectric(looks, m, "wood", mix(albedo, pale, splinter) * tint, shininess)
 
 
 @ti.func
-def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Muscle streaked along the fibres; fat where the supplied field is above fat_threshold, paler
     and glossier than the lean. A crack face is torn muscle: its fibre bundles show as fine
     streaks along the fibres with dark seams between them."""
@@ -246,14 +258,14 @@ def metal(looks: ti.template(), m, kind: ti.template(), f0, grain_scale, seed, r
 
 
 @ti.func
-def gold_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def gold_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Polished gold."""
     return metal(looks, m, "gold", param3(looks, m, "gold", "color"), f32(MIN_SCALE), look_seed(looks, m, "gold"),
                  rest, crack, tint, cos_view)
 
 
 @ti.func
-def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Gold with speckles of speckle_color about the points of a `speckle` share of the cells of
     speckle_scale."""
     seed = look_seed(looks, m, "alloy")
@@ -265,7 +277,7 @@ def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
 
 
 @ti.func
-def porcelain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def porcelain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Glaze (white highlight, clear-coat reflection); a crack face shows the matte body."""
     surface = dielectric(looks, m, "porcelain", param3(looks, m, "porcelain", "color"),
                          param(looks, m, "porcelain", "shininess"))
@@ -308,7 +320,7 @@ def bread_crumb(looks: ti.template(), m, rest, seed):
 
 
 @ti.func
-def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Crust on the outer faces and near the rest bounds, crumb inside."""
     seed = look_seed(looks, m, "bread")
     lo, hi = param3(looks, m, "bread", "bounds_min"), param3(looks, m, "bread", "bounds_max")
@@ -323,23 +335,24 @@ def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
 
 
 @ti.func
-def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """The look of material row m at rest point `rest` (crack: 1 on a crack face; field_value:
-    the supplied field there, 0 without one; tint: the fragment's tint; cos_view: normal . -view)."""
+    the supplied field there, 0 without one; tint: the fragment's tint; cos_view: normal . -view;
+    size: the diagonal of the fragment's rest bounding box, m)."""
     kind = ti.cast(looks[m, KIND_AT], ti.i32)
-    surface = plain_surface(looks, m, rest, crack, field_value, tint, cos_view)
+    surface = plain_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     if kind == WOOD:
-        surface = wood_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = wood_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == STEAK:
-        surface = steak_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = steak_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == GOLD:
-        surface = gold_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = gold_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == ALLOY:
-        surface = alloy_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = alloy_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == PORCELAIN:
-        surface = porcelain_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = porcelain_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == BREAD:
-        surface = bread_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = bread_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     return surface
 
 

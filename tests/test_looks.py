@@ -372,6 +372,11 @@ def linear(srgb: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
+def saturation(image: np.ndarray) -> np.ndarray:
+    """(max - min) / max per pixel: 0 grey, 1 a pure hue."""
+    return (image.max(axis=2) - image.min(axis=2)) / np.maximum(image.max(axis=2), 1e-6)
+
+
 def _fat_and_lean(fat_image, **params):
     """A face-on steak under a dim headlight whose fat is fat_image: (linear image, fat mask, lean
     mask) of the pixels well inside either."""
@@ -396,8 +401,7 @@ def test_steak_fat_is_paler_and_glossier_than_the_lean(fat_image):
     assert fat.sum() > 100 and lean.sum() > 100
     luminance = matte @ np.array([0.2126, 0.7152, 0.0722])
     assert luminance[fat].mean() > 2 * luminance[lean].mean()
-    saturation = (matte.max(axis=2) - matte.min(axis=2)) / np.maximum(matte.max(axis=2), 1e-6)
-    assert saturation[fat].mean() < 0.5 * saturation[lean].mean()  # pale: nearer white than red
+    assert saturation(matte)[fat].mean() < 0.5 * saturation(matte)[lean].mean()  # pale: nearer white than red
     # the headlight's highlight (the middle of the square faces it) adds more on the fat
     glossy, _, _ = _fat_and_lean(fat_image)
     gain = (glossy - matte).sum(axis=2)
@@ -433,3 +437,47 @@ def test_a_steak_look_without_an_axis_takes_its_uniform_fibre_direction(tmp_path
     spec = load_scene(_scene(tmp_path, fibrous + ", axis = [0, 1, 0] }", fibre))
     assert material_looks(spec)[0].get("axis") == pytest.approx((0.0, 1.0, 0.0))  # given: kept
     assert material_looks(load_scene(_scene(tmp_path, 'look = { kind = "steak" }')))[0].get("axis") == (1.0, 0.0, 0.0)
+
+
+def test_a_wood_crack_along_the_grain_shows_the_rings_across_it_and_the_grain_along_it():
+    """A split through a log's axis: a crack face in a plane that holds the axis (here y, 0.6 m to
+    the left of the face) shows each ring as a band along the axis, one band per ring spacing
+    along the radius (x), and barely changes along the axis."""
+    spacing, res = 0.1, (128, 96)
+    split = face_on()
+    split.face_crack[:] = 1
+    style = looking("wood", axis=(0, 1, 0), origin=(-0.6, 0, 0), ring_spacing=spacing, ring_noise=0.0, grain=0.2,
+                    heart_radius=0.01, tint=0.0)
+    image = render_frame(split, CLOSE, HEADLIGHT, style, res).astype(float).mean(axis=2)
+    inner = image[10:-10, 26:-26]
+    across = inner[inner.shape[0] // 2]  # along the radius
+    dark = across < 0.5 * (across.min() + across.max())
+    bands = int(np.count_nonzero(dark[1:] & ~dark[:-1]))
+    rest_x = rest_under_pixels(CLOSE, res)[res[1] // 2, 26:-26, 0]
+    expected = np.ptp(rest_x) / spacing
+    assert abs(bands - expected) <= 1.5, (bands, expected)
+    along_change = np.abs(np.diff(inner, axis=0)).mean()
+    across_change = np.abs(np.diff(inner, axis=1)).mean()
+    assert across_change > 3 * along_change, (across_change, along_change)
+
+
+def test_piece_sizes_are_the_rest_diagonals_of_the_fragments():
+    from render.primitives import merge
+    from render.renderer import piece_sizes
+
+    frame = merge(box((0, 0, 0), (1, 2, 2), fragment=0), box((5, 5, 5), (5.01, 5.02, 5.02), fragment=2))
+    assert piece_sizes(frame) == pytest.approx([3.0, 0.0, 0.03], abs=1e-6)
+
+
+def test_wood_splinters_are_lighter_and_paler_than_the_log():
+    """The same piece drawn as a splinter (splinter_size above its size) and as part of a log."""
+    piece = face_on(0.3)  # 0.85 m across at rest
+    wood = dict(axis=(0, 0, 1), origin=(0, 0, 0), tint=0.0, specular=0.0)
+    log = linear(render_frame(piece, CLOSE, HEADLIGHT, looking("wood", splinter_size=0.2, **wood), (64, 48)))
+    splinter = linear(render_frame(piece, CLOSE, HEADLIGHT, looking("wood", splinter_size=2.0, **wood), (64, 48)))
+    covered = log.max(axis=2) > 0
+    assert splinter[covered].mean() > 1.2 * log[covered].mean()
+    assert saturation(splinter)[covered].mean() < 0.85 * saturation(log)[covered].mean()
+    same = linear(render_frame(piece, CLOSE, HEADLIGHT, looking("wood", splinter_size=2.0, splinter_lighten=0.0,
+                                                                 **wood), (64, 48)))
+    assert np.array_equal(same, log)  # splinter_lighten = 0: no splinters

@@ -60,6 +60,29 @@ def cut_cube():
         faces=np.concatenate([left.faces, right.faces + n]), face_crack=np.concatenate(crack))
 
 
+def splinters(count: int = 5, seed: int = 3):
+    """Thin pieces torn along the grain (z) out of the cube's rest volume, lying on the ground in
+    front of it: every face a crack face, each piece a few centimetres long."""
+    from render.fragfile import FragmentFrame
+    from render.primitives import box, merge
+
+    rng = np.random.default_rng(seed)
+    pieces = []
+    for i in range(count):
+        size = np.array([0.006, 0.004, 0.03]) * rng.uniform(0.7, 1.3, 3)
+        lo = rng.uniform((-HALF, 0.0, -HALF), (HALF - size[0], 2 * HALF - size[1], HALF - size[2]))
+        piece = box(lo, lo + size, fragment=2 + i, crack=1)
+        angle = rng.uniform(0, np.pi)
+        c, s_ = np.cos(angle), np.sin(angle)
+        turn = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+        centre = lo + size / 2
+        spot = np.array([rng.uniform(-0.05, 0.25), size[1] / 2, rng.uniform(0.17, 0.26)])
+        positions = (piece.rest - centre) @ turn.T + spot
+        pieces.append(FragmentFrame(positions=positions, rest=piece.rest, fragment=piece.fragment, faces=piece.faces,
+                                    face_crack=piece.face_crack))
+    return merge(*pieces)
+
+
 BAR = (0.30, 0.032, 0.028)  # the metals' bar: length along x, height, depth (gold_pure's ingot)
 BEND_DEG = 70.0  # the bar's bend, over its middle BEND_SPAN of its length
 BEND_SPAN = 0.5
@@ -144,11 +167,16 @@ def main(kinds) -> int:
         style = Style(surface_color=(0.62, 0.60, 0.56), interior_color=(0.80, 0.42, 0.20), looks=(look,),
                       background_top=(0.62, 0.70, 0.80), background_bottom=(0.92, 0.93, 0.95),
                       ground_color=(0.55, 0.55, 0.52))
+        shown = frame
+        if kind == "wood":
+            from render.primitives import merge
+
+            shown = merge(frame, splinters())
         fields = None
         if kind == "steak":
             fields = {0: layer_field({"image": str(fat), "channel": "luminance", "invert": False, "gamma": 1.0,
                                       "projection": {"kind": "planar", "axis": "x", "lo": lo, "hi": hi}})}
-        write_png(HERE / f"{kind}.png", render_frame(frame, camera, light, style, RES, fields=fields))
+        write_png(HERE / f"{kind}.png", render_frame(shown, camera, light, style, RES, fields=fields))
         print(f"wrote {HERE / f'{kind}.png'}")
         if kind in METALS:
             write_png(HERE / f"{kind}_bar.png", render_frame(bent_bar(), *bar_set_up(), style, RES))
