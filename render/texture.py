@@ -112,7 +112,11 @@ ENV_HORIZON_LOW, ENV_HORIZON_HIGH = -0.55, 0.3
 # times the key's intensity (render.microfacet.key_glow gives its shape).
 METAL_HORIZON_LOW, METAL_HORIZON_HIGH = -0.12, 0.12
 KEY_GLOW_GAIN = 0.8
-METAL_GROUND_SUNLIT = 1.0
+METAL_GROUND_SUNLIT = 0.5
+# The sky a metal mirrors is dimmer than the background (a polished face facing it is then below
+# white, leaving room above for the highlight); what a highlight has above white goes
+# METAL_WHITE_SPILL of the way into white.
+METAL_SKY_EXPOSURE, METAL_WHITE_SPILL = 0.8, 0.25
 # The far ground is darker (METAL_HORIZON_DARK less at the horizon, full by METAL_HORIZON_FAR below
 # it): a dark band under a bright sky, the line a polished bend shows.
 METAL_HORIZON_DARK, METAL_HORIZON_FAR = 0.6, 0.5
@@ -390,7 +394,7 @@ def metal_environment(scene, lights, normal, r, roughness):
     metal's faces mostly see the ground in front of it, out of its shadow), darker towards the
     horizon; a narrower horizon (METAL_HORIZON_*); all blurred with roughness (render.microfacet)."""
     d = dominant_direction(normal, r, roughness)
-    sky = sky_radiance(scene, ti.min(ti.max(d.y, f32(0.0)), f32(1.0)))
+    sky = sky_radiance(scene, ti.min(ti.max(d.y, f32(0.0)), f32(1.0))) * f32(METAL_SKY_EXPOSURE)
     sky += f32(KEY_GLOW_GAIN) * lights.key * key_glow(d, lights.key_dir, roughness) * vec3(1.0, 1.0, 1.0)
     above = horizon_blend(d.y, f32(METAL_HORIZON_LOW), f32(METAL_HORIZON_HIGH), roughness)
     near = f32(1.0) - horizon_blend(-d.y, f32(0.0), f32(METAL_HORIZON_FAR), roughness)
@@ -413,8 +417,10 @@ def look_light(lights, scene, surface, normal, view_dir, lit):
         colour += surface.refl * environment_weight(surface.f0, surface.roughness, -view_dir.dot(normal)) * (
             metal_environment(scene, lights, normal, r, surface.roughness))
         # the highlight of a point light outshines the display: scale it down whole rather than clip
-        # each channel, so a gold highlight stays gold instead of turning white
-        colour /= ti.max(ti.max(colour.x, ti.max(colour.y, colour.z)), f32(1.0))
+        # each channel (a clipped gold highlight turns lemon yellow), then let part of the excess
+        # spill into white, as film does: the hue stays gold, the hottest part pales
+        peak = ti.max(ti.max(colour.x, ti.max(colour.y, colour.z)), f32(1.0))
+        colour = mix(colour / peak, vec3(1.0, 1.0, 1.0), f32(METAL_WHITE_SPILL) * (f32(1.0) - f32(1.0) / peak))
     else:
         if n_key > f32(0.0):
             d = lights.key_dir - view_dir
