@@ -2,11 +2,14 @@
 lifted off and turned so both crack faces show the inside of the material (rest positions are
 kept, as a simulation's fragments keep theirs). The steak's fat is the impurity image
 steak_fat.png projected as a scene's impurity layer would be (app.run.render_settings.layer_field).
+The wood has splinters in front of it; the metals are also drawn as a bar bent at its middle
+(KIND_bar.png), and gold as three such bars of different roughness (gold_roughness.png).
 
     PYTHONPATH=. .venv/bin/python docs/looks/make_looks.py [kind ...]
 """
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -130,6 +133,14 @@ def bent_bar(n: int = 96):
     return FragmentFrame(positions=positions, rest=rest, fragment=np.zeros(len(rest)), faces=faces)
 
 
+def style_of(look):
+    from render.style import Style
+
+    return Style(surface_color=(0.62, 0.60, 0.56), interior_color=(0.80, 0.42, 0.20), looks=(look,),
+                 background_top=(0.62, 0.70, 0.80), background_bottom=(0.92, 0.93, 0.95),
+                 ground_color=(0.55, 0.55, 0.52))
+
+
 def bar_set_up():
     """Camera and light of the bent bar: in front of it and above; the light behind it, so that its
     top face carries the key's highlight where the bend turns that face to it."""
@@ -137,6 +148,23 @@ def bar_set_up():
 
     return (Camera(position=(0.1, 0.22, 0.3), target=(0.0, 0.04, 0.0), fov_deg=40.0),
             Light(direction=(-0.25, 1.0, -0.55)))
+
+
+ROUGHNESS = (0.1, 0.3, 0.6)  # gold_roughness.png: the same bar at these, back to front
+
+
+def roughness_bars():
+    """Three bent bars one behind the other, material i drawn with ROUGHNESS[i]."""
+    from render.fragfile import FragmentFrame
+    from render.primitives import merge
+
+    bars = []
+    for i in range(len(ROUGHNESS)):
+        bar = bent_bar()
+        shift = np.array([0.0, 0.0, 0.09 * (i - 1)])
+        bars.append(FragmentFrame(positions=bar.positions + shift, rest=bar.rest, fragment=np.full(len(bar.rest), i),
+                                  faces=bar.faces, face_material=np.full(len(bar.faces), i)))
+    return merge(*bars)
 
 
 def main(kinds) -> int:
@@ -148,7 +176,6 @@ def main(kinds) -> int:
     from render.imageio import write_png
     from render.looks import Look
     from render.renderer import render_frame
-    from render.style import Style
 
     fat = HERE / "steak_fat.png"
     if not fat.exists():
@@ -163,10 +190,7 @@ def main(kinds) -> int:
     params = {"wood": {"axis": (0.0, 0.0, 1.0), "origin": (-0.22, 0.05, 0.0)}, "steak": {"axis": (0.0, 0.0, 1.0)},
               "bread": {"bounds_min": lo, "bounds_max": hi}}
     for kind in kinds:
-        look = Look(kind, params.get(kind, {}))
-        style = Style(surface_color=(0.62, 0.60, 0.56), interior_color=(0.80, 0.42, 0.20), looks=(look,),
-                      background_top=(0.62, 0.70, 0.80), background_bottom=(0.92, 0.93, 0.95),
-                      ground_color=(0.55, 0.55, 0.52))
+        style = style_of(Look(kind, params.get(kind, {})))
         shown = frame
         if kind == "wood":
             from render.primitives import merge
@@ -181,6 +205,12 @@ def main(kinds) -> int:
         if kind in METALS:
             write_png(HERE / f"{kind}_bar.png", render_frame(bent_bar(), *bar_set_up(), style, RES))
             print(f"wrote {HERE / f'{kind}_bar.png'}")
+    if "gold" in kinds:
+        style = replace(style_of(Look("gold")), looks=tuple(Look("gold", {"roughness": r, "tint": 0.0}) for r in ROUGHNESS))
+        light = bar_set_up()[1]
+        camera = Camera(position=(0.14, 0.3, 0.46), target=(0.0, 0.03, 0.0), fov_deg=40.0)
+        write_png(HERE / "gold_roughness.png", render_frame(roughness_bars(), camera, light, style, RES))
+        print(f"wrote {HERE / 'gold_roughness.png'}")
     return 0
 
 
