@@ -7,8 +7,8 @@ sample's rest position, so a crack face shows the inside of the material at that
     wood       rings of earlywood (`color`) and latewood (`ring_color`) about the `axis` through
                `origin` (`ring_spacing`, `ring_contrast`, wobbling by `ring_noise`), grain streaks
                along the axis (`grain`, `grain_scale`), heartwood (`heart_color`) within
-               `heart_radius` of the axis; splinters (pieces under `splinter_size` across) paler
-               and lighter (`splinter_lighten`)
+               `heart_radius` of the axis; splinters (pieces under `splinter_share` of the size of
+               the material's largest piece) paler and lighter (`splinter_lighten`)
     steak      muscle red (`color`) with streaks along the fibres (`axis`, `streak`,
                `streak_scale`), torn fibre bundles on its crack faces, and pale fat (`fat_color`,
                glossier: `fat_specular`) where a rest-space field supplied with the frame is above
@@ -60,7 +60,7 @@ PARAMS: dict[str, dict[str, object]] = {
     "grain": {"wood": 0.35},
     "grain_scale": {"wood": 0.0015},
     "heart_radius": {"wood": 0.06},
-    "splinter_size": {"wood": 0.04},
+    "splinter_share": {"wood": 0.15},
     "splinter_lighten": {"wood": 0.6},
     "streak": {"steak": 0.35},
     "streak_scale": {"steak": 0.003},

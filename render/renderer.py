@@ -42,7 +42,7 @@ class Prepared:
     looks: np.ndarray = None  # f32[M, ROW_WIDTH] packed looks (render.looks.pack_all)
     face_field: np.ndarray = None  # i32[K]: slot of the supplied field the face needs, -1: none
     field_materials: tuple = ()  # material id of each field slot
-    face_size: np.ndarray = None  # f32[K]: the size of the face's fragment at rest (piece_sizes)
+    face_size: np.ndarray = None  # f32[K]: its fragment's size over its material's largest (relative_sizes)
 
     @property
     def size(self) -> float:
@@ -90,19 +90,37 @@ def prepare(frame: FragmentFrame, style: Style, albedo: np.ndarray | None = None
         flat=crack_face.astype(np.int32), n_faces=k,
         lo=frame.positions.min(axis=0).astype(float), hi=frame.positions.max(axis=0).astype(float),
         rest=rest, face_look=face_look, looks=pack_all(style.looks, n_mat, tuple(slots)), face_field=face_field,
-        field_materials=tuple(slots), face_size=piece_sizes(frame)[frame.face_fragment])
+        field_materials=tuple(slots), face_size=relative_sizes(frame, materials, k - plain_tail))
 
 
-def piece_sizes(frame: FragmentFrame) -> np.ndarray:
+def piece_sizes(frame: FragmentFrame, n_faces: int | None = None) -> np.ndarray:
     """f32[n_fragments]: the diagonal of each fragment's rest bounding box (m), what a look knows of
-    how big a piece is (a wood's splinters); 0 for an id with no vertices."""
-    n = frame.n_fragments
-    lo = np.full((n, 3), np.inf)
-    hi = np.full((n, 3), -np.inf)
-    np.minimum.at(lo, frame.fragment, frame.rest)
-    np.maximum.at(hi, frame.fragment, frame.rest)
-    size = np.linalg.norm(hi - lo, axis=1)
-    return np.where(np.isfinite(size), size, 0.0).astype(np.float32)
+    how big a piece is (a wood's splinters), over the vertices of the first n_faces faces (the
+    colliders drawn after them number their pieces from 0 too); 0 for an id with none."""
+    used = np.zeros(len(frame.rest), bool)
+    used[frame.faces[:n_faces].reshape(-1)] = True
+    fragment, rest = frame.fragment[used], frame.rest[used]
+    order = np.argsort(fragment, kind="stable")  # each piece's vertices in one run: reduceat per run
+    fragment, rest = fragment[order], rest[order]
+    size = np.zeros(frame.n_fragments, np.float32)
+    if len(fragment):
+        ids, starts = np.unique(fragment, return_index=True)
+        extent = np.maximum.reduceat(rest, starts, axis=0) - np.minimum.reduceat(rest, starts, axis=0)
+        size[ids] = np.linalg.norm(extent, axis=1)
+    return size
+
+
+def relative_sizes(frame: FragmentFrame, materials: np.ndarray, n_faces: int) -> np.ndarray:
+    """f32[K]: the size of each face's fragment (piece_sizes) over the largest among the fragments
+    of the first n_faces faces of its material: 1 for the biggest piece, small for a chip."""
+    size = piece_sizes(frame, n_faces)[frame.face_fragment]
+    relative = np.ones(len(size), np.float32)
+    for m in np.unique(materials[:n_faces]):
+        mine = materials == m
+        largest = size[:n_faces][mine[:n_faces]].max()
+        if largest > 0:
+            relative[mine] = size[mine] / largest
+    return relative
 
 
 def look_of(style: Style, material: int) -> Look:

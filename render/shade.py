@@ -277,7 +277,7 @@ def shade(keys: ti.types.ndarray(dtype=ti.i64, ndim=2), shadow_keys: ti.types.nd
     """One thread per output pixel: shade its samples x samples key-buffer samples, box-filter them
     in linear space, write the 8-bit sRGB code. Faces with face_look >= 0 are drawn in the look of
     that row of `looks` at their rest positions (albedo is then the fragment's tint; face_size its
-    fragment's size at rest, render.renderer.piece_sizes); `fields`
+    fragment's size relative to its material's largest, render.renderer.relative_sizes); `fields`
     holds the supplied rest-space field per key-buffer sample when has_fields. `use_looks` (0 or
     1) picks the kernel instance: frames without looks run one that has no look code in it."""
     for y, x in ti.ndrange(rgb.shape[0], rgb.shape[1]):

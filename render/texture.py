@@ -46,8 +46,8 @@ WOOD_GRAIN_STRETCH, WOOD_GRAIN_OCTAVES = 60.0, 3
 WOOD_CRACK_LIGHTEN, WOOD_CRACK_SHINE = 1.06, 0.5
 WOOD_RING_SEED, WOOD_GRAIN_SEED = 3, 11
 # A splinter at splinter_lighten = 1: WOOD_SPLINTER_DESATURATE of the way to grey and
-# WOOD_SPLINTER_BRIGHTEN times brighter; a piece WOOD_SPLINTER_FADE times splinter_size across is
-# the log's colour again.
+# WOOD_SPLINTER_BRIGHTEN times brighter; a piece WOOD_SPLINTER_FADE times splinter_share of the
+# largest piece is the log's colour again.
 WOOD_SPLINTER_DESATURATE, WOOD_SPLINTER_BRIGHTEN, WOOD_SPLINTER_FADE = 0.45, 1.6, 2.0
 
 # Steak: coarse streaks STEAK_FIBRE_STRETCH times longer along the fibres than across, and a fine
@@ -112,6 +112,8 @@ ENV_HORIZON_LOW, ENV_HORIZON_HIGH = -0.55, 0.3
 # times the key's intensity (render.microfacet.key_glow gives its shape).
 METAL_HORIZON_LOW, METAL_HORIZON_HIGH = -0.12, 0.12
 KEY_GLOW_GAIN = 0.8
+# The ground a metal mirrors is in the ambient light and this share of the key's (the ground in
+# front of an object is mostly out of its shadow; all of the key's washes the metal out).
 METAL_GROUND_SUNLIT = 0.5
 # The sky a metal mirrors is dimmer than the background (a polished face facing it is then below
 # white, leaving room above for the highlight); what a highlight has above white goes
@@ -199,10 +201,11 @@ def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_vi
     if crack:
         albedo *= f32(WOOD_CRACK_LIGHTEN)
         shininess *= f32(WOOD_CRACK_SHINE)
-    # a splinter (a piece under splinter_size across; fading out by twice that) is thin, freshly
-    # torn fibre: lighter and less saturated than the log it came off, so it reads as a splinter
-    splinter_size = scale_param(looks, m, "wood", "splinter_size")
-    splinter = (f32(1.0) - smooth(splinter_size, f32(WOOD_SPLINTER_FADE) * splinter_size, size)) * param(
+    # a splinter (a piece under splinter_share of the largest one; fading out by twice that) is
+    # thin, freshly torn fibre: lighter and less saturated than the log it came off, so it reads
+    # as a splinter. Relative, so that a matchstick's splinters are splinters too.
+    share = scale_param(looks, m, "wood", "splinter_share")
+    splinter = (f32(1.0) - smooth(share, f32(WOOD_SPLINTER_FADE) * share, size)) * param(
         looks, m, "wood", "splinter_lighten")
     grey = albedo.dot(vec3(0.2126, 0.7152, 0.0722))
     pale = ti.min(mix(albedo, vec3(grey, grey, grey), f32(WOOD_SPLINTER_DESATURATE)) * f32(WOOD_SPLINTER_BRIGHTEN),
@@ -342,7 +345,7 @@ def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
 def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """The look of material row m at rest point `rest` (crack: 1 on a crack face; field_value:
     the supplied field there, 0 without one; tint: the fragment's tint; cos_view: normal . -view;
-    size: the diagonal of the fragment's rest bounding box, m)."""
+    size: the fragment's rest size over its material's largest piece's, render.renderer.relative_sizes)."""
     kind = ti.cast(looks[m, KIND_AT], ti.i32)
     surface = plain_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     if kind == WOOD:

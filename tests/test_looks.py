@@ -465,19 +465,29 @@ def test_piece_sizes_are_the_rest_diagonals_of_the_fragments():
     from render.primitives import merge
     from render.renderer import piece_sizes
 
-    frame = merge(box((0, 0, 0), (1, 2, 2), fragment=0), box((5, 5, 5), (5.01, 5.02, 5.02), fragment=2))
-    assert piece_sizes(frame) == pytest.approx([3.0, 0.0, 0.03], abs=1e-6)
+    frame = merge(box((0, 0, 0), (1, 2, 2), fragment=0), box((5, 5, 5), (5.01, 5.02, 5.02), fragment=2),
+                  box((9, 9, 9), (10, 10, 10), fragment=2))  # a collider drawn after them, its own piece 2
+    assert piece_sizes(frame, 24) == pytest.approx([3.0, 0.0, 0.03], abs=1e-6)
+    assert piece_sizes(frame)[2] > 5  # counted in when it is not left out
 
 
 def test_wood_splinters_are_lighter_and_paler_than_the_log():
-    """The same piece drawn as a splinter (splinter_size above its size) and as part of a log."""
+    """The same piece beside a log 100 times its size (a splinter) and beside one of its own size."""
+    from render.primitives import merge
+
     piece = face_on(0.3)  # 0.85 m across at rest
+    far = (1e3, 0.0, 0.0)  # out of sight, off the light's path
+
+    def beside(half):
+        log = quad(far, (half, 0, 0), (0, half, 0), fragment=1)
+        return merge(piece, log)
+
     wood = dict(axis=(0, 0, 1), origin=(0, 0, 0), tint=0.0, specular=0.0)
-    log = linear(render_frame(piece, CLOSE, HEADLIGHT, looking("wood", splinter_size=0.2, **wood), (64, 48)))
-    splinter = linear(render_frame(piece, CLOSE, HEADLIGHT, looking("wood", splinter_size=2.0, **wood), (64, 48)))
+    log = linear(render_frame(beside(0.3), CLOSE, HEADLIGHT, looking("wood", **wood), (64, 48)))
+    splinter = linear(render_frame(beside(30.0), CLOSE, HEADLIGHT, looking("wood", **wood), (64, 48)))
     covered = log.max(axis=2) > 0
     assert splinter[covered].mean() > 1.2 * log[covered].mean()
     assert saturation(splinter)[covered].mean() < 0.85 * saturation(log)[covered].mean()
-    same = linear(render_frame(piece, CLOSE, HEADLIGHT, looking("wood", splinter_size=2.0, splinter_lighten=0.0,
-                                                                 **wood), (64, 48)))
+    same = linear(render_frame(beside(30.0), CLOSE, HEADLIGHT, looking("wood", splinter_lighten=0.0, **wood),
+                               (64, 48)))
     assert np.array_equal(same, log)  # splinter_lighten = 0: no splinters

@@ -62,9 +62,10 @@ class LookSpec:
             doc="`wood`: width of the grain streaks across the axis (m; 60 times longer along it)")
     heart_radius: float | None = key(None, LENGTH, ("heartwood_radius",),
             doc="`wood`: radius of the heartwood about the axis (m)")
-    splinter_size: float | None = key(None, LENGTH, ("splinter",),
-            doc="`wood`: a piece whose rest bounding box is less than this across (m) is a splinter, drawn paler "
-                "and lighter than the log (fading out by twice this size)")
+    splinter_share: float | None = key(None, UNIT, ("splinter", "splinter_size"),
+            doc="`wood`: a piece less than this share of the size of the material's largest piece in the frame "
+                "(across its rest bounding box) is a splinter, drawn paler and lighter than the log (fading out "
+                "by twice this share)")
     splinter_lighten: float | None = key(None, UNIT, ("splinter_lightness",),
             doc="`wood`: how much paler and lighter a splinter is (0: the log's colour)")
     streak: float | None = key(None, UNIT, ("streaks_contrast", "fibre_contrast"),
