@@ -81,6 +81,8 @@ PARAMS: dict[str, dict[str, object]] = {
     "tint": {k: 0.5 for k in _ALL},
     "seed": {k: 0 for k in _ALL},
 }
+# Parameters a kind had in earlier versions: render.json records of them still read (without them).
+RETIRED: dict[str, tuple[str, ...]] = {"gold": ("shininess",), "alloy": ("shininess",)}  # metals: roughness now
 COLOURS = tuple(k for k, v in PARAMS.items() if any(isinstance(d, tuple) and len(d) == 3 for d in v.values())
                 and k not in ("axis", "origin", "bounds_min", "bounds_max"))
 VECTORS = ("axis", "origin", "bounds_min", "bounds_max")
@@ -147,9 +149,13 @@ class Look:
 
     @staticmethod
     def from_dict(d) -> "Look":
+        """A Look from its as_dict record; parameters a kind no longer has (RETIRED) are dropped, so
+        the render.json of an earlier run still reads."""
         if isinstance(d, Look):
             return d
-        return Look(kind=d.get("kind", "plain"), params=dict(d.get("params", {})))
+        kind = d.get("kind", "plain")
+        params = {k: v for k, v in dict(d.get("params", {})).items() if k not in RETIRED.get(kind, ())}
+        return Look(kind=kind, params=params)
 
 
 # The row the kernels read (render.texture), one per material: f32[ROW_WIDTH]. The header is the

@@ -117,3 +117,16 @@ def test_a_rougher_metal_has_a_lower_wider_highlight():
 
     assert spread(rough) > 2 * spread(smooth), (spread(rough), spread(smooth))
 
+
+
+def test_an_earlier_runs_gold_look_record_still_reads_without_its_shininess():
+    """render.json of a run made before metals had roughness: `fissure render DIR` still reads it
+    (the Blinn-Phong exponent dropped, roughness at its default); a new look may not set it."""
+    import pytest
+
+    old = {"kind": "gold", "params": {"color": [1.0, 0.7, 0.3], "shininess": 40.0, "specular": 1.0}}
+    (look,) = Style(looks=(old,)).looks
+    assert look.get("roughness") == Look("gold").get("roughness") and look.get("color") == (1.0, 0.7, 0.3)
+    assert "shininess" not in look.params
+    with pytest.raises(ValueError, match="shininess"):
+        Look("gold", {"shininess": 40.0})
