@@ -7,13 +7,16 @@ sample's rest position, so a crack face shows the inside of the material at that
     wood       rings of earlywood (`color`) and latewood (`ring_color`) about the `axis` through
                `origin` (`ring_spacing`, `ring_contrast`, wobbling by `ring_noise`), grain streaks
                along the axis (`grain`, `grain_scale`), heartwood (`heart_color`) within
-               `heart_radius` of the axis
+               `heart_radius` of the axis; splinters (pieces under `splinter_share` of the size of
+               the material's largest piece) paler and lighter (`splinter_lighten`)
     steak      muscle red (`color`) with streaks along the fibres (`axis`, `streak`,
-               `streak_scale`) and white fat (`fat_color`) where a rest-space field supplied with
-               the frame is above `fat_threshold` (blended over +- `fat_softness`; app supplies the
-               impurity image that weakens the steak: the same projection)
-    gold       metal: specular and environment reflection tinted by `color` (Schlick Fresnel),
-               reflections of a sky/ground gradient (the style's background and ground)
+               `streak_scale`), torn fibre bundles on its crack faces, and pale fat (`fat_color`,
+               glossier: `fat_specular`) where a rest-space field supplied with the frame is above
+               `fat_threshold` (blended over +- `fat_softness`; app supplies the impurity image
+               that weakens the steak: the same projection)
+    gold       metal of Fresnel colour `color`: a GGX highlight of the key light and reflections of
+               a sky (the style's background above a soft horizon, a bright region about the
+               key light) and the ground, both blurred by `roughness` (render.microfacet)
     alloy      a redder gold with `speckle_color` (copper) speckles (`speckle`, `speckle_scale`)
     porcelain  glossy white glaze (`color`) on the outer faces (sharp white highlight, clear-coat
                reflection); crack faces show the matte body (`interior_color`)
@@ -21,8 +24,9 @@ sample's rest position, so a crack face shows the inside of the material at that
                rest bounds (`bounds_min`, `bounds_max`), pale crumb (`color`) with pores (`pores`,
                `pore_scale`) inside
 
-Every kind but plain also has `specular`, `shininess`, `reflection` (how much of the environment
-it mirrors), `tint` (how much its fragments' brightness varies) and `seed` (of its noise).
+Every kind but plain also has `specular`, `reflection` (how much of the environment it mirrors),
+`tint` (how much its fragments' brightness varies) and `seed` (of its noise); the metals have
+`roughness`, the others a Blinn-Phong `shininess`.
 
 Pure numpy (app imports it to validate and record looks). For the kernels each material's look is
 one f32 row (`pack`): a header (`kind`, `has_field`) then the kind's own parameters by name, at the
@@ -44,7 +48,7 @@ PARAMS: dict[str, dict[str, object]] = {
               "alloy": (0.96, 0.50, 0.22), "porcelain": (0.86, 0.87, 0.87), "bread": (0.80, 0.62, 0.36)},
     "ring_color": {"wood": (0.30, 0.15, 0.06)},
     "heart_color": {"wood": (0.42, 0.21, 0.08)},
-    "fat_color": {"steak": (0.86, 0.78, 0.64)},
+    "fat_color": {"steak": (0.80, 0.74, 0.62)},
     "speckle_color": {"alloy": (0.85, 0.30, 0.14)},
     "interior_color": {"porcelain": (0.70, 0.69, 0.65)},
     "crust_color": {"bread": (0.40, 0.17, 0.04)},
@@ -56,10 +60,13 @@ PARAMS: dict[str, dict[str, object]] = {
     "grain": {"wood": 0.35},
     "grain_scale": {"wood": 0.0015},
     "heart_radius": {"wood": 0.06},
+    "splinter_share": {"wood": 0.15},
+    "splinter_lighten": {"wood": 0.6},
     "streak": {"steak": 0.35},
     "streak_scale": {"steak": 0.003},
     "fat_threshold": {"steak": 0.5},
     "fat_softness": {"steak": 0.15},
+    "fat_specular": {"steak": 0.45},
     "speckle": {"alloy": 0.12},
     "speckle_scale": {"alloy": 0.01},
     "crust_depth": {"bread": 0.012},
@@ -68,11 +75,14 @@ PARAMS: dict[str, dict[str, object]] = {
     "bounds_min": {"bread": None},  # app: the material's rest bounds
     "bounds_max": {"bread": None},
     "specular": {"wood": 0.06, "steak": 0.25, "gold": 1.0, "alloy": 1.0, "porcelain": 0.9, "bread": 0.02},
-    "shininess": {"wood": 24.0, "steak": 50.0, "gold": 40.0, "alloy": 40.0, "porcelain": 200.0, "bread": 8.0},
+    "shininess": {"wood": 24.0, "steak": 50.0, "porcelain": 200.0, "bread": 8.0},
+    "roughness": {"gold": 0.25, "alloy": 0.32},
     "reflection": {"wood": 0.0, "steak": 0.0, "gold": 1.0, "alloy": 1.0, "porcelain": 1.0, "bread": 0.0},
     "tint": {k: 0.5 for k in _ALL},
     "seed": {k: 0 for k in _ALL},
 }
+# Parameters a kind had in earlier versions: render.json records of them still read (without them).
+RETIRED: dict[str, tuple[str, ...]] = {"gold": ("shininess",), "alloy": ("shininess",)}  # metals: roughness now
 COLOURS = tuple(k for k, v in PARAMS.items() if any(isinstance(d, tuple) and len(d) == 3 for d in v.values())
                 and k not in ("axis", "origin", "bounds_min", "bounds_max"))
 VECTORS = ("axis", "origin", "bounds_min", "bounds_max")
@@ -139,9 +149,13 @@ class Look:
 
     @staticmethod
     def from_dict(d) -> "Look":
+        """A Look from its as_dict record; parameters a kind no longer has (RETIRED) are dropped, so
+        the render.json of an earlier run still reads."""
         if isinstance(d, Look):
             return d
-        return Look(kind=d.get("kind", "plain"), params=dict(d.get("params", {})))
+        kind = d.get("kind", "plain")
+        params = {k: v for k, v in dict(d.get("params", {})).items() if k not in RETIRED.get(kind, ())}
+        return Look(kind=kind, params=params)
 
 
 # The row the kernels read (render.texture), one per material: f32[ROW_WIDTH]. The header is the

@@ -10,10 +10,16 @@ literal is wrapped."""
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
 from render.looks import KIND_ID, LAYOUT
+from render.microfacet import (SCHLICK_POWER, dominant_direction, environment_weight, ggx_highlight, horizon_blend,
+                               key_glow)
 from render.noise import cells, f32, fbm, hash3, mix, smooth, unit_of, value_noise
 from render.raster import vec3
 
-Surface = ti.types.struct(albedo=vec3, spec=vec3, shininess=ti.f32, refl=vec3)
+# What look_light needs of a sample. roughness = 0: a dielectric, lit with a Blinn-Phong highlight
+# of colour `spec` and exponent `shininess`, mirroring the environment in colour `refl`.
+# roughness > 0: a metal of Fresnel colour f0, lit with a GGX highlight (times `spec`) and the
+# roughness-blurred environment (times `refl`), Fresnel applied there (render.microfacet).
+Surface = ti.types.struct(albedo=vec3, spec=vec3, shininess=ti.f32, refl=vec3, roughness=ti.f32, f0=vec3)
 
 PLAIN, WOOD, STEAK, GOLD, ALLOY, PORCELAIN, BREAD = (KIND_ID[k] for k in (
     "plain", "wood", "steak", "gold", "alloy", "porcelain", "bread"))
@@ -24,7 +30,6 @@ MIN_SCALE = 1e-6
 # A look's noise seed: its `seed` spread by a prime, plus its kind, so two looks of different
 # kinds with the same seed do not draw the same noise.
 SEED_STRIDE = 977
-SCHLICK_POWER = 5.0
 
 # Wood. The rings wobble slowly around and along the log: the wobble noise's features are
 # WOOD_WOBBLE_SIZE ring spacings across and WOOD_WOBBLE_STRETCH times longer along the axis, and
@@ -40,6 +45,10 @@ WOOD_GRAIN_STRETCH, WOOD_GRAIN_OCTAVES = 60.0, 3
 # Torn fibres on a crack face: a little lighter and rougher than a planed face.
 WOOD_CRACK_LIGHTEN, WOOD_CRACK_SHINE = 1.06, 0.5
 WOOD_RING_SEED, WOOD_GRAIN_SEED = 3, 11
+# A splinter at splinter_lighten = 1: WOOD_SPLINTER_DESATURATE of the way to grey and
+# WOOD_SPLINTER_BRIGHTEN times brighter; a piece WOOD_SPLINTER_FADE times splinter_share of the
+# largest piece is the log's colour again.
+WOOD_SPLINTER_DESATURATE, WOOD_SPLINTER_BRIGHTEN, WOOD_SPLINTER_FADE = 0.45, 1.6, 2.0
 
 # Steak: coarse streaks STEAK_FIBRE_STRETCH times longer along the fibres than across, and a fine
 # texture (STEAK_FINE_SIZE streak scales across, STEAK_FINE_STRETCH along) at STEAK_FINE_STREAK
@@ -47,8 +56,13 @@ WOOD_RING_SEED, WOOD_GRAIN_SEED = 3, 11
 STEAK_FIBRE_STRETCH, STEAK_COARSE_OCTAVES = 12.0, 3
 STEAK_FINE_SIZE, STEAK_FINE_STRETCH, STEAK_FINE_STREAK = 0.3, 5.0, 0.5
 STEAK_FAT_LOW, STEAK_FAT_SPAN = 0.94, 0.12  # the fat's brightness: 0.94 to 1.06
-STEAK_FAT_SHINE = 0.6  # fat is less glossy than wet muscle
 STEAK_FINE_SEED = 5
+# A crack face tears between the fibre bundles: bundles STEAK_BUNDLE_SIZE streak scales across and
+# STEAK_BUNDLE_STRETCH along the fibres, their brightness +- STEAK_BUNDLE_STREAK, and where a
+# bundle's noise is below 1 - STEAK_SEAM_FROM a seam up to STEAK_SEAM_SHADE darker between them.
+STEAK_BUNDLE_SIZE, STEAK_BUNDLE_STRETCH, STEAK_BUNDLE_STREAK = 0.45, 40.0, 0.3
+STEAK_SEAM_FROM, STEAK_SEAM_SHADE = 0.6, 0.45
+STEAK_BUNDLE_SEED = 13
 
 # Gold and alloy. A metal's diffuse is a small share of its Fresnel colour: nearly all of its
 # light is the highlight and the reflection.
@@ -56,10 +70,12 @@ METAL_DIFFUSE = 0.06
 ALLOY_SPECK_IN, ALLOY_SPECK_OUT = 0.32, 0.42  # a speckle's solid radius and where its soft edge ends, in cells
 # A crack face: grainy (grains METAL_CRACK_GRAIN of the speckle scale, plus METAL_CRACK_GRAIN_MIN
 # metres; its colour scaled by METAL_CRACK_SHADE_LOW to LOW + SPAN) and duller than the polished
-# outside.
+# outside: METAL_CRACK_ROUGHEN of the way from its roughness to 1, reflecting a little less.
 METAL_CRACK_GRAIN, METAL_CRACK_GRAIN_MIN = 0.25, 0.0005
 METAL_CRACK_SHADE_LOW, METAL_CRACK_SHADE_SPAN = 0.8, 0.2
-METAL_CRACK_SHINE, METAL_CRACK_REFLECTION = 0.25, 0.55
+METAL_CRACK_ROUGHEN, METAL_CRACK_REFLECTION = 0.5, 0.55
+# roughness 0 means a dielectric to look_light: a metal is never smoother than this
+METAL_MIN_ROUGHNESS = 0.02
 METAL_CRACK_SEED = 9
 
 # Porcelain: the glaze's Fresnel reflectance at normal incidence (a glass of index ~1.5); a crack
@@ -91,6 +107,21 @@ BREAD_BROWN_SEED, BREAD_PORE_SEED, BREAD_CRUMB_SEED, BREAD_BLISTER_SEED = 1, 2, 
 ENV_DESATURATE, ENV_SKY_GAIN, ENV_GROUND_GAIN = 0.7, 1.15, 0.25
 # A wide, soft horizon: a flat face's reflections change across it with the view direction.
 ENV_HORIZON_LOW, ENV_HORIZON_HIGH = -0.55, 0.3
+# A metal's horizon is narrower (its roughness blurs it), so a bent face shows the horizon as a
+# line that follows the bend; the key light's region of sky is brighter by up to KEY_GLOW_GAIN
+# times the key's intensity (render.microfacet.key_glow gives its shape).
+METAL_HORIZON_LOW, METAL_HORIZON_HIGH = -0.12, 0.12
+KEY_GLOW_GAIN = 0.8
+# The ground a metal mirrors is in the ambient light and this share of the key's (the ground in
+# front of an object is mostly out of its shadow; all of the key's washes the metal out).
+METAL_GROUND_SUNLIT = 0.5
+# The sky a metal mirrors is dimmer than the background (a polished face facing it is then below
+# white, leaving room above for the highlight); what a highlight has above white goes
+# METAL_WHITE_SPILL of the way into white.
+METAL_SKY_EXPOSURE, METAL_WHITE_SPILL = 0.8, 0.25
+# The far ground is darker (METAL_HORIZON_DARK less at the horizon, full by METAL_HORIZON_FAR below
+# it): a dark band under a bright sky, the line a polished bend shows.
+METAL_HORIZON_DARK, METAL_HORIZON_FAR = 0.6, 0.5
 
 
 @ti.func
@@ -126,27 +157,21 @@ def split_along(d, axis):
 
 
 @ti.func
-def schlick(f0, cos_theta):
-    k = ti.pow(f32(1.0) - ti.min(ti.max(cos_theta, f32(0.0)), f32(1.0)), f32(SCHLICK_POWER))
-    return f0 + (vec3(1.0, 1.0, 1.0) - f0) * k
-
-
-@ti.func
 def dielectric(looks: ti.template(), m, kind: ti.template(), albedo, shininess):
     """A surface with the kind's white highlight and no reflection."""
     return Surface(albedo=albedo, spec=param(looks, m, kind, "specular") * vec3(1.0, 1.0, 1.0), shininess=shininess,
-                   refl=vec3(0.0, 0.0, 0.0))
+                   refl=vec3(0.0, 0.0, 0.0), roughness=f32(0.0), f0=vec3(0.0, 0.0, 0.0))
 
 
 @ti.func
-def plain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def plain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Black, no highlight: never drawn (the shader lights plain faces without a look)."""
     return Surface(albedo=vec3(0.0, 0.0, 0.0), spec=vec3(0.0, 0.0, 0.0), shininess=f32(0.0),
-                   refl=vec3(0.0, 0.0, 0.0))
+                   refl=vec3(0.0, 0.0, 0.0), roughness=f32(0.0), f0=vec3(0.0, 0.0, 0.0))
 
 
 @ti.func
-def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Growth rings about the axis, latewood in each, heartwood near the axis, grain along it."""
     seed = look_seed(looks, m, "wood")
     axis = param3(looks, m, "wood", "axis")
@@ -176,12 +201,23 @@ def wood_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_vi
     if crack:
         albedo *= f32(WOOD_CRACK_LIGHTEN)
         shininess *= f32(WOOD_CRACK_SHINE)
-    return dielectric(looks, m, "wood", albedo * tint, shininess)
+    # a splinter (a piece under splinter_share of the largest one; fading out by twice that) is
+    # thin, freshly torn fibre: lighter and less saturated than the log it came off, so it reads
+    # as a splinter. Relative, so that a matchstick's splinters are splinters too.
+    share = scale_param(looks, m, "wood", "splinter_share")
+    splinter = (f32(1.0) - smooth(share, f32(WOOD_SPLINTER_FADE) * share, size)) * param(
+        looks, m, "wood", "splinter_lighten")
+    grey = albedo.dot(vec3(0.2126, 0.7152, 0.0722))
+    pale = ti.min(mix(albedo, vec3(grey, grey, grey), f32(WOOD_SPLINTER_DESATURATE)) * f32(WOOD_SPLINTER_BRIGHTEN),
+                  vec3(1.0, 1.0, 1.0))
+    return dielectric(looks, m, "wood", mix(albedo, pale, splinter) * tint, shininess)
 
 
 @ti.func
-def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
-    """Muscle streaked along the fibres; fat where the supplied field is above fat_threshold."""
+def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
+    """Muscle streaked along the fibres; fat where the supplied field is above fat_threshold, paler
+    and glossier than the lean. A crack face is torn muscle: its fibre bundles show as fine
+    streaks along the fibres with dark seams between them."""
     seed = look_seed(looks, m, "steak")
     axis = param3(looks, m, "steak", "axis")
     radial, along = split_along(rest, axis)  # no origin: the noise is about the rest-space origin
@@ -192,43 +228,51 @@ def steak_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
     streak = param(looks, m, "steak", "streak")
     muscle = param3(looks, m, "steak", "color") * (f32(1.0) + streak * (f32(2.0) * coarse - f32(1.0))
                                                     + f32(STEAK_FINE_STREAK) * streak * (f32(2.0) * fine - f32(1.0)))
+    if crack:
+        bundle = value_noise(radial / (f32(STEAK_BUNDLE_SIZE) * scale)
+                             + axis * (along / (f32(STEAK_BUNDLE_STRETCH) * scale)), seed + ti.u32(STEAK_BUNDLE_SEED))
+        seam = smooth(f32(STEAK_SEAM_FROM), f32(1.0), f32(1.0) - bundle)
+        muscle *= (f32(1.0) + f32(STEAK_BUNDLE_STREAK) * (f32(2.0) * bundle - f32(1.0))) * (
+            f32(1.0) - f32(STEAK_SEAM_SHADE) * seam)
     threshold, softness = param(looks, m, "steak", "fat_threshold"), param(looks, m, "steak", "fat_softness")
     fat = smooth(threshold - softness, threshold + softness, field_value)
     fat *= param(looks, m, "steak", "has_field")
     fat_colour = param3(looks, m, "steak", "fat_color") * (f32(STEAK_FAT_LOW) + f32(STEAK_FAT_SPAN) * fine)
-    shininess = param(looks, m, "steak", "shininess")
-    shininess = mix(shininess, shininess * f32(STEAK_FAT_SHINE), fat)
-    return dielectric(looks, m, "steak", mix(muscle, fat_colour, fat) * tint, shininess)
+    surface = dielectric(looks, m, "steak", mix(muscle, fat_colour, fat) * tint, param(looks, m, "steak", "shininess"))
+    surface.spec = mix(param(looks, m, "steak", "specular"), param(looks, m, "steak", "fat_specular"), fat) * vec3(
+        1.0, 1.0, 1.0)
+    return surface
 
 
 @ti.func
 def metal(looks: ti.template(), m, kind: ti.template(), f0, grain_scale, seed, rest, crack, tint, cos_view):
-    """Gold and alloy from their Fresnel colour f0 (the tint goes into it): Schlick Fresnel
-    tints the highlight and the reflection; a crack face is grainy and duller."""
+    """Gold and alloy from their Fresnel colour f0 (the tint goes into it): a GGX highlight and
+    the environment, both Fresnel-tinted (look_light); a crack face is grainy, rougher and
+    reflects less."""
     f = f0
-    shininess = param(looks, m, kind, "shininess")
+    roughness = param(looks, m, kind, "roughness")
     reflection = param(looks, m, kind, "reflection")
     if crack:
         grain = value_noise(rest / (f32(METAL_CRACK_GRAIN) * grain_scale + f32(METAL_CRACK_GRAIN_MIN)),
                             seed + ti.u32(METAL_CRACK_SEED))
         f *= f32(METAL_CRACK_SHADE_LOW) + f32(METAL_CRACK_SHADE_SPAN) * grain
-        shininess *= f32(METAL_CRACK_SHINE)
+        roughness = mix(roughness, f32(1.0), f32(METAL_CRACK_ROUGHEN))
         reflection *= f32(METAL_CRACK_REFLECTION)
     f *= tint
-    fresnel = schlick(f, cos_view)
-    return Surface(albedo=f32(METAL_DIFFUSE) * f, spec=param(looks, m, kind, "specular") * fresnel,
-                   shininess=shininess, refl=reflection * fresnel)
+    return Surface(albedo=f32(METAL_DIFFUSE) * f, spec=param(looks, m, kind, "specular") * vec3(1.0, 1.0, 1.0),
+                   shininess=f32(0.0), refl=reflection * vec3(1.0, 1.0, 1.0),
+                   roughness=ti.min(ti.max(roughness, f32(METAL_MIN_ROUGHNESS)), f32(1.0)), f0=f)
 
 
 @ti.func
-def gold_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def gold_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Polished gold."""
     return metal(looks, m, "gold", param3(looks, m, "gold", "color"), f32(MIN_SCALE), look_seed(looks, m, "gold"),
                  rest, crack, tint, cos_view)
 
 
 @ti.func
-def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Gold with speckles of speckle_color about the points of a `speckle` share of the cells of
     speckle_scale."""
     seed = look_seed(looks, m, "alloy")
@@ -240,7 +284,7 @@ def alloy_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
 
 
 @ti.func
-def porcelain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def porcelain_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Glaze (white highlight, clear-coat reflection); a crack face shows the matte body."""
     surface = dielectric(looks, m, "porcelain", param3(looks, m, "porcelain", "color"),
                          param(looks, m, "porcelain", "shininess"))
@@ -283,7 +327,7 @@ def bread_crumb(looks: ti.template(), m, rest, seed):
 
 
 @ti.func
-def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """Crust on the outer faces and near the rest bounds, crumb inside."""
     seed = look_seed(looks, m, "bread")
     lo, hi = param3(looks, m, "bread", "bounds_min"), param3(looks, m, "bread", "bounds_max")
@@ -298,51 +342,92 @@ def bread_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_v
 
 
 @ti.func
-def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view):
+def look_surface(looks: ti.template(), m, rest, crack, field_value, tint, cos_view, size):
     """The look of material row m at rest point `rest` (crack: 1 on a crack face; field_value:
-    the supplied field there, 0 without one; tint: the fragment's tint; cos_view: normal . -view)."""
+    the supplied field there, 0 without one; tint: the fragment's tint; cos_view: normal . -view;
+    size: the fragment's rest size over its material's largest piece's, render.renderer.relative_sizes)."""
     kind = ti.cast(looks[m, KIND_AT], ti.i32)
-    surface = plain_surface(looks, m, rest, crack, field_value, tint, cos_view)
+    surface = plain_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     if kind == WOOD:
-        surface = wood_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = wood_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == STEAK:
-        surface = steak_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = steak_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == GOLD:
-        surface = gold_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = gold_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == ALLOY:
-        surface = alloy_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = alloy_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == PORCELAIN:
-        surface = porcelain_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = porcelain_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     elif kind == BREAD:
-        surface = bread_surface(looks, m, rest, crack, field_value, tint, cos_view)
+        surface = bread_surface(looks, m, rest, crack, field_value, tint, cos_view, size)
     return surface
+
+
+@ti.func
+def sky_radiance(scene, up):
+    """The sky in reflections at height `up` (0 at the horizon, 1 straight up): background_bottom
+    to background_top, mostly desaturated and a little brighter (ENV_*)."""
+    sky = scene.sky_bottom + (scene.sky_top - scene.sky_bottom) * ti.sqrt(up)
+    grey = sky.dot(vec3(0.2126, 0.7152, 0.0722))
+    return mix(sky, vec3(grey, grey, grey), f32(ENV_DESATURATE)) * f32(ENV_SKY_GAIN)
+
+
+@ti.func
+def ground_radiance(scene, lights, sunlit):
+    """The ground in reflections: in the ambient light plus `sunlit` times the key's (ENV_GROUND_GAIN
+    of the background without a ground)."""
+    ground = scene.sky_bottom * f32(ENV_GROUND_GAIN)
+    if scene.ground:
+        ground = scene.ground_albedo * (lights.ambient + sunlit * lights.key * ti.max(lights.key_dir.y, f32(0.0)))
+    return ground
 
 
 @ti.func
 def environment(scene, lights, r):
     """Radiance from direction r: the sky gradient above the horizon (background_bottom at the
     horizon, background_top straight up), the lit ground below it, blended across the horizon."""
-    up = ti.min(ti.max(r.y, f32(0.0)), f32(1.0))
-    sky = scene.sky_bottom + (scene.sky_top - scene.sky_bottom) * ti.sqrt(up)
-    grey = sky.dot(vec3(0.2126, 0.7152, 0.0722))
-    sky = mix(sky, vec3(grey, grey, grey), f32(ENV_DESATURATE)) * f32(ENV_SKY_GAIN)
-    ground = scene.sky_bottom * f32(ENV_GROUND_GAIN)
-    if scene.ground:
-        ground = scene.ground_albedo * lights.ambient
-    return mix(ground, sky, smooth(f32(ENV_HORIZON_LOW), f32(ENV_HORIZON_HIGH), r.y))
+    sky = sky_radiance(scene, ti.min(ti.max(r.y, f32(0.0)), f32(1.0)))
+    return mix(ground_radiance(scene, lights, f32(0.0)), sky, smooth(f32(ENV_HORIZON_LOW), f32(ENV_HORIZON_HIGH), r.y))
+
+
+@ti.func
+def metal_environment(scene, lights, normal, r, roughness):
+    """What a metal of this roughness reflects about the mirror direction r: the sky of
+    `environment` with a bright region about the key light; the ground in the key's light too (a
+    metal's faces mostly see the ground in front of it, out of its shadow), darker towards the
+    horizon; a narrower horizon (METAL_HORIZON_*); all blurred with roughness (render.microfacet)."""
+    d = dominant_direction(normal, r, roughness)
+    sky = sky_radiance(scene, ti.min(ti.max(d.y, f32(0.0)), f32(1.0))) * f32(METAL_SKY_EXPOSURE)
+    sky += f32(KEY_GLOW_GAIN) * lights.key * key_glow(d, lights.key_dir, roughness) * vec3(1.0, 1.0, 1.0)
+    above = horizon_blend(d.y, f32(METAL_HORIZON_LOW), f32(METAL_HORIZON_HIGH), roughness)
+    near = f32(1.0) - horizon_blend(-d.y, f32(0.0), f32(METAL_HORIZON_FAR), roughness)
+    ground = ground_radiance(scene, lights, f32(METAL_GROUND_SUNLIT)) * (f32(1.0) - f32(METAL_HORIZON_DARK) * near)
+    return mix(ground, sky, above)
 
 
 @ti.func
 def look_light(lights, scene, surface, normal, view_dir, lit):
-    """Lambert key (shadowed) + fill + ambient on the albedo, a Blinn-Phong highlight in the
-    surface's specular colour, and the environment reflected in its reflection colour."""
+    """Lambert key (shadowed) + fill + ambient on the albedo; a dielectric adds a Blinn-Phong
+    highlight in its specular colour and the environment in its reflection colour, a metal a GGX
+    highlight and the blurred environment, Fresnel-weighted (render.microfacet)."""
     n_key = ti.max(normal.dot(lights.key_dir), f32(0.0))
     n_fill = ti.max(normal.dot(lights.fill_dir), f32(0.0))
     colour = surface.albedo * (lights.ambient + lights.key * lit * n_key + lights.fill * n_fill)
-    if n_key > f32(0.0):
-        d = lights.key_dir - view_dir
-        half = d / ti.sqrt(ti.max(d.dot(d), f32(1e-30)))
-        colour += surface.spec * lights.key * lit * ti.pow(ti.max(normal.dot(half), f32(0.0)), surface.shininess)
     r = view_dir - f32(2.0) * view_dir.dot(normal) * normal
-    colour += surface.refl * environment(scene, lights, r)
+    if surface.roughness > f32(0.0):
+        colour += surface.spec * lights.key * lit * ggx_highlight(surface.f0, surface.roughness, normal, view_dir,
+                                                                  lights.key_dir)
+        colour += surface.refl * environment_weight(surface.f0, surface.roughness, -view_dir.dot(normal)) * (
+            metal_environment(scene, lights, normal, r, surface.roughness))
+        # the highlight of a point light outshines the display: scale it down whole rather than clip
+        # each channel (a clipped gold highlight turns lemon yellow), then let part of the excess
+        # spill into white, as film does: the hue stays gold, the hottest part pales
+        peak = ti.max(ti.max(colour.x, ti.max(colour.y, colour.z)), f32(1.0))
+        colour = mix(colour / peak, vec3(1.0, 1.0, 1.0), f32(METAL_WHITE_SPILL) * (f32(1.0) - f32(1.0) / peak))
+    else:
+        if n_key > f32(0.0):
+            d = lights.key_dir - view_dir
+            half = d / ti.sqrt(ti.max(d.dot(d), f32(1e-30)))
+            colour += surface.spec * lights.key * lit * ti.pow(ti.max(normal.dot(half), f32(0.0)), surface.shininess)
+        colour += surface.refl * environment(scene, lights, r)
     return colour

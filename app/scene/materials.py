@@ -21,10 +21,11 @@ class LookSpec:
 
     kind: str = key("plain", Choice(LOOK_KINDS), ("type", "look", "style"),
             doc="the look: `wood` rings about an axis, grain streaks along it, darker heartwood near it; `steak` "
-                "muscle red with streaks along the fibres and white fat where an impurity layer is 1; `gold` "
-                "metal (tinted highlight, reflections of the sky/ground); `alloy` a redder gold with copper "
-                "speckles; `porcelain` glossy white glaze, a matte body on the cracks; `bread` golden-brown "
-                "crust, pale crumb with pores")
+                "muscle red with streaks along the fibres, torn fibre bundles on its cracks, and pale, glossy fat "
+                "where an impurity layer is 1; `gold` "
+                "metal (a microfacet highlight and reflections of the sky and ground, Fresnel-tinted); `alloy` "
+                "a redder gold with copper speckles; `porcelain` glossy white glaze, a matte body on the cracks; "
+                "`bread` golden-brown crust, pale crumb with pores")
     color: Vec3 | None = key(None, RGB, ("colour", "base_color"),
             doc="the base colour: wood's early wood, steak's muscle, a metal's reflectance at normal incidence, "
                 "porcelain's glaze, bread's crumb")
@@ -33,7 +34,7 @@ class LookSpec:
     heart_color: Vec3 | None = key(None, RGB, ("heart_colour", "heartwood_color"),
             doc="`wood`: the early wood near the axis (heartwood)")
     fat_color: Vec3 | None = key(None, RGB, ("fat_colour",),
-            doc="`steak`: the fat")
+            doc="`steak`: the fat (paler than the lean)")
     speckle_color: Vec3 | None = key(None, RGB, ("speckle_colour", "copper_color"),
             doc="`alloy`: the copper speckles")
     interior_color: Vec3 | None = key(None, RGB, ("interior_colour", "body_color"),
@@ -41,8 +42,10 @@ class LookSpec:
     crust_color: Vec3 | None = key(None, RGB, ("crust_colour",),
             doc="`bread`: the crust")
     axis: Vec3 | None = key(None, Vector(3, Real(), nonzero=True), ("direction", "fibre_axis", "fiber_axis"),
-            doc="`wood`: the log's axis (rings about it, grain along it); `steak`: the fibre direction (give the "
-                "fibre table's direction)")
+            doc="`wood`: the log's axis (rings about it, grain along it); `steak`: the fibre direction (its "
+                "streaks, and the torn fibre bundles of its crack faces, run along it)",
+            default_text="the `direction` of the first object made of the material whose `fibre` is `uniform`, "
+                         "else `[1, 0, 0]`")
     origin: Vec3 | None = key(None, VEC3, ("center", "centre", "pith"),
             doc="`wood`: a point on the log's axis (absolute rest coordinates, m); put it outside the object for "
                 "flat-sawn boards",
@@ -59,6 +62,12 @@ class LookSpec:
             doc="`wood`: width of the grain streaks across the axis (m; 60 times longer along it)")
     heart_radius: float | None = key(None, LENGTH, ("heartwood_radius",),
             doc="`wood`: radius of the heartwood about the axis (m)")
+    splinter_share: float | None = key(None, UNIT, ("splinter", "splinter_size"),
+            doc="`wood`: a piece less than this share of the size of the material's largest piece in the frame "
+                "(across its rest bounding box) is a splinter, drawn paler and lighter than the log (fading out "
+                "by twice this share)")
+    splinter_lighten: float | None = key(None, UNIT, ("splinter_lightness",),
+            doc="`wood`: how much paler and lighter a splinter is (0: the log's colour)")
     streak: float | None = key(None, UNIT, ("streaks_contrast", "fibre_contrast"),
             doc="`steak`: contrast of the streaks along the fibres")
     streak_scale: float | None = key(None, LENGTH, ("streak_size", "fibre_size"),
@@ -72,6 +81,9 @@ class LookSpec:
             doc="`steak`: the layer value where muscle turns to fat")
     fat_softness: float | None = key(None, Real(ge=0, le=0.5),
             doc="`steak`: half-width of the blend around `fat_threshold` (0: a hard edge)")
+    fat_specular: float | None = key(None, Real(ge=0, le=4), ("fat_gloss",),
+            doc="`steak`: strength of the key light's highlight on the fat (`specular` is the lean's): fat is "
+                "glossier than the muscle")
     speckle: float | None = key(None, UNIT, ("speckles", "speckle_density"),
             doc="`alloy`: the share of cells of size `speckle_scale` that hold a speckle")
     speckle_scale: float | None = key(None, LENGTH, ("speckle_size",),
@@ -94,10 +106,14 @@ class LookSpec:
     specular: float | None = key(None, Real(ge=0, le=4), ("spec",),
             doc="strength of the key light's highlight (for metals, times the Fresnel-tinted colour)")
     shininess: float | None = key(None, Real(gt=0, le=10000), ("gloss", "exponent"),
-            doc="Blinn-Phong exponent: larger is a smaller, sharper highlight")
+            doc="not `gold`, `alloy`: Blinn-Phong exponent: larger is a smaller, sharper highlight")
+    roughness: float | None = key(None, UNIT, ("metal_roughness",),
+            doc="`gold`, `alloy`: microfacet (GGX) roughness: 0 a mirror, 1 matte; rougher is a lower, wider "
+                "highlight and a blurrier reflection of the sky")
     reflection: float | None = key(None, Real(ge=0, le=2), ("reflectivity", "env"),
             doc="strength of the reflected environment (the sky gradient of `[render]` above the horizon, the "
-                "ground below), times Fresnel")
+                "ground below; for metals also a bright region of sky about the key light, all blurred by "
+                "`roughness`), times Fresnel")
     tint: float | None = key(None, UNIT, ("piece_tint", "fragment_tint"),
             doc="how much fragments differ in brightness (1: within +-15 %), so pieces stay apart; no hue shift")
     seed: int | None = key(None, Integer(ge=0, le=2**24 - 1), ("noise_seed",),
