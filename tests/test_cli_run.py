@@ -20,11 +20,11 @@ SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "fra
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
     """Two runs with the scene's seed, one with another seed, and the scene of two materials
-    (fibres, plastic core) twice."""
+    (fibres, plastic core; the slow tier runs it again with one thread)."""
     base = tmp_path_factory.mktemp("runs")
     outs = {}
     for name, scene, extra in (("a", TINY, []), ("b", TINY, []), ("other", TINY, ["--seed", "11"]),
-                               ("mat_a", TINY_MATERIALS, []), ("mat_b", TINY_MATERIALS, [])):
+                               ("mat_a", TINY_MATERIALS, [])):
         outs[name] = base / name
         done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
         assert done.returncode == 0, done.stderr
@@ -123,15 +123,14 @@ def test_a_run_records_its_constraints_forces_energies_and_momenta_per_frame_and
 
 
 def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tiny_runs):
-    """(the slab bar with the same seed twice; the two-material bar twice)"""
+    """(the slab bar with the same seed twice; the two-material bar with one thread against all
+    is in the slow tier)"""
     a, b, other = tiny_runs["a"], tiny_runs["b"], tiny_runs["other"]
     for sub in ("fragments/0002.ply", "frames/0002.png", "fragments/0000.ply"):
         assert (a / sub).read_bytes() == (b / sub).read_bytes(), sub
     assert (a / "fragments/0002.ply").read_bytes() != (other / "fragments/0002.ply").read_bytes()
-    # fibres, direction-dependent strength, plastic flow and two materials: the same, bit for bit
-    ma, mb = tiny_runs["mat_a"], tiny_runs["mat_b"]
-    for sub in ("fragments/0002.ply", "frames/0002.png"):
-        assert (ma / sub).read_bytes() == (mb / sub).read_bytes(), sub
+    # the two-material bar: fibres, direction-dependent strength, plastic flow
+    ma = tiny_runs["mat_a"]
     summary = json.loads((ma / "summary.json").read_text())
     assert summary["broken_edges"] > 0 and summary["per_frame"][-1]["plastic_tets"] > 0
     from render.fragfile import read_fragments

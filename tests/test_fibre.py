@@ -169,6 +169,7 @@ def _crack_measures(tri, fibre, grips_at=0.28):
     return crack_measures(tri, fibre, keep=np.abs(tri.mean(axis=1)[:, 0]) < grips_at)
 
 
+@pytest.mark.slow  # 20-26 s; the anisotropic slab's split along its fibres (test_scenes_metals.py) stays in the fast tier
 def test_a_plate_pulled_at_45_degrees_to_its_fibres_cracks_along_them():
     """Ten times weaker across its fibres, the plate splits along them (sim.model.strength): its crack
     runs nearer the fibres' direction (45 degrees to the pull) than across the pull (90), by a
