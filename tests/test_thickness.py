@@ -51,7 +51,7 @@ def test_the_tube_s_wall_is_its_thinnest_part():
 
 def test_check_and_run_say_how_many_cells_the_thinnest_part_has_and_warn_below_four(tmp_path):
     """The 2-cell tiny bar: `check` gives its cells on the mesh line and warns once; at a quarter of
-    the cell (8 cells) nothing is said."""
+    the cell (8 cells) nothing is said; a scene with a finer preset names it."""
     from helpers import ROOT
 
     done = run_fissure("check", ROOT / "tests" / "data" / "tiny.toml")
@@ -59,7 +59,10 @@ def test_check_and_run_say_how_many_cells_the_thinnest_part_has_and_warn_below_f
     assert "2.0 cells through its thinnest part (0.1 m)" in done.stdout
     (warning,) = done.stderr.splitlines()
     assert warning.startswith("fissure: warning: objects[0] (bar): 2.0 cells through its thinnest part (0.1 m, at (")
-    assert "docs/physics.md#locking" in warning
+    assert "docs/physics.md#locking" in warning and warning.endswith("a smaller cell_size bends as it should")
+    # the quick slab (2 cells through) is told which of its presets has enough: full, 0.0215 m cells
+    done = run_fissure("check", "slab")
+    assert done.returncode == 0 and done.stderr.rstrip().endswith("its full preset has about 6"), done.stderr
     fine = tmp_path / "fine.toml"
     fine.write_text((ROOT / "tests" / "data" / "tiny.toml").read_text().replace("cell_size = 0.05", "cell_size = 0.0125"))
     done = run_fissure("check", fine)

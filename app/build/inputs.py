@@ -57,14 +57,15 @@ def build_parts(spec) -> list[TetMesh]:
             part.impurity = _impurity(obj, part, i, spec.seed + 1009 * i, spec.source.parent)
         except (MeshError, SimInputError) as err:
             raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
-        _measure_thinnest(part, obj, f"objects[{i}] ({obj.name})")
+        _measure_thinnest(part, obj, f"objects[{i}] ({obj.name})", spec.presets)
         parts.append(part)
     return parts
 
 
-def _measure_thinnest(part: TetMesh, obj, what: str) -> None:
+def _measure_thinnest(part: TetMesh, obj, what: str, presets: dict) -> None:
     """The object's thinnest part in cells (its cell_size; a mesh file's mean edge length), and a
-    warning below LOCKING_CELLS (docs/physics.md#locking)."""
+    warning below LOCKING_CELLS (docs/physics.md#locking) that names a preset whose cells are
+    enough."""
     from sim.model.quality import edge_lengths
     from sim.model.thickness import LOCKING_CELLS, thinnest_part
 
@@ -72,10 +73,14 @@ def _measure_thinnest(part: TetMesh, obj, what: str) -> None:
     part.thinnest = thin = thinnest_part(part.X, part.T, cell)
     if thin.cells < LOCKING_CELLS:
         at = ", ".join(f"{v:.3g}" for v in thin.where)
+        enough = [(p.name, thin.thickness / p.cell_size) for p in presets.values()
+                  if obj.generated and p.cell_size is not None and thin.thickness / p.cell_size >= LOCKING_CELLS]
+        cure = (f"its {enough[0][0]} preset has about {enough[0][1]:.0f}" if enough
+                else "a smaller cell_size bends as it should")
         part.warnings.append(
             f"{what}: {thin.cells:.1f} cells through its thinnest part ({thin.thickness:.3g} m, at ({at})); "
             f"linear tets bend too stiffly with fewer than {LOCKING_CELLS:g} (a beam of 2 cells about 23 % too "
-            "stiff, of 4 about 6 %: docs/physics.md#locking); a smaller cell_size bends as it should")
+            f"stiff, of 4 about 6 %: docs/physics.md#locking); {cure}")
 
 
 def object_regions(obj, material_ids: dict) -> list[Region]:
