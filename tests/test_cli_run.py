@@ -185,6 +185,51 @@ def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_pa
     assert {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()} == before  # not a mixed set
 
 
+def _video_frames(path):
+    """(frames read back, width, height, fps) of an MP4."""
+    import cv2
+
+    video = cv2.VideoCapture(str(path))
+    size = (int(video.get(cv2.CAP_PROP_FRAME_WIDTH)), int(video.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    fps = video.get(cv2.CAP_PROP_FPS)
+    frames = []
+    while True:
+        ok, frame = video.read()
+        if not ok:
+            break
+        frames.append(frame)
+    video.release()
+    return frames, size, fps
+
+
+def test_run_and_render_write_the_frames_as_a_video(tiny_runs, tmp_path):
+    """`render --video` re-renders and writes DIR/video.mp4: a frame per frame at the scene's 25
+    fps, padded to even sides (33x25 -> 34x26); `run --video` writes its own; a frame of another
+    size stops the video in one line and leaves none."""
+    from app.errors import UserError
+    from app.run.video import write_video
+    from render.imageio import read_png, write_png
+
+    run_dir = tmp_path / "copy"
+    shutil.copytree(tiny_runs["a"], run_dir)
+    done = run_fissure("render", run_dir, "--res", "33x25", "--video", "--quiet")
+    assert done.returncode == 0, done.stderr
+    frames, size, fps = _video_frames(run_dir / "video.mp4")
+    assert len(frames) == 3 and size == (34, 26) and fps == 25.0
+    shade = read_png(run_dir / "frames" / "0002.png").astype(float).mean()
+    assert abs(frames[2][:25, :33].astype(float).mean() - shade) < 8.0  # the frame, not a blank
+    out = tmp_path / "run"
+    done = run_fissure("run", TINY, "--out", out, "--frames", "2", "--quiet", "--video")
+    assert done.returncode == 0, done.stderr
+    frames, size, _fps = _video_frames(out / "video.mp4")
+    assert len(frames) == 2 and size == (64, 48)
+    write_png(out / "frames" / "0001.png", np.zeros((10, 12, 3), np.uint8))
+    (out / "video.mp4").unlink()
+    with pytest.raises(UserError, match=r"0001.png: 12x10, expected the first frame's 64x48 \(no video was written\)"):
+        write_video(out, 25.0)
+    assert sorted(p.name for p in out.iterdir() if "video" in p.name) == []
+
+
 def _bad_scene(tmp_path, text):
     path = tmp_path / "bad.toml"
     path.write_text(text)

@@ -33,6 +33,8 @@ def register(subparsers) -> None:
     run.add_argument("--max-memory", default=None,
                      help="refuse a run that would need more memory than this, e.g. 8G (default: what is free)")
     add_set_flag(run)
+    run.add_argument("--video", action="store_true",
+                     help="once the run is complete, write its frames as OUT/video.mp4 at the scene's fps")
     run.add_argument("--export", action="append", default=[], metavar="FORMAT",
                      help="once the run is complete, export its frames (obj, glb, vtu or usd) into OUT/exports; "
                           "may be given more than once; vtu also writes each frame's tets (OUT/tets)")
@@ -45,6 +47,7 @@ def register(subparsers) -> None:
     render.add_argument("dir", metavar="DIR", help="output folder of an earlier `fissure run`")
     render.add_argument("--res", default=None, help="image size WxH (default: the run's)")
     render.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    render.add_argument("--video", action="store_true", help="also write the frames as DIR/video.mp4")
     _runtime_flags(render)
     render.set_defaults(handler=render_command)
 
@@ -75,6 +78,10 @@ def run_command(args) -> int:
                         tets="vtu" in args.export)
     for fmt in args.export:  # the run's own exports: an earlier run's in the folder are replaced
         export_run(out, fmt, force=True)
+    if args.video:
+        from app.run.video import write_video
+
+        write_video(out, spec.fps)
     if not args.quiet:
         import sys
 
@@ -153,4 +160,9 @@ def _render(args, run_dir: Path) -> int:
                 tmp.unlink(missing_ok=True)
     for tmp, final in staged:
         os.replace(tmp, final)
+    if args.video:
+        from app.export.run_folder import open_run
+        from app.run.video import write_video
+
+        write_video(run_dir, open_run(run_dir).fps)
     return 0

@@ -5,7 +5,7 @@ a finished rerun takes the earlier one's place. A run never deletes what it did 
 - into a folder with one it needs --force (or --resume), and then writes into the hidden staging
   folder OUT/.fissure-next, so the earlier run stays whole until the new one is complete; only
   then are the earlier run's files (the numbered frames/fragments/colliders/tets files of the frames its
-  summary counts, summary.json, curves.csv, render.json, checkpoint.npz) replaced by the new ones. Other files
+  summary counts, summary.json, curves.csv, video.mp4, render.json, checkpoint.npz) replaced by the new ones. Other files
   in the folder are never touched. A failed or interrupted rerun leaves the earlier run as it was
   (and its own frames in the staging folder, for --resume);
 - temporary files of a killed run (`.NNNN.partPID.png` ...) are removed by the next run;
@@ -35,12 +35,13 @@ STAGING = ".fissure-next"
 LOCK = ".fissure-lock"
 SUMMARY = "summary.json"
 CURVES = "curves.csv"
+VIDEO = "video.mp4"
 RENDER_JSON = "render.json"
 CHECKPOINT = "checkpoint.npz"
 OUTPUT_FOLDERS = (("frames", ".png"), ("fragments", ".ply"), ("colliders", ".ply"), ("tets", ".vtu"))
-RUN_FILES = (SUMMARY, CURVES, RENDER_JSON, CHECKPOINT)
+RUN_FILES = (SUMMARY, CURVES, VIDEO, RENDER_JSON, CHECKPOINT)
 # the temporary names render.atomic writes under: a run killed mid-write leaves one behind
-_STALE_PART = re.compile(r"\.(\d{4,}|summary|curves|render|checkpoint)\.part\d+\.(png|ply|vtu|json|csv|npz)")
+_STALE_PART = re.compile(r"\.(\d{4,}|summary|curves|video|render|checkpoint)\.part\d+\.(png|ply|vtu|json|csv|mp4|npz)")
 
 
 def numbered(folder: Path, suffix: str) -> list[Path]:
