@@ -230,6 +230,32 @@ def test_run_and_render_write_the_frames_as_a_video(tiny_runs, tmp_path):
     assert sorted(p.name for p in out.iterdir() if "video" in p.name) == []
 
 
+def test_render_into_another_folder_with_another_camera_leaves_the_run_as_it_was(tiny_runs, tmp_path):
+    """`render DIR --out DIR2 --camera ...`: DIR2/frames gets the frames seen from the camera asked
+    for (the scene's own camera given as flags: the run's bytes; another eye: other frames), DIR's
+    frames are untouched; a second render into DIR2 needs --force; a bad camera item is one line
+    naming it."""
+    run_dir = tiny_runs["a"]
+    before = {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()}
+    other = tmp_path / "other"
+    done = run_fissure("render", run_dir, "--out", other, "--camera", "eye=1.5,1.8,3.0", "target=0,0.15,0", "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()} == before
+    assert (other / "frames" / "0002.png").read_bytes() != before["0002.png"]
+    done = run_fissure("render", run_dir, "--out", other, "--quiet")
+    assert done.returncode == 2 and done.stderr == f"fissure: error: --out {other}: holds frames already; --force replaces them\n"
+    # tests/data/tiny.toml's [camera], given as flags
+    done = run_fissure("render", run_dir, "--out", other, "--force", "--quiet", "--camera", "position=0.5,0.6,1.0",
+                       "target=0.0,0.15,0.0", "fov=40")
+    assert done.returncode == 0, done.stderr
+    assert {p.name: p.read_bytes() for p in (other / "frames").iterdir()} == before
+    for item, problem in (("fov=500", "must be in (1, 179)"), ("zoom=2", "expected KEY=VALUE with KEY one of position, target, up, fov"),
+                          ("eye=1,2", "expected a list of 3 numbers")):
+        done = run_fissure("render", run_dir, "--out", other, "--force", "--quiet", "--camera", item)
+        assert done.returncode == 2 and done.stderr.startswith(f"fissure: error: --camera {item}: "), done.stderr
+        assert problem in done.stderr and done.stderr.count("\n") == 1, done.stderr
+
+
 def _bad_scene(tmp_path, text):
     path = tmp_path / "bad.toml"
     path.write_text(text)

@@ -48,6 +48,11 @@ def register(subparsers) -> None:
     render.add_argument("--res", default=None, help="image size WxH (default: the run's)")
     render.add_argument("--quiet", action="store_true", help="no progress on stderr")
     render.add_argument("--video", action="store_true", help="also write the frames as DIR/video.mp4")
+    render.add_argument("--camera", nargs="+", default=None, metavar="KEY=VALUE",
+                        help="change the recorded camera: position=x,y,z target=x,y,z up=x,y,z fov=DEG")
+    render.add_argument("--out", default=None, metavar="DIR2",
+                        help="write the frames (and the video) into DIR2/frames instead, leaving DIR's alone")
+    render.add_argument("--force", action="store_true", help="with --out: replace the frames already in DIR2")
     _runtime_flags(render)
     render.set_defaults(handler=render_command)
 
@@ -125,6 +130,11 @@ def _render(args, run_dir: Path) -> int:
     camera, light, style, res, records = look.load_all(run_dir)
     if args.res is not None:
         res = parse_res(args.res)
+    if args.camera:
+        from app.run.camera_flag import changed_camera
+
+        camera = changed_camera(camera, args.camera)
+    target = _render_target(run_dir, args.out, args.force)
     from app.run.guards import check_render_memory
 
     check_render_memory(res, style.supersample)
@@ -143,8 +153,8 @@ def _render(args, run_dir: Path) -> int:
     progress = Progress(len(plys), f"render {run_dir.name}", args.quiet)
     # every frame under a temporary name first (the killed-run pattern the next run cleans up), then
     # all renamed: a fragment file that fails half way leaves the earlier frames as they were
-    frames = run_dir / "frames"
-    frames.mkdir(exist_ok=True)
+    frames = target / "frames"
+    frames.mkdir(parents=True, exist_ok=True)
     staged = [(frames / f".{ply.stem}.part{os.getpid()}.png", frames / f"{ply.stem}.png") for ply in plys]
     try:
         for i, (ply, (tmp, _final)) in enumerate(zip(plys, staged)):
@@ -160,9 +170,32 @@ def _render(args, run_dir: Path) -> int:
                 tmp.unlink(missing_ok=True)
     for tmp, final in staged:
         os.replace(tmp, final)
+    if target != run_dir:  # --out --force: no frame of the earlier render there is left over
+        from app.run.outputs import numbered
+
+        kept = {final for _tmp, final in staged}
+        for old in numbered(frames, ".png"):
+            if old not in kept:
+                old.unlink()
     if args.video:
         from app.export.run_folder import open_run
         from app.run.video import write_video
 
-        write_video(run_dir, open_run(run_dir).fps)
+        write_video(target, open_run(run_dir).fps)
     return 0
+
+
+def _render_target(run_dir: Path, out, force: bool) -> Path:
+    """The folder whose frames/ a re-render writes: the run's, or --out's (refused if it holds
+    frames, without --force, or is a file)."""
+    from app.errors import UserError
+    from app.run.outputs import numbered
+
+    if out is None or Path(out).resolve() == run_dir.resolve():
+        return run_dir
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: is a file, expected a folder")
+    if numbered(out / "frames", ".png") and not force:
+        raise UserError(f"--out {out}: holds frames already; --force replaces them")
+    return out
