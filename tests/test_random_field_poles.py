@@ -1,7 +1,7 @@
 """The pole-grid random field (sim.model.random_field.pole_field, `--field-method poles`): the
 LDEM group's construction, Weibull values at poles spaced Lc interpolated trilinearly. Its mean,
 its per-bar CV as a function of where a bar lies between poles (so of Lc against the module), its
-correlation, and its refusal below 0.35 of the module."""
+correlation, and its refusal below 0.3 of the module."""
 import numpy as np
 import pytest
 
@@ -48,8 +48,9 @@ def test_two_points_are_correlated_through_the_poles_they_share_and_not_beyond_t
     assert shared(0, 2) == 0.0 and abs(rho[0, 2]) < 0.06  # 2.4 Lc apart along z: no pole in common
 
 
-def test_a_pole_spacing_under_0_35_of_the_module_is_refused():
+def test_a_pole_spacing_under_0_3_of_the_module_is_refused():
+    """(Lc = 1.5 mm at the 5 mm module is the smallest allowed)"""
     points = np.random.default_rng(1).uniform(0.0, 0.05, size=(50, 3))
-    with pytest.raises(ValueError, match="at least 0.35 of the module"):
-        weibull_field(points, MEAN, cv=CV, corr_length=0.0015, seed=0, method="poles", spacing=0.005)
-    assert weibull_field(points, MEAN, cv=CV, corr_length=0.00175, seed=0, method="poles", spacing=0.005).shape == (50,)
+    with pytest.raises(ValueError, match="at least 0.3 of the module"):
+        weibull_field(points, MEAN, cv=CV, corr_length=0.0014, seed=0, method="poles", spacing=0.005)
+    assert weibull_field(points, MEAN, cv=CV, corr_length=0.0015, seed=0, method="poles", spacing=0.005).shape == (50,)

@@ -69,7 +69,7 @@ def _common(p) -> None:
     p.add_argument("--mass-rule", choices=("paper", "volume", "bars"), default="paper", help="lumped-mass rule")
     p.add_argument("--field-method", choices=("auto", "independent", "fft", "spectral", "poles"), default="auto",
                    help="random-field generator (auto: independent below the module size, else fft; poles: "
-                        "Weibull values on a grid spaced Lc, interpolated trilinearly, Lc >= 0.35 module)")
+                        "Weibull values on a grid spaced Lc, interpolated trilinearly, Lc >= 1.5 mm)")
     p.add_argument("--arch", choices=("cpu", "gpu", "auto"), default="cpu")
     p.add_argument("--threads", type=_positive(int), default=None, help="CPU threads (default: all)")
     p.add_argument("--precision", choices=("f32", "f64"), default="f32")

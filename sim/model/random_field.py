@@ -25,7 +25,8 @@ GRID_PER_LC = 6
 SPECTRAL_WAVES = 256
 METHODS = ("auto", "independent", "fft", "spectral", "poles")
 # the pole grid (method "poles") is spaced Lc; below this fraction of the points' module it is refused
-POLES_MIN_LC = 0.35
+# (Lc = 1.5 mm at the LDEM's 5 mm module, the smallest the LDEM group ran it with, is let through)
+POLES_MIN_LC = 0.3
 
 
 def weibull_scale_shape(mean: float, cv: float) -> tuple[float, float]:
@@ -237,8 +238,9 @@ def pole_field(pts: np.ndarray, beta: float, gamma: float, corr_length: float, s
     trilinearly to each point. The mean is the Weibull mean everywhere; a point's CV is the
     Weibull CV times sqrt(sum of its squared weights) (1 at a pole, (2/3)^(3/2) = 0.54 averaged
     over a cell), and two points are correlated only through the poles they share (none beyond
-    2 Lc along any axis). Lc below POLES_MIN_LC of the points' module (their spacing) is refused,
-    as that code refuses it."""
+    2 Lc along any axis). Lc below POLES_MIN_LC of the points' module (their spacing) is refused:
+    poles closer than that would make bars within a module independent while the grid claims a
+    correlation."""
     spacing = point_spacing(pts) if spacing is None else spacing
     if not corr_length >= POLES_MIN_LC * spacing or corr_length <= 0:
         raise ValueError(f"corr_length = {corr_length:g}: the pole grid needs at least {POLES_MIN_LC:g} of the "
