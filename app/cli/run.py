@@ -171,8 +171,6 @@ def _render(args, run_dir: Path) -> int:
     for tmp, final in staged:
         os.replace(tmp, final)
     if target != run_dir:  # --out --force: no frame of the earlier render there is left over
-        from app.run.outputs import numbered
-
         kept = {final for _tmp, final in staged}
         for old in numbered(frames, ".png"):
             if old not in kept:

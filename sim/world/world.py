@@ -233,6 +233,11 @@ class World:
         return measures.energies(nodes, self.solver.system.elastic_energy(self.body.n_tets), self.settings.gravity)
 
     def _powers(self) -> np.ndarray:
+        """W per constraint now; exactly 0 without a kinematic constraint still holding nodes (a
+        fixed node does not move), so the read-back is skipped then (every step: the hot path)."""
+        moving = any(c.type == "kinematic" and c.until > self.time - self.settings.dt for c in self.constraints)
+        if not moving:
+            return np.zeros(len(self.constraints))
         return measures.constraint_powers(self.constraints, self.time, *self._held_state(), self.settings.gravity)
 
     def _carry_limp_nodes(self) -> None:
