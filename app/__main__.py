@@ -1,3 +1,3 @@
-from app.cli.main import main
+from fissure.app.cli.main import main
 
 raise SystemExit(main())

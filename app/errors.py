@@ -26,3 +26,10 @@ class NothingToDo(Exception):
     """A request already met (--resume of a complete run): said in one line, exit status 0."""
 
     exit_status = 0
+
+
+class GoldenMismatch(Exception):
+    """`fissure golden check` found frames that differ from the golden ones: the command prints
+    one line per frame and exits with 1."""
+
+    exit_status = 1

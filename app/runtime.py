@@ -7,7 +7,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 ARCHES = ("cpu", "gpu", "auto")
 PRECISIONS = ("f32", "f64")

@@ -15,9 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from render.atomic import write_json
-from render.errors import ImageFileError
-from render.imageio import read_png, write_png
+from fissure.render.atomic import write_json
+from fissure.render.errors import ImageFileError
+from fissure.render.imageio import read_png, write_png
 
 PIXEL_TOLERANCE = 0.02  # per channel, on [0, 1]
 MAX_BAD_FRACTION = 0.001
@@ -126,11 +126,12 @@ def read_manifest(golden_dir) -> dict:
     return manifest
 
 
-def check_golden(test_png, golden_dir, name: str, diff_dir) -> Comparison:
+def check_golden(test_png, golden_dir, name: str, diff_dir, exact: bool = True) -> Comparison:
     """Compare `test_png` with golden `golden_dir/name` (".png" added if `name` has no suffix).
-    Same Taichi version as the manifest: the sha256 decides (identical pixels written by another
-    PNG encoder also pass). Otherwise compare_images decides. On failure the amplified difference
-    goes to `diff_dir/<stem>.diff.png` and `reason` says so."""
+    Same Taichi version as the manifest (and `exact`: the caller knows of no other difference,
+    such as another backend): the sha256 decides (identical pixels written by another PNG encoder
+    also pass). Otherwise compare_images decides. On failure the amplified difference goes to
+    `diff_dir/<stem>.diff.png` and `reason` says so."""
     golden_dir, diff_dir = Path(golden_dir), Path(diff_dir)
     file_name = name if Path(name).suffix else f"{name}.png"
     golden_png = golden_dir / file_name
@@ -138,11 +139,12 @@ def check_golden(test_png, golden_dir, name: str, diff_dir) -> Comparison:
     test_rgb, ref_rgb = read_png(test_png), read_png(golden_png)
     recorded = manifest["files"].get(file_name)
     same_taichi = manifest["taichi"] == taichi_version()
-    if same_taichi and recorded is not None:
+    if same_taichi and exact and recorded is not None:
         result = _exact(test_png, golden_png, recorded, test_rgb, ref_rgb)
     else:
         why = (f"{file_name} not in the manifest" if recorded is None
-               else f"Taichi {taichi_version()} here, goldens made with {manifest['taichi']}")
+               else f"Taichi {taichi_version()} here, goldens made with {manifest['taichi']}" if not same_taichi
+               else "another backend than the goldens'")
         base = compare_images(test_rgb, ref_rgb)
         result = Comparison(base.passed, base.identical, base.frac_bad, base.psnr, base.ssim_min,
                             f"{why}: tolerance rule: {base.reason}")

@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from render.atomic import write_bytes
-from render.errors import FrameFileError
+from fissure.render.atomic import write_bytes
+from fissure.render.errors import FrameFileError
 
 VERSION = 4
 _XYZ = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]

@@ -7,8 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from render.atomic import write_bytes
-from render.errors import ImageFileError
+from fissure.render.atomic import write_bytes
+from fissure.render.errors import ImageFileError
 
 PNG_COMPRESSION = 3
 

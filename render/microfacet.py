@@ -10,8 +10,8 @@ import math
 
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
-from render.noise import f32, mix, smooth
-from render.raster import vec3
+from fissure.render.noise import f32, mix, smooth
+from fissure.render.raster import vec3
 
 # Below this alpha the distribution's peak (1 / (pi alpha^2)) outgrows f32 highlights and the
 # lattice of samples misses it: a mirror is drawn as a very smooth metal.

@@ -5,7 +5,7 @@ in raster.py and shade.py, everything is ti.f32 and every float literal is wrapp
 
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
-from render.raster import vec3
+from fissure.render.raster import vec3
 
 INV_2_24 = 1.0 / 16777216.0
 # each octave of fbm: its own seed (a prime stride, so octaves of nearby seeds do not coincide)

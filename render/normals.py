@@ -3,7 +3,7 @@ with integer atomics. Integer sums do not depend on the order the threads add in
 are bit-identical run to run (float atomics would not be), with no host-side incidence lists."""
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
-from render.raster import vec3
+from fissure.render.raster import vec3
 
 FIXED_POINT_BITS = 40  # a face of the scene's squared size maps to 2**40: 2**23 faces per vertex fit in i64
 

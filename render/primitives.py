@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.fragfile import FragmentFrame
+from fissure.render.fragfile import FragmentFrame
 
 
 def mesh_frame(points, faces, fragment: int = 0, crack: int = 0) -> FragmentFrame:

@@ -10,13 +10,13 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from render import normals, raster, shade
-from render.camera import Camera, Light, View, camera_view, light_view, shadow_fit_points
-from render.fragfile import FragmentFrame, read_fragments
-from render.imageio import write_png
-from render.looks import Look, pack_all
-from render.primitives import merge
-from render.style import Style, face_albedo, look_tints
+from fissure.render import normals, raster, shade
+from fissure.render.camera import Camera, Light, View, camera_view, light_view, shadow_fit_points
+from fissure.render.fragfile import FragmentFrame, read_fragments
+from fissure.render.imageio import write_png
+from fissure.render.looks import Look, pack_all
+from fissure.render.primitives import merge
+from fissure.render.style import Style, face_albedo, look_tints
 
 PLAIN = Look()
 

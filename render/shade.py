@@ -12,8 +12,8 @@ import math
 import numpy as np
 import taichi as ti
 
-from render.raster import EMPTY_KEY, ViewArg, key_depth, key_triangle, to_screen, to_view, vec3
-from render.texture import look_light, look_surface
+from fissure.render.raster import EMPTY_KEY, ViewArg, key_depth, key_triangle, to_screen, to_view, vec3
+from fissure.render.texture import look_light, look_surface
 
 LightsArg = ti.types.struct(
     key_dir=vec3, key=ti.f32, fill_dir=vec3, fill=ti.f32, ambient=ti.f32, specular=ti.f32, shininess=ti.f32)

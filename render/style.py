@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from render.looks import Look
+from fissure.render.looks import Look
 
 GOLDEN = 0.6180339887498949  # hue step between consecutive fragment ids: neighbours in id differ most
 PLASTIC = 0.7548776662466927  # a second irrational step, so brightness does not follow hue

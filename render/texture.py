@@ -9,11 +9,11 @@ literal is wrapped."""
 
 import taichi as ti  # no `from __future__ import annotations`: kernels need real annotation objects
 
-from render.looks import KIND_ID, LAYOUT
-from render.microfacet import (SCHLICK_POWER, dominant_direction, environment_weight, ggx_highlight, horizon_blend,
+from fissure.render.looks import KIND_ID, LAYOUT
+from fissure.render.microfacet import (SCHLICK_POWER, dominant_direction, environment_weight, ggx_highlight, horizon_blend,
                                key_glow)
-from render.noise import cells, f32, fbm, hash3, mix, smooth, unit_of, value_noise
-from render.raster import vec3
+from fissure.render.noise import cells, f32, fbm, hash3, mix, smooth, unit_of, value_noise
+from fissure.render.raster import vec3
 
 # What look_light needs of a sample. roughness = 0: a dielectric, lit with a Blinn-Phong highlight
 # of colour `spec` and exponent `shininess`, mirroring the environment in colour `refl`.

@@ -8,7 +8,7 @@ on the CPU kernels finish before their launch returns and the sync costs nothing
 (`span`) is inclusive and overlaps phases: the redistribution rounds are a span over the
 assembly, PCG and topology work they do.
 
-    from sim.phases import clock
+    from fissure.sim.phases import clock
     clock.start("assembly"); ...; clock.stop()
     with clock.phase("topology"): ...
     before = clock.totals(); ...; clock.since(before)   # {"assembly": s, ..., "spans": {...}}"""

@@ -26,9 +26,9 @@ values spread the return over several steps. Failed tets (debris) do not flow.""
 import numpy as np
 import taichi as ti
 
-from sim import fem
-from sim.fracture.edges import TET_SOUND
-from sim.model.body import fill_leading, leading
+from fissure.sim import fem
+from fissure.sim.fracture.edges import TET_SOUND
+from fissure.sim.model.body import fill_leading, leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

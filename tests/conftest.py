@@ -7,14 +7,14 @@ from pathlib import Path
 
 import pytest
 
-import app  # noqa: F401  (quiets Taichi's import banner before any test module imports taichi)
+import fissure.app  # noqa: F401  (quiets Taichi's import banner before any test module imports taichi)
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session", autouse=True)
 def taichi_runtime():
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
     cores = os.cpu_count() or 1
@@ -57,7 +57,7 @@ def repo_root() -> Path:
 @pytest.fixture
 def load(tmp_path, monkeypatch):
     """Write a scene text as ./slab.toml (so messages start with `slab.toml:`) and load it."""
-    from app.scene.load import load_scene
+    from fissure.app.scene.load import load_scene
 
     monkeypatch.chdir(tmp_path)
 

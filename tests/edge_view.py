@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.model.graph import LOCAL_EDGES
+from fissure.sim.model.graph import LOCAL_EDGES
 
 # order of the unknown entries of the symmetric C
 C_ENTRIES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))

@@ -18,8 +18,8 @@ def interruptible() -> None:
 def scene_world(scene: str, preset: str = "golden"):
     """A built-in scene's World in process, as `fissure run` builds it: (spec, inputs, world);
     close the world when done."""
-    from app.build.inputs import build_inputs, build_world
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_inputs, build_world
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene(scene).with_overrides(preset=preset)
     inputs = build_inputs(spec)
@@ -35,7 +35,7 @@ def checkpoint_round_trip(make_world, before: int, after: int):
 
     import numpy as np
 
-    from sim.world.checkpoint import restore_world, world_state
+    from fissure.sim.world.checkpoint import restore_world, world_state
 
     first = make_world()
     try:
@@ -71,7 +71,7 @@ def run_fissure(*args, cwd=None, timeout=600, env=None):
     full_env = dict(os.environ)
     full_env.update(env or {})
     return subprocess.run(
-        [sys.executable, "-m", "app", *map(str, args)],
+        [sys.executable, "-m", "fissure.app", *map(str, args)],
         cwd=cwd or ROOT,
         capture_output=True,
         text=True,

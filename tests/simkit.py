@@ -3,11 +3,11 @@ import contextlib
 
 import numpy as np
 
-from sim.model.material import Material
-from sim.model.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.terms.registry import GroundSettings
-from sim.world import Constraint, FractureSettings, World
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.registry import GroundSettings
+from fissure.sim.world import Constraint, FractureSettings, World
 
 RUBBER = Material(E=1e6, nu=0.45, density=1e3, strength=1e9, weibull_shape=8.0)
 NO_GROUND = GroundSettings(enabled=False)
@@ -63,12 +63,12 @@ def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05
     """An ImplicitEuler on its own Body (no World, no fracture) with the ground term (`ground`:
     its settings) and `extra_node_terms` (classes, built as cls(body, inertia)): (solver, body).
     Each call compiles the solver's kernels for the new Body, so share one per module."""
-    from sim.model.body import Body
-    from sim.model.material import per_tet
-    from sim.solver.newton import ImplicitEuler
-    from sim.terms.contract import RunScale
-    from sim.terms.elastic.law import TetLaw
-    from sim.world.pool import build_terms
+    from fissure.sim.model.body import Body
+    from fissure.sim.model.material import per_tet
+    from fissure.sim.solver.newton import ImplicitEuler
+    from fissure.sim.terms.contract import RunScale
+    from fissure.sim.terms.elastic.law import TetLaw
+    from fissure.sim.world.pool import build_terms
 
     body = Body(512, 2048)
     arrays = per_tet([material], mesh.tet_material)

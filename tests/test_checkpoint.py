@@ -4,12 +4,12 @@ collider and ground contact with friction, and a coarse matrix refreshed only ev
 import pytest
 from helpers import checkpoint_round_trip, differing_keys
 
-from sim.model.material import Material
-from sim.model.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.terms.contact.collider_spec import Collider
-from sim.terms.registry import GroundSettings
-from sim.world import FractureSettings, World
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.contact.collider_spec import Collider
+from fissure.sim.terms.registry import GroundSettings
+from fissure.sim.world import FractureSettings, World
 
 
 def _wedged_mesh():

@@ -4,9 +4,9 @@ carries its nodes, gone once released; and the scene's props ([[props]]). A run'
 tests/test_cli_run.py."""
 import numpy as np
 
-from app.run.clamps import Clamp, clamps
-from sim.model.constraints import Constraint
-from sim.model.mesh import box_bcc
+from fissure.app.run.clamps import Clamp, clamps
+from fissure.sim.model.constraints import Constraint
+from fissure.sim.model.mesh import box_bcc
 
 
 def _bar():
@@ -42,8 +42,8 @@ def test_a_prop_without_the_size_its_shape_needs_is_refused_naming_it(tmp_path):
 
     import pytest
 
-    from app.errors import UserError
-    from app.scene.load import load_scene
+    from fissure.app.errors import UserError
+    from fissure.app.scene.load import load_scene
 
     text = (Path(__file__).parent / "data" / "tiny.toml").read_text()
     scene = tmp_path / "bad.toml"

@@ -10,7 +10,7 @@ TINY = ROOT / "tests" / "data" / "tiny.toml"
 
 def _same_files(a, b, folders=(("frames", ".png"), ("fragments", ".ply"))):
     """Names of the frame files that differ between two run folders (or exist in one only)."""
-    from app.run.outputs import numbered
+    from fissure.app.run.outputs import numbered
 
     names = {(f, p.name) for d in (a, b) for f, suffix in folders for p in numbered(d / f, suffix)}
     assert names, "no frame files to compare"
@@ -26,12 +26,12 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
     import sys
     import time
 
-    from app.cli.main import main
+    from fissure.app.cli.main import main
 
     straight, killed = tmp_path / "straight", tmp_path / "killed"
     f64 = ["--frames", "8", "--precision", "f64"]
     assert main(["run", str(TINY), "--out", str(straight), "--quiet", *f64]) == 0
-    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(killed), *f64,
+    proc = subprocess.Popen([sys.executable, "-m", "fissure.app", "run", str(TINY), "--out", str(killed), *f64,
                              "--quiet", "--checkpoint-every", "1"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 240
     while not (killed / "frames" / "0004.png").exists():
@@ -53,8 +53,8 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
 
 def test_a_rerun_needs_force_and_the_earlier_run_survives_until_the_new_one_is_complete(tmp_path, monkeypatch, capsys):
     """(and a resume against another scene, or from a broken checkpoint, is refused in one line)"""
-    from app.cli.main import main
-    from sim.world import World
+    from fissure.app.cli.main import main
+    from fissure.sim.world import World
 
     out, other = tmp_path / "out", tmp_path / "other"
     tiny = ["run", str(TINY), "--precision", "f64", "--quiet"]
@@ -118,8 +118,8 @@ def test_one_run_at_a_time_holds_a_folder_and_the_lock_dies_with_its_holder(tmp_
     import subprocess
     import sys
 
-    from app.cli.main import main
-    from app.run import outputs
+    from fissure.app.cli.main import main
+    from fissure.app.run import outputs
 
     out = tmp_path / "out"
     tiny = ["run", str(TINY), "--precision", "f64", "--quiet", "--out", str(out)]
@@ -152,8 +152,8 @@ def test_one_run_at_a_time_holds_a_folder_and_the_lock_dies_with_its_holder(tmp_
 
 
 def test_a_rerun_stopped_before_its_first_checkpoint_does_not_offer_resume(tmp_path, monkeypatch, capsys):
-    from app.cli.main import main
-    from sim.world import World
+    from fissure.app.cli.main import main
+    from fissure.sim.world import World
 
     out = tmp_path / "out"
     tiny = ["run", str(TINY), "--precision", "f64", "--quiet", "--out", str(out)]
@@ -174,8 +174,8 @@ def test_a_rerun_stopped_before_its_first_checkpoint_does_not_offer_resume(tmp_p
 
 def test_a_stop_in_a_checkpoint_write_counts_the_frame_before_it_as_written(tmp_path, monkeypatch, capsys):
     """(it said "during frame 1 ... frames 0..0" with frame 1's files all written)"""
-    from app.cli.main import main
-    from app.run import checkpoint
+    from fissure.app.cli.main import main
+    from fissure.app.run import checkpoint
 
     def stopped_save(*args):
         raise KeyboardInterrupt

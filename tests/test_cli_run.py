@@ -45,7 +45,7 @@ rotation = [0.0, 90.0, 0.0]
 def test_a_run_draws_its_clamps_or_its_props_and_neither_takes_part(tiny_runs, tmp_path):
     """The tiny bar draws a clamp per constraint in its colliders' files; with `clamps = false` and
     a prop it draws the prop only, where the scene puts it; the simulation is the same."""
-    from render.fragfile import read_fragments
+    from fissure.render.fragfile import read_fragments
 
     clamps = read_fragments(tiny_runs["a"] / "colliders" / "0001.ply")
     assert sorted(set(clamps.fragment.tolist())) == [0, 1] and len(clamps.faces) == 2 * 12  # hinge, grip
@@ -74,7 +74,7 @@ def test_run_writes_frames_fragments_and_summary(tiny_runs):
     assert [f["frame"] for f in summary["per_frame"]] == [0, 1, 2]
     assert summary["per_frame"][-1]["broken_edges"] == summary["broken_edges"] > 0
     assert summary["fragments"] >= 2  # the bar breaks in three frames
-    from render.fragfile import read_fragments
+    from fissure.render.fragfile import read_fragments
 
     last = read_fragments(out / "fragments" / "0002.ply")
     assert last.n_fragments == summary["fragments"] and last.face_crack.any()
@@ -133,7 +133,7 @@ def test_same_seed_gives_identical_bytes_and_another_seed_does_not(tiny_runs):
     ma = tiny_runs["mat_a"]
     summary = json.loads((ma / "summary.json").read_text())
     assert summary["broken_edges"] > 0 and summary["per_frame"][-1]["plastic_tets"] > 0
-    from render.fragfile import read_fragments
+    from fissure.render.fragfile import read_fragments
 
     assert set(read_fragments(ma / "fragments" / "0002.ply").face_material.tolist()) == {0, 1}
 
@@ -175,7 +175,7 @@ def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_pa
         assert (run_dir / "frames" / name).read_bytes() == (tiny_runs["a"] / "frames" / name).read_bytes()
     done = run_fissure("render", run_dir, "--res", "32x24", "--quiet")
     assert done.returncode == 0, done.stderr
-    from render.imageio import read_png
+    from fissure.render.imageio import read_png
 
     assert read_png(run_dir / "frames" / "0001.png").shape == (24, 32, 3)
     before = {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()}
@@ -206,9 +206,9 @@ def test_run_and_render_write_the_frames_as_a_video(tiny_runs, tmp_path):
     """`render --video` re-renders and writes DIR/video.mp4: a frame per frame at the scene's 25
     fps, padded to even sides (33x25 -> 34x26); `run --video` writes its own; a frame of another
     size stops the video in one line and leaves none."""
-    from app.errors import UserError
-    from app.run.video import write_video
-    from render.imageio import read_png, write_png
+    from fissure.app.errors import UserError
+    from fissure.app.run.video import write_video
+    from fissure.render.imageio import read_png, write_png
 
     run_dir = tmp_path / "copy"
     shutil.copytree(tiny_runs["a"], run_dir)
@@ -326,7 +326,7 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
     import time
 
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(out), "--frames", "200"],
+    proc = subprocess.Popen([sys.executable, "-m", "fissure.app", "run", str(TINY), "--out", str(out), "--frames", "200"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.time() + 240
     while not (out / "frames" / "0002.png").exists():
@@ -346,9 +346,9 @@ def test_interrupted_run_leaves_only_complete_files_and_says_how_far_it_got(tmp_
 
 
 def test_a_blow_up_exits_1_keeps_finished_frames_and_records_the_failure(tmp_path, monkeypatch, capsys):
-    from app.cli.main import main
-    from sim.errors import BlowUp
-    from sim.world import World
+    from fissure.app.cli.main import main
+    from fissure.sim.errors import BlowUp
+    from fissure.sim.world import World
 
     real_step = World.step
 
@@ -377,8 +377,8 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
     import meshio
     import trimesh
 
-    from app.cli.main import main
-    from render.fragfile import read_fragments
+    from fissure.app.cli.main import main
+    from fissure.render.fragfile import read_fragments
 
     run = tiny_runs["mat_a"]
     last = read_fragments(run / "fragments" / "0002.ply")
@@ -426,8 +426,8 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
 def test_a_run_with_a_collider_writes_and_draws_it(tiny_runs, tmp_path):
     """A ball pressed onto the tiny bar: colliders/NNNN.ply holds it where the summary says,
     the frames show it, and `fissure render` draws it again the same."""
-    from render.fragfile import read_fragments
-    from render.imageio import read_png
+    from fissure.render.fragfile import read_fragments
+    from fissure.render.imageio import read_png
 
     scene = tmp_path / "ball.toml"
     scene.write_text(TINY.read_text() + """
@@ -459,7 +459,7 @@ keyframes = [[0.0, 0.0, 0.4, 0.0], [0.08, 0.0, 0.27, 0.0]]
 
 
 def test_version_threads_and_a_users_kernel_cache(tmp_path):
-    from app.runtime import cpu_cores
+    from fissure.app.runtime import cpu_cores
 
     done = run_fissure("--version")
     assert done.returncode == 0 and done.stdout.startswith("fissure ") and done.stdout.count("\n") == 1
@@ -475,7 +475,7 @@ def test_version_threads_and_a_users_kernel_cache(tmp_path):
 
 
 def test_frame_files_past_9999_are_found_and_replaced(tmp_path):
-    from app.run.outputs import Target, numbered, replace_earlier_run
+    from fissure.app.run.outputs import Target, numbered, replace_earlier_run
 
     (tmp_path / "frames").mkdir()
     for name in ("0007.png", "9999.png", "10000.png", "notes.png", "123.png"):
@@ -525,7 +525,7 @@ def test_a_mesh_with_inverted_tets_is_run_with_a_warning(tmp_path):
 def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
     huge = tmp_path / "huge.toml"
     huge.write_text(TINY.read_text().replace("cell_size = 0.05", "cell_size = 0.0001"))
-    from sim.model.mesh import box_bcc, box_bcc_tet_count
+    from fissure.sim.model.mesh import box_bcc, box_bcc_tet_count
 
     done = run_fissure("check", huge)
     assert done.returncode == 2 and done.stderr.count("\n") == 1
@@ -545,7 +545,7 @@ def test_runs_too_big_for_the_machine_are_refused_up_front(tmp_path):
 
 
 def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
-    from app.run.progress import long_run_warning
+    from fissure.app.run.progress import long_run_warning
 
     assert long_run_warning([50.0], 1000) is None  # one frame (with the compiles) is not a rate yet
     assert long_run_warning([50.0, 5.0], 700) is None  # 58 min
@@ -555,7 +555,7 @@ def test_a_run_that_will_take_more_than_an_hour_says_so_once_it_knows():
 
 def test_a_run_whose_steps_are_slow_warns_within_its_first_frame_and_only_once():
     """(a dt of 5e-12 s makes 8e9 steps a frame: two frames would never come)"""
-    from app.run.progress import LongRunWatch
+    from fissure.app.run.progress import LongRunWatch
 
     watch = LongRunWatch()
     assert watch.step(0.01, 8_000_000_000) is None and watch.step(0.02, 8_000_000_000) is None

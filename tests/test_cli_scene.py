@@ -43,7 +43,7 @@ def test_check_bad_scene_is_one_line_exit_2(tmp_path, kind):
 
 
 def test_check_bad_arguments_are_one_line_exit_2(tmp_path):
-    from app.scene.load import builtin_scenes
+    from fissure.app.scene.load import builtin_scenes
 
     names = ", ".join(name for name, _, _ in builtin_scenes())
     assert_one_line_error(run_fissure("check", "nosuch.toml", cwd=tmp_path),
@@ -79,6 +79,6 @@ def test_scenes_lists_the_built_ins():
 
 def test_check_does_not_import_taichi():
     """`fissure check` stays fast: validating a scene needs no kernels."""
-    code = "import sys, app.cli.main; rc = app.cli.main.main(['check', 'slab']); assert 'taichi' not in sys.modules; sys.exit(rc)"
+    code = "import sys, fissure.app.cli.main; rc = fissure.app.cli.main.main(['check', 'slab']); assert 'taichi' not in sys.modules; sys.exit(rc)"
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

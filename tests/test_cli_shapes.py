@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from helpers import run_fissure
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 MATERIAL = """
 [materials.gold]
@@ -42,7 +42,7 @@ def check(path, *flags):
     import contextlib
     import io
 
-    from app.cli.main import main
+    from fissure.app.cli.main import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -165,8 +165,8 @@ def test_a_bad_surface_as_the_user_sees_it(tmp_path):
 
 
 def test_surface_volume_matches(tmp_path):
-    from app.build.inputs import build_parts
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.scene.load import load_scene
 
     ball = write_surfaces(tmp_path)
     path = scene(tmp_path, '[[objects]]\nmaterial = "wax"\nsurface = "brick.stl"\ncell_size = 0.02\n'
@@ -208,7 +208,7 @@ BAD_KEYS = {
 
 @pytest.mark.parametrize("case", BAD_KEYS)
 def test_bad_shape_keys_are_one_line(tmp_path, case):
-    from app.scene.load import load_scene
+    from fissure.app.scene.load import load_scene
 
     (tmp_path / "steak.png").write_bytes(b"")
     (tmp_path / "ball.obj").write_text("")
@@ -220,7 +220,7 @@ def test_bad_shape_keys_are_one_line(tmp_path, case):
 
 
 def test_shape_defaults_are_filled_in(tmp_path):
-    from app.scene.load import load_scene
+    from fissure.app.scene.load import load_scene
 
     path = scene(tmp_path, '[[objects]]\nmaterial = "wax"\nshape = "tube"\nradius = 0.2\n'
                  '[[objects]]\nmaterial = "wax"\nshape = "column"\n')
@@ -231,14 +231,14 @@ def test_shape_defaults_are_filled_in(tmp_path):
 
 
 def test_the_mesh_cache(tmp_path, mesh_cache, monkeypatch):
-    from app.build.inputs import build_parts
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.scene.load import load_scene
 
     path = scene(tmp_path, '[[objects]]\nmaterial = "wax"\nshape = "cylinder"\nradius = 0.1\nheight = 0.2\n'
                  'cell_size = 0.04\n')
     first = build_parts(load_scene(str(path)))[0]
     assert len(list(mesh_cache.glob("*.npz"))) == 1
-    monkeypatch.setattr("sim.meshing.stuffing.stuff", lambda *a, **k: pytest.fail("meshed again instead of reading the cache"))
+    monkeypatch.setattr("fissure.sim.meshing.stuffing.stuff", lambda *a, **k: pytest.fail("meshed again instead of reading the cache"))
     again = build_parts(load_scene(str(path)))[0]
     assert np.array_equal(first.X, again.X) and np.array_equal(first.T, again.T)
     monkeypatch.undo()
@@ -259,9 +259,9 @@ def test_the_mesh_cache(tmp_path, mesh_cache, monkeypatch):
 
 def test_box_is_still_box_bcc(tmp_path):
     """`shape = "box"` keeps its exact output (the slab goldens) and makes no cache entry."""
-    from app.build.inputs import build_parts
-    from app.scene.load import load_scene
-    from sim.model.mesh import box_bcc
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.model.mesh import box_bcc
 
     path = scene(tmp_path, '[[objects]]\nmaterial = "wax"\nsize = [0.4, 0.1, 0.2]\ncell_size = 0.05\n'
                  'center = [0, 0.1, 0]\n')
@@ -281,8 +281,8 @@ def steak_image(path, hole=True):
 
 
 def test_outline_image_silhouette(tmp_path):
-    from app.build.inputs import build_parts
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.scene.load import load_scene
 
     steak_image(tmp_path / "steak.png")
     path = scene(tmp_path, '[[objects]]\nmaterial = "wax"\nshape = "extrusion"\noutline_image = "steak.png"\n'
@@ -316,9 +316,9 @@ def test_blank_outline_image_is_refused(tmp_path):
 
 
 def test_estimated_tets_for_the_memory_guard(tmp_path):
-    from app.build.inputs import build_parts
-    from app.run.guards import estimated_tets
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.run.guards import estimated_tets
+    from fissure.app.scene.load import load_scene
 
     write_surfaces(tmp_path)
     spec = load_scene(str(scene(tmp_path, SHAPES_SCENE)))

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from sim.model.material import Material
-from sim.model.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.terms.contact.collider_spec import Collider
-from sim.terms.contact.colliders import PENETRATION_LIMIT
-from sim.terms.registry import GroundSettings
-from sim.world import FractureSettings, World
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.contact.collider_spec import Collider
+from fissure.sim.terms.contact.colliders import PENETRATION_LIMIT
+from fissure.sim.terms.registry import GroundSettings
+from fissure.sim.world import FractureSettings, World
 
 G = 9.81
 

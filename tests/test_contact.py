@@ -7,13 +7,13 @@ import pytest
 import taichi as ti
 from simkit import bare_solver
 
-from sim.model.material import Material
-from sim.model.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.terms.contact import penalty as contact
-from sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
-from sim.terms.registry import GroundSettings
-from sim.world import FractureSettings, World
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.contact import penalty as contact
+from fissure.sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
+from fissure.sim.terms.registry import GroundSettings
+from fissure.sim.world import FractureSettings, World
 
 pytestmark = pytest.mark.xdist_group("test_contact")  # its module fixtures are built in one worker
 

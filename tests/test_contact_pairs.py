@@ -2,7 +2,7 @@
 grid search finds what a search over all node-triangle pairs finds."""
 import numpy as np
 
-from sim.collision.host_pairs import closest_points, find_pairs
+from fissure.sim.collision.host_pairs import closest_points, find_pairs
 
 
 def test_closest_points_are_on_the_triangle_and_no_point_of_it_is_closer():
@@ -55,8 +55,8 @@ def _device_pairs(x, triangles, triangle_piece, node_piece, radius, cell):
     """sim.collision.pair_search.PairSearch on the same input, read back."""
     import taichi as ti
 
-    from sim.collision.host_pairs import PieceSurface
-    from sim.collision.pair_search import PairSearch
+    from fissure.sim.collision.host_pairs import PieceSurface
+    from fissure.sim.collision.pair_search import PairSearch
 
     positions = ti.Vector.field(3, float, len(x))
     positions.from_numpy(np.asarray(x, dtype=np.float64))

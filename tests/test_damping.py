@@ -4,11 +4,11 @@ derivatives by finite differences, and its scene key."""
 import numpy as np
 import pytest
 
-from sim.model.material import Material
-from sim.model.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.terms.registry import DampingSettings, GroundSettings
-from sim.world import FractureSettings, World
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.registry import DampingSettings, GroundSettings
+from fissure.sim.world import FractureSettings, World
 
 JELLY = Material(E=1e5, nu=0.3, density=1e3, strength=1e9)
 DT = 5e-3
@@ -86,8 +86,8 @@ def test_the_damping_energy_has_the_gradient_and_hessian_it_says():
 
 
 def test_the_scene_key_reads_and_refuses_like_every_key(tmp_path):
-    from app.errors import UserError
-    from app.scene.load import load_scene
+    from fissure.app.errors import UserError
+    from fissure.app.scene.load import load_scene
 
     base = (load_scene("slab").source).read_text()
     path = tmp_path / "damped.toml"

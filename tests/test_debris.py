@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from simkit import world
 
-from sim.model.body import RIGID
-from sim.model.material import Material
-from sim.model.mesh import TetMesh
-from sim.solver import SolverSettings
-from sim.terms.registry import GroundSettings, PieceContactSettings
-from sim.world import World
+from fissure.sim.model.body import RIGID
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import TetMesh
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.registry import GroundSettings, PieceContactSettings
+from fissure.sim.world import World
 
 STONE = Material(E=1e8, nu=0.3, density=1e3, strength=1e9)
 CORNERS = np.array([[0.0, 0.0, 0.0], [0.03, 0.004, 0.0], [0.006, 0.02, 0.002], [0.004, 0.002, 0.025]])
@@ -135,7 +135,7 @@ def _settle_terms(piece_contact: bool) -> dict:
 def _throw_chip_onto_block(piece_contact: bool, held=()):
     """A chip thrown down at 2 m/s onto a 5 cm block (its nodes held by `held`), 60 steps: the
     chip's lowest corner height at every step and its corners' last speed."""
-    from sim.model.mesh import box_bcc, merge
+    from fissure.sim.model.mesh import box_bcc, merge
 
     block = box_bcc((0.2, 0.05, 0.2), (0.0, 0.025, 0.0), 0.025, 0.15, seed=0)
     chip = TetMesh(CORNERS + [-0.01, 0.08, -0.01], np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
@@ -173,8 +173,8 @@ def test_a_chip_dropped_on_a_held_block_or_on_another_chip_stays_outside_it():
     piece: thrown onto a block held fixed it comes to rest on the block's top; dropped onto a big
     chip resting on the ground no corner of it is ever inside the big one, which without contact
     between pieces it falls through."""
-    from sim.model.mesh import merge
-    from sim.world import Constraint
+    from fissure.sim.model.mesh import merge
+    from fissure.sim.world import Constraint
 
     lowest, speed = _throw_chip_onto_block(True, [Constraint("fixed", (-0.2, -0.1, -0.2), (0.2, 0.06, 0.2))])
     assert lowest.min() > 0.05 - 0.1 * 0.025 and lowest[-1] < 0.05 + 0.01 and speed < 0.05

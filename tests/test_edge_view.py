@@ -4,9 +4,9 @@ import edge_view
 import numpy as np
 import taichi as ti
 
-from sim import fem
-from sim.model.material import lame
-from sim.terms.elastic import neohookean as snh
+from fissure.sim import fem
+from fissure.sim.model.material import lame
+from fissure.sim.terms.elastic import neohookean as snh
 
 vec3, mat3 = ti.math.vec3, ti.math.mat3
 

@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.fracture import topology
-from sim.meshing import sdf
-from sim.meshing.embedded import EmbeddedSurface, SolidSurface, barycentric_grid
-from sim.meshing.stuffing import SDFImplicit, stuff
-from sim.model.graph import EdgeGraph
-from sim.model.mesh import box_bcc
+from fissure.sim.fracture import topology
+from fissure.sim.meshing import sdf
+from fissure.sim.meshing.embedded import EmbeddedSurface, SolidSurface, barycentric_grid
+from fissure.sim.meshing.stuffing import SDFImplicit, stuff
+from fissure.sim.model.graph import EdgeGraph
+from fissure.sim.model.mesh import box_bcc
 
 RADIUS, CELL = 0.1, 0.04
 
@@ -150,9 +150,9 @@ cell_size = 0.05
 def test_a_run_writes_the_embedded_surface_nearer_the_shape_than_the_tets(tmp_path):
     """The cylinder bar through `fissure run`: its fragment file's side lies on the cylinder at rest
     at its vertices, and far nearer to it between them than the tets' own faces (of the same mesh)."""
-    from app.build.inputs import build_mesh
-    from app.scene.load import load_scene
-    from render.fragfile import read_fragments
+    from fissure.app.build.inputs import build_mesh
+    from fissure.app.scene.load import load_scene
+    from fissure.render.fragfile import read_fragments
     from tests.helpers import run_fissure
 
     text = (Path(__file__).parent / "data" / "tiny.toml").read_text()

@@ -6,11 +6,11 @@ import pytest
 import taichi as ti
 from simkit import bare_solver
 
-from sim.model.body import FREE
-from sim.model.material import Material
-from sim.model.mesh import box_bcc
-from sim.solver import SolverSettings
-from sim.terms.contract import Term
+from fissure.sim.model.body import FREE
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
@@ -106,7 +106,7 @@ def test_a_node_term_from_outside_joins_energy_gradient_hessian_and_caps_the_ste
 def test_a_direction_that_a_term_caps_at_nothing_is_stuck_at_once_and_moves_nothing():
     """The body's lowest nodes on the spring's wall, the direction down: the cap allows no step at
     all, so the search is stuck (the Newton policy splits the step) and x stays where it was."""
-    from sim.solver.line_search import STUCK
+    from fissure.sim.solver.line_search import STUCK
 
     solver, body = _solver([Spring])
     n = body.n_nodes
@@ -129,7 +129,7 @@ def test_a_tet_that_has_lost_its_stiffness_adds_nothing_however_far_it_is_stretc
     (energy ~ lam J^2, J ~ 1e180), and weight 0 times inf is NaN, which read as a converged Newton
     step (CG stops at once). It adds exactly nothing: the energy, gradient and Hessian are the
     inertia's alone."""
-    from sim.model.mesh import TetMesh
+    from fissure.sim.model.mesh import TetMesh
 
     X = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, 0.0, 0.05]])
     mesh = TetMesh(X, np.array([[0, 1, 2, 3]], np.int32), np.zeros(1, np.int32))
@@ -152,7 +152,7 @@ def test_a_newton_system_that_is_not_finite_stops_the_run_with_where_and_when():
     """A NaN in the Newton matrix (its gradient finite) read as a converged step: CG stopped at
     once and dx was 0, so the solids froze until a tet's energy tripped the guard steps later.
     Now the step stops with a BlowUp naming it."""
-    from sim.errors import BlowUp
+    from fissure.sim.errors import BlowUp
 
     solver, _body = _solver([NotFiniteCurvature])
     with pytest.raises(BlowUp, match=r"step 7 \(t = 0.0050 s\): the Newton system is not finite"):

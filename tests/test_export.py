@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from app.cli.main import main
-from app.run.render_settings import save
-from render.atomic import write_json
-from render.camera import Camera, Light
-from render.fragfile import FragmentFrame, read_fragments, write_fragments
-from render.looks import Look
-from render.style import Style
+from fissure.app.cli.main import main
+from fissure.app.run.render_settings import save
+from fissure.render.atomic import write_json
+from fissure.render.camera import Camera, Light
+from fissure.render.fragfile import FragmentFrame, read_fragments, write_fragments
+from fissure.render.looks import Look
+from fissure.render.style import Style
 
 FPS = 20.0
 DRIFT = np.array([0.5, -0.25, 1.0])  # m/s, every vertex
@@ -234,7 +234,7 @@ def test_fragment_files_of_version_3_export_with_zero_velocity(run_dir):
 
 
 def test_a_run_without_summary_takes_its_frame_rate_from_the_frame_times(run_dir):
-    from app.export.run_folder import open_run
+    from fissure.app.export.run_folder import open_run
 
     (run_dir / "summary.json").unlink()
     assert open_run(run_dir).fps == pytest.approx(FPS)

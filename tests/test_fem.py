@@ -3,9 +3,9 @@ finite differences, against linear elasticity, and for positive semi-definitenes
 import numpy as np
 import taichi as ti
 
-from sim import fem
-from sim.model.material import lame
-from sim.terms.elastic import neohookean as snh
+from fissure.sim import fem
+from fissure.sim.model.material import lame
+from fissure.sim.terms.elastic import neohookean as snh
 
 MU, LAM = lame(1e6, 0.45)
 mat3 = ti.math.mat3

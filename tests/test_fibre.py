@@ -7,7 +7,7 @@ import pytest
 import taichi as ti
 from helpers import crack_measures
 
-from sim.terms.elastic import fibre
+from fissure.sim.terms.elastic import fibre
 
 mat3, vec3 = ti.math.mat3, ti.math.vec3
 K = 2.5e6  # fibre_stiffness * mu
@@ -129,11 +129,11 @@ def _pulled_plate(strength_across, seed=0):
     both ends (8 cm each) and pulled apart slowly, with a 4 cm notch across the pull in the middle
     of one long edge; runs until it is in two pieces (at most 250 steps). Returns the crack faces
     (rest positions), the fibre and the run's World."""
-    from sim.model.material import Material
-    from sim.model.mesh import box_bcc
-    from sim.solver import SolverSettings
-    from sim.terms.registry import GroundSettings
-    from sim.world import Constraint, FractureSettings, World
+    from fissure.sim.model.material import Material
+    from fissure.sim.model.mesh import box_bcc
+    from fissure.sim.solver import SolverSettings
+    from fissure.sim.terms.registry import GroundSettings
+    from fissure.sim.world import Constraint, FractureSettings, World
 
     size = (0.8, 0.025, 0.2)
     mesh = box_bcc(size, (0.0, 0.0, 0.0), 0.025, 0.15, seed=seed + 1)
@@ -185,7 +185,7 @@ def test_a_plate_pulled_at_45_degrees_to_its_fibres_cracks_along_them():
 
 
 def test_strength_law_meets_the_along_the_fibres_condition():
-    from sim.model.strength import strength_at_angle
+    from fissure.sim.model.strength import strength_at_angle
 
     beta = np.radians(np.linspace(0.0, 90.0, 91))
     s = strength_at_angle(10.0, 1.0, 8.0, np.cos(beta))
@@ -201,7 +201,7 @@ def test_strength_law_meets_the_along_the_fibres_condition():
 
 
 def _fibre_material(**kw):
-    from sim.model.material import Material
+    from fissure.sim.model.material import Material
 
     return Material(**{"E": 1e6, "nu": 0.3, "density": 1e3, "strength": 1e9, "fibre_stiffness": 3.0, **kw})
 
@@ -243,7 +243,7 @@ def _stretched_energy(fibre_direction, strain=1e-3):
     clamps do not disturb it and E_eff = 2 W / (strain^2 V) exactly for a linear material."""
     from simkit import world
 
-    from sim.model.body import FIXED
+    from fissure.sim.model.body import FIXED
 
     size = (0.4, 0.1, 0.1)
     mat = _fibre_material(nu=0.0, density=1e-3)
@@ -277,10 +277,10 @@ def test_fibre_fields_from_a_scene_and_from_mesh_cell_data(tmp_path):
     data, and a mesh file without it refused with one line naming the object."""
     import meshio
 
-    from app.build.inputs import build_mesh
-    from app.errors import UserError
-    from app.scene.load import load_scene
-    from sim.model.mesh import box_bcc
+    from fissure.app.build.inputs import build_mesh
+    from fissure.app.errors import UserError
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.model.mesh import box_bcc
 
     cube = box_bcc((0.2, 0.2, 0.2), (0.0, 0.0, 0.0), 0.1, 0.0)
     rng = np.random.default_rng(0)

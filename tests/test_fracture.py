@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from simkit import fixed_end, pulled_end, world
 
-from sim.fracture import topology
-from sim.model.material import Material
-from sim.model.mesh import validate_tets
-from sim.solver import SolverSettings
-from sim.terms.registry import GroundSettings
-from sim.world import FractureSettings, World
+from fissure.sim.fracture import topology
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import validate_tets
+from fissure.sim.solver import SolverSettings
+from fissure.sim.terms.registry import GroundSettings
+from fissure.sim.world import FractureSettings, World
 
 GLASSY = Material(E=1e6, nu=0.3, density=1e3, strength=1e9, weibull_shape=8.0)
 CRUMBLY = dataclasses.replace(GLASSY, debris=1.0)  # crumbs of one or two tets may come loose
@@ -209,7 +209,7 @@ def test_a_failed_tet_stays_on_its_piece_by_one_face_and_that_face_never_separat
 
 
 def test_a_crumb_of_two_tets_stays_on_the_larger_neighbouring_piece():
-    from sim.fracture.topology import keep_attached
+    from fissure.sim.fracture.topology import keep_attached
 
     size = (0.3, 0.1, 0.1)
     with world(size, material=GLASSY, fracture=True) as w:
@@ -251,7 +251,7 @@ def test_a_crumb_a_constraint_holds_by_a_corner_is_let_go_and_joins_its_piece():
     """A tet cut off along a clamp's edge that the clamp holds (a node of it in the clamp) but no
     neighbouring piece held by the clamp: the clamp lets go of it and it stays on its largest
     neighbour; with a neighbour held by the same clamp it joins that one and stays held."""
-    from sim.fracture.topology import keep_attached
+    from fissure.sim.fracture.topology import keep_attached
 
     with world((0.3, 0.1, 0.1), material=GLASSY, fracture=True) as w:
         g = w.graph
@@ -278,8 +278,8 @@ def test_nonlocal_loads_keep_a_uniform_load_spread_a_peak_and_skip_broken_edges(
     as it is, a single edge's peak is spread to its neighbours without exceeding the range it
     started in, and a broken edge neither takes part nor changes; the number of passes keeps the
     reach about the length at any resolution."""
-    from sim.fracture.edges import BROKEN, INTACT
-    from sim.model.body import fill_leading
+    from fissure.sim.fracture.edges import BROKEN, INTACT
+    from fissure.sim.model.body import fill_leading
 
     with world((0.3, 0.1, 0.1), material=GLASSY, fracture=True) as w:
         f, g = w.fracture, w.graph

@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from app.build.inputs import build_inputs, build_world
-from app.run.fragments import fragment_frame
-from app.scene.load import load_scene
-from render.fragfile import decode_fragments, encode_fragments
+from fissure.app.build.inputs import build_inputs, build_world
+from fissure.app.run.fragments import fragment_frame
+from fissure.app.scene.load import load_scene
+from fissure.render.fragfile import decode_fragments, encode_fragments
 
 pytestmark = pytest.mark.xdist_group("test_fragments")  # its module fixtures are built in one worker
 
@@ -123,7 +123,7 @@ def test_each_fragment_encloses_exactly_its_tets_volume(torn):
 
 
 def test_the_slab_cracks_instead_of_crumbling(torn):
-    from sim.fracture.topology import CRUMB_TETS
+    from fissure.sim.fracture.topology import CRUMB_TETS
 
     state, T, _frame, _overlaps = torn
     sizes = np.bincount(state.tet_fragment)

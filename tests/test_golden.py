@@ -21,7 +21,7 @@ def slab_run(tmp_path_factory):
 
 @pytest.mark.xdist_group("golden_slab")  # slab_run is built in one worker
 def test_quick_slab_frames_match_the_goldens(slab_run, tmp_path):
-    from render.compare import check_golden
+    from fissure.render.compare import check_golden
 
     names = sorted(p.name for p in (slab_run / "frames").glob("*.png"))
     assert names == [f"{i:04d}.png" for i in range(FRAMES)]
@@ -37,7 +37,7 @@ SHARED_RUNS = ("steak", "loaf", "column", "tube")
 @pytest.mark.parametrize("scene", [pytest.param(s, marks=pytest.mark.xdist_group(f"golden_{s}"))
                                    if s in SHARED_RUNS else s for s in GOLDENS if s != "slab"])
 def test_scene_frames_match_the_goldens(scene, golden_run, tmp_path):
-    from render.compare import check_golden
+    from fissure.render.compare import check_golden
 
     out = golden_run(scene)
     names = sorted(p.name for p in (out / "frames").glob("*.png"))
@@ -49,8 +49,8 @@ def test_scene_frames_match_the_goldens(scene, golden_run, tmp_path):
 
 @pytest.mark.xdist_group("golden_slab")
 def test_comparison_fails_when_a_material_parameter_changes(slab_run, tmp_path):
-    from render.compare import compare_images
-    from render.imageio import read_png
+    from fissure.render.compare import compare_images
+    from fissure.render.imageio import read_png
 
     scene = tmp_path / "slab_stiffer.toml"
     text = (ROOT / "assets" / "scenes" / "slab.toml").read_text()

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from app.build.images import MAX_SIDE, channel_values, read_image, read_volume
-from app.errors import UserError
-from sim.model.impurity import Projection, gaussian_band, value_noise
+from fissure.app.build.images import MAX_SIDE, channel_values, read_image, read_volume
+from fissure.app.errors import UserError
+from fissure.sim.model.impurity import Projection, gaussian_band, value_noise
 
 LO, HI = (-0.5, -0.25, -0.1), (0.5, 0.25, 0.1)  # a box 1 x 0.5 x 0.2 m
 
@@ -164,10 +164,10 @@ def test_slices_stack_in_natural_order(tmp_path):
 # -- the random graph and the slab of Fig. 4 -------------------------------------------------------
 
 def _strengths(scene, random_graph, seed, impurity=True):
-    from app.build.inputs import build_inputs
-    from app.scene.load import load_scene
-    from sim.model.graph import EdgeGraph
-    from sim.model.strength import edge_strengths
+    from fissure.app.build.inputs import build_inputs
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.model.graph import EdgeGraph
+    from fissure.sim.model.strength import edge_strengths
 
     spec = load_scene(scene).with_overrides(seed=seed)
     inputs = build_inputs(spec)
@@ -201,9 +201,9 @@ def test_random_graph_is_seeded_and_weakens_a_share_of_the_edges_not_all_alike()
 def _tear(random_graph, frames=8):
     """The quick slab_impurities scene, torn for `frames` frames; (share of crack-face area whose
     rest position lies in the band |x| < 0.1 m, the crack area at rest, the two largest pieces)."""
-    from app.build.inputs import build_inputs
-    from app.scene.load import load_scene
-    from sim.world import World
+    from fissure.app.build.inputs import build_inputs
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.world import World
 
     spec = load_scene("slab_impurities").with_overrides()
     inputs = build_inputs(spec)
@@ -254,10 +254,10 @@ random_graph = false
 
 def _edge_ratios(tmp_path, layer, fibre="0"):
     """Edge strengths with the layer over those without, and the edges' rest midpoints."""
-    from app.build.inputs import build_inputs
-    from app.scene.load import load_scene
-    from sim.model.graph import EdgeGraph
-    from sim.model.strength import edge_strengths
+    from fissure.app.build.inputs import build_inputs
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.model.graph import EdgeGraph
+    from fissure.sim.model.strength import edge_strengths
 
     (tmp_path / "box.toml").write_text(BOX_SCENE.replace("LAYER", layer).replace("FIBRE", fibre))
     spec = load_scene(str(tmp_path / "box.toml"))
@@ -290,7 +290,7 @@ def test_a_ramp_wrapped_around_an_axis_gives_the_angle(tmp_path):
     cv2.imwrite(str(tmp_path / "ramp.png"), ramp)
     ratio, mid, _ = _edge_ratios(tmp_path, '[[objects.impurity]]\nimage = "ramp.png"\nprojection = "cylindrical"\n'
                                            'axis = "y"\nstrength_scale = 0.5')
-    from sim.model.impurity import cylindrical_uv
+    from fissure.sim.model.impurity import cylindrical_uv
 
     u, _ = cylindrical_uv(mid + [0.0, 0.5, 0.0], "y", (-0.4, 0.45, -0.2), (0.4, 0.55, 0.2))
     away = (u > 0.01) & (u < 0.99)  # not at the seam, where the ramp jumps from 1 to 0
@@ -317,7 +317,7 @@ def test_a_slice_stack_grades_the_strength_through_the_body_and_stiffness_follow
                                                 'axis = "z"\nstrength_scale = 0.5\nstiffness_scale = 0.25')
     depth = (mid[:, 2] + 0.2) / 0.4  # 0 at the first slice, 1 at the last
     assert np.allclose(ratio, 1.0 - 0.5 * depth, atol=2e-3)  # 8-bit slices: 1/255 steps
-    from sim.model.impurity import tet_stiffness
+    from fissure.sim.model.impurity import tet_stiffness
 
     stiff = tet_stiffness(inputs.mesh.n_tets, inputs.mesh.centroids(), inputs.mesh.impurity)
     z = (inputs.mesh.centroids()[:, 2] + 0.2) / 0.4
@@ -340,7 +340,7 @@ HEADER_CASES = {  # name: (pixels, imwrite flags)
 def test_an_images_header_gives_its_size_and_at_least_its_decoded_bytes(tmp_path, name):
     """The memory estimate reads images' sizes from their headers, before decoding them: exact width
     and height, and no fewer bytes than OpenCV's decoded pixels take."""
-    from app.build.image_header import image_header
+    from fissure.app.build.image_header import image_header
 
     dtype, shape, flags = HEADER_CASES[name]
     rng = np.random.default_rng(1)
@@ -372,7 +372,7 @@ def _channel_values_widening_everything(image, channel, invert, gamma):
 def test_channel_values_are_the_numbers_of_widening_the_whole_image_bit_for_bit(dtype, tmp_path):
     """channel_values picks the channel before widening and widens colour a block of rows at a time
     (the peak is one float64 plane, not four): the values, and so the goldens, keep every bit."""
-    from app.build.images import ROWS_AT_ONCE, direction_pixels
+    from fissure.app.build.images import ROWS_AT_ONCE, direction_pixels
 
     rng = np.random.default_rng(2)
     image = rng.integers(0, np.iinfo(dtype).max, (2 * ROWS_AT_ONCE + 3, 41, 4), dtype=dtype)

@@ -4,7 +4,7 @@ motion's velocity when released (sim.terms.inertia)."""
 import numpy as np
 from simkit import RUBBER, world
 
-from sim.world import Constraint
+from fissure.sim.world import Constraint
 
 SIZE = (0.2, 0.1, 0.1)
 DT = 5e-3
@@ -79,7 +79,7 @@ def test_a_twisted_tube_restored_from_a_checkpoint_tears_on_bit_for_bit():
     in the checkpoint (Body.NODE_STATE) and copied to the nodes a split makes."""
     from helpers import checkpoint_round_trip, differing_keys, scene_world
 
-    from sim.model.body import KINEMATIC
+    from fissure.sim.model.body import KINEMATIC
 
     saved, expected, got = checkpoint_round_trip(lambda: scene_world("tube")[2], 10, 8)
     assert int(expected["splits"]) > int(saved["splits"])  # it tore after the checkpoint

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from sim.errors import SimInputError
-from sim.ldem import FRACTURE_AREA_RATIO, LdemMaterial, build_lattice
-from sim.ldem.stability import stiffness_matvec
+from fissure.sim.errors import SimInputError
+from fissure.sim.ldem import FRACTURE_AREA_RATIO, LdemMaterial, build_lattice
+from fissure.sim.ldem.stability import stiffness_matvec
 
 
 @pytest.mark.parametrize("modules,dof", [
@@ -162,7 +162,7 @@ def test_bad_builder_arguments_raise():
 @pytest.mark.parametrize("modules", [(1, 1, 1), (10, 10, 1), (3, 5, 7), (2, 4, 39)])
 def test_lattice_counts_without_building_it(modules):
     """The LDEM memory guard counts nodes and bars from the modules alone, before building."""
-    from sim.ldem.lattice import lattice_counts
+    from fissure.sim.ldem.lattice import lattice_counts
 
     lattice = build_lattice(modules)
     assert lattice_counts(modules) == (lattice.n_nodes, lattice.n_bars)

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from sim.errors import SimInputError
-from sim.ldem import FRACTURE_AREA_RATIO, LdemMaterial, single_bar
-from sim.ldem.analysis import peak_metrics
-from sim.ldem.rigs import tension
-from sim.ldem.run import RunSettings, fracture_energy_field, run_specimen
-from sim.ldem.solver import Constraints, LdemSolver, Loading
-from sim.ldem.stability import critical_dt
+from fissure.sim.errors import SimInputError
+from fissure.sim.ldem import FRACTURE_AREA_RATIO, LdemMaterial, single_bar
+from fissure.sim.ldem.analysis import peak_metrics
+from fissure.sim.ldem.rigs import tension
+from fissure.sim.ldem.run import RunSettings, fracture_energy_field, run_specimen
+from fissure.sim.ldem.solver import Constraints, LdemSolver, Loading
+from fissure.sim.ldem.stability import critical_dt
 
 pytestmark = pytest.mark.xdist_group("test_ldem_solver")  # its module fixtures are built in one worker
 
@@ -82,7 +82,7 @@ def test_undamaged_block_has_E_and_nu_within_1_percent():
     1e-5 along y and relaxed to rest by heavy damping. The interior rows give C11 = sigma_yy /
     eps_yy, the reactions on the x faces give C12 = sigma_xx / eps_yy; then
     E = (C11 + 2 C12)(C11 - C12)/(C11 + C12) and nu = C12 / (C11 + C12)."""
-    from sim.ldem.lattice import build_lattice
+    from fissure.sim.ldem.lattice import build_lattice
 
     mat = LdemMaterial()
     nx, ny = 4, 12
@@ -125,7 +125,7 @@ def test_p_wave_speed_of_the_lattice():
     """A column held laterally (uniaxial strain) is pushed at its foot with a smooth velocity
     step: the front travels at sqrt((lambda + 2 mu) / rho) = sqrt(1.2 E / rho) at nu = 0.25."""
     mat = LdemMaterial()
-    from sim.ldem.lattice import build_lattice
+    from fissure.sim.ldem.lattice import build_lattice
 
     lat = build_lattice((1, 80, 1), mat, boundary_area="continuum", mass_rule="volume")
     free = np.ones((lat.n_nodes, 3))
@@ -226,7 +226,7 @@ def test_serial_and_parallel_steps_agree_bit_for_bit():
 
 
 def test_a_step_above_critical_stops_with_where_and_when():
-    from sim.errors import BlowUp
+    from fissure.sim.errors import BlowUp
 
     rig = tension(50)
     with pytest.raises(BlowUp, match=r"blow-up at step \d+ \(t = .* fastest node \d+ at"):

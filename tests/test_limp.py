@@ -2,8 +2,8 @@
 something holds (sim.fracture.limp), instead of flying off as free mass points."""
 import numpy as np
 
-from sim.fracture.limp import carry, limp_followers
-from sim.model.body import FIXED, FREE
+from fissure.sim.fracture.limp import carry, limp_followers
+from fissure.sim.model.body import FIXED, FREE
 
 # two tets sharing the face (1, 2, 3): node 0 only in the first, node 4 only in the second
 T = np.array([[0, 1, 2, 3], [4, 3, 2, 1]])

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 from simkit import fixed_end, pulled_end, snh_cauchy, world
 
-from sim.model.material import Material
+from fissure.sim.model.material import Material
 
 SIZE = (0.5, 0.05, 0.05)
 CELL = 0.025

@@ -9,11 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
-from render.camera import Camera, Light, camera_view
-from render.looks import KINDS, Look
-from render.primitives import box, quad, sphere
-from render.renderer import render_frame
-from render.style import Style
+from fissure.render.camera import Camera, Light, camera_view
+from fissure.render.looks import KINDS, Look
+from fissure.render.primitives import box, quad, sphere
+from fissure.render.renderer import render_frame
+from fissure.render.style import Style
 
 BLACK = (0.0, 0.0, 0.0)
 FLAT = Style(ground=False, background_top=BLACK, background_bottom=BLACK, supersample=1, shadow_map=256)
@@ -102,7 +102,7 @@ def fat_image(tmp_path):
 
 
 def test_steak_fat_is_exactly_where_the_impurity_image_is_white(fat_image):
-    from app.run.render_settings import layer_field
+    from fissure.app.run.render_settings import layer_field
 
     res = (96, 72)
     record = {"image": str(fat_image), "channel": "luminance", "invert": False, "gamma": 1.0,
@@ -190,7 +190,7 @@ def test_porcelain_cracks_are_matte_and_bread_cracks_are_crumb_inside_a_crust_ri
 
 def _distinct_looks():
     """One look per kind (plain included), every parameter set to a value no other slot holds."""
-    from render.looks import COLOURS, INTEGERS, VECTORS, keys_of
+    from fissure.render.looks import COLOURS, INTEGERS, VECTORS, keys_of
 
     looks, n = [], 0
     for kind in KINDS:
@@ -213,7 +213,7 @@ def _expected(look, name):
 
 
 def test_each_kind_packs_its_own_parameters_at_their_own_offsets():
-    from render.looks import HEADER, HOST_ONLY, LAYOUT, PARAMS, ROW_WIDTH, pack, unpack, width_of
+    from fissure.render.looks import HEADER, HOST_ONLY, LAYOUT, PARAMS, ROW_WIDTH, pack, unpack, width_of
 
     for kind in KINDS:
         at = LAYOUT[kind]
@@ -243,8 +243,8 @@ def test_the_shader_reads_each_parameter_by_its_name():
     """render.texture.param / param3 read back, in a kernel, exactly what pack wrote."""
     import taichi as ti
 
-    from render.looks import LAYOUT, pack_all, width_of
-    from render.texture import param, param3
+    from fissure.render.looks import LAYOUT, pack_all, width_of
+    from fissure.render.texture import param, param3
 
     looks = _distinct_looks()
     rows = pack_all(looks, len(looks))
@@ -308,8 +308,8 @@ def _scene(tmp_path, look, layer="", name="s.toml"):
 
 
 def test_look_keys_are_read_with_kind_defaults(tmp_path, fat_image):
-    from app.run.render_settings import material_looks
-    from app.scene.load import load_scene
+    from fissure.app.run.render_settings import material_looks
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene(_scene(fat_image.parent, 'look = { kind = "wood", ring_spacing = 0.02 }'))
     (look,) = material_looks(spec)
@@ -333,8 +333,8 @@ def test_look_keys_are_read_with_kind_defaults(tmp_path, fat_image):
     ('look = "wood"', "", 'materials.m.look = "wood": expected a table'),
 ])
 def test_bad_look_keys_are_one_line_errors(tmp_path, fat_image, look, layer, message):
-    from app.errors import UserError
-    from app.scene.load import load_scene
+    from fissure.app.errors import UserError
+    from fissure.app.scene.load import load_scene
 
     with pytest.raises(UserError) as err:
         load_scene(_scene(fat_image.parent, look, layer, "bad.toml"))
@@ -342,10 +342,10 @@ def test_bad_look_keys_are_one_line_errors(tmp_path, fat_image, look, layer, mes
 
 
 def test_render_json_carries_the_looks_and_the_fat_and_refuses_a_changed_image(tmp_path, fat_image):
-    from app.build.inputs import build_mesh
-    from app.errors import UserError
-    from app.run import render_settings as look
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_mesh
+    from fissure.app.errors import UserError
+    from fissure.app.run import render_settings as look
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene(_scene(fat_image.parent, 'look = { kind = "steak", streak = 0.1 }', LAYER, "steak.toml"))
     mesh, _ = build_mesh(spec)
@@ -380,7 +380,7 @@ def saturation(image: np.ndarray) -> np.ndarray:
 def _fat_and_lean(fat_image, **params):
     """A face-on steak under a dim headlight whose fat is fat_image: (linear image, fat mask, lean
     mask) of the pixels well inside either."""
-    from app.run.render_settings import layer_field
+    from fissure.app.run.render_settings import layer_field
 
     res = (96, 72)
     record = {"image": str(fat_image), "channel": "luminance", "invert": False, "gamma": 1.0,
@@ -427,8 +427,8 @@ def test_a_steak_crack_face_shows_its_fibres_as_streaks_along_their_direction():
 
 
 def test_a_steak_look_without_an_axis_takes_its_uniform_fibre_direction(tmp_path):
-    from app.run.render_settings import material_looks
-    from app.scene.load import load_scene
+    from fissure.app.run.render_settings import material_looks
+    from fissure.app.scene.load import load_scene
 
     fibre = 'fibre = { field = "uniform", direction = [0.0, 0.0, 1.0] }'
     fibrous = 'fibre_stiffness = 2.0\nlook = { kind = "steak"'
@@ -462,8 +462,8 @@ def test_a_wood_crack_along_the_grain_shows_the_rings_across_it_and_the_grain_al
 
 
 def test_piece_sizes_are_the_rest_diagonals_of_the_fragments():
-    from render.primitives import merge
-    from render.renderer import piece_sizes
+    from fissure.render.primitives import merge
+    from fissure.render.renderer import piece_sizes
 
     frame = merge(box((0, 0, 0), (1, 2, 2), fragment=0), box((5, 5, 5), (5.01, 5.02, 5.02), fragment=2),
                   box((9, 9, 9), (10, 10, 10), fragment=2))  # a collider drawn after them, its own piece 2
@@ -473,7 +473,7 @@ def test_piece_sizes_are_the_rest_diagonals_of_the_fragments():
 
 def test_wood_splinters_are_lighter_and_paler_than_the_log():
     """The same piece beside a log 100 times its size (a splinter) and beside one of its own size."""
-    from render.primitives import merge
+    from fissure.render.primitives import merge
 
     piece = face_on(0.3)  # 0.85 m across at rest
     far = (1e3, 0.0, 0.0)  # out of sight, off the light's path

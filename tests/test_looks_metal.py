@@ -7,13 +7,13 @@ from dataclasses import replace
 import numpy as np
 import taichi as ti
 
-from render import microfacet
-from render.camera import Camera, Light
-from render.looks import Look
-from render.primitives import sphere
-from render.raster import vec3
-from render.renderer import render_frame
-from render.style import Style
+from fissure.render import microfacet
+from fissure.render.camera import Camera, Light
+from fissure.render.looks import Look
+from fissure.render.primitives import sphere
+from fissure.render.raster import vec3
+from fissure.render.renderer import render_frame
+from fissure.render.style import Style
 
 F32Arr = ti.types.ndarray(dtype=ti.f32, ndim=1)
 GOLD_F0 = (1.0, 0.66, 0.2)

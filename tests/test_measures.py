@@ -5,8 +5,8 @@ balance of every step."""
 import numpy as np
 from simkit import end_region, fixed_end, pulled_end, snh_cauchy, world
 
-from sim.model.constraints import Constraint
-from sim.model.material import Material
+from fissure.sim.model.constraints import Constraint
+from fissure.sim.model.material import Material
 
 SIZE = (0.4, 0.1, 0.1)
 G = 9.81

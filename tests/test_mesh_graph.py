@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from sim.errors import MeshError
-from sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
-from sim.model.mesh import box_bcc, load_tet_mesh, signed_volumes, validate_tets
+from fissure.sim.errors import MeshError
+from fissure.sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
+from fissure.sim.model.mesh import box_bcc, load_tet_mesh, signed_volumes, validate_tets
 
 TWO_TETS_X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float)
 TWO_TETS_T = np.array([[0, 1, 2, 3], [1, 2, 3, 4]])

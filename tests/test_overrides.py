@@ -5,8 +5,8 @@ import json
 import pytest
 from helpers import ROOT, run_fissure
 
-from app.errors import UserError
-from app.scene.load import load_scene
+from fissure.app.errors import UserError
+from fissure.app.scene.load import load_scene
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 
@@ -62,6 +62,6 @@ def test_check_and_run_take_settings_and_a_run_records_them(tmp_path):
     assert done.returncode == 0, done.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["settings"] == ["materials.bar.strength=2e4", "render.res=[32, 24]"]
-    from render.imageio import read_png
+    from fissure.render.imageio import read_png
 
     assert read_png(out / "frames" / "0000.png").shape[:2] == (24, 32)

@@ -1,6 +1,6 @@
 """The per-phase breakdown (sim.phases): phases are exclusive and add up to the time they cover,
 and spans overlap them (a run's frame records: tests/test_cli_run.py)."""
-from sim.phases import SPANS, PhaseClock
+from fissure.sim.phases import SPANS, PhaseClock
 
 
 class Ticks:

@@ -4,12 +4,12 @@ inside the other, and runs with contact are bit-for-bit repeatable (from a check
 import numpy as np
 from simkit import NO_GROUND
 
-from sim.model.material import Material
-from sim.model.mesh import TetMesh, box_bcc, merge
-from sim.solver import SolverSettings
-from sim.solver.aggregates import MODES
-from sim.terms.registry import GroundSettings, PieceContactSettings
-from sim.world import FractureSettings, World
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import TetMesh, box_bcc, merge
+from fissure.sim.solver import SolverSettings
+from fissure.sim.solver.aggregates import MODES
+from fissure.sim.terms.registry import GroundSettings, PieceContactSettings
+from fissure.sim.world import FractureSettings, World
 
 JELLY = Material(E=1e6, nu=0.3, density=1e3, strength=1e12)
 
@@ -92,7 +92,7 @@ def test_the_coarse_matrix_couples_pieces_in_contact_exactly():
 def test_two_boxes_dropped_on_each_other_come_to_rest_stacked_never_inside_each_other():
     w, nb = _stack(0.165)
     try:
-        from sim.fracture import topology
+        from fissure.sim.fracture import topology
 
         T = w.body.tets_numpy()
         surf = topology.surface(w.graph, T, w.face_separated)
@@ -114,7 +114,7 @@ def test_two_boxes_dropped_on_each_other_come_to_rest_stacked_never_inside_each_
 
 
 def test_runs_with_contact_between_pieces_repeat_bit_for_bit_also_from_a_checkpoint():
-    from sim.world.checkpoint import restore_world, world_state
+    from fissure.sim.world.checkpoint import restore_world, world_state
 
     def run(steps, start=None):
         w, _nb = _stack(0.152, cell=0.05)
@@ -148,9 +148,9 @@ def test_the_device_pair_search_loads_what_the_host_search_loads_and_repeats_bit
     """PieceContact.find (sim.collision.pair_search) against find_on_host (sim.collision.host_pairs.find_pairs,
     then load) on the falling box: the same pairs, terms and node->slot lists bit for bit (f64),
     and again the same bit for bit."""
-    from sim.collision.host_pairs import find_pairs
-    from sim.model.body import FREE, leading
-    from sim.terms.contact.pieces import SEARCH_RADIUS
+    from fissure.sim.collision.host_pairs import find_pairs
+    from fissure.sim.model.body import FREE, leading
+    from fissure.sim.terms.contact.pieces import SEARCH_RADIUS
 
     w, _nb = _stack(0.152, cell=0.05)
     try:
@@ -185,7 +185,7 @@ def _kuhn_box(size, cell) -> "TetMesh":
     planes are planes of faces, so a slit can be cut along one."""
     from itertools import permutations
 
-    from sim.model.mesh import TetMesh
+    from fissure.sim.model.mesh import TetMesh
 
     n = np.rint(np.asarray(size) / cell).astype(int)
     axes = [np.linspace(-s / 2, s / 2, k + 1) for s, k in zip(size, n)]
@@ -213,8 +213,8 @@ def _slit_bar(piece_contact: bool) -> float:
     worst overlap of the crack's flanks (how far a node of the +x flank has passed its twin on
     the -x flank along x) in elements. With contact, the device pairs are checked against the
     host reference on the way."""
-    from sim.model.body import leading
-    from sim.world import Constraint
+    from fissure.sim.model.body import leading
+    from fissure.sim.world import Constraint
 
     cell, speed, steps = 0.02, 0.02 / 0.03, 30
     mesh = _kuhn_box((0.28, 0.1, 0.1), cell)
@@ -276,7 +276,7 @@ def test_a_node_across_a_fresh_cut_meets_the_face_across_from_it_not_a_tied_side
     distance 0 from every triangle of the twin's 1-ring, which holds faces of the bar's sides too
     (the lowest id among them often one). Each node meets a crack face across from it, so its
     pair's normal is +-x; and the device's terms are the host's."""
-    from sim.world import Constraint
+    from fissure.sim.world import Constraint
 
     mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)
     settings = SolverSettings(dt=1e-3, gravity=(0.0, 0.0, 0.0), cg_tol=1e-6, newton_tol=1e-6)
@@ -306,8 +306,8 @@ def test_a_node_that_only_limp_tets_hold_gets_no_elastic_floor_across_a_crack():
     """Within one piece (self-contact), a pair whose node only limp tets hold (degradation 0)
     gets the inertia's penalty alone, GROUND_PENALTY m / dt^2, not the elastic floor E h that flung
     such nodes at 1,000 m/s; the others keep it; device and host agree bit for bit."""
-    from sim.terms.contact.penalty import GROUND_PENALTY
-    from sim.world import Constraint
+    from fissure.sim.terms.contact.penalty import GROUND_PENALTY
+    from fissure.sim.world import Constraint
 
     mesh = _kuhn_box((0.12, 0.06, 0.06), 0.02)
     settings = SolverSettings(dt=5e-3, gravity=(0.0, 0.0, 0.0), cg_tol=1e-6, newton_tol=1e-6)

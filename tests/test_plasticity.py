@@ -4,8 +4,8 @@ the flow never adds energy, and fracture still works on plastic tets."""
 import numpy as np
 from simkit import world
 
-from sim.model.body import FIXED, FREE, KINEMATIC
-from sim.model.material import Material
+from fissure.sim.model.body import FIXED, FREE, KINEMATIC
+from fissure.sim.model.material import Material
 
 E = 1e6
 YIELD = 2e4  # Pa: a uniaxial strain of 2 % reaches it

@@ -6,14 +6,14 @@ bit-identical run to run, and the inexact Newton solve lands where a tight solve
 import numpy as np
 from simkit import fixed_end, world
 
-from sim.model.body import FREE
-from sim.model.graph import component_labels
-from sim.model.material import Material
-from sim.model.mesh import box_bcc, merge
-from sim.solver import SolverSettings
-from sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
-from sim.terms.registry import GroundSettings
-from sim.world import Constraint, FractureSettings, World
+from fissure.sim.model.body import FREE
+from fissure.sim.model.graph import component_labels
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc, merge
+from fissure.sim.solver import SolverSettings
+from fissure.sim.solver.aggregates import aggregate_grid, coarse_layout, node_aggregates
+from fissure.sim.terms.registry import GroundSettings
+from fissure.sim.world import Constraint, FractureSettings, World
 
 SLAB = Material(E=1e8, nu=0.45, density=1e3, strength=1e12)  # the slab scene's material
 

@@ -60,9 +60,9 @@ def _halves(image):
 
 
 def test_the_preview_follows_the_painted_image_and_the_cut_shows_the_inside(tmp_path):
-    from app.cli.preview import watched_files
-    from app.run.preview import Cut, render_preview
-    from app.scene.load import load_scene
+    from fissure.app.cli.preview import watched_files
+    from fissure.app.run.preview import Cut, render_preview
+    from fissure.app.scene.load import load_scene
 
     (tmp_path / "s.toml").write_text(SCENE)
     _flaws(tmp_path / "flaws.png", left_weak=True)
@@ -78,7 +78,7 @@ def test_the_preview_follows_the_painted_image_and_the_cut_shows_the_inside(tmp_
     assert right2 < 0.7 * left2
     cut, _, cut_counts = render_preview(spec, (320, 240), Cut.parse("x=0.0"))
     assert cut_counts["faces"] < counts["faces"] and not np.array_equal(cut, again)
-    from app.errors import UserError
+    from fissure.app.errors import UserError
 
     with pytest.raises(UserError, match=r"^--cut x=-5: no tet lies below the plane \(the objects span -0.4 .. 0.4\)$"):
         render_preview(spec, (320, 240), Cut.parse("x=-5"))
@@ -113,7 +113,7 @@ def test_watch_renders_again_when_an_image_is_saved(tmp_path):
     _flaws(tmp_path / "flaws.png", left_weak=True)
     out = tmp_path / "p.png"
     env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-m", "app", "preview", "s.toml", "--watch", "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "fissure.app", "preview", "s.toml", "--watch", "--out", str(out),
                              "--res", "160x120"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     try:

@@ -5,8 +5,8 @@ gives the caller's SIGTERM handler back."""
 import io
 import time
 
-from app.run import progress as progress_module
-from app.run.progress import Progress
+from fissure.app.run import progress as progress_module
+from fissure.app.run.progress import Progress
 
 
 class Terminal(io.StringIO):
@@ -54,7 +54,7 @@ def test_a_set_of_kernels_is_compiled_once_per_cache_and_key(tmp_path):
     law and terms, precision, arch, threads and the kernels' source make its key."""
     from types import SimpleNamespace
 
-    from app.run import kernel_sets
+    from fissure.app.run import kernel_sets
 
     def key(law=("stable_neohookean",), terms=("ground",), precision="f32", threads=2):
         world = SimpleNamespace(device=SimpleNamespace(law=SimpleNamespace(names=law), terms=dict.fromkeys(terms)))
@@ -76,7 +76,7 @@ def test_a_set_of_kernels_is_compiled_once_per_cache_and_key(tmp_path):
 def test_the_command_called_in_process_gives_back_the_callers_sigterm_handler():
     import signal
 
-    from app.cli.main import main
+    from fissure.app.cli.main import main
 
     def mine(signum, frame):
         pass

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.model import random_field as rf
+from fissure.sim.model import random_field as rf
 
 
 def weibull_mean_cv(beta, gamma):

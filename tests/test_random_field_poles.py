@@ -5,7 +5,7 @@ correlation, and its refusal below 0.3 of the module."""
 import numpy as np
 import pytest
 
-from sim.model.random_field import pole_weights, weibull_field
+from fissure.sim.model.random_field import pole_weights, weibull_field
 
 MEAN, CV = 120.0, 0.4
 

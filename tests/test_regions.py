@@ -4,9 +4,9 @@ own colour, carried by the fragment files."""
 import numpy as np
 import pytest
 
-from sim.model.body import FIXED
-from sim.model.material import Material
-from sim.model.regions import Region, region_materials
+from fissure.sim.model.body import FIXED
+from fissure.sim.model.material import Material
+from fissure.sim.model.regions import Region, region_materials
 
 STIFF = Material(E=1e6, nu=0.3, density=1e-3, strength=1e12)
 SOFT = Material(E=1e5, nu=0.3, density=1e-3, strength=1e12)
@@ -24,10 +24,10 @@ def test_regions_pick_the_last_region_that_holds_a_centroid():
 def _core_strain(core_material):
     """Mean axial strain of the core tets (the middle fifth) of a bar clamped at both ends and
     stretched by 1 % (statically: negligible mass), and of the rest of it."""
-    from sim.model.mesh import box_bcc
-    from sim.solver import SolverSettings
-    from sim.terms.registry import GroundSettings
-    from sim.world import FractureSettings, World
+    from fissure.sim.model.mesh import box_bcc
+    from fissure.sim.solver import SolverSettings
+    from fissure.sim.terms.registry import GroundSettings
+    from fissure.sim.world import FractureSettings, World
 
     mesh = box_bcc((0.5, 0.1, 0.1), (0.0, 0.0, 0.0), 0.05, 0.15, seed=0)
     core = np.abs(mesh.centroids()[:, 0]) < 0.05
@@ -99,13 +99,13 @@ res = [160, 120]
 
 
 def test_a_two_material_object_shows_both_materials_in_its_frames(tmp_path):
-    from app.build.inputs import build_inputs
-    from app.run.fragments import fragment_frame
-    from app.run.render_settings import render_settings
-    from app.scene.load import load_scene
-    from render.fragfile import read_fragments, write_fragments
-    from render.renderer import render_frame
-    from sim.world import World
+    from fissure.app.build.inputs import build_inputs
+    from fissure.app.run.fragments import fragment_frame
+    from fissure.app.run.render_settings import render_settings
+    from fissure.app.scene.load import load_scene
+    from fissure.render.fragfile import read_fragments, write_fragments
+    from fissure.render.renderer import render_frame
+    from fissure.sim.world import World
 
     (tmp_path / "loaf.toml").write_text(SCENE)
     spec = load_scene(str(tmp_path / "loaf.toml"))
@@ -132,9 +132,9 @@ def test_a_two_material_object_shows_both_materials_in_its_frames(tmp_path):
 
 
 def test_a_region_that_holds_no_tet_and_a_fibrous_region_without_fibres_are_refused(tmp_path):
-    from app.build.inputs import build_inputs
-    from app.errors import UserError
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_inputs
+    from fissure.app.errors import UserError
+    from fissure.app.scene.load import load_scene
 
     path = tmp_path / "loaf.toml"
     path.write_text(SCENE.replace("center = [0.2, 0.0, 0.0]", "center = [2.0, 0.0, 0.0]"))

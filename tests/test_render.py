@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from helpers import ROOT
 
-from render.camera import Camera, Light, camera_view
-from render.errors import FrameFileError
-from render.fragfile import write_fragments
-from render.imageio import read_png
-from render.primitives import box, merge, quad, sphere
-from render.renderer import render_file, render_frame
-from render.style import Style
+from fissure.render.camera import Camera, Light, camera_view
+from fissure.render.errors import FrameFileError
+from fissure.render.fragfile import write_fragments
+from fissure.render.imageio import read_png
+from fissure.render.primitives import box, merge, quad, sphere
+from fissure.render.renderer import render_file, render_frame
+from fissure.render.style import Style
 
 pytestmark = pytest.mark.xdist_group("test_render")  # its module fixtures are built in one worker
 
@@ -162,7 +162,7 @@ def test_render_file_writes_png_and_names_bad_input(tmp_path, pieces):
 def test_new_sizes_do_not_recompile_kernels(pieces):
     """Kernels take ndarrays: other triangle counts, resolutions and sampling reuse one compiled
     instance each (CI starts with a cold kernel cache; every instance costs compile time)."""
-    from render import normals, raster, shade
+    from fissure.render import normals, raster, shade
 
     kernels = (raster.project, raster.fill_i64, raster.rasterise, normals.accumulate, normals.finish, shade.shade)
     render_frame(pieces, CAMERA, Light(), Style(), (64, 48))

@@ -6,14 +6,14 @@ import cv2
 import numpy as np
 import pytest
 
-from render.camera import Camera, Light
-from render.compare import check_golden, compare_images, ssim_map, write_golden_manifest
-from render.errors import ImageFileError
-from render.fragfile import FragmentFrame
-from render.imageio import read_png, write_png
-from render.primitives import box, merge, sphere
-from render.renderer import render_frame
-from render.style import Style
+from fissure.render.camera import Camera, Light
+from fissure.render.compare import check_golden, compare_images, ssim_map, write_golden_manifest
+from fissure.render.errors import ImageFileError
+from fissure.render.fragfile import FragmentFrame
+from fissure.render.imageio import read_png, write_png
+from fissure.render.primitives import box, merge, sphere
+from fissure.render.renderer import render_frame
+from fissure.render.style import Style
 
 pytestmark = pytest.mark.xdist_group("test_render_compare")  # its module fixtures are built in one worker
 

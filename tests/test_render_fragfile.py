@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from render.errors import FrameFileError
-from render.fragfile import (
+from fissure.render.errors import FrameFileError
+from fissure.render.fragfile import (
     FACE_DTYPE,
     VERTEX_DTYPE,
     FragmentFrame,
@@ -91,7 +91,7 @@ def test_meshio_and_plyfile_read_the_file(tmp_path, frame):
 
 def _version_3(frame) -> bytes:
     """The frame as the writer of version 3 wrote it: no velocity, the flags on the faces."""
-    from render.fragfile import FACE_DTYPE_V3, VERTEX_DTYPE_V3
+    from fissure.render.fragfile import FACE_DTYPE_V3, VERTEX_DTYPE_V3
 
     vertices = np.empty(len(frame.positions), VERTEX_DTYPE_V3)
     for i, a in enumerate("xyz"):
@@ -117,7 +117,7 @@ def test_files_of_version_3_read_without_velocities(frame):
 def _older_version(frame, with_material: bool) -> bytes:
     """The frame as the writers before face properties wrote it: a vertex per (vertex, crack,
     material) of the faces, the flags on the vertices."""
-    from render.fragfile import FACE_DTYPE_V1, VERTEX_DTYPE_V1, VERTEX_DTYPE_V2
+    from fissure.render.fragfile import FACE_DTYPE_V1, VERTEX_DTYPE_V1, VERTEX_DTYPE_V2
 
     key = (frame.faces * 4 + frame.face_material[:, None]) * 2 + frame.face_crack[:, None]
     uniq, inverse = np.unique(key.reshape(-1), return_inverse=True)

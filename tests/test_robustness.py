@@ -28,7 +28,7 @@ BOX_LINES = 'size = [0.4, 0.1, 0.1]\ncenter = [0.0, 0.2, 0.0]\ncell_size = 0.05'
 def fissure(capfd, *args):
     """`fissure ARGS` in this process, with what C libraries write to fd 2 captured too:
     (exit status, stdout, stderr)."""
-    from app.cli.main import main
+    from fissure.app.cli.main import main
 
     capfd.readouterr()
     rc = main([str(a) for a in args])
@@ -64,7 +64,7 @@ def test_two_runs_started_at_once_into_one_folder_leave_one_whole_run_and_a_one_
     line (the lock, or the finished run it then finds), and every frame is of the winner's seed.
     Then `render` at a size the renderer cannot hold is refused and leaves the frames as they were."""
     out = tmp_path / "out"
-    runs = [subprocess.Popen([sys.executable, "-m", "app", "run", str(TINY), "--out", str(out), "--quiet",
+    runs = [subprocess.Popen([sys.executable, "-m", "fissure.app", "run", str(TINY), "--out", str(out), "--quiet",
                               "--seed", str(seed)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True) for seed in (11, 12)]
     results = [(p.wait(timeout=600), p.stdout.read(), p.stderr.read()) for p in runs]
@@ -128,7 +128,7 @@ def test_a_tet_mesh_files_tets_are_counted_before_it_is_read(tmp_path, suffix, c
     under --max-memory 300M): 24,000 tets need about 370 MB, refused at 300M, before meshio reads it."""
     import meshio
 
-    from app.build.mesh_file import tets_in_file
+    from fissure.app.build.mesh_file import tets_in_file
 
     X, T = _box_tets(20)
     path = tmp_path / f"block{suffix}"
@@ -172,7 +172,7 @@ def _with_image(tmp_path, image_name):
 ])
 def test_an_image_is_counted_from_its_header_before_it_is_decoded(tmp_path, capfd, monkeypatch, make, limit, expect):
     make(tmp_path)
-    monkeypatch.setattr("app.build.images._decode", lambda data: pytest.fail("decoded before it was counted"))
+    monkeypatch.setattr("fissure.app.build.images._decode", lambda data: pytest.fail("decoded before it was counted"))
     assert_refused(fissure(capfd, "check", _with_image(tmp_path, "i.png"), "--max-memory", limit), expect)
 
 
@@ -197,7 +197,7 @@ def test_frames_and_lattices_too_large_are_refused_before_they_are_allocated(tmp
     is counted from its modules (ldem compression --size 2995 died at 5 GB). Refused before Taichi
     starts, and before any output folder is made."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr("app.runtime.init_taichi", lambda *a, **k: pytest.fail("Taichi started"))
+    monkeypatch.setattr("fissure.app.runtime.init_taichi", lambda *a, **k: pytest.fail("Taichi started"))
     out = ["--out", str(tmp_path / "o")] if args[0] in ("run", "ldem") else ["--out", str(tmp_path / "o" / "p.png")]
     assert_refused(fissure(capfd, *args, *out), expect)
     assert not (tmp_path / "o").exists() and not (tmp_path / "out").exists()
@@ -259,7 +259,7 @@ def test_a_glb_of_several_meshes_is_merged_as_before_the_finite_check():
     processing load alone: two boxes in one GLB are merged mesh by mesh (a corner they share stays
     two vertices: "pinched" is not merged into one)."""
     trimesh = pytest.importorskip("trimesh")
-    from app.build.surface_file import _load
+    from fissure.app.build.surface_file import _load
 
     with tempfile.TemporaryDirectory() as folder:
         a, b = trimesh.creation.box((1, 1, 1)), trimesh.creation.box((1, 1, 1))
@@ -329,7 +329,7 @@ def test_any_generated_bad_scene_is_one_line_and_exit_2_never_a_traceback(edits)
     """Wrong types, unknown keys, out-of-range numbers and garbage strings set into the tiny bar's
     keys: `fissure check` (in process) exits 2 with one `fissure: error:` line, or 0 where the
     edit happens to be valid; an exception escaping it fails the test with its traceback."""
-    from app.cli.main import main
+    from fissure.app.cli.main import main
 
     text = TINY.read_text()
     for (table, key), value in edits:

@@ -18,7 +18,7 @@ def _pinned_taichi():
 
 def test_a_functions_source_is_read_once_and_is_what_inspect_reads():
     kernel_impl = _pinned_taichi()
-    from render.shade import lit_fraction
+    from fissure.render.shade import lit_fraction
 
     raw = lit_fraction.func.func  # the Python function behind the ti.func
     lines, start = kernel_impl.getsourcelines(raw)

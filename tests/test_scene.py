@@ -7,10 +7,10 @@ import math
 import pytest
 from scenekit import BASE, edit
 
-from app.errors import UserError
-from app.paths import repo_root
-from app.scene.load import builtin_scenes, load_scene, parse_res, resolve_scene_path
-from sim.keys import format_number
+from fissure.app.errors import UserError
+from fissure.app.paths import repo_root
+from fissure.app.scene.load import builtin_scenes, load_scene, parse_res, resolve_scene_path
+from fissure.sim.keys import format_number
 
 
 def test_slab_is_table_2_of_mandal_2022():
@@ -297,7 +297,7 @@ def test_built_in_scenes(tmp_path, monkeypatch):
     assert resolve_scene_path("slab") == repo_root() / "assets" / "scenes" / "slab.toml"
     found = [(name, path.name) for name, _, path in builtin_scenes()]
     assert ("slab", "slab.toml") in found and found == sorted(found)
-    monkeypatch.setattr("app.scene.load.scenes_dir", lambda: tmp_path)
+    monkeypatch.setattr("fissure.app.scene.load.scenes_dir", lambda: tmp_path)
     (tmp_path / "good.toml").write_text('[scene]\ndescription = "a good one"\n' + BASE.split("\n", 1)[1])
     (tmp_path / "broken.toml").write_text("[scene\n")
     (tmp_path / "typo.toml").write_text(BASE.replace("nu = 0.45", "nu = 0.45\nnu2 = 1"))

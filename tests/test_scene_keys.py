@@ -6,10 +6,10 @@ import re
 import pytest
 from scenekit import BASE, edit
 
-from app.errors import UserError
-from app.paths import repo_root
-from app.scene.load import SECTIONS, TERM_TABLES, TOP_LEVEL, load_scene
-from sim.keys import file_keys
+from fissure.app.errors import UserError
+from fissure.app.paths import repo_root
+from fissure.app.scene.load import SECTIONS, TERM_TABLES, TOP_LEVEL, load_scene
+from fissure.sim.keys import file_keys
 
 
 def test_docs_describe_every_key():
@@ -19,10 +19,10 @@ def test_docs_describe_every_key():
     assert terms[:4] == ("ground", "colliders", "damping", "contact")
     assert TOP_LEVEL == ("scene", "materials", "objects", "constraints", "props", *terms, "solver", "fracture", "camera",
                          "light", "render", "measure", "presets")
-    from app.scene.docs import updated
+    from fissure.app.scene.docs import updated
 
     docs = (repo_root() / "docs" / "scenes.md").read_text()
-    assert updated(docs, SECTIONS) == docs, "the key tables are not the declarations': run python -m app.scene.docs"
+    assert updated(docs, SECTIONS) == docs, "the key tables are not the declarations': run python -m fissure.app.scene.docs"
     for section, cls in SECTIONS.items():
         heading = re.search(rf"^## `\[{re.escape(section)}\]`.*$", docs, flags=re.M)
         body = docs[heading.end():].split("\n## ", 1)[0]
@@ -123,7 +123,7 @@ def test_a_scene_name_may_have_spaces_and_dots_and_a_stem_that_is_no_name_is_ref
 
 
 def test_more_colliders_than_the_solver_holds_are_refused_when_read(load):
-    from sim.terms.contact.collider_spec import MAX_COLLIDERS
+    from fissure.sim.terms.contact.collider_spec import MAX_COLLIDERS
 
     def colliders(n):
         return "".join(COLLIDER.replace('name = "wedge"', f'name = "wedge{i}"') for i in range(n))

@@ -31,7 +31,7 @@ def test_the_struck_porcelain_column_shatters_brittly(golden_run):
     lie within 2.5 % of its size of its rest shape moved rigidly, half of them within 1 %
     (measured 0.3-1.7 %: the 0.2 % breaking strain, strength / E, plus cracks that opened inside
     a piece without cutting it through)."""
-    from render.fragfile import read_fragments
+    from fissure.render.fragfile import read_fragments
 
     out = golden_run("column")  # its golden preset's run, shared with tests/test_golden.py
     summary = json.loads((out / "summary.json").read_text())

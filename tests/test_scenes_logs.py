@@ -18,7 +18,7 @@ CELL = 0.04   # m: the quick preset's cell size (checked below)
 def _split(scene, max_steps=40, after=2):
     """Step the quick preset until the log has come apart (sim.world's separated_at: the largest
     piece holds under 95 % of the tets), then `after` steps more. Returns what the tests measure."""
-    from sim.fracture import topology
+    from fissure.sim.fracture import topology
 
     spec, inputs, w = scene_world(scene, "quick")
     try:
@@ -113,7 +113,7 @@ def test_the_wet_log_flows_keeps_a_set_and_needs_far_more_opening_to_split(dry):
 def test_full_presets_follow_table_2(scene):
     """Table 2's logs: dt 5e-3 s, density 1e3, Y 1e10 Pa, nu 0.45 (the steel plates share them, so
     they change no stress); the tet count (142.5k) is checked by `fissure check` (docs/scenes.md)."""
-    from app.scene.load import load_scene
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene(scene).with_overrides(preset="full")
     assert spec.dt == 5e-3

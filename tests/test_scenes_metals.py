@@ -26,7 +26,7 @@ def _bent(X, angle_deg, length):
 
 @pytest.mark.parametrize("angle", [0.0, 10.0, 45.0, 90.0, 150.0])
 def test_a_bar_bent_by_a_known_angle_reports_that_angle(angle):
-    from app.run.bend import bend_angle
+    from fissure.app.run.bend import bend_angle
 
     rng = np.random.default_rng(0)
     X = rng.uniform([-0.15, -0.014, -0.015], [0.15, 0.014, 0.015], size=(4000, 3))
@@ -49,7 +49,7 @@ def test_a_bar_bent_by_a_known_angle_reports_that_angle(angle):
 
 
 def test_the_bend_angle_needs_end_segments():
-    from app.run.bend import bend_angle
+    from fissure.app.run.bend import bend_angle
 
     X = np.random.default_rng(1).uniform(-0.1, 0.1, size=(50, 3))
     with pytest.raises(ValueError, match="end_length"):
@@ -60,7 +60,7 @@ def test_the_bend_angle_needs_end_segments():
 
 def _first_crack(scene: str, max_steps: int = 160):
     """Bend the scene's bar until a face separates; (bend angle then, steps, plastic tets)."""
-    from app.run.bend import BendTracker
+    from fissure.app.run.bend import BendTracker
 
     spec, _inputs, world = scene_world(scene)
     tracker = BendTracker(spec.measure.bend_axis, spec.measure.bend_end_length)

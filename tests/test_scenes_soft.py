@@ -31,7 +31,7 @@ def _crack_faces(frame):
 def test_the_steak_tears_along_its_grain_and_through_its_fat(golden_run):
     import cv2
 
-    from render.fragfile import read_fragments
+    from fissure.render.fragfile import read_fragments
 
     out, summary = _golden_run(golden_run, "steak")
     big = summary["per_frame"][-1]["largest_fragments"]
@@ -67,7 +67,7 @@ def test_the_steak_tears_along_its_grain_and_through_its_fat(golden_run):
 
 @pytest.mark.xdist_group("golden_loaf")
 def test_the_loaf_comes_apart_in_two_halves_and_its_meat_core_tears_too(golden_run):
-    from render.fragfile import read_fragments
+    from fissure.render.fragfile import read_fragments
 
     out, summary = _golden_run(golden_run, "loaf")
     assert summary["separated_time"] is not None
@@ -124,7 +124,7 @@ def test_the_pizzas_cheese_flows_before_anything_tears_and_its_dough_does_not(tm
 def test_full_presets_follow_table_2(scene):
     """The full preset's time step, density, E and nu are Table 2's (Mandal et al. 2022 supplement);
     its tet count is checked by `fissure check` (README/docs), too slow to mesh here."""
-    from app.scene.load import load_scene
+    from fissure.app.scene.load import load_scene
 
     table2 = {"steak": {"steak": (1e9, 0.4)}, "pizza": {"dough": (1e7, 0.4), "cheese": (1e7, 0.4)},
               "loaf": {"bread": (1e7, 0.35), "meat": (1e9, 0.4)}}
@@ -136,8 +136,8 @@ def test_full_presets_follow_table_2(scene):
 
 
 def test_a_preset_may_set_the_shadow_map_and_is_checked_like_the_render_key(tmp_path):
-    from app.errors import UserError
-    from app.scene.load import load_scene
+    from fissure.app.errors import UserError
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene("steak")
     assert spec.with_overrides(preset="golden").render.shadow_map == 256

@@ -47,8 +47,8 @@ def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(golden_run):
     between 25 and 65 degrees off the axis, leaning the way the twist's sense makes them (the
     tension of a right-handed twist about +x is along +x plus the tangential direction), the
     held end has not moved and the twisted end is exactly where its grip turned it."""
-    from app.scene.load import load_scene
-    from render.fragfile import read_fragments
+    from fissure.app.scene.load import load_scene
+    from fissure.render.fragfile import read_fragments
 
     out = golden_run("tube")  # its golden preset's run, shared with tests/test_golden.py
     summary = json.loads((out / "summary.json").read_text())

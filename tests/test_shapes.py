@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from sim.errors import MeshError
-from sim.meshing import sdf, sdf_profiles
-from sim.meshing.stuffing import SDFImplicit, cell_size_for, count_tets, placed, stuff, tets_estimate
-from sim.meshing.surface import TriangleSurface, closed_surface_problem
-from sim.model.quality import dihedral_angles, mesh_quality
+from fissure.sim.errors import MeshError
+from fissure.sim.meshing import sdf, sdf_profiles
+from fissure.sim.meshing.stuffing import SDFImplicit, cell_size_for, count_tets, placed, stuff, tets_estimate
+from fissure.sim.meshing.surface import TriangleSurface, closed_surface_problem
+from fissure.sim.model.quality import dihedral_angles, mesh_quality
 
 pytestmark = pytest.mark.xdist_group("test_shapes")  # its module fixtures are built in one worker
 
@@ -191,7 +191,7 @@ def test_frames_place_the_shape():
 
 
 def test_the_mesher_refuses_bad_tets():
-    from sim.meshing import stuffing
+    from fissure.sim.meshing import stuffing
 
     X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.2, 0.2, 0.2]], dtype=float)
     with pytest.raises(MeshError, match="same side"):  # two tets on one side of face 0-1-2
@@ -305,7 +305,7 @@ def test_bad_surfaces_are_named():
 def test_nodes_pinched_between_tets_that_share_no_face_are_split():
     """Tets meeting only at a node or an edge get their own copies of it (the exporter needs each
     piece closed over its own vertices); tets sharing a face keep theirs."""
-    from sim.model.mesh import split_pinched_nodes
+    from fissure.sim.model.mesh import split_pinched_nodes
 
     X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0], [0, -1, 0], [0, 0, -1], [1, 1, 1]], float)
     at_node = split_pinched_nodes(X, np.array([[0, 1, 2, 3], [0, 4, 5, 6]]))
@@ -318,7 +318,7 @@ def test_nodes_pinched_between_tets_that_share_no_face_are_split():
 
 def test_a_wall_one_cell_thick_meshes_without_pinched_nodes():
     """A tube whose wall is about a cell thick (it pinched at cell 0.05 and crashed the export)."""
-    from sim.model.mesh import split_pinched_nodes
+    from fissure.sim.model.mesh import split_pinched_nodes
 
     X, T = stuff(SDFImplicit(sdf.Tube(0.1, 0.07, 0.6)), 0.05, seed=0)
     again = split_pinched_nodes(X, T)
@@ -326,7 +326,7 @@ def test_a_wall_one_cell_thick_meshes_without_pinched_nodes():
 
 
 def test_tets_held_only_at_a_node_count_as_separate_pieces():
-    from sim.model.mesh import face_connected_pieces
+    from fissure.sim.model.mesh import face_connected_pieces
 
     assert face_connected_pieces(np.array([[0, 1, 2, 3], [0, 1, 2, 7]])) == 1
     assert face_connected_pieces(np.array([[0, 1, 2, 3], [0, 4, 5, 6]])) == 2

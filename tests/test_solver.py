@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from simkit import fixed_end, snh_cauchy, world
 
-from sim.model.body import FREE
-from sim.model.graph import LOCAL_EDGES
-from sim.model.material import Material
-from sim.terms.registry import GroundSettings
+from fissure.sim.model.body import FREE
+from fissure.sim.model.graph import LOCAL_EDGES
+from fissure.sim.model.material import Material
+from fissure.sim.terms.registry import GroundSettings
 
 
 def _free_direction(w, seed):
@@ -129,7 +129,7 @@ def test_free_body_conserves_momentum():
 
 
 def test_blow_up_stops_with_the_step_and_time():
-    from sim.errors import BlowUp
+    from fissure.sim.errors import BlowUp
 
     with world((0.2, 0.1, 0.1)) as w:
         w.step()
@@ -144,8 +144,8 @@ def test_a_tangled_tet_stops_the_run_with_where_and_when_even_if_nothing_moves()
     """A tet whose elastic rest shape collapsed (as unbounded plastic flow can leave it) holds an
     energy density no material holds; the bar is held everywhere, so no node moves and the speed
     guard sees nothing, but the step stops and names the tet and its place."""
-    from sim.errors import BlowUp
-    from sim.world import Constraint
+    from fissure.sim.errors import BlowUp
+    from fissure.sim.world import Constraint
 
     size = (0.4, 0.1, 0.1)
     with world(size, constraints=[Constraint("fixed", (-1, -1, -1), (1, 1, 1))]) as w:
@@ -161,7 +161,7 @@ def test_a_tangled_tet_stops_the_run_with_where_and_when_even_if_nothing_moves()
 
 
 def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
-    from sim.solver.line_search import STUCK
+    from fissure.sim.solver.line_search import STUCK
 
     size = (0.4, 0.1, 0.1)
     with world(size, constraints=[fixed_end(size)]) as w:
@@ -179,7 +179,7 @@ def test_line_search_refuses_an_uphill_direction_and_leaves_x_alone():
 def test_a_step_redone_in_halves_counts_by_the_halves_that_it_keeps(monkeypatch, fail_all):
     """A step whose whole-dt Newton solve misses its tolerance is solved again as two halves; the
     halves' end state is the one kept, so the step is unconverged only if a kept part is."""
-    from sim.solver.newton import MAX_STEP_SPLITS
+    from fissure.sim.solver.newton import MAX_STEP_SPLITS
 
     with world((0.2, 0.1, 0.1), gravity=(0.0, -9.81, 0.0)) as w:
         solver = w.solver
@@ -209,7 +209,7 @@ def test_a_step_redone_in_halves_counts_by_the_halves_that_it_keeps(monkeypatch,
 
 def test_a_node_too_fast_stops_the_run_with_where_it_is_and_where_it_was_at_rest():
     """(the message said only when: 'node speed 2e+03 m/s exceeds 1000 m/s')"""
-    from sim.errors import BlowUp
+    from fissure.sim.errors import BlowUp
 
     with world(size=(0.2, 0.1, 0.1), gravity=(0.0, -9.81, 0.0), max_speed=1e-3) as w:
         with pytest.raises(BlowUp) as err:

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from helpers import run_fissure
 
-from sim.model.mesh import box_bcc, merge
-from sim.model.thickness import thinnest_part
+from fissure.sim.model.mesh import box_bcc, merge
+from fissure.sim.model.thickness import thinnest_part
 
 
 @pytest.mark.parametrize("cells", [2, 3, 5])
@@ -38,8 +38,8 @@ def test_the_tube_s_wall_is_its_thinnest_part():
     1.5 cm in places)."""
     import dataclasses
 
-    from app.build.inputs import build_parts
-    from app.scene.load import load_scene
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene("tube").with_overrides(preset="golden")
     spec = dataclasses.replace(spec, objects=[dataclasses.replace(spec.objects[0], cell_size=0.015)])

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 MAX_SIDE = 16384
 CHANNELS = ("luminance", "r", "g", "b", "a")
@@ -39,7 +39,7 @@ def _decode(data: bytes):
     terminal (the caller says it in one line)."""
     import cv2
 
-    from app.quiet import native_stderr_captured
+    from fissure.app.quiet import native_stderr_captured
 
     with native_stderr_captured():
         return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
@@ -48,7 +48,7 @@ def _decode(data: bytes):
 def read_image(path: Path, what: str) -> np.ndarray:
     """The raw pixels (H x W, or H x W x C in OpenCV's BGR(A) order) of an image file, in the
     dtype it decodes to; an image too large is refused from its header, before it is decoded."""
-    from app.build.image_header import image_header
+    from fissure.app.build.image_header import image_header
 
     if path.is_dir():
         raise UserError(f"{what}: {path} is a folder (expected an image file)")
@@ -179,7 +179,7 @@ def scene_image_bytes(spec) -> int:
     """The bytes the scene's images take decoded and as held (HELD_BYTES), from their headers,
     before any is decoded; an image too large is refused here. One whose header is not read here
     (image_header) counts once decoded, by read_image's own size check."""
-    from app.build.image_header import image_header
+    from fissure.app.build.image_header import image_header
 
     total = 0
     for path, what, kind in scene_images(spec):

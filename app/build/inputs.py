@@ -5,16 +5,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.build.images import channel_values, direction_pixels, read_image, read_volume
-from app.errors import UserError
-from sim.errors import MeshError, SimInputError
-from sim.fracture.settings import FractureSettings
-from sim.model.fibre_field import FibreField, fibre_directions
-from sim.model.impurity import Binding, Layer, Projection, axis_vector
-from sim.model.material import Material
-from sim.model.mesh import TetMesh, merge
-from sim.model.regions import Region, region_materials
-from sim.solver.settings import SolverSettings
+from fissure.app.build.images import channel_values, direction_pixels, read_image, read_volume
+from fissure.app.errors import UserError
+from fissure.sim.errors import MeshError, SimInputError
+from fissure.sim.fracture.settings import FractureSettings
+from fissure.sim.model.fibre_field import FibreField, fibre_directions
+from fissure.sim.model.impurity import Binding, Layer, Projection, axis_vector
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import TetMesh, merge
+from fissure.sim.model.regions import Region, region_materials
+from fissure.sim.solver.settings import SolverSettings
 
 # sim.world (Taichi) is imported by build_inputs only, so that build_mesh (and `fissure check`, which
 # meshes the scene) never loads Taichi
@@ -42,7 +42,7 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
 
 def build_parts(spec) -> list[TetMesh]:
     """Each object's mesh, with its materials, fibres and impurity layers."""
-    from app.build.shapes import object_mesh
+    from fissure.app.build.shapes import object_mesh
 
     material_ids = {name: i for i, name in enumerate(spec.materials)}
     parts = []
@@ -66,8 +66,8 @@ def _measure_thinnest(part: TetMesh, obj, what: str, presets: dict) -> None:
     """The object's thinnest part in cells (its cell_size; a mesh file's mean edge length), and a
     warning below LOCKING_CELLS (docs/physics.md#locking) that names a preset whose cells are
     enough."""
-    from sim.model.quality import edge_lengths
-    from sim.model.thickness import LOCKING_CELLS, thinnest_part
+    from fissure.sim.model.quality import edge_lengths
+    from fissure.sim.model.thickness import LOCKING_CELLS, thinnest_part
 
     cell = obj.cell_size if obj.generated else float(edge_lengths(part.X, part.T).mean())
     part.thinnest = thin = thinnest_part(part.X, part.T, cell)
@@ -161,7 +161,7 @@ def build_inputs(spec) -> SimInputs:
 
 def build_world(spec, inputs: SimInputs, materials: list[Material] | None = None):
     """The scene's World as `fissure run` steps it (the materials may be replaced, for studies)."""
-    from sim.world import World
+    from fissure.sim.world import World
 
     return World(inputs.mesh, inputs.materials if materials is None else materials, inputs.constraints,
                  inputs.solver, inputs.fracture, seed=spec.seed, initial_velocity=inputs.initial_velocity,

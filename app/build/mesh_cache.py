@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.paths import source_digest
-from render.atomic import atomic_path
+from fissure.app.paths import source_digest
+from fissure.render.atomic import atomic_path
 
 # the code that decides a mesh (files, or folders of them): a change in any of these makes new keys
 MESHER_SOURCES = ("sim/meshing", "app/build/shapes.py", "app/build/outline_image.py", "app/build/images.py",

@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 BLOCK = 1 << 20
 _VTU_CELLS = re.compile(rb'NumberOfCells\s*=\s*"(\d+)"')
@@ -55,7 +55,7 @@ def _vtk_cells(path: Path) -> int:
 
 
 def _msh_tets(path: Path) -> int:
-    from sim.model.mesh import read_mesh_file
+    from fissure.sim.model.mesh import read_mesh_file
 
     if not path.is_file():
         return 0
@@ -64,7 +64,7 @@ def _msh_tets(path: Path) -> int:
 
 def tets_in_file(path: Path, what: str) -> int:
     """About (at most) how many tets the mesh file holds; 0 if it does not say."""
-    from sim.errors import MeshError
+    from fissure.sim.errors import MeshError
 
     path = Path(path)
     suffix = path.suffix.lower()

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.build.images import by_rows, read_image, unit_values
-from app.errors import UserError
+from fissure.app.build.images import by_rows, read_image, unit_values
+from fissure.app.errors import UserError
 
 MIN_PIECE = 1e-3  # pieces (and holes) smaller than this share of the largest piece are specks: dropped
 SIMPLIFY_PIXELS = 0.5

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.meshing.embedded import EmbeddedSurface, SolidSurface
+from fissure.sim.meshing.embedded import EmbeddedSurface, SolidSurface
 
 
 def embedded_surface(spec, mesh) -> EmbeddedSurface | None:
@@ -24,8 +24,8 @@ def _material_at(obj, material_ids: dict):
     """rest points -> the material of the object's regions there (None: one material)."""
     if not obj.regions:
         return None
-    from app.build.inputs import object_regions
-    from sim.model.regions import region_materials
+    from fissure.app.build.inputs import object_regions
+    from fissure.sim.model.regions import region_materials
 
     regions = object_regions(obj, material_ids)
     material = material_ids[obj.material]
@@ -37,8 +37,8 @@ def _closest(obj, what: str):
     box, whose faces are its surface)."""
     if obj.mesh is not None or (obj.shape == "box" and obj.surface is None):
         return None  # (sim.model.mesh.box_bcc keeps the box's faces exactly)
-    from app.build.shapes import solid
-    from sim.meshing import sdf
+    from fissure.app.build.shapes import solid
+    from fissure.sim.meshing import sdf
 
     implicit, frame, _ = solid(obj, what)
     shape = getattr(implicit, "shape", None)

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.errors import UserError
-from sim.meshing import sdf, sdf_profiles
-from sim.model.mesh import TetMesh, box_bcc, box_bcc_tet_count, face_connected_pieces, load_tet_mesh
+from fissure.app.errors import UserError
+from fissure.sim.meshing import sdf, sdf_profiles
+from fissure.sim.model.mesh import TetMesh, box_bcc, box_bcc_tet_count, face_connected_pieces, load_tet_mesh
 
 
 def sdf_shape(obj, loops=None) -> sdf.Shape:
@@ -38,7 +38,7 @@ def sdf_shape(obj, loops=None) -> sdf.Shape:
 def _extrusion_loops(obj, what: str):
     if obj.outline_image is None:
         return None
-    from app.build.outline_image import silhouette_loops
+    from fissure.app.build.outline_image import silhouette_loops
 
     loops = silhouette_loops(obj.outline_image, obj.width, obj.axis, f"{what}.outline_image")
     problem = sdf_profiles.Extrusion(loops, obj.thickness).problems()
@@ -50,12 +50,12 @@ def _extrusion_loops(obj, what: str):
 def solid(obj, what: str):
     """(implicit for sim.meshing.stuffing, its frame in the world, what decides its mesh: the record for
     the cache key) of a shape or surface object."""
-    from sim.meshing.stuffing import SDFImplicit
+    from fissure.sim.meshing.stuffing import SDFImplicit
 
     if obj.surface is not None:
-        from app.build.mesh_cache import file_digest
-        from app.build.surface_file import read_surface
-        from sim.meshing.surface import TriangleSurface
+        from fissure.app.build.mesh_cache import file_digest
+        from fissure.app.build.surface_file import read_surface
+        from fissure.sim.meshing.surface import TriangleSurface
 
         V, F = read_surface(obj.surface, f"{what}.surface", obj.scale)
         return TriangleSurface(V, F), np.eye(3), {"surface": file_digest(obj.surface), "scale": obj.scale}
@@ -69,8 +69,8 @@ def object_mesh(obj, seed: int, material: int, what: str) -> TetMesh:
         return load_tet_mesh(obj.mesh, scale=obj.scale, translate=obj.center, material=material)
     if obj.shape == "box":
         return box_bcc(obj.size, obj.center, obj.cell_size, obj.jitter, seed=seed, material=material)
-    from app.build.mesh_cache import cached
-    from sim.meshing.stuffing import placed, stuff
+    from fissure.app.build.mesh_cache import cached
+    from fissure.sim.meshing.stuffing import placed, stuff
 
     implicit, frame, record = solid(obj, what)
     record.update(cell_size=obj.cell_size, jitter=obj.jitter, seed=seed)
@@ -88,13 +88,13 @@ def object_mesh(obj, seed: int, material: int, what: str) -> TetMesh:
 def estimated_tets(obj, what: str = "object") -> int:
     """About how many tets a generated object makes, without meshing it (exact for boxes);
     a surface file is read for its volume and area."""
-    from sim.meshing.stuffing import tets_estimate
+    from fissure.sim.meshing.stuffing import tets_estimate
 
     if obj.shape == "box":
         return box_bcc_tet_count(obj.size, obj.cell_size)
     if obj.surface is not None:
-        from app.build.surface_file import read_surface
-        from sim.meshing.surface import TriangleSurface
+        from fissure.app.build.surface_file import read_surface
+        from fissure.sim.meshing.surface import TriangleSurface
 
         s = TriangleSurface(*read_surface(obj.surface, f"{what}.surface", obj.scale))
         return tets_estimate(s.volume, s.area, obj.cell_size)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 
 def read_surface(path: Path, what: str, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -23,7 +23,7 @@ def read_surface(path: Path, what: str, scale: float = 1.0) -> tuple[np.ndarray,
 
 @functools.lru_cache(maxsize=8)
 def _checked_surface(path: Path, mtime_ns: int, size: int, scale: float, what: str):
-    from sim.meshing.surface import closed_surface_problem
+    from fissure.sim.meshing.surface import closed_surface_problem
 
     V, F = _load(path, what)
     V = V * scale

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.export.exporter import FORMATS
+from fissure.app.export.exporter import FORMATS
 
 
 def register(subparsers) -> None:
@@ -27,8 +27,8 @@ def register(subparsers) -> None:
 def export_command(args) -> int:
     import sys
 
-    from app.export.exporter import export_run
-    from app.run.progress import Progress
+    from fissure.app.export.exporter import export_run
+    from fissure.app.run.progress import Progress
 
     bars = {}
 

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from app.errors import RunFailed, UserError
+from fissure.app.errors import RunFailed, UserError
 
 TESTS = ("tension", "bending", "compression")
 BEAMS = ("small", "medium", "large")
@@ -115,12 +115,12 @@ def _size(test: str, text: str) -> str:
 
 
 def _spec(args, test: str, size: str, seed: int):
-    from app.ldem.study import SpecimenSpec
+    from fissure.app.ldem.study import SpecimenSpec
 
     if args.dt_safety is not None and args.dt_safety > 1:
         raise UserError(f"--dt-safety {args.dt_safety}: expected a fraction of the critical step, <= 1")
     if args.field_method == "poles":
-        from sim.model.random_field import POLES_MIN_LC
+        from fissure.sim.model.random_field import POLES_MIN_LC
 
         if not args.lc >= POLES_MIN_LC * MODULE_MM:
             raise UserError(f"--lc {args.lc:g}: --field-method poles needs a pole spacing of at least "
@@ -136,7 +136,7 @@ RESULT_FILES = ("summary.json", "sweep.json")  # what an earlier `fissure ldem` 
 def _check_out(path: str, force: bool) -> None:
     """One line (UserError) before the simulation if its results could not be written to `path`,
     or would replace an earlier result there without --force."""
-    from app.run.outputs import check_output_folder
+    from fissure.app.run.outputs import check_output_folder
 
     out = Path(path)
     check_output_folder(out)
@@ -149,8 +149,8 @@ def _check_out(path: str, force: bool) -> None:
 def _check_memory(args, test: str, size: str, specimens: int = 1) -> None:
     """One line (UserError) before the lattice is built if `specimens` of it at once need more
     memory than --max-memory, else than the machine has free."""
-    from app.run.guards import check_lattice_memory, parse_memory
-    from sim.ldem.rigs import rig_modules
+    from fissure.app.run.guards import check_lattice_memory, parse_memory
+    from fissure.sim.ldem.rigs import rig_modules
 
     limit = parse_memory(args.max_memory) if args.max_memory is not None else None
     check_lattice_memory(f"--size {size}", rig_modules(test, size), specimens, limit)
@@ -165,14 +165,14 @@ def _write(write, path: str, *args) -> None:
 
 
 def _init(args):
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     return init_taichi(args.arch, args.threads, args.precision)
 
 
 def _single(args) -> int:
-    from app.ldem.study import run_one, write_single
-    from sim.errors import BlowUp, SimInputError
+    from fissure.app.ldem.study import run_one, write_single
+    from fissure.sim.errors import BlowUp, SimInputError
 
     size = _size(args.test, args.size)
     spec = _spec(args, args.test, size, args.seed)
@@ -204,11 +204,11 @@ def _single(args) -> int:
 
 
 def _sweep(args) -> int:
-    from app.ldem.study import run_sweep, summarise, sweep_specs, sweep_table_text, write_sweep
-    from app.run.progress import Progress
-    from sim.errors import BlowUp, SimInputError
-    from sim.ldem.lattice import lattice_counts
-    from sim.ldem.rigs import COMPRESSION_SIZES_MM, TENSION_SIZES_MM, rig_modules
+    from fissure.app.ldem.study import run_sweep, summarise, sweep_specs, sweep_table_text, write_sweep
+    from fissure.app.run.progress import Progress
+    from fissure.sim.errors import BlowUp, SimInputError
+    from fissure.sim.ldem.lattice import lattice_counts
+    from fissure.sim.ldem.rigs import COMPRESSION_SIZES_MM, TENSION_SIZES_MM, rig_modules
 
     test = args.sweep_test
     defaults = {"tension": TENSION_SIZES_MM, "bending": BEAMS, "compression": COMPRESSION_SIZES_MM}[test]

@@ -7,14 +7,15 @@ import argparse
 import importlib
 import sys
 
-from app.errors import NothingToDo, RunFailed, Terminated, UserError
+from fissure.app.errors import GoldenMismatch, NothingToDo, RunFailed, Terminated, UserError
 
 COMMAND_MODULES = (
-    "app.cli.run",  # run, render
-    "app.cli.scene",  # check, scenes
-    "app.cli.preview",  # preview
-    "app.cli.ldem",  # ldem tension|sweep
-    "app.cli.export",  # export
+    "fissure.app.cli.run",  # run, render
+    "fissure.app.cli.scene",  # check, scenes
+    "fissure.app.cli.preview",  # preview
+    "fissure.app.cli.ldem",  # ldem tension|sweep
+    "fissure.app.cli.export",  # export
+    "fissure.app.cli.golden",  # golden make|check
 )
 
 
@@ -73,6 +74,9 @@ def _main(argv) -> int:
         return err.exit_status
     except RunFailed as err:
         print(f"fissure: run failed: {err}", file=sys.stderr)
+        return err.exit_status
+    except GoldenMismatch as err:
+        print(f"fissure: {err}", file=sys.stderr)
         return err.exit_status
     except Terminated:
         print("fissure: terminated", file=sys.stderr)

@@ -6,9 +6,9 @@ import sys
 import time
 from pathlib import Path
 
-from app.errors import UserError
-from app.paths import unusable_name
-from app.scene.overrides import add_set_flag
+from fissure.app.errors import UserError
+from fissure.app.paths import unusable_name
+from fissure.app.scene.overrides import add_set_flag
 
 POLL_S = 0.3
 
@@ -35,7 +35,7 @@ def register(subparsers) -> None:
 def watched_files(spec) -> list[Path]:
     """The scene file and every file it reads: impurity images and slices, fibre images, meshes,
     surfaces and outline images."""
-    from app.build.images import slice_paths
+    from fissure.app.build.images import slice_paths
 
     files = [spec.source]
     for obj in spec.objects:
@@ -63,7 +63,7 @@ def _stamp(files) -> tuple:
 
 def _check_out(out: Path) -> None:
     """One line (UserError) if the picture could not be written at `out`, before it is rendered."""
-    from app.run.outputs import check_output_folder
+    from fissure.app.run.outputs import check_output_folder
 
     if out.suffix.lower() != ".png":
         raise UserError(f"--out {out}: expected a .png file")
@@ -78,12 +78,12 @@ def _check_out(out: Path) -> None:
 def _render_once(args, res, cut) -> tuple:
     import cv2
 
-    from app.run.preview import render_preview
-    from app.scene.load import load_scene
-    from render.atomic import write_bytes
+    from fissure.app.run.preview import render_preview
+    from fissure.app.scene.load import load_scene
+    from fissure.render.atomic import write_bytes
 
-    from app.run.guards import check_resources, frame_samples
-    from app.runtime import init_taichi
+    from fissure.app.run.guards import check_resources, frame_samples
+    from fissure.app.runtime import init_taichi
 
     spec = load_scene(args.scene, args.settings).with_overrides(preset=args.preset, seed=args.seed, res=res)
     out = Path(args.out) if args.out else Path("out") / spec.name / "preview.png"
@@ -105,8 +105,8 @@ def _render_once(args, res, cut) -> tuple:
 
 
 def run_preview(args) -> int:
-    from app.run.preview import Cut
-    from app.scene.load import parse_res
+    from fissure.app.run.preview import Cut
+    from fissure.app.scene.load import parse_res
 
     res = parse_res(args.res)
     cut = Cut.parse(args.cut) if args.cut is not None else None

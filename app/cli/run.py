@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from app.scene.overrides import add_set_flag
+from fissure.app.scene.overrides import add_set_flag
 
 
 def _runtime_flags(parser) -> None:
@@ -58,41 +58,26 @@ def register(subparsers) -> None:
 
 
 def run_command(args) -> int:
-    from app.runtime import check_settings, init_taichi
-    from app.scene.load import load_scene, parse_res
+    from fissure.app import api
+    from fissure.app.run.guards import frame_samples
+    from fissure.app.scene.load import parse_res
 
-    spec = load_scene(args.scene, args.settings)
     res = parse_res(args.res) if args.res is not None else None
-    spec = spec.with_overrides(preset=args.preset, frames=args.frames, res=res, seed=args.seed,
-                               checkpoint_every=args.checkpoint_every)
-    check_settings(args.arch, args.threads, args.precision)
-    from app.export.exporter import export_run, format_module
-
-    for fmt in args.export:  # an unknown format or a missing library is refused before the run
-        format_module(fmt)
-    from app.run.guards import check_resources, frame_samples, parse_memory
-
+    scene = api.load(args.scene, preset=args.preset, set=args.settings, frames=args.frames, res=res, seed=args.seed,
+                     checkpoint_every=args.checkpoint_every)
     if res is not None:
-        frame_samples(res, spec.render.supersample, f"--res {res[0]}x{res[1]}")
-    check_resources(spec, parse_memory(args.max_memory) if args.max_memory is not None else None)
-    out = Path(args.out) if args.out else Path("out") / spec.name
-    runtime = init_taichi(args.arch, args.threads, args.precision)
-    from app.run.pipeline import run_scene
-
-    summary = run_scene(spec, out, runtime, quiet=args.quiet, force=args.force, resume=args.resume,
-                        tets="vtu" in args.export)
-    for fmt in args.export:  # the run's own exports: an earlier run's in the folder are replaced
-        export_run(out, fmt, force=True)
-    if args.video:
-        from app.run.video import write_video
-
-        write_video(out, spec.fps)
+        frame_samples(res, scene.spec.render.supersample, f"--res {res[0]}x{res[1]}")
+    out = Path(args.out) if args.out else Path("out") / scene.name
+    run = api.run_strict(scene, out, force=args.force, resume=args.resume, arch=args.arch, threads=args.threads,
+                  precision=args.precision, max_memory=args.max_memory, export=args.export, video=args.video,
+                  quiet=args.quiet)
     if not args.quiet:
         import sys
 
-        print(f"{spec.name}: {summary['frames_written']} frames, {summary['fragments']} fragments, "
+        summary = run.summary
+        print(f"{scene.name}: {summary['frames_written']} frames, {summary['fragments']} fragments, "
               f"{summary['broken_edges']} broken edges, {summary['wall_s']:.1f} s -> {out}", file=sys.stderr)
-        missed = _unconverged_warning(spec.name, summary)
+        missed = _unconverged_warning(scene.name, summary)
         if missed:
             print(missed, file=sys.stderr)
     return 0
@@ -110,8 +95,8 @@ def _unconverged_warning(name: str, summary: dict, shown: int = 8) -> str:
 
 
 def render_command(args) -> int:
-    from app.errors import UserError
-    from app.run.outputs import folder_lock
+    from fissure.app.errors import UserError
+    from fissure.app.run.outputs import folder_lock
 
     run_dir = Path(args.dir)
     if not run_dir.is_dir():
@@ -121,32 +106,32 @@ def render_command(args) -> int:
 
 
 def _render(args, run_dir: Path) -> int:
-    from app.errors import UserError
-    from app.run import render_settings as look
-    from app.run.progress import Progress
-    from app.runtime import check_settings, init_taichi
-    from app.scene.load import parse_res
+    from fissure.app.errors import UserError
+    from fissure.app.run import render_settings as look
+    from fissure.app.run.progress import Progress
+    from fissure.app.runtime import check_settings, init_taichi
+    from fissure.app.scene.load import parse_res
 
     camera, light, style, res, records = look.load_all(run_dir)
     if args.res is not None:
         res = parse_res(args.res)
     if args.camera:
-        from app.run.camera_flag import changed_camera
+        from fissure.app.run.camera_flag import changed_camera
 
         camera = changed_camera(camera, args.camera)
     target = _render_target(run_dir, args.out, args.force)
-    from app.run.guards import check_render_memory
+    from fissure.app.run.guards import check_render_memory
 
     check_render_memory(res, style.supersample)
-    from app.run.outputs import numbered
+    from fissure.app.run.outputs import numbered
 
     plys = numbered(run_dir / "fragments", ".ply")
     if not plys:
         raise UserError(f"{run_dir / 'fragments'}: no fragment files (NNNN.ply) to render")
     check_settings(args.arch, args.threads, args.precision)
     init_taichi(args.arch, args.threads, args.precision)
-    from render.errors import RenderFileError
-    from render.renderer import render_file
+    from fissure.render.errors import RenderFileError
+    from fissure.render.renderer import render_file
 
     fields = look.fields_of(records)  # a steak's fat: its impurity image, as the run drew it
 
@@ -176,8 +161,8 @@ def _render(args, run_dir: Path) -> int:
             if old not in kept:
                 old.unlink()
     if args.video:
-        from app.export.run_folder import open_run
-        from app.run.video import write_video
+        from fissure.app.export.run_folder import open_run
+        from fissure.app.run.video import write_video
 
         write_video(target, open_run(run_dir).fps)
     return 0
@@ -186,8 +171,8 @@ def _render(args, run_dir: Path) -> int:
 def _render_target(run_dir: Path, out, force: bool) -> Path:
     """The folder whose frames/ a re-render writes: the run's, or --out's (refused if it holds
     frames, without --force, or is a file)."""
-    from app.errors import UserError
-    from app.run.outputs import numbered
+    from fissure.app.errors import UserError
+    from fissure.app.run.outputs import numbered
 
     if out is None or Path(out).resolve() == run_dir.resolve():
         return run_dir

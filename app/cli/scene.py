@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from app.scene.overrides import add_set_flag
+from fissure.app.scene.overrides import add_set_flag
 
 
 def register(subparsers) -> None:
@@ -25,7 +25,7 @@ def register(subparsers) -> None:
 
 
 def _vec(values) -> str:
-    from sim.keys import format_value
+    from fissure.sim.keys import format_value
 
     return "(" + ", ".join(format_value(v) for v in values) + ")"
 
@@ -49,7 +49,7 @@ def _fibre_text(fibre) -> str:
 
 
 def _impurity_text(layer) -> str:
-    from sim.keys import format_value as f
+    from fissure.sim.keys import format_value as f
 
     if layer.source == "image":
         what = f"image {layer.image.name}, {layer.projection} projection"
@@ -66,7 +66,7 @@ def _impurity_text(layer) -> str:
 
 def _made_text(o) -> str:
     """What an object is made from, e.g. `cylinder radius 0.5 m, height 1.0 m, axis y, cell 0.05 m`."""
-    from sim.keys import format_value as f
+    from fissure.sim.keys import format_value as f
 
     if o.mesh is not None:
         return f"mesh {o.mesh}, scale {f(o.scale)}"
@@ -102,7 +102,7 @@ def mesh_lines(spec, parts) -> list[str]:
 
 
 def _thinnest_text(part) -> str:
-    from sim.model.thickness import PROBE_CELLS
+    from fissure.sim.model.thickness import PROBE_CELLS
 
     thin = part.thinnest
     if thin is None or thin.cells == float("inf"):
@@ -120,7 +120,7 @@ def _edge_count(T) -> int:
 
 
 def _qualities(parts) -> list[dict]:
-    from sim.model.quality import mesh_quality
+    from fissure.sim.model.quality import mesh_quality
 
     out = []
     for part in parts:
@@ -168,7 +168,7 @@ def _thinnest_record(part) -> dict:
 def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
     """A few lines a TD can check a scene against before running it (with `meshes`, each
     object's mesh line after its own)."""
-    from sim.keys import format_value as f
+    from fissure.sim.keys import format_value as f
 
     lines = [f"scene        {spec.name}: {spec.description}" if spec.description else f"scene        {spec.name}",
              f"file         {spec.source}",
@@ -217,10 +217,10 @@ def resources_line(tets: int, estimate) -> str:
 
 
 def run_check(args) -> int:
-    from app.build.images import check_images
-    from app.build.inputs import build_parts
-    from app.run.guards import check_resources, parse_memory
-    from app.scene.load import load_scene
+    from fissure.app.build.images import check_images
+    from fissure.app.build.inputs import build_parts
+    from fissure.app.run.guards import check_resources, parse_memory
+    from fissure.app.scene.load import load_scene
 
     spec = load_scene(args.scene, args.settings).with_overrides(preset=args.preset)
     limit = parse_memory(args.max_memory) if args.max_memory is not None else None
@@ -244,7 +244,7 @@ def run_check(args) -> int:
 
 
 def run_scenes(args) -> int:
-    from app.scene.load import builtin_scenes
+    from fissure.app.scene.load import builtin_scenes
 
     found = builtin_scenes()
     width = max((len(name) for name, _, _ in found), default=0)

@@ -12,8 +12,8 @@ import os
 import shutil
 from pathlib import Path
 
-from app.errors import UserError
-from app.export.run_folder import open_run
+from fissure.app.errors import UserError
+from fissure.app.export.run_folder import open_run
 
 FORMATS = ("obj", "glb", "vtu", "usd")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from app.export.pieces import pieces, velocities
-from app.export.run_folder import RunFolder
-from render.atomic import write_bytes
+from fissure.app.export.pieces import pieces, velocities
+from fissure.app.export.run_folder import RunFolder
+from fissure.render.atomic import write_bytes
 
 FLOAT, UINT = 5126, 5125  # glTF component types
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.export.pieces import pieces
-from app.export.run_folder import RunFolder
-from render.atomic import write_text
+from fissure.app.export.pieces import pieces
+from fissure.app.export.run_folder import RunFolder
+from fissure.render.atomic import write_text
 
 LIBRARY = "materials.mtl"
 

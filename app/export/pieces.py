@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.fragfile import FragmentFrame
+from fissure.render.fragfile import FragmentFrame
 
 
 @dataclass

@@ -8,10 +8,10 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.errors import UserError
-from app.run.outputs import numbered
-from render.errors import FrameFileError
-from render.fragfile import read_fragments
+from fissure.app.errors import UserError
+from fissure.app.run.outputs import numbered
+from fissure.render.errors import FrameFileError
+from fissure.render.fragfile import read_fragments
 
 DEFAULT_FPS = 25.0  # the scene's default, for a folder that records no frame rate
 _STAMP = re.compile(rb"comment fissure frame (-?\d+) time (\S+)")

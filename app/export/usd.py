@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.export.pieces import pieces, velocities
-from app.export.run_folder import RunFolder
+from fissure.app.export.pieces import pieces, velocities
+from fissure.app.export.run_folder import RunFolder
 
 
 def write(run: RunFolder, path: Path, each_frame) -> None:

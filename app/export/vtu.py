@@ -11,10 +11,10 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from app.export.pieces import velocities
-from app.export.run_folder import RunFolder
-from app.run.tet_file import TET_VTU
-from render.atomic import write_text
+from fissure.app.export.pieces import velocities
+from fissure.app.export.run_folder import RunFolder
+from fissure.app.run.tet_file import TET_VTU
+from fissure.render.atomic import write_text
 
 SERIES = "fragments.pvd"
 

@@ -7,7 +7,7 @@ import math
 import cv2
 import numpy as np
 
-from render.atomic import atomic_path
+from fissure.render.atomic import atomic_path
 
 WHITE, BLACK, GREY, LIGHT = (255, 255, 255), (0, 0, 0), (140, 140, 140), (225, 225, 225)
 # BGR, a qualitative palette for up to ten sizes

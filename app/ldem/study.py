@@ -13,8 +13,8 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from app.ldem import plots as ldem_plots
-from render import atomic
+from fissure.app.ldem import plots as ldem_plots
+from fissure.render import atomic
 
 # Kosteski et al. 2024 Table 5 (tension, Lc = 1.5 mm): b -> sigma_u [MPa], eps_u, eps_c [um/m], E_K, E_S, U_D [N m/m^2]
 PAPER_TABLE5 = {
@@ -46,7 +46,7 @@ class SpecimenSpec:
 
 
 def _settings(spec: SpecimenSpec):
-    from sim.ldem.run import RunSettings
+    from fissure.sim.ldem.run import RunSettings
 
     kw = {}
     if spec.damping is not None:
@@ -63,7 +63,7 @@ def _settings(spec: SpecimenSpec):
 
 
 def build_rig(spec: SpecimenSpec):
-    from sim.ldem.rigs import make_rig
+    from fissure.sim.ldem.rigs import make_rig
 
     size = spec.size if spec.test == "bending" else float(spec.size)
     return make_rig(spec.test, size, platens=spec.platens, boundary_area=spec.boundary_area,
@@ -75,9 +75,9 @@ def run_one(spec: SpecimenSpec, progress=None, keep_state: bool = False) -> dict
     curve and, with keep_state, the damage of every bar."""
     import taichi as ti
 
-    from app.runtime import current
-    from sim.ldem.analysis import peak_metrics
-    from sim.ldem.run import fracture_energy_field, run_specimen
+    from fissure.app.runtime import current
+    from fissure.sim.ldem.analysis import peak_metrics
+    from fissure.sim.ldem.run import fracture_energy_field, run_specimen
 
     rig = build_rig(spec)
     settings = _settings(spec)
@@ -158,7 +158,7 @@ def _clean(obj):
 # --- sweeps --------------------------------------------------------------------------------------
 
 def _worker_init(arch: str, threads: int, precision: str) -> None:
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     init_taichi(arch, threads, precision)
 
@@ -204,7 +204,7 @@ def _cost(spec: SpecimenSpec) -> float:
 def summarise(results: list[dict], test: str) -> dict:
     """Per-size mean and sd of each figure, the exponents from the means, and for the tension
     sweep at Lc = 1.5 mm the comparison with Kosteski et al. 2024 Table 5."""
-    from sim.ldem.analysis import exponents, size_stats
+    from fissure.sim.ldem.analysis import exponents, size_stats
 
     by_size: dict = {}
     for r in results:

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from app.errors import UserError
-from app.scene.specs import CameraSpec
-from render.camera import Camera
-from sim.keys import Invalid, file_keys
+from fissure.app.errors import UserError
+from fissure.app.scene.specs import CameraSpec
+from fissure.render.camera import Camera
+from fissure.sim.keys import Invalid, file_keys
 
 # render.camera.Camera's name for a CameraSpec key where they differ
 _CAMERA_FIELD = {"fov": "fov_deg"}

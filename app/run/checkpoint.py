@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import UserError
-from app.paths import repo_root
-from render.atomic import atomic_path
+from fissure.app.errors import UserError
+from fissure.app.paths import repo_root
+from fissure.render.atomic import atomic_path
 
 META = "__meta__"
 # the share of a run that writing checkpoints may take before they are written less often
@@ -49,7 +49,7 @@ def fingerprint(spec, runtime) -> str:
 
 def save(path: Path, frame: int, world, summary: dict, timings: dict, key: str) -> None:
     """Write the checkpoint after frame `frame` (atomically: a kill leaves the previous one)."""
-    from sim.world.checkpoint import world_state
+    from fissure.sim.world.checkpoint import world_state
 
     meta = {"frame": frame, "fingerprint": key, "summary": summary, "timings": timings}
     arrays = world_state(world)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.primitives import box
+from fissure.render.primitives import box
 
 JAW = 0.2  # of the object's smallest extent: how far a clamp stands out of it
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.fragfile import FragmentFrame
-from render.primitives import box, sphere
+from fissure.render.fragfile import FragmentFrame
+from fissure.render.primitives import box, sphere
 
 PLANE_SIDE = 1.0  # m, the square a plane collider is drawn as (it is infinite)
 
@@ -62,7 +62,7 @@ def collider_frame(colliders, time: float, frame: int, clamps=(), props=()) -> F
     """Every collider at `time`, then the scene's props (app.scene.specs.PropSpec) and the
     constraints' clamps (app.run.clamps), as one frame (fragment id: the shape's place in that
     order)."""
-    from app.run.clamps import clamp_parts
+    from fissure.app.run.clamps import clamp_parts
 
     points, faces, ids, offset = [], [], [], 0
     shapes = [(p @ c.rotation_matrix().T + c.center_at(time), f) for c in (*colliders, *props)

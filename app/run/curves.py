@@ -7,8 +7,8 @@ import csv
 import io
 from pathlib import Path
 
-from app.run.outputs import CURVES
-from render.atomic import write_text
+from fissure.app.run.outputs import CURVES
+from fissure.render.atomic import write_text
 
 _AXES = ("x", "y", "z")
 

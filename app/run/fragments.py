@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.fragfile import FragmentFrame
-from sim.world import FrameState
+from fissure.render.fragfile import FragmentFrame
+from fissure.sim.world import FrameState
 
 
 def fragment_frame(state: FrameState, frame: int, embedded=None) -> FragmentFrame:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 BASE_BYTES = 250e6  # Taichi, the device pool's floor (8,192 tets) and the interpreter
 BYTES_PER_TET = 5e3  # device fields, node-splitting capacity, host topology (measured: 540 MB at 84k tets)
@@ -28,8 +28,8 @@ class Estimate:
 def estimated_tets(spec) -> int:
     """Tets of the objects: generated ones within a few percent (exact for boxes:
     sim.meshing.stuffing.tets_estimate), mesh files by the cell count their header gives."""
-    from app.build.mesh_file import tets_in_file
-    from app.build.shapes import estimated_tets as object_tets
+    from fissure.app.build.mesh_file import tets_in_file
+    from fissure.app.build.shapes import estimated_tets as object_tets
 
     total = 0
     for i, o in enumerate(spec.objects):
@@ -49,7 +49,7 @@ def frame_samples(res, supersample: int, where: str) -> int:
 
 def estimated_bytes(spec) -> Estimate:
     """What a run of `spec` will allocate (see the module docstring)."""
-    from app.build.images import scene_image_bytes
+    from fissure.app.build.images import scene_image_bytes
 
     samples = frame_samples(spec.render.res, spec.render.supersample, spec.source.name)
     tets = estimated_tets(spec)
@@ -123,7 +123,7 @@ def check_render_memory(res, supersample: int) -> None:
 def check_lattice_memory(what: str, modules, specimens: int = 1, max_memory: float | None = None) -> None:
     """`fissure ldem`: refuse, before the lattice is built, `specimens` lattices at once (a sweep's
     workers) that need more than the limit."""
-    from sim.ldem.lattice import lattice_counts
+    from fissure.sim.ldem.lattice import lattice_counts
 
     nodes, bars = lattice_counts(modules)
     one = BASE_BYTES + BYTES_PER_BAR * bars

@@ -10,8 +10,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from app.paths import source_digest
-from render.atomic import write_text
+from fissure.app.paths import source_digest
+from fissure.render.atomic import write_text
 
 RECORD = "fissure-kernel-sets.txt"
 KERNEL_SOURCES = ("sim", "render")

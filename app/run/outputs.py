@@ -28,8 +28,8 @@ try:
 except ImportError:  # (not POSIX: no lock)
     fcntl = None
 
-from app.errors import NothingToDo, UserError
-from app.paths import unusable_name
+from fissure.app.errors import NothingToDo, UserError
+from fissure.app.paths import unusable_name
 
 STAGING = ".fissure-next"
 LOCK = ".fissure-lock"

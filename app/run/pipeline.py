@@ -11,37 +11,48 @@ import sys
 import time
 from pathlib import Path
 
-from app.build import render_surface
-from app.build.inputs import build_inputs, build_world
-from app.errors import RunFailed, Terminated, UserError
-from app.run import checkpoint, kernel_sets, outputs
-from app.run import render_settings as look
-from app.run.clamps import clamps as clamp_boxes
-from app.run.collider_mesh import collider_frame
-from app.run.curves import frame_measures, write_curves
-from app.run.fragments import fragment_frame
-from app.run.progress import LongRunWatch, Progress
-from app.run.tet_file import TET_VTU, write_tets
-from render.atomic import write_json
-from sim.phases import SPANS
+from fissure.app.build import render_surface
+from fissure.app.build.inputs import build_inputs, build_world
+from fissure.app.errors import RunFailed, Terminated, UserError
+from fissure.app.run import checkpoint, kernel_sets, outputs
+from fissure.app.run import render_settings as look
+from fissure.app.run.clamps import clamps as clamp_boxes
+from fissure.app.run.collider_mesh import collider_frame
+from fissure.app.run.curves import frame_measures, write_curves
+from fissure.app.run.fragments import fragment_frame
+from fissure.app.run.progress import LongRunWatch, Progress
+from fissure.app.run.tet_file import TET_VTU, write_tets
+from fissure.render.atomic import write_json
+from fissure.sim.phases import SPANS
 
 FRAME_PNG = "frames/{:04d}.png"
 FRAGMENT_PLY = "fragments/{:04d}.ply"
 COLLIDER_PLY = "colliders/{:04d}.ply"
 
 
+class CallerStopped(KeyboardInterrupt):
+    """The caller's `on_frame` raised `error`: the run stops as if interrupted (its frames so far
+    kept, the summary saying `interrupted`), and the API raises `error` again."""
+
+    def __init__(self, error: BaseException):
+        super().__init__(str(error))
+        self.error = error
+
+
 def run_scene(spec, out: Path, runtime, quiet: bool = False, force: bool = False, resume: bool = False,
-              tets: bool = False) -> dict:
+              tets: bool = False, on_frame=None) -> dict:
     """Simulate and render `spec` into `out` (app.run.outputs says where exactly: an earlier run
     there needs `force`, and survives until this one is complete; one run at a time holds the
     folder); with `resume`, continue the run whose checkpoint is there; with `tets`, write each
-    frame's tets too (app.run.tet_file)."""
+    frame's tets too (app.run.tet_file); `on_frame(frame, frames, record)` after each frame's
+    files are written (an exception from it stops the run: CallerStopped)."""
     with outputs.folder_lock(out):
-        return _run_scene(spec, out, runtime, quiet, force, resume, tets)
+        return _run_scene(spec, out, runtime, quiet, force, resume, tets, on_frame)
 
 
-def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool, tets: bool = False) -> dict:
-    from sim.errors import BlowUp
+def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool, tets: bool = False,
+               on_frame=None) -> dict:
+    from fissure.sim.errors import BlowUp
 
     target = outputs.plan(out, force, resume)
     inputs = build_inputs(spec)  # bad meshes and constraints fail here, before anything is written
@@ -101,6 +112,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool,
             timings["render_s"] += record["render_s"]
             summary["per_frame"].append(record)
             progress.update(frame + 1, f"fragments {record['fragments']} broken {record['broken_edges']}")
+            _tell_caller(on_frame, frame, spec.frames, record)
             if frame > 0:
                 frame_seconds.append(t1 - t0)
                 warning = watch.frame(frame_seconds, spec.frames - frame - 1)
@@ -133,6 +145,15 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool,
     return summary
 
 
+def _tell_caller(on_frame, frame: int, frames: int, record: dict) -> None:
+    if on_frame is None:
+        return
+    try:
+        on_frame(frame, frames, record)
+    except Exception as err:  # (KeyboardInterrupt goes through as itself)
+        raise CallerStopped(err) from err
+
+
 def _when(frame: int, done: int) -> str:
     """When a run stopped, for its message: within frame `frame`, or after it (in its checkpoint)."""
     return f"while writing the checkpoint after frame {frame}" if done > frame else f"during frame {frame}"
@@ -140,7 +161,7 @@ def _when(frame: int, done: int) -> str:
 
 def _resume(path: Path, key: str, world) -> tuple[int, dict, dict]:
     """Put `world` where the checkpoint left it; (next frame, summary so far, timings)."""
-    from sim.world.checkpoint import restore_world
+    from fissure.sim.world.checkpoint import restore_world
 
     saved = checkpoint.load(path)
     if saved.fingerprint != key:
@@ -159,7 +180,7 @@ def _bend_tracker(spec, mesh):
         return None
     import numpy as np
 
-    from app.run.bend import BendTracker, end_segments
+    from fissure.app.run.bend import BendTracker, end_segments
 
     length = spec.measure.bend_end_length
     low, high = end_segments(mesh.X, spec.measure.bend_axis, length)
@@ -203,10 +224,10 @@ def _write_frame(world, inputs, spec, frame: int, work: Path, look_settings, fie
     `around_step(k, n)`, a context manager, wraps step k of the frame's n (progress); `embedded`:
     the render surface (app.build.render_surface), None for the tets' own; `clamps`: the
     constraints drawn (app.run.clamps); `tets`: write the frame's tets (app.run.tet_file)."""
-    from render.fragfile import write_fragments
-    from render.imageio import write_png
-    from render.renderer import render_frame
-    from sim.phases import clock
+    from fissure.render.fragfile import write_fragments
+    from fissure.render.imageio import write_png
+    from fissure.render.renderer import render_frame
+    from fissure.sim.phases import clock
 
     camera, light, style, res = look_settings
     t0 = time.perf_counter()

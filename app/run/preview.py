@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.errors import UserError
-from render.fragfile import FragmentFrame
+from fissure.app.errors import UserError
+from fissure.render.fragfile import FragmentFrame
 
 STROKES_MAX = 600  # fibre strokes drawn at most (on as many surface faces, evenly picked)
 HISTOGRAM_BINS = 20
@@ -92,11 +92,11 @@ def _pa(value: float) -> str:
 
 def render_preview(spec, res, cut: Cut | None = None):
     """(uint8 image [H, W, 3] with its legend, the histogram line, a few counts) of a scene."""
-    from app.build.inputs import build_inputs
-    from app.run import render_settings as look
-    from render.renderer import render_frame
-    from sim.model.graph import OUTWARD_FACES, EdgeGraph
-    from sim.model.strength import edge_strengths, face_strength_scale
+    from fissure.app.build.inputs import build_inputs
+    from fissure.app.run import render_settings as look
+    from fissure.render.renderer import render_frame
+    from fissure.sim.model.graph import OUTWARD_FACES, EdgeGraph
+    from fissure.sim.model.strength import edge_strengths, face_strength_scale
 
     inputs = build_inputs(spec)
     mesh = inputs.mesh

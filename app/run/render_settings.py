@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import UserError
-from render.atomic import write_json
-from render.camera import Camera, Light
-from render.looks import Look
-from render.style import Style
+from fissure.app.errors import UserError
+from fissure.render.atomic import write_json
+from fissure.render.camera import Camera, Light
+from fissure.render.looks import Look
+from fissure.render.style import Style
 
 RENDER_JSON = "render.json"
 
@@ -139,7 +139,7 @@ def _record(layer_spec, layer, base_dir: Path) -> dict:
         record["image"] = str(layer_spec.image)
         record["sha256"] = _sha256(layer_spec.image)
     else:
-        from app.build.images import slice_paths
+        from fissure.app.build.images import slice_paths
 
         record["slices"] = str((base_dir / layer_spec.slices).resolve())
         record["sha256"] = _sha256(*slice_paths(layer_spec.slices, base_dir, "slices"))
@@ -156,8 +156,8 @@ def _sha256(*paths) -> str:
 def layer_field(record: dict, what: str = "render.json fields"):
     """A function of rest points f64[n, 3] -> values [n] in [0, 1]: the impurity layer `record`
     describes, evaluated by sim.model.impurity exactly as for the physics."""
-    from app.build.images import channel_values, read_image, read_volume
-    from sim.model.impurity import Layer, Projection
+    from fissure.app.build.images import channel_values, read_image, read_volume
+    from fissure.sim.model.impurity import Layer, Projection
 
     if "procedural" in record:
         kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in record.items()}
@@ -168,7 +168,7 @@ def layer_field(record: dict, what: str = "render.json fields"):
         image = channel_values(read_image(path, what), record["channel"], record["invert"], record["gamma"], what,
                                path)
     else:
-        from app.build.images import slice_paths
+        from fissure.app.build.images import slice_paths
 
         folder = Path(record["slices"])
         _check_unchanged(record, slice_paths(str(folder), Path("/"), what), what)

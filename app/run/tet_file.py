@@ -8,10 +8,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from render.atomic import atomic_path
+from fissure.render.atomic import atomic_path
 
 if TYPE_CHECKING:  # (sim.world imports taichi: the exports read these files without it)
-    from sim.world import TetState
+    from fissure.sim.world import TetState
 
 TET_VTU = "tets/{:04d}.vtu"
 

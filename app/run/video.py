@@ -8,11 +8,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from app.errors import UserError
-from app.run.outputs import SUMMARY, VIDEO, numbered_below
-from render.atomic import atomic_path
-from render.errors import ImageFileError
-from render.imageio import read_png
+from fissure.app.errors import UserError
+from fissure.app.run.outputs import SUMMARY, VIDEO, numbered_below
+from fissure.render.atomic import atomic_path
+from fissure.render.errors import ImageFileError
+from fissure.render.imageio import read_png
 
 
 def frames_of(run_dir: Path) -> list[Path]:

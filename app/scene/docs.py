@@ -2,8 +2,8 @@
 default, range, meaning - come from its dataclass's fields (sim.keys.key: rule, default, doc), so
 the reference cannot drift from what the loader accepts.
 
-    python -m app.scene.docs            # rewrite the tables of docs/scenes.md
-    python -m app.scene.docs --check    # exit 1 if they are not what the declarations say
+    python -m fissure.app.scene.docs            # rewrite the tables of docs/scenes.md
+    python -m fissure.app.scene.docs --check    # exit 1 if they are not what the declarations say
 
 Only the rows of the tables under each `## [table]` heading are written; the prose around them,
 and rows that name no key (a nested table, say), stay as they are."""
@@ -16,8 +16,8 @@ import re
 import sys
 from dataclasses import MISSING, fields
 
-from app.paths import repo_root
-from sim.keys import (Axis, Boolean, Choice, FolderName, Integer, Keyframes, Outline, Real, Text, Vector, file_keys,
+from fissure.app.paths import repo_root
+from fissure.sim.keys import (Axis, Boolean, Choice, FolderName, Integer, Keyframes, Outline, Real, Text, Vector, file_keys,
                       format_number)
 
 HEADER = "| key | type | default | range | meaning |\n| --- | --- | --- | --- | --- |"
@@ -52,7 +52,7 @@ def _value_text(value, in_list: bool = False) -> str:
 
 def look_default_text(name: str) -> str:
     """A look parameter's defaults (render.looks.PARAMS), per kind where they differ."""
-    from render.looks import PARAMS
+    from fissure.render.looks import PARAMS
 
     per = {kind: v for kind, v in PARAMS.get(name, {}).items() if v is not None}
     if not per:
@@ -102,7 +102,7 @@ def range_text(rule, each: bool = False) -> str:
 
 def _ordered_keys(cls) -> dict:
     """`cls`'s keys, a material's own before the keys its tet terms declare (sim.terms.registry)."""
-    from sim.terms import registry
+    from fissure.sim.terms import registry
 
     keys = file_keys(cls)
     term_keys = {f.name for k in registry.material_keys() if issubclass(cls, k) for f in fields(k)}
@@ -147,16 +147,16 @@ def updated(text: str, sections: dict) -> str:
 
 
 def main(argv=None) -> int:
-    from app.scene.load import SECTIONS
+    from fissure.app.scene.load import SECTIONS
 
-    parser = argparse.ArgumentParser(prog="python -m app.scene.docs", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m fissure.app.scene.docs", description=__doc__.split("\n\n")[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if docs/scenes.md's tables are out of date")
     args = parser.parse_args(argv)
     text = DOCS.read_text()
     new = updated(text, SECTIONS)
     if args.check:
         if new != text:
-            print("docs/scenes.md: the key tables differ from the declarations (python -m app.scene.docs)",
+            print("docs/scenes.md: the key tables differ from the declarations (python -m fissure.app.scene.docs)",
                   file=sys.stderr)
             return 1
         return 0

@@ -14,13 +14,13 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from app.errors import UserError
-from app.paths import scenes_dir, unusable_name
-from app.scene.materials import LOOK_KINDS, LookSpec, MaterialSpec
-from app.scene.objects import FibreSpec, ImpuritySpec, ObjectSpec, RegionSpec
-from app.scene.read_objects import check_bounds, read_object
-from app.scene.reader import Reader, join, read_settings
-from app.scene.specs import (
+from fissure.app.errors import UserError
+from fissure.app.paths import scenes_dir, unusable_name
+from fissure.app.scene.materials import LOOK_KINDS, LookSpec, MaterialSpec
+from fissure.app.scene.objects import FibreSpec, ImpuritySpec, ObjectSpec, RegionSpec
+from fissure.app.scene.read_objects import check_bounds, read_object
+from fissure.app.scene.reader import Reader, join, read_settings
+from fissure.app.scene.specs import (
     CameraSpec,
     LightSpec,
     MeasureSpec,
@@ -30,15 +30,15 @@ from app.scene.specs import (
     SceneSpec,
     parse_res,
 )
-from sim.fracture.settings import FractureSettings
-from sim.keys import FolderName, file_keys, format_value, suggest
-from sim.model.constraints import Constraint
-from sim.solver.settings import SolverSettings
-from sim.terms import registry
+from fissure.sim.fracture.settings import FractureSettings
+from fissure.sim.keys import FolderName, file_keys, format_value, suggest
+from fissure.sim.model.constraints import Constraint
+from fissure.sim.solver.settings import SolverSettings
+from fissure.sim.terms import registry
 
 __all__ = [
     "CameraSpec", "LightSpec", "MaterialSpec", "ObjectSpec", "PresetSpec", "RenderSpec",
-    "SceneSpec", "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path",
+    "SceneSpec", "builtin_scenes", "load_scene", "parse_res", "resolve_scene_path", "scene_from_table",
 ]
 
 # Optional tables read field by field; their dataclasses need nothing but their own keys.
@@ -62,7 +62,7 @@ MATERIAL_TABLES = {"look": ("appearance", "texture", "shading", "looks")}
 
 def _look(r: Reader, table: dict, path: str) -> LookSpec | None:
     """The material's look table, if any: keys the kind does not use are errors."""
-    from render.looks import keys_of
+    from fissure.render.looks import keys_of
 
     raw = table.get("look")
     lpath = join(path, "look")
@@ -280,16 +280,23 @@ def _read_toml(path: Path, label: str) -> dict:
 def load_scene(arg, settings=()) -> SceneSpec:
     """`arg`: a built-in scene name ("slab") or a path to a .toml file; `settings`: `--set
     KEY=VALUE` texts, applied to the file before it is validated (app.scene.overrides)."""
-    from app.scene.overrides import apply_settings, parse_setting
+    from fissure.app.scene.overrides import parse_setting
 
     path, label = _locate(arg)
-    raw = _read_toml(path, label)
+    return scene_from_table(_read_toml(path, label), label, path.resolve(), [parse_setting(t) for t in settings])
+
+
+def scene_from_table(raw: dict, label: str, source: Path, settings=()) -> SceneSpec:
+    """A scene from its parsed TOML document `raw` (`source`: the file it stands for: its folder
+    holds the files the scene names, its stem names the scene unless [scene] name does), with the
+    `settings` (app.scene.overrides.Setting) applied before it is validated."""
+    from fissure.app.scene.overrides import apply_settings
+
     if not settings:
-        return build_scene(raw, label, path.resolve())
-    parsed = [parse_setting(text) for text in settings]
-    raw, pinned = apply_settings(raw, parsed)
-    spec = build_scene(raw, f"{label} with --set", path.resolve())
-    return dataclasses.replace(spec, pinned=pinned, settings=tuple(s.text for s in parsed))
+        return build_scene(raw, label, source)
+    raw, pinned = apply_settings(raw, list(settings))
+    spec = build_scene(raw, f"{label} with --set", source)
+    return dataclasses.replace(spec, pinned=pinned, settings=tuple(s.text for s in settings))
 
 
 def builtin_scenes() -> list[tuple[str, str, Path]]:

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from app.scene.values import LENGTH, RGB, UNIT, VEC3, Vec3
-from render import looks
-from sim.keys import Choice, Integer, Real, Vector, key
-from sim.model.material import Material
+from fissure.app.scene.values import LENGTH, RGB, UNIT, VEC3, Vec3
+from fissure.render import looks
+from fissure.sim.keys import Choice, Integer, Real, Vector, key
+from fissure.sim.model.material import Material
 
 LOOK_KINDS = looks.KINDS
 
@@ -122,7 +122,7 @@ class LookSpec:
 
     def params(self) -> dict:
         """The render.looks parameters given in the file (the rest take the kind's defaults)."""
-        from render.looks import keys_of
+        from fissure.render.looks import keys_of
 
         return {k: getattr(self, k) for k in keys_of(self.kind) if getattr(self, k) is not None}
 

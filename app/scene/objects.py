@@ -5,10 +5,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.build import images
-from app.scene.values import CELL_SIZE, POSITIVE, VEC3, Vec3
-from sim.keys import Axis, Boolean, Choice, Integer, Outline, Real, Text, Vector, key
-from sim.model import fibre_field, impurity, mesh, regions
+from fissure.app.build import images
+from fissure.app.scene.values import CELL_SIZE, POSITIVE, VEC3, Vec3
+from fissure.sim.keys import Axis, Boolean, Choice, Integer, Outline, Real, Text, Vector, key
+from fissure.sim.model import fibre_field, impurity, mesh, regions
 
 FIBRE_FIELDS = fibre_field.FIELDS
 PROJECTIONS = impurity.PROJECTIONS

@@ -15,7 +15,7 @@ import copy
 import tomllib
 from dataclasses import dataclass
 
-from app.errors import UserError
+from fissure.app.errors import UserError
 
 # what a [presets.NAME] table changes, by the path --set pins it with (SceneSpec._apply_preset)
 PRESET_KEYS = {("render", "res"), ("render", "supersample"), ("render", "shadow_map"), ("scene", "frames"),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from app.paths import unusable_name
-from app.scene.objects import (
+from fissure.app.paths import unusable_name
+from fissure.app.scene.objects import (
     MESH_SUFFIXES,
     OBJECT_TABLES,
     SURFACE_SUFFIXES,
@@ -15,9 +15,9 @@ from app.scene.objects import (
     ObjectSpec,
     RegionSpec,
 )
-from app.scene.reader import Reader, join
-from app.scene.shapes import check_dimensions, check_extrusion, check_jitter, fill_defaults, reject_foreign_keys
-from sim.keys import ABSENT, file_keys, format_value, suggest
+from fissure.app.scene.reader import Reader, join
+from fissure.app.scene.shapes import check_dimensions, check_extrusion, check_jitter, fill_defaults, reject_foreign_keys
+from fissure.sim.keys import ABSENT, file_keys, format_value, suggest
 
 
 def read_object(r: Reader, table: dict, i: int, materials, base_dir: Path) -> ObjectSpec:

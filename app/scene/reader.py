@@ -6,8 +6,8 @@ from __future__ import annotations
 import re
 from dataclasses import MISSING
 
-from app.errors import UserError
-from sim.keys import ABSENT, Invalid, KeyProblem, file_keys, format_value, suggest
+from fissure.app.errors import UserError
+from fissure.sim.keys import ABSENT, Invalid, KeyProblem, file_keys, format_value, suggest
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 

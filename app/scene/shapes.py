@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 
-from app.scene.specs import ObjectSpec
-from sim.keys import format_value
+from fissure.app.scene.specs import ObjectSpec
+from fissure.sim.keys import format_value
 
 # defaults of the shape keys, per shape (docs/scenes.md lists them); callables see the values
 # filled in so far, in this order
@@ -55,7 +55,7 @@ def check_extrusion(r, table: dict, values: dict, path: str) -> None:
 
 def check_jitter(r, table: dict, obj: ObjectSpec, path: str) -> None:
     """Stuffed shapes and surfaces take less jitter than the box mesher's 0.3."""
-    from sim.meshing.stuffing import MAX_JITTER
+    from fissure.sim.meshing.stuffing import MAX_JITTER
 
     if obj.generated and obj.shape != "box" and obj.jitter >= MAX_JITTER:
         r.fail(f"{path}.jitter", f"must be < {MAX_JITTER} for a {obj.kind} (more can fold its jittered tets)",
@@ -64,7 +64,7 @@ def check_jitter(r, table: dict, obj: ObjectSpec, path: str) -> None:
 
 def check_dimensions(r, table: dict, obj: ObjectSpec, path: str) -> None:
     """Keys that contradict each other (sim.meshing.sdf's `problems()` of the shape)."""
-    from app.build.shapes import sdf_shape
+    from fissure.app.build.shapes import sdf_shape
 
     if obj.shape == "box" or obj.outline_image is not None:
         return  # a box has none; a silhouette is checked when its image is read

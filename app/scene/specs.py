@@ -11,17 +11,17 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from app.errors import UserError
-from app.scene.materials import MaterialSpec
-from app.scene.objects import (
+from fissure.app.errors import UserError
+from fissure.app.scene.materials import MaterialSpec
+from fissure.app.scene.objects import (
     ObjectSpec,
 )
-from app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
-from sim.fracture.settings import FractureSettings
-from sim.keys import Boolean, Choice, FolderName, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
-from sim.solver.settings import SolverSettings
-from sim.terms import registry
-from sim.terms.registry import GroundSettings, PieceContactSettings
+from fissure.app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
+from fissure.sim.fracture.settings import FractureSettings
+from fissure.sim.keys import Boolean, Choice, FolderName, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
+from fissure.sim.solver.settings import SolverSettings
+from fissure.sim.terms import registry
+from fissure.sim.terms.registry import GroundSettings, PieceContactSettings
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -99,12 +99,12 @@ class PropSpec:
             range_text="non-empty, unique")
 
     def check_keys(self, given) -> None:
-        from sim.terms.contact.collider_spec import check_size
+        from fissure.sim.terms.contact.collider_spec import check_size
 
         check_size(self.shape, self.size)
 
     def rotation_matrix(self):
-        from sim.terms.contact.collider_spec import euler_rotation
+        from fissure.sim.terms.contact.collider_spec import euler_rotation
 
         return euler_rotation(self.rotation)
 

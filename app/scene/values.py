@@ -1,5 +1,5 @@
 """The value rules the scene tables share (sim.keys rules), and the vector type of their fields."""
-from sim.keys import Integer, Real, Vector
+from fissure.sim.keys import Integer, Real, Vector
 
 Vec3 = tuple[float, float, float]
 

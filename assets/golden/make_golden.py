@@ -47,13 +47,13 @@ def make(scene: str) -> None:
     target = golden_dir(scene)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / scene
-        subprocess.run([sys.executable, "-m", "app", *golden_args(scene), "--out", str(out)], cwd=ROOT, check=True)
+        subprocess.run([sys.executable, "-m", "fissure.app", *golden_args(scene), "--out", str(out)], cwd=ROOT, check=True)
         target.mkdir(parents=True, exist_ok=True)
         for old in target.glob("*.png"):
             old.unlink()
         for png in sorted((out / "frames").glob("*.png")):
             shutil.copy(png, target / png.name)
-    from render.compare import write_golden_manifest
+    from fissure.render.compare import write_golden_manifest
 
     manifest = write_golden_manifest(target)
     print(f"wrote {len(manifest['files'])} golden frames to {target} (taichi {manifest['taichi']})")

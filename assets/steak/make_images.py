@@ -1,5 +1,5 @@
 """Paint the steak scene's two images (deterministic: run it again, get the same bytes).
-`PYTHONPATH=. .venv/bin/python assets/steak/make_images.py`
+`.venv/bin/python assets/steak/make_images.py`
 
 outline.png  8-bit grey, 512 x 370: a rib-eye steak's silhouette, black on white, cropped to the
              silhouette (so the fat image, the same size, lies over the steak's bounding box,

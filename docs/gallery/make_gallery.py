@@ -19,7 +19,7 @@ TILE = (640, 480)  # each scene's frame and its contact-sheet tile (width, heigh
 
 def frame_count(name: str) -> int:
     sys.path.insert(0, str(ROOT))
-    from app.scene.load import load_scene
+    from fissure.app.scene.load import load_scene
 
     return load_scene(name).with_overrides(preset="quick").frames
 
@@ -28,7 +28,7 @@ def render(name: str) -> Path:
     frame = TELLING.get(name, frame_count(name) - 1)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / name
-        subprocess.run([sys.executable, "-m", "app", "run", name, "--preset", "quick", "--frames", str(frame + 1),
+        subprocess.run([sys.executable, "-m", "fissure.app", "run", name, "--preset", "quick", "--frames", str(frame + 1),
                         "--res", f"{TILE[0]}x{TILE[1]}", "--quiet", "--out", str(out)], cwd=ROOT, check=True)
         target = HERE / f"{name}.png"
         shutil.copy(out / "frames" / f"{frame:04d}.png", target)
@@ -56,7 +56,7 @@ def contact_sheet(pngs: list[Path], columns: int = 4) -> Path:
 
 def main(argv) -> int:
     sys.path.insert(0, str(ROOT))
-    from app.scene.load import builtin_scenes
+    from fissure.app.scene.load import builtin_scenes
 
     names = argv or [name for name, _, _ in builtin_scenes()]
     for name in names:

@@ -5,7 +5,7 @@ steak_fat.png projected as a scene's impurity layer would be (app.run.render_set
 The wood has splinters in front of it; the metals are also drawn as a bar bent at its middle
 (KIND_bar.png), and gold as three such bars of different roughness (gold_roughness.png).
 
-    PYTHONPATH=. .venv/bin/python docs/looks/make_looks.py [kind ...]
+    .venv/bin/python docs/looks/make_looks.py [kind ...]
 """
 import math
 import sys
@@ -25,7 +25,7 @@ RES = (480, 360)
 
 def fat_image(path: Path) -> None:
     """A marbling map: white where there is fat (a cap along one edge, veins through the meat)."""
-    from sim.model.impurity import value_noise
+    from fissure.sim.model.impurity import value_noise
 
     h = w = 128
     v, u = np.mgrid[0:h, 0:w] / (h - 1.0)
@@ -42,8 +42,8 @@ def fat_image(path: Path) -> None:
 
 def cut_cube():
     """Two pieces of one cube cut at x = CUT: the left at rest, the right moved and turned."""
-    from render.fragfile import FragmentFrame
-    from render.primitives import box
+    from fissure.render.fragfile import FragmentFrame
+    from fissure.render.primitives import box
 
     left = box((-HALF, -HALF, -HALF), (CUT, HALF, HALF), fragment=0)
     right = box((CUT, -HALF, -HALF), (HALF, HALF, HALF), fragment=1)
@@ -66,8 +66,8 @@ def cut_cube():
 def splinters(count: int = 5, seed: int = 3):
     """Thin pieces torn along the grain (z) out of the cube's rest volume, lying on the ground in
     front of it: every face a crack face, each piece a few centimetres long."""
-    from render.fragfile import FragmentFrame
-    from render.primitives import box, merge
+    from fissure.render.fragfile import FragmentFrame
+    from fissure.render.primitives import box, merge
 
     rng = np.random.default_rng(seed)
     pieces = []
@@ -128,13 +128,13 @@ def bent_bar(n: int = 96):
     positions = np.stack([out * np.sin(theta) + beyond * np.cos(theta), radius - out * np.cos(theta)
                           + beyond * np.sin(theta), rest[:, 2]], -1)
     positions[:, 1] -= positions[:, 1].min()
-    from render.fragfile import FragmentFrame
+    from fissure.render.fragfile import FragmentFrame
 
     return FragmentFrame(positions=positions, rest=rest, fragment=np.zeros(len(rest)), faces=faces)
 
 
 def style_of(look):
-    from render.style import Style
+    from fissure.render.style import Style
 
     return Style(surface_color=(0.62, 0.60, 0.56), interior_color=(0.80, 0.42, 0.20), looks=(look,),
                  background_top=(0.62, 0.70, 0.80), background_bottom=(0.92, 0.93, 0.95),
@@ -144,7 +144,7 @@ def style_of(look):
 def bar_set_up():
     """Camera and light of the bent bar: in front of it and above; the light behind it, so that its
     top face carries the key's highlight where the bend turns that face to it."""
-    from render.camera import Camera, Light
+    from fissure.render.camera import Camera, Light
 
     return (Camera(position=(0.1, 0.22, 0.3), target=(0.0, 0.04, 0.0), fov_deg=40.0),
             Light(direction=(-0.25, 1.0, -0.55)))
@@ -155,8 +155,8 @@ ROUGHNESS = (0.1, 0.3, 0.6)  # gold_roughness.png: the same bar at these, back t
 
 def roughness_bars():
     """Three bent bars one behind the other, material i drawn with ROUGHNESS[i]."""
-    from render.fragfile import FragmentFrame
-    from render.primitives import merge
+    from fissure.render.fragfile import FragmentFrame
+    from fissure.render.primitives import merge
 
     bars = []
     for i in range(len(ROUGHNESS)):
@@ -168,14 +168,14 @@ def roughness_bars():
 
 
 def main(kinds) -> int:
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     init_taichi("cpu", None, "f32")
-    from app.run.render_settings import layer_field
-    from render.camera import Camera, Light
-    from render.imageio import write_png
-    from render.looks import Look
-    from render.renderer import render_frame
+    from fissure.app.run.render_settings import layer_field
+    from fissure.render.camera import Camera, Light
+    from fissure.render.imageio import write_png
+    from fissure.render.looks import Look
+    from fissure.render.renderer import render_frame
 
     fat = HERE / "steak_fat.png"
     if not fat.exists():
@@ -193,7 +193,7 @@ def main(kinds) -> int:
         style = style_of(Look(kind, params.get(kind, {})))
         shown = frame
         if kind == "wood":
-            from render.primitives import merge
+            from fissure.render.primitives import merge
 
             shown = merge(frame, splinters())
         fields = None

@@ -23,8 +23,8 @@ cell size, but for a pair at the radius to rounding). Buffers sized from the sur
 import numpy as np
 import taichi as ti
 
-from sim.collision.narrow_phase import closest_point, facing, point_triangle_distance
-from sim.reduce import BLOCK, block_bounds, exclusive_scan, sort_rows
+from fissure.sim.collision.narrow_phase import closest_point, facing, point_triangle_distance
+from fissure.sim.reduce import BLOCK, block_bounds, exclusive_scan, sort_rows
 
 vec3 = ti.math.vec3
 ivec3 = ti.math.ivec3
@@ -300,7 +300,7 @@ class PairSearch:
     # -- host views (tests, diagnostics) -----------------------------------------------------------
     def pairs(self):
         """The found pairs as sim.collision.host_pairs.Pairs (a read-back)."""
-        from sim.collision.host_pairs import Pairs
+        from fissure.sim.collision.host_pairs import Pairs
 
         p = int(self.count[None])
         return Pairs(self.pair_node.to_numpy()[:p].astype(np.int64), self.pair_triangle.to_numpy()[:p].astype(np.int64),

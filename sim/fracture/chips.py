@@ -25,8 +25,8 @@ result does not depend on the thread count."""
 import numpy as np
 import taichi as ti
 
-from sim.model.body import FREE, RIGID, Body, fill_leading, leading
-from sim.rigid import rotation
+from fissure.sim.model.body import FREE, RIGID, Body, fill_leading, leading
+from fissure.sim.rigid import rotation
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

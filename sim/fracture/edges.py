@@ -34,10 +34,10 @@
 import numpy as np
 import taichi as ti
 
-from sim import fem
-from sim.model.body import Body, fill_leading, leading
-from sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
-from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
+from fissure.sim import fem
+from fissure.sim.model.body import Body, fill_leading, leading
+from fissure.sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
+from fissure.sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
 INTACT, BROKEN, JUST_BROKEN = 0, 1, 2  # an edge's state
 # a tet's: sound; failed (since the last harden_debris: its faces come loose); hardened (a chip

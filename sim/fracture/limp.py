@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.model.body import FREE
+from fissure.sim.model.body import FREE
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim.keys import Boolean, Integer, Real, key
+from fissure.sim.keys import Boolean, Integer, Real, key
 
 
 @dataclass(frozen=True)

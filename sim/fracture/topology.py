@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.model.graph import OUTWARD_FACES, EdgeGraph, component_labels
+from fissure.sim.model.graph import OUTWARD_FACES, EdgeGraph, component_labels
 
 
 @dataclass

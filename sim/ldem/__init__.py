@@ -10,7 +10,7 @@ strength (eps_p from G_f) and damage (kappa), forces gathered per node over CSR 
     run.run_specimen          one quasi-static test until the load drops under 2% of its peak
     analysis                  sigma_u, eps_u, eps_c, energies at the peak, fractal exponents
 """
-from sim.ldem.lattice import Lattice, build_lattice, single_bar
-from sim.ldem.material import FRACTURE_AREA_RATIO, LdemMaterial
+from fissure.sim.ldem.lattice import Lattice, build_lattice, single_bar
+from fissure.sim.ldem.material import FRACTURE_AREA_RATIO, LdemMaterial
 
 __all__ = ["FRACTURE_AREA_RATIO", "Lattice", "LdemMaterial", "build_lattice", "single_bar"]

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimInputError
-from sim.ldem.material import LdemMaterial
+from fissure.sim.errors import SimInputError
+from fissure.sim.ldem.material import LdemMaterial
 
 # Bar directions in half-module units, oriented so the second node follows the first in the
 # node order (lexicographic in x, y, z): 3 longitudinal, then 4 diagonal.

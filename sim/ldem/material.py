@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim.errors import SimInputError
+from fissure.sim.errors import SimInputError
 
 # Equivalent fracture area over bar area, A*/A (Kosteski et al. 2024 Sec. 3.1, refs. 18, 41, 42).
 FRACTURE_AREA_RATIO = 0.3474

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimInputError
-from sim.ldem.lattice import Lattice, build_lattice
-from sim.ldem.material import LdemMaterial
-from sim.ldem.solver import Constraints
+from fissure.sim.errors import SimInputError
+from fissure.sim.ldem.lattice import Lattice, build_lattice
+from fissure.sim.ldem.material import LdemMaterial
+from fissure.sim.ldem.solver import Constraints
 
 TESTS = ("tension", "bending", "compression")
 # Kosteski et al. 2024 Table 3 (tension plate sides, mm) and Table 4 (beams: length, span S, depth b, thickness t, mm).

@@ -8,11 +8,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.errors import BlowUp, SimInputError
-from sim.ldem.rigs import Rig, load_of
-from sim.ldem.solver import LdemSolver, Loading
-from sim.ldem.stability import critical_dt
-from sim.model import random_field
+from fissure.sim.errors import BlowUp, SimInputError
+from fissure.sim.ldem.rigs import Rig, load_of
+from fissure.sim.ldem.solver import LdemSolver, Loading
+from fissure.sim.ldem.stability import critical_dt
+from fissure.sim.model import random_field
 
 # Mass-proportional damping D_f [1/s] (docs/ldem.md: why this value and what moves with it).
 DEFAULT_DAMPING = 1000.0

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import taichi as ti
 
-from sim.errors import BlowUp, SimInputError
-from sim.ldem import kernels
-from sim.ldem.lattice import Lattice
+from fissure.sim.errors import BlowUp, SimInputError
+from fissure.sim.ldem import kernels
+from fissure.sim.ldem.lattice import Lattice
 
 # Below this many bars a launch per step costs more than the step: run chunks of steps in one
 # single-threaded launch instead (kernels.step_serial).

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from sim.ldem.lattice import Lattice
+from fissure.sim.ldem.lattice import Lattice
 
 
 def stiffness_matvec(lat: Lattice, x: np.ndarray) -> np.ndarray:
@@ -43,7 +43,7 @@ def critical_dt(lat: Lattice, clip: int = 12) -> float:
     edges, corners), which a lattice of at most `clip` modules per side already contains with the
     same rules, so large lattices are measured on such a clipped copy."""
     if max(lat.modules) > clip:
-        from sim.ldem.lattice import build_lattice
+        from fissure.sim.ldem.lattice import build_lattice
 
         small = tuple(min(m, clip) for m in lat.modules)
         lat = build_lattice(small, lat.material, boundary_area=lat.boundary_area, mass_rule=lat.mass_rule)

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.meshing import outline as outline2d
-from sim.meshing.sdf import Shape, extrude_distance
+from fissure.sim.meshing import outline as outline2d
+from fissure.sim.meshing.sdf import Shape, extrude_distance
 
 
 @dataclass(frozen=True)

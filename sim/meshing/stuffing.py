@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.errors import MeshError
-from sim.meshing.stuffing_stencils import lattice_tet_stencils
-from sim.model.graph import OUTWARD_FACES
-from sim.model.mesh import DEGENERATE_VOLUME_RATIO, signed_volumes, split_pinched_nodes
+from fissure.sim.errors import MeshError
+from fissure.sim.meshing.stuffing_stencils import lattice_tet_stencils
+from fissure.sim.model.graph import OUTWARD_FACES
+from fissure.sim.model.mesh import DEGENERATE_VOLUME_RATIO, signed_volumes, split_pinched_nodes
 
 ALPHA_LONG = 0.24999  # Labelle & Shewchuk 2007: with these, dihedral angles in [10.7, 164.8] degrees
 ALPHA_SHORT = 0.41189

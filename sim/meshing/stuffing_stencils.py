@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.errors import MeshError
+from fissure.sim.errors import MeshError
 
 
 def _through_first(lattice, a: np.ndarray, b: np.ndarray) -> np.ndarray:

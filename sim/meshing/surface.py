@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.errors import MeshError
-from sim.model.graph import component_labels
+from fissure.sim.errors import MeshError
+from fissure.sim.model.graph import component_labels
 
 # rays of the inside test are moved off the lattice lines by this fraction of the surface's
 # size (irrational multiples), so that no ray runs exactly through a triangle edge or vertex
@@ -134,7 +134,7 @@ class TriangleSurface:
     def closest(self, points: np.ndarray, radius: float) -> np.ndarray:
         """The closest point of the surface to each point within `radius` of it (the point itself
         where no triangle comes that near)."""
-        from sim.collision.host_pairs import closest_points
+        from fissure.sim.collision.host_pairs import closest_points
 
         p = np.asarray(points, dtype=np.float64)
         out = p.copy()

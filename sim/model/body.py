@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from sim.model.constraints import FIXED, FREE, KINEMATIC, RIGID
-from sim.model.graph import csr_from_pairs, padded_offsets
+from fissure.sim.model.constraints import FIXED, FREE, KINEMATIC, RIGID
+from fissure.sim.model.graph import csr_from_pairs, padded_offsets
 
 __all__ = ["FIXED", "FREE", "KINEMATIC", "RIGID", "Body", "fill_leading", "leading", "lumped_masses"]
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.keys import Choice, KeyProblem, Real, Text, Vector, format_value, key
+from fissure.sim.keys import Choice, KeyProblem, Real, Text, Vector, format_value, key
 
 # a node's boundary condition (sim.model.body.Body.bc); RIGID: a chip of debris (sim.fracture.chips)
 FREE, FIXED, KINEMATIC, RIGID = 0, 1, 2, 3

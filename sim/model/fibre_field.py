@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimInputError
+from fissure.sim.errors import SimInputError
 
 FIELDS = ("uniform", "radial", "circumferential", "mesh", "image")
 

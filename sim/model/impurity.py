@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimInputError
+from fissure.sim.errors import SimInputError
 
 PROJECTIONS = ("planar", "cylindrical", "spherical", "triplanar", "volume")
 PROCEDURALS = ("gaussian_band", "noise")

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.keys import Invalid, Real, file_keys, key
-from sim.terms import registry
+from fissure.sim.keys import Invalid, Real, file_keys, key
+from fissure.sim.terms import registry
 
 _POSITIVE = Real(gt=0)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.errors import MeshError
+from fissure.sim.errors import MeshError
 
 # Volumes below this fraction of (mean edge length)^3 count as degenerate.
 DEGENERATE_VOLUME_RATIO = 1e-8
@@ -290,7 +290,7 @@ def split_pinched_nodes(X: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.nd
     meshed a cell thick pinches) becomes one node per face-connected group: each piece is then
     its own closed surface over its own vertices, as the fracture's node splitting keeps it.
     Returns (X, T); the first group of each node (by its lowest corner) keeps the node's id."""
-    from sim.model.graph import component_labels
+    from fissure.sim.model.graph import component_labels
 
     m = len(T)
     corner_node = T.reshape(-1).astype(np.int64)
@@ -311,7 +311,7 @@ def split_pinched_nodes(X: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def face_connected_pieces(T: np.ndarray) -> int:
     """How many pieces the tets make when only shared faces hold them together."""
-    from sim.model.graph import component_labels
+    from fissure.sim.model.graph import component_labels
 
     a, b = _shared_faces(T)
     return len(np.unique(component_labels(len(T), a[:, 0] // 4, b[:, 0] // 4)))

@@ -55,7 +55,7 @@ def edge_lengths(X: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 
 def mesh_quality(X: np.ndarray, T: np.ndarray) -> Quality:
-    from sim.model.mesh import signed_volumes
+    from fissure.sim.model.mesh import signed_volumes
 
     if len(T) == 0:
         return Quality(0, len(X), float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), 0.0)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import SimInputError
+from fissure.sim.errors import SimInputError
 
 SHAPES = ("box", "sphere", "cylinder")
 

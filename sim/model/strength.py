@@ -36,11 +36,11 @@ import math
 
 import numpy as np
 
-from sim.errors import SimInputError
-from sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
-from sim.model.material import Material
-from sim.model.mesh import TetMesh
-from sim.model.random_field import gaussian_field, weibull_field
+from fissure.sim.errors import SimInputError
+from fissure.sim.model.graph import LOCAL_EDGES, OUTWARD_FACES, EdgeGraph
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import TetMesh
+from fissure.sim.model.random_field import gaussian_field, weibull_field
 
 
 def strength_at_angle(s_along: float, s_across: float, exponent: float, cos_beta: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import splu
 
-from sim.model.graph import component_labels
+from fissure.sim.model.graph import component_labels
 
 MODES = 6  # rigid-body modes per aggregate
 LOCAL_PAIRS = [(a, b) for a in range(4) for b in range(a, 4)]

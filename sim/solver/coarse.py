@@ -8,10 +8,10 @@ import dataclasses
 
 import numpy as np
 
-from sim.model.body import FREE, KINEMATIC, fill_leading, leading
-from sim.reduce import BLOCK
-from sim.solver.aggregates import MODES, CoarseLayout, aggregate_grid, coarse_layout, node_aggregates
-from sim.solver.precond import TwoLevel
+from fissure.sim.model.body import FREE, KINEMATIC, fill_leading, leading
+from fissure.sim.reduce import BLOCK
+from fissure.sim.solver.aggregates import MODES, CoarseLayout, aggregate_grid, coarse_layout, node_aggregates
+from fissure.sim.solver.precond import TwoLevel
 
 
 class CoarseSpace:

@@ -9,7 +9,7 @@ is stuck at once: the Newton policy then splits the step, not 16 Newton iteratio
 import numpy as np
 import taichi as ti
 
-from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_sum
+from fissure.sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_sum
 
 HALVINGS = 12
 ARMIJO = 1e-4

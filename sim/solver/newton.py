@@ -25,19 +25,19 @@ not converged solves the step again from its start in the same halves."""
 import numpy as np
 import taichi as ti
 
-from sim.errors import BlowUp
-from sim.model.body import FREE, Body, fill_leading, leading
-from sim.phases import clock
-from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
-from sim.solver import line_search
-from sim.solver.coarse import CoarseSpace
-from sim.solver.line_search import LineSearch
-from sim.solver.pcg import PCG
-from sim.solver.precond import TwoLevel
-from sim.solver.probes import SolverProbes
-from sim.solver.settings import SolverSettings, StepStats
-from sim.solver.system import IncrementalPotential
-from sim.state import nested, subset
+from fissure.sim.errors import BlowUp
+from fissure.sim.model.body import FREE, Body, fill_leading, leading
+from fissure.sim.phases import clock
+from fissure.sim.reduce import BLOCK, block_bounds, n_blocks, serial_max
+from fissure.sim.solver import line_search
+from fissure.sim.solver.coarse import CoarseSpace
+from fissure.sim.solver.line_search import LineSearch
+from fissure.sim.solver.pcg import PCG
+from fissure.sim.solver.precond import TwoLevel
+from fissure.sim.solver.probes import SolverProbes
+from fissure.sim.solver.settings import SolverSettings, StepStats
+from fissure.sim.solver.system import IncrementalPotential
+from fissure.sim.state import nested, subset
 
 EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their

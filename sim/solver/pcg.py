@@ -8,8 +8,8 @@ below the target (or p^T H p <= 0) an iteration does nothing, so without a coars
 reads the residual only every few launches. Sums are deterministic (fixed blocks, sim.reduce)."""
 import taichi as ti
 
-from sim.phases import clock
-from sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
+from fissure.sim.phases import clock
+from fissure.sim.reduce import BLOCK, block_bounds, n_blocks, serial_sum
 
 vec3 = ti.math.vec3
 

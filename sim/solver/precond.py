@@ -21,8 +21,8 @@ arrays the two kernels take as arguments."""
 import numpy as np
 import taichi as ti
 
-from sim.model.body import leading
-from sim.solver.aggregates import MODES, CoarseFactor, CoarseLayout, coarse_matrix, rigid_basis
+from fissure.sim.model.body import leading
+from fissure.sim.solver.aggregates import MODES, CoarseFactor, CoarseLayout, coarse_matrix, rigid_basis
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

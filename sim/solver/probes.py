@@ -4,7 +4,7 @@ along a given direction, and the elastic energy densities the blow-up guard watc
 ImplicitEuler (sim.solver.newton) has these; they read its system, PCG and body."""
 import numpy as np
 
-from sim.model.body import fill_leading
+from fissure.sim.model.body import fill_leading
 
 
 class SolverProbes:

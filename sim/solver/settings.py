@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim.errors import SimInputError
-from sim.keys import Boolean, Choice, Integer, Real, key
+from fissure.sim.errors import SimInputError
+from fissure.sim.keys import Boolean, Choice, Integer, Real, key
 
 PRECONDITIONERS = ("two_level", "block_jacobi")
 FORCINGS = ("eisenstat_walker", "fixed")

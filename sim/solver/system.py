@@ -14,9 +14,9 @@ the ti.funcs here and never name a term."""
 import numpy as np
 import taichi as ti
 
-from sim import fem
-from sim.model.body import FREE, Body
-from sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_min, serial_sum
+from fissure.sim import fem
+from fissure.sim.model.body import FREE, Body
+from fissure.sim.reduce import BLOCK, block_bounds, n_blocks, serial_max, serial_min, serial_sum
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

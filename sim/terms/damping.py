@@ -11,7 +11,7 @@ backward Euler's own numerical damping comes on top. Rigid chips of debris move 
 solve and are not damped."""
 import taichi as ti
 
-from sim.terms.contract import Term
+from fissure.sim.terms.contract import Term
 
 
 @ti.data_oriented

@@ -6,9 +6,9 @@ A node term of the implicit solve (sim.terms.contract), and the integrator's own
 of every solve, it owns the step's dt, gravity and prediction."""
 import taichi as ti
 
-from sim.model.body import FREE, KINEMATIC
-from sim.rigid import rotation
-from sim.terms.contract import Term
+from fissure.sim.model.body import FREE, KINEMATIC
+from fissure.sim.rigid import rotation
+from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 

@@ -16,9 +16,9 @@ import importlib
 from dataclasses import dataclass
 from typing import Callable
 
-from sim.keys import Boolean, KeyProblem, Real, key
-from sim.terms.contact.collider_spec import Collider
-from sim.terms.contract import NODE, STENCIL, TET
+from fissure.sim.keys import Boolean, KeyProblem, Real, key
+from fissure.sim.terms.contact.collider_spec import Collider
+from fissure.sim.terms.contract import NODE, STENCIL, TET
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,26 +110,26 @@ class TermEntry:
 
 
 TERMS = (
-    TermEntry("inertia", NODE, "sim.terms.inertia:Inertia",
+    TermEntry("inertia", NODE, "fissure.sim.terms.inertia:Inertia",
               "m_i / (2 dt^2) |x_i - x~_i|^2: backward Euler's inertia, with gravity in the prediction x~"),
-    TermEntry("ground", NODE, "sim.terms.contact.ground:Ground",
+    TermEntry("ground", NODE, "fissure.sim.terms.contact.ground:Ground",
               "penalty contact and lagged friction with the ground plane", table="ground", settings=GroundSettings),
-    TermEntry("colliders", NODE, "sim.terms.contact.colliders:Colliders",
+    TermEntry("colliders", NODE, "fissure.sim.terms.contact.colliders:Colliders",
               "penalty contact and lagged friction with kinematic colliders", table="colliders", settings=Collider,
               many=True, needed=bool),
-    TermEntry("mass_damping", NODE, "sim.terms.damping:MassDamping",
+    TermEntry("mass_damping", NODE, "fissure.sim.terms.damping:MassDamping",
               "alpha m_i / (2 dt) |x_i - x_i^n|^2: mass-proportional (Rayleigh) damping", table="damping",
               settings=DampingSettings, needed=lambda s: s.mass > 0),
-    TermEntry("stable_neohookean", TET, "sim.terms.elastic.neohookean:StableNeoHookean",
+    TermEntry("stable_neohookean", TET, "fissure.sim.terms.elastic.neohookean:StableNeoHookean",
               "stable neo-Hookean elasticity (Smith et al. 2018)",
               parameters=lambda m: dict(zip(("mu", "lam"), m.lame)),
               wave_modulus=lambda p: p["lam"] + 2 * p["mu"]),
-    TermEntry("fibre", TET, "sim.terms.elastic.fibre:Fibre",
+    TermEntry("fibre", TET, "fissure.sim.terms.elastic.fibre:Fibre",
               "anisotropic elasticity along the fibres (Mandal et al. 2022 suppl. eq. 7)", material_keys=FibreKeys,
               used_by=lambda m: m.fibre_stiffness > 0,
               parameters=lambda m: {"fibre_k": m.fibre_stiffness * m.lame[0]},
               wave_modulus=lambda p: p["fibre_k"]),
-    TermEntry("pieces", STENCIL, "sim.terms.contact.pieces:PieceContact",
+    TermEntry("pieces", STENCIL, "fissure.sim.terms.contact.pieces:PieceContact",
               "penalty contact and lagged friction between pieces, node against triangle", table="contact",
               settings=PieceContactSettings, needed=lambda s: s.pieces),
 )

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.model.constraints import FIXED, KINEMATIC, Constraint
+from fissure.sim.model.constraints import FIXED, KINEMATIC, Constraint
 
 
 @dataclass(frozen=True)

@@ -11,13 +11,13 @@ from __future__ import annotations
 import weakref
 from dataclasses import dataclass
 
-from sim.fracture.chips import RigidChips
-from sim.fracture.edges import EdgeFracture
-from sim.model.body import Body
-from sim.plasticity import PlasticFlow
-from sim.solver.newton import ImplicitEuler
-from sim.terms import registry
-from sim.terms.elastic.law import TetLaw
+from fissure.sim.fracture.chips import RigidChips
+from fissure.sim.fracture.edges import EdgeFracture
+from fissure.sim.model.body import Body
+from fissure.sim.plasticity import PlasticFlow
+from fissure.sim.solver.newton import ImplicitEuler
+from fissure.sim.terms import registry
+from fissure.sim.terms.elastic.law import TetLaw
 
 
 @dataclass

@@ -10,24 +10,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import BlowUp, SimInputError
-from sim.fracture import limp, topology
-from sim.fracture.chips import loose_chips
-from sim.fracture.settings import FractureSettings
-from sim.model.body import FREE, Body, lumped_masses
-from sim.model.constraints import Constraint, constrained_nodes, tet_anchor
-from sim.model.graph import EdgeGraph
-from sim.model.impurity import tet_stiffness
-from sim.model.material import Material, law_terms, per_tet, wave_modulus
-from sim.model.mesh import TetMesh
-from sim.model.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
-from sim.phases import clock
-from sim.solver import SolverSettings
-from sim.state import nested, subset
-from sim.terms import registry
-from sim.terms.contract import RunScale, Term, Topology
-from sim.world import measures, pool
-from sim.world.frame import FrameState, TetState
+from fissure.sim.errors import BlowUp, SimInputError
+from fissure.sim.fracture import limp, topology
+from fissure.sim.fracture.chips import loose_chips
+from fissure.sim.fracture.settings import FractureSettings
+from fissure.sim.model.body import FREE, Body, lumped_masses
+from fissure.sim.model.constraints import Constraint, constrained_nodes, tet_anchor
+from fissure.sim.model.graph import EdgeGraph
+from fissure.sim.model.impurity import tet_stiffness
+from fissure.sim.model.material import Material, law_terms, per_tet, wave_modulus
+from fissure.sim.model.mesh import TetMesh
+from fissure.sim.model.strength import edge_strengths, face_strength_scale, slot_fibre_alignment
+from fissure.sim.phases import clock
+from fissure.sim.solver import SolverSettings
+from fissure.sim.state import nested, subset
+from fissure.sim.terms import registry
+from fissure.sim.terms.contract import RunScale, Term, Topology
+from fissure.sim.world import measures, pool
+from fissure.sim.world.frame import FrameState, TetState
 
 # a tet holding an elastic energy density above this many times the stiffest P-wave modulus
 # (lam + 2 mu, plus the fibres') is strained by several hundred per cent: the solve has blown up

@@ -24,14 +24,16 @@ import tempfile
 import time
 from pathlib import Path
 
+from checkout import environment, fissure_command, is_checkout
+
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = sorted(p.stem for p in (ROOT / "assets" / "scenes").glob("*.toml"))
 
 
 def timed_run(checkout: Path, scene: str, frames: int, cache: Path, out: Path) -> tuple[float, str]:
-    env = dict(os.environ, FISSURE_CACHE_DIR=str(cache))
+    env = environment(checkout, dict(os.environ, FISSURE_CACHE_DIR=str(cache)))
     env.pop("TI_OFFLINE_CACHE_FILE_PATH", None)
-    cmd = [sys.executable, "-m", "app", "run", scene, "--preset", "quick", "--frames", str(frames),
+    cmd = [*fissure_command(checkout), "run", scene, "--preset", "quick", "--frames", str(frames),
            "--out", str(out), "--force"]
     start = time.perf_counter()
     done = subprocess.run(cmd, cwd=checkout, env=env, capture_output=True, text=True)
@@ -64,7 +66,7 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown scene {unknown[0]!r}: expected one of {', '.join(SCENES)}")
     checkout = args.checkout.resolve()
-    if not (checkout / "app" / "__main__.py").is_file():
+    if not is_checkout(checkout):
         parser.error(f"--checkout {args.checkout}: expected a fissure checkout (app/__main__.py)")
     load_before = os.getloadavg()[0]
     scenes = {}

@@ -36,13 +36,13 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-import app  # noqa: E402,F401  (before numpy: one BLAS thread)
+import fissure.app  # noqa: E402,F401  (before numpy: one BLAS thread)
 
 
 def slab_spec(target_tets: int):
     """The slab scene with its object's cell size set to give about target_tets tets."""
-    from app.scene.load import load_scene
-    from sim.model.mesh import box_bcc
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.model.mesh import box_bcc
 
     spec = load_scene("slab").with_overrides(preset="")
     obj = spec.objects[0]
@@ -90,8 +90,8 @@ def ms_per_cg_iteration(world) -> float:
 
 
 def run(spec, inputs, preconditioner: str, frames: int, pieces: bool = False) -> dict:
-    from sim.terms.registry import PieceContactSettings
-    from sim.world import World
+    from fissure.sim.terms.registry import PieceContactSettings
+    from fissure.sim.world import World
 
     settings = dataclasses.replace(inputs.solver, preconditioner=preconditioner)
     terms = {**inputs.terms, "pieces": dataclasses.replace(inputs.terms.get("pieces", PieceContactSettings()), pieces=pieces)}
@@ -144,10 +144,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
 
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     runtime = init_taichi(args.arch, args.threads, args.precision)
-    from app.build.inputs import build_inputs
+    from fissure.app.build.inputs import build_inputs
 
     spec, cell = slab_spec(args.tets)
     inputs = build_inputs(spec)

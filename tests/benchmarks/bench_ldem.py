@@ -23,15 +23,15 @@ def main() -> int:
     ap.add_argument("--arch", default="cpu")
     args = ap.parse_args()
 
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     rt = init_taichi(args.arch, args.threads, args.precision)
     import numpy as np
 
-    from sim.ldem.rigs import tension
-    from sim.ldem.run import fracture_energy_field
-    from sim.ldem.solver import LdemSolver, Loading
-    from sim.ldem.stability import critical_dt
+    from fissure.sim.ldem.rigs import tension
+    from fissure.sim.ldem.run import fracture_energy_field
+    from fissure.sim.ldem.solver import LdemSolver, Loading
+    from fissure.sim.ldem.stability import critical_dt
 
     rig = tension(args.modules * 5)
     lat = rig.lattice

@@ -28,13 +28,13 @@ def timoshenko(nu: float) -> float:
 
 def sag(cells: int, nu: float) -> dict:
     """The settled tip deflection (m) of the beam meshed with `cells` cells through its depth."""
-    from sim.model.constraints import Constraint
-    from sim.model.material import Material
-    from sim.model.mesh import box_bcc
-    from sim.model.thickness import thinnest_part
-    from sim.solver import SolverSettings
-    from sim.terms.registry import DampingSettings, GroundSettings
-    from sim.world import FractureSettings, World
+    from fissure.sim.model.constraints import Constraint
+    from fissure.sim.model.material import Material
+    from fissure.sim.model.mesh import box_bcc
+    from fissure.sim.model.thickness import thinnest_part
+    from fissure.sim.solver import SolverSettings
+    from fissure.sim.terms.registry import DampingSettings, GroundSettings
+    from fissure.sim.world import FractureSettings, World
 
     cell = DEPTH / cells
     mesh = box_bcc((LENGTH, DEPTH, DEPTH), (LENGTH / 2, 0.0, 0.0), cell, 0.15, seed=0)
@@ -65,7 +65,7 @@ def main() -> None:
     parser.add_argument("--cells", type=int, nargs="+", default=[2, 3, 4, 5, 6])
     parser.add_argument("--nu", type=float, default=0.3)
     args = parser.parse_args()
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     init_taichi(arch="cpu", precision="f64")
     rows = [sag(n, args.nu) for n in sorted(args.cells)]

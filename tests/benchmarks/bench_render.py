@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 def scene(n_tris: int, n_pieces: int = 8):
     """A ring of n_pieces UV spheres (fragments 0..n_pieces-1, the first one all crack faces)."""
-    from render.primitives import merge, sphere
+    from fissure.render.primitives import merge, sphere
 
     n_lon = max(int(np.sqrt(n_tris / n_pieces)), 4)
     n_lat = max(round(n_tris / (n_pieces * 2 * n_lon)) + 1, 3)
@@ -40,9 +40,9 @@ def scene(n_tris: int, n_pieces: int = 8):
 
 def run_folder(run_dir: Path, res) -> dict:
     """Median ms per frame of drawing a run folder's fragment files with its own look."""
-    from app.run import render_settings as look
-    from render.fragfile import read_fragments
-    from render.renderer import render_frame
+    from fissure.app.run import render_settings as look
+    from fissure.render.fragfile import read_fragments
+    from fissure.render.renderer import render_frame
 
     camera, light, style, _res, records = look.load_all(run_dir)
     fields = look.fields_of(records)
@@ -70,16 +70,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.res.lower().split("x"))
 
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     runtime = init_taichi(args.arch, args.threads, "f32")
     if args.run:
         for run_dir in args.run:
             print(json.dumps(run_folder(run_dir, (width, height)) | {"arch": runtime.arch}))
         return 0
-    from render.camera import Camera, Light
-    from render.renderer import Renderer
-    from render.style import Style
+    from fissure.render.camera import Camera, Light
+    from fissure.render.renderer import Renderer
+    from fissure.render.style import Style
 
     frame = scene(args.tris)
     camera, light = Camera((0.0, 2.2, 4.2), (0.0, 0.6, 0.0)), Light()

@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from checkout import environment, fissure_command
+
 import numpy as np
 from bench_tear import scene_at
 
@@ -39,11 +41,11 @@ SLAB_SIZES = "0.0437,0.0303,0.0215,0.01494"
 
 def measured_run(checkout: Path, scene: Path, frames: int, out: Path) -> tuple[dict, float, float]:
     """(summary, wall seconds, peak RSS in MB) of `fissure run` in a fresh process."""
-    cmd = [sys.executable, "-m", "app", "run", str(scene), "--preset", "quick", "--frames", str(frames),
+    cmd = [*fissure_command(checkout), "run", str(scene), "--preset", "quick", "--frames", str(frames),
            "--out", str(out), "--quiet", "--force"]
     start = time.perf_counter()
     with tempfile.TemporaryFile() as err:
-        child = subprocess.Popen(cmd, cwd=checkout, stdout=subprocess.DEVNULL, stderr=err)
+        child = subprocess.Popen(cmd, cwd=checkout, env=environment(checkout), stdout=subprocess.DEVNULL, stderr=err)
         _, status, usage = os.wait4(child.pid, 0)
         child.returncode = os.waitstatus_to_exitcode(status)
         wall = time.perf_counter() - start

@@ -19,6 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from checkout import environment, fissure_command
+
 ROOT = Path(__file__).resolve().parents[2]
 # Table 2: tets, sec/frame, dt, density, Y (Pa, read as the slab does), nu; per material where two
 TABLE2 = {
@@ -41,7 +43,7 @@ CHECKOUT = [ROOT]  # the code that runs (--checkout)
 
 
 def fissure(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app", *args], cwd=CHECKOUT[0], capture_output=True, text=True)
+    return subprocess.run([*fissure_command(CHECKOUT[0]), *args], cwd=CHECKOUT[0], env=environment(CHECKOUT[0]), capture_output=True, text=True)
 
 
 def check(name: str) -> dict:
@@ -116,7 +118,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     CHECKOUT[0] = args.checkout.resolve()
     sys.path.insert(0, str(ROOT))
-    from app.scene.load import builtin_scenes
+    from fissure.app.scene.load import builtin_scenes
 
     names = args.scenes or [name for name, _, _ in builtin_scenes()]
     rows = [row(name, args) for name in names]

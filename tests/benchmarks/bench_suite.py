@@ -17,12 +17,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from checkout import environment
+
 ROOT = Path(__file__).resolve().parents[2]
 MARKS = {"fast": "not slow", "slow": "slow", "all": "slow or not slow"}
 
 
 def run_suite(checkout: Path, tier: str, cache: Path) -> dict:
-    env = dict(os.environ, FISSURE_CACHE_DIR=str(cache))
+    env = environment(checkout, dict(os.environ, FISSURE_CACHE_DIR=str(cache)))
     env.pop("TI_OFFLINE_CACHE_FILE_PATH", None)
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-m", MARKS[tier]], cwd=checkout, env=env,

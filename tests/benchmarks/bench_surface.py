@@ -28,12 +28,12 @@ def samples(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def measure(name: str, preset: str, subdivisions: int) -> dict:
-    from app.build.inputs import build_mesh
-    from app.build.render_surface import embedded_surface
-    from app.build.shapes import solid
-    from app.scene.load import load_scene
-    from sim.fracture import topology
-    from sim.model.graph import EdgeGraph
+    from fissure.app.build.inputs import build_mesh
+    from fissure.app.build.render_surface import embedded_surface
+    from fissure.app.build.shapes import solid
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.fracture import topology
+    from fissure.sim.model.graph import EdgeGraph
 
     spec = load_scene(name).with_overrides(preset=preset)
     mesh, _ = build_mesh(spec)
@@ -74,7 +74,7 @@ def _with_subdivisions(spec, n):
 
 def _shape(obj, solid, what):
     """The object's SDF shape and world -> its frame."""
-    from sim.meshing import sdf
+    from fissure.sim.meshing import sdf
 
     if obj.shape == "box":
         shape, frame = sdf.Box(tuple(obj.size)), np.eye(3)
@@ -86,7 +86,7 @@ def _shape(obj, solid, what):
 
 
 def main(argv=None) -> int:
-    from app.scene.load import builtin_scenes
+    from fissure.app.scene.load import builtin_scenes
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*")

@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from checkout import environment, fissure_command
+
 ROOT = Path(__file__).resolve().parents[2]
 NAMES_A_FILE = re.compile(r"""=\s*["'][^"']*\.(png|jpe?g|exr|obj|ply|stl|glb|msh|vtu|vtk)["']""", re.IGNORECASE)
 
@@ -55,10 +57,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="fissure-tear-") as tmp:
         scene = scene_at(checkout, args.name, args.cell_size, Path(tmp))
         out = Path(tmp) / "out"
-        cmd = [sys.executable, "-m", "app", "run", str(scene), "--preset", "quick", "--frames", str(args.frames),
+        cmd = [*fissure_command(checkout), "run", str(scene), "--preset", "quick", "--frames", str(args.frames),
                "--out", str(out), "--quiet"]
         start = time.perf_counter()
-        done = subprocess.run(cmd, cwd=checkout, capture_output=True, text=True)
+        done = subprocess.run(cmd, cwd=checkout, env=environment(checkout), capture_output=True, text=True)
         wall = time.perf_counter() - start
         if done.returncode != 0:
             raise SystemExit(f"bench_tear: `fissure run` failed: {done.stderr.strip()[-400:]}")

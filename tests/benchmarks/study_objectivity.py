@@ -19,16 +19,16 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-import app  # noqa: E402,F401  (before numpy: one BLAS thread)
+import fissure.app  # noqa: E402,F401  (before numpy: one BLAS thread)
 
 
 def run(cell: float, frames: int, rounds: int | None = None, nonlocal_length: float | None = None,
         contact: bool = True) -> dict:
     import numpy as np
 
-    from app.build.inputs import build_inputs, build_world
-    from app.scene.load import load_scene
-    from sim.fracture.topology import CRUMB_TETS
+    from fissure.app.build.inputs import build_inputs, build_world
+    from fissure.app.scene.load import load_scene
+    from fissure.sim.fracture.topology import CRUMB_TETS
 
     spec = load_scene("slab").with_overrides(preset="")
     spec = dataclasses.replace(spec, objects=(dataclasses.replace(spec.objects[0], cell_size=cell),))
@@ -74,7 +74,7 @@ def main() -> int:
     parser.add_argument("--nonlocal-length", type=float, default=None, help="[fracture] nonlocal_length, m (default: the scene's)")
     parser.add_argument("--no-contact", action="store_true", help="[contact] pieces = false")
     args = parser.parse_args()
-    from app.runtime import init_taichi
+    from fissure.app.runtime import init_taichi
 
     init_taichi("cpu", None, "f32")
     rows = []

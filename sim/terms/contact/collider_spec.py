@@ -8,7 +8,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from sim.keys import ABSENT, Choice, Keyframes, KeyProblem, Real, Text, Vector, key
+from fissure.sim.keys import ABSENT, Choice, Keyframes, KeyProblem, Real, Text, Vector, key
 
 SHAPES = ("plane", "box", "sphere", "cylinder", "wedge")
 # the size components each shape uses (they must be > 0)

@@ -31,11 +31,11 @@ the nodes in its way either."""
 import numpy as np
 import taichi as ti
 
-from sim.model.body import FREE, fill_leading, leading
-from sim.terms.contact import penalty
-from sim.terms.contact.collider_spec import MAX_COLLIDERS, SHAPES
-from sim.terms.contact.penalty import ELASTIC_PENALTY
-from sim.terms.contract import Term
+from fissure.sim.model.body import FREE, fill_leading, leading
+from fissure.sim.terms.contact import penalty
+from fissure.sim.terms.contact.collider_spec import MAX_COLLIDERS, SHAPES
+from fissure.sim.terms.contact.penalty import ELASTIC_PENALTY
+from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

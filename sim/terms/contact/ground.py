@@ -8,15 +8,15 @@ Normal: per node the penalty stiffness is k_i = stiffness * GROUND_PENALTY * m_i
 default stiffness 1 a node resting on the ground sinks g dt^2 / 100 (0.25 um at dt = 5 ms)."""
 import taichi as ti
 
-from sim.model.body import fill_leading, leading
-from sim.terms.contact.penalty import (
+from fissure.sim.model.body import fill_leading, leading
+from fissure.sim.terms.contact.penalty import (
     FRICTION_SLIP_VELOCITY,
     GROUND_PENALTY,
     friction_energy,
     friction_gradient,
     friction_hessian,
 )
-from sim.terms.contract import Term
+from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 UP = vec3(0.0, 1.0, 0.0)

@@ -6,12 +6,12 @@ start of every step on the device (sim.collision.pair_search) or, as the referen
 import numpy as np
 import taichi as ti
 
-from sim.collision.narrow_phase import closest_point, point_triangle_distance
-from sim.collision.pair_search import PairSearch
-from sim.model.body import FREE, RIGID, leading
-from sim.model.graph import csr_from_pairs, padded_offsets
-from sim.reduce import BLOCK, block_bounds, exclusive_scan, n_blocks, serial_max, sort_rows
-from sim.terms.contact.penalty import GROUND_PENALTY
+from fissure.sim.collision.narrow_phase import closest_point, point_triangle_distance
+from fissure.sim.collision.pair_search import PairSearch
+from fissure.sim.model.body import FREE, RIGID, leading
+from fissure.sim.model.graph import csr_from_pairs, padded_offsets
+from fissure.sim.reduce import BLOCK, block_bounds, exclusive_scan, n_blocks, serial_max, sort_rows
+from fissure.sim.terms.contact.penalty import GROUND_PENALTY
 
 vec3 = ti.math.vec3
 vec4 = ti.math.vec4
@@ -237,7 +237,7 @@ class PiecePairs:
             if self._loaded:
                 self.clear()
             return 0
-        from sim.collision.host_pairs import surface_pairs
+        from fissure.sim.collision.host_pairs import surface_pairs
 
         n, body = self.body.n_nodes, self.body
         x_start, x_predicted, rest, mass = (leading(f, n).astype(np.float64)
@@ -282,7 +282,7 @@ def _stiffness_share(body, n: int) -> np.ndarray:
 
 def _rest_distance(rest: np.ndarray, stencil: np.ndarray) -> np.ndarray:
     """Each pair's point-triangle distance in the rest mesh (0 across a crack: they were one)."""
-    from sim.collision.host_pairs import closest_points
+    from fissure.sim.collision.host_pairs import closest_points
 
     p, a, b, c = (rest[stencil[:, k]] for k in range(4))
     bary = closest_points(p, a, b, c)

@@ -43,14 +43,14 @@ the normal force k_p max(d - g_p(x^n), 0) at the start of the step."""
 import numpy as np
 import taichi as ti
 
-from sim.collision.host_pairs import PieceSurface
-from sim.fracture import topology as cracks
-from sim.model.body import RIGID
-from sim.reduce import BLOCK, block_bounds
-from sim.terms.contact import penalty
-from sim.terms.contact.penalty import ELASTIC_PENALTY
-from sim.terms.contact.piece_pairs import RAMP, SEARCH_RADIUS, THICKNESS, PiecePairs
-from sim.terms.contract import Term
+from fissure.sim.collision.host_pairs import PieceSurface
+from fissure.sim.fracture import topology as cracks
+from fissure.sim.model.body import RIGID
+from fissure.sim.reduce import BLOCK, block_bounds
+from fissure.sim.terms.contact import penalty
+from fissure.sim.terms.contact.penalty import ELASTIC_PENALTY
+from fissure.sim.terms.contact.piece_pairs import RAMP, SEARCH_RADIUS, THICKNESS, PiecePairs
+from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
 vec4 = ti.math.vec4

@@ -19,8 +19,8 @@ Projection clamps c at zero. For the products only K (times the tet's weight) an
 stored: H_t v for vertex b is q (Dm^-1 a)_b with q = K dDs (Dm^-1 a)."""
 import taichi as ti
 
-from sim import fem
-from sim.model.body import fill_leading
+from fissure.sim import fem
+from fissure.sim.model.body import fill_leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3

@@ -20,8 +20,8 @@ Every damage, plastic or rest-shape effect reaches a term through F (built from 
 elastic rest shape Dm^-1, sim.model.body) and its weight; a term never sees the solver."""
 import taichi as ti
 
-from sim import fem
-from sim.terms import registry
+from fissure.sim import fem
+from fissure.sim.terms import registry
 
 
 @ti.func

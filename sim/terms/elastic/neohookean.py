@@ -15,8 +15,8 @@ Stored per tet for the products: U, W = Dm^-1 V and the principal blocks scaled 
 weight f_t V_t (33 numbers), so H_t v costs three 3x3 products and the principal block."""
 import taichi as ti
 
-from sim import fem
-from sim.model.body import fill_leading
+from fissure.sim import fem
+from fissure.sim.model.body import fill_leading
 
 vec3 = ti.math.vec3
 mat3 = ti.math.mat3
