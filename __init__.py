@@ -17,7 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 API = ("Run", "RunFailed", "Scene", "UserError", "load", "open_run", "run", "scenes")
 GOLDEN = {"make_golden": "make", "check_golden": "check", "assert_golden": "assert_golden"}
-__all__ = [*API, *GOLDEN]
+__all__ = [*API, *GOLDEN, "sweep"]
 
 
 def __getattr__(name):
@@ -30,6 +30,10 @@ def __getattr__(name):
         from fissure.app import golden
 
         return getattr(golden, GOLDEN[name])
+    if name == "sweep":
+        from fissure.app.sweep import sweep
+
+        return sweep
     raise AttributeError(f"module 'fissure' has no attribute {name!r}")
 
 

@@ -115,11 +115,11 @@ def _setting_texts(given) -> list[str]:
     if isinstance(given, str):
         raise UserError(f"set = {given!r}: expected a dict of key: value or a list of 'KEY=VALUE' texts")
     if isinstance(given, Mapping):
-        return [f"{key}={_toml_value(value, key)}" for key, value in given.items()]
+        return [f"{key}={toml_value(value, key)}" for key, value in given.items()]
     return [str(text) for text in given]
 
 
-def _toml_value(value, key) -> str:
+def toml_value(value, key) -> str:
     import json
     import math
 
@@ -130,7 +130,7 @@ def _toml_value(value, key) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v, key) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v, key) for v in value) + "]"
     raise UserError(f"set {key} = {value!r}: expected a number, a string, a boolean or a list of them")
 
 

@@ -145,7 +145,8 @@ def test_check_text_reports_each_mesh(tmp_path):
     ("crossing.ply", "crossing.ply intersects itself: triangles"),
     ("fin.obj", "fin.obj is not manifold: 3 edges are shared by more than two triangles"),
     ("pinched.glb", "pinched.glb is not manifold: 1 vertex joins separate sheets of the surface"),
-    ("garbage.obj", "cannot read garbage.obj as a surface ("),  # (why: by what trimesh finds installed)
+    # trimesh fails to decode it, or (with charset-normalizer installed, as Ray's requests brings) reads no face
+    ("garbage.obj", ("cannot read garbage.obj as a surface (", "garbage.obj is empty (no triangles)")),
 ])
 def test_bad_surfaces_are_refused_in_one_line(tmp_path, name, problem):
     write_surfaces(tmp_path)
@@ -153,7 +154,9 @@ def test_bad_surfaces_are_refused_in_one_line(tmp_path, name, problem):
     path = scene(tmp_path, f'[[objects]]\nmaterial = "wax"\nsurface = "{name}"\ncell_size = 0.05\n')
     rc, out, err = check(path)
     assert rc == 2 and out == ""
-    assert err.startswith(f"fissure: error: objects[0].surface: {problem}") and err.count("\n") == 1
+    problems = problem if isinstance(problem, tuple) else (problem,)
+    assert err.startswith(tuple(f"fissure: error: objects[0].surface: {p}" for p in problems)), err
+    assert err.count("\n") == 1
 
 
 def test_a_bad_surface_as_the_user_sees_it(tmp_path):

@@ -100,3 +100,19 @@ def test_an_earlier_result_or_a_folder_it_cannot_write_is_refused_before_the_sim
         r = run_fissure("ldem", "tension", "--size", "50", "--out", out, "--quiet")
         assert r.returncode == 2 and r.stderr == f"fissure: error: {message}\n", r.stderr
     assert (earlier / "summary.json").read_text() == "mine"
+
+
+@pytest.mark.slow
+def test_a_sweep_on_ray_gives_the_local_sweeps_results(tmp_path):
+    """A real local Ray instance with two workers (needs pip install 'fissure[ray]')."""
+    pytest.importorskip("ray")
+    args = ("ldem", "sweep", "tension", "--sizes", "50", "75", "--fields", "2", "--seed", "1", "--quiet")
+    local = run_fissure(*args, "--workers", "2", "--out", tmp_path / "local")
+    on_ray = run_fissure(*args, "--workers", "2", "--ray", "local", "--out", tmp_path / "ray")
+    assert local.returncode == 0 and on_ray.returncode == 0, on_ray.stderr
+    a, b = (json.loads((tmp_path / name / "sweep.json").read_text()) for name in ("local", "ray"))
+    assert b["config"]["ray"] == "local"
+    for run_a, run_b in zip(a["runs"], b["runs"], strict=True):
+        assert (run_a["size"], run_a["seed"]) == (run_b["size"], run_b["seed"])
+        for key in ("sigma_u_MPa", "eps_u", "G_f"):
+            assert run_a[key] == run_b[key], key

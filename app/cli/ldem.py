@@ -94,6 +94,9 @@ def register(subparsers) -> None:
     p.add_argument("--sizes", nargs="+", default=None, help="sizes (mm; beams: small medium large); default: Kosteski et al.'s (2024)")
     p.add_argument("--fields", type=_positive(int), default=4, help="random fields per size (default 4)")
     p.add_argument("--workers", type=_positive(int), default=1, help="specimens in parallel processes")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run the specimens as Ray tasks, --workers at once: 'local' starts a Ray instance here, "
+                        "else a cluster's address (needs pip install 'fissure[ray]')")
     _common(p)
     p.set_defaults(handler=_sweep)
 
@@ -222,15 +225,20 @@ def _sweep(args) -> int:
     workers = min(args.workers, len(specs))
     # the largest lattice, in every worker at once (each process builds its own)
     _check_memory(args, test, max(sizes, key=lambda s: lattice_counts(rig_modules(test, s))[1]), workers)
-    threads = args.threads if args.threads else (max(1, cores // workers) if workers > 1 else None)
-    if workers == 1:
+    threads = args.threads if args.threads else (max(1, cores // workers) if workers > 1 or args.ray else None)
+    if args.ray is not None:
+        from fissure.app import ray_tasks
+
+        ray_tasks.require()  # (Ray missing is said before anything runs)
+    elif workers == 1:
         _init(args)
     bar = Progress(len(specs), f"ldem sweep {test}", args.quiet)
     start = time.perf_counter()
     try:
         results = run_sweep(specs, workers, (args.arch, threads, args.precision),
                             lambda done, s: bar.update(done, f"b={s['size']} seed={s['seed']} "
-                                                             f"sigma_u={s['sigma_u_MPa']:.2f} MPa {s['wall_s']:.0f}s"))
+                                                             f"sigma_u={s['sigma_u_MPa']:.2f} MPa {s['wall_s']:.0f}s"),
+                            ray=args.ray)
     except SimInputError as err:
         raise UserError(str(err)) from None
     except BlowUp as err:
@@ -239,7 +247,7 @@ def _sweep(args) -> int:
     summary = summarise(results, test)
     config = dict(test=test, sizes=sizes, fields=args.fields, lc_mm=args.lc, seed=args.seed,
                   seeds=[s.seed for s in specs[: args.fields]], platens=args.bc if test == "compression" else None,
-                  workers=workers, threads_per_worker=threads, precision=args.precision, arch=args.arch,
+                  workers=workers, threads_per_worker=threads, precision=args.precision, arch=args.arch, ray=args.ray,
                   boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
                   top_x=args.top_x if test == "tension" else None, strain_rate=results[0]["summary"]["strain_rate"], damping=results[0]["summary"]["damping"],
                   dt_safety=results[0]["summary"]["dt_safety"])

@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "fissure.app.cli.ldem",  # ldem tension|sweep
     "fissure.app.cli.export",  # export
     "fissure.app.cli.golden",  # golden make|check
+    "fissure.app.cli.sweep",  # sweep
 )
 
 

@@ -53,6 +53,10 @@ def register(subparsers) -> None:
     render.add_argument("--out", default=None, metavar="DIR2",
                         help="write the frames (and the video) into DIR2/frames instead, leaving DIR's alone")
     render.add_argument("--force", action="store_true", help="with --out: replace the frames already in DIR2")
+    render.add_argument("--ray", default=None, metavar="ADDRESS",
+                        help="render the frames as Ray tasks, --workers at once: 'local' starts a Ray instance "
+                             "here, else a cluster's address (needs pip install 'fissure[ray]')")
+    render.add_argument("--workers", type=int, default=None, help="with --ray: tasks at once (default: one per core)")
     _runtime_flags(render)
     render.set_defaults(handler=render_command)
 
@@ -129,9 +133,11 @@ def _render(args, run_dir: Path) -> int:
     if not plys:
         raise UserError(f"{run_dir / 'fragments'}: no fragment files (NNNN.ply) to render")
     check_settings(args.arch, args.threads, args.precision)
-    init_taichi(args.arch, args.threads, args.precision)
+    if args.workers is not None and (args.workers < 1 or args.ray is None):
+        raise UserError(f"--workers {args.workers}: expected a positive integer, with --ray")
+    if args.ray is None:
+        init_taichi(args.arch, args.threads, args.precision)
     from fissure.render.errors import RenderFileError
-    from fissure.render.renderer import render_file
 
     fields = look.fields_of(records)  # a steak's fat: its impurity image, as the run drew it
 
@@ -141,12 +147,18 @@ def _render(args, run_dir: Path) -> int:
     frames = target / "frames"
     frames.mkdir(parents=True, exist_ok=True)
     staged = [(frames / f".{ply.stem}.part{os.getpid()}.png", frames / f"{ply.stem}.png") for ply in plys]
+    jobs = [(ply, run_dir / "colliders" / ply.name, tmp) for ply, (tmp, _final) in zip(plys, staged)]
+    look_args = (camera, light, style, res, fields)
     try:
-        for i, (ply, (tmp, _final)) in enumerate(zip(plys, staged)):
-            shapes = run_dir / "colliders" / ply.name
-            render_file(ply, tmp, camera, light, style, res, colliders_path=shapes if shapes.is_file() else None,
-                        fields=fields)
-            progress.update(i + 1)
+        if args.ray is None:
+            for i, (ply, shapes, tmp) in enumerate(jobs):
+                render_one(ply, shapes, tmp, *look_args)
+                progress.update(i + 1)
+        else:
+            from fissure.app.run.ray_render import render_on_ray
+
+            render_on_ray(jobs, look_args, args.ray, args.workers, (args.arch, args.threads, args.precision),
+                          progress.update)
     except RenderFileError as err:
         raise UserError(f"{err} (no frame was replaced)") from None
     finally:
@@ -166,6 +178,12 @@ def _render(args, run_dir: Path) -> int:
 
         write_video(target, open_run(run_dir).fps)
     return 0
+
+
+def render_one(ply: Path, shapes: Path, png: Path, camera, light, style, res, fields) -> None:
+    from fissure.render.renderer import render_file
+
+    render_file(ply, png, camera, light, style, res, colliders_path=shapes if shapes.is_file() else None, fields=fields)
 
 
 def _render_target(run_dir: Path, out, force: bool) -> Path:

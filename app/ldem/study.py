@@ -172,11 +172,28 @@ def sweep_specs(base: SpecimenSpec, sizes, fields: int) -> list[SpecimenSpec]:
     return [replace(base, size=str(size), seed=base.seed + k) for size in sizes for k in range(fields)]
 
 
-def run_sweep(specs, workers: int, runtime: tuple, progress=None) -> list[dict]:
-    """Run every spec; in `workers` processes when > 1 (threads per worker = cores / workers).
-    Results come back in spec order whatever the completion order."""
+def _ray_run(spec: SpecimenSpec, runtime: tuple) -> dict:
+    _worker_init(*runtime)
+    return run_one(spec)
+
+
+def run_sweep(specs, workers: int, runtime: tuple, progress=None, ray: str | None = None) -> list[dict]:
+    """Run every spec; in `workers` processes when > 1 (threads per worker = cores / workers), or
+    as Ray tasks of that many threads each (`ray`: app.ray_tasks). Results come back in spec order
+    whatever the completion order."""
     results = [None] * len(specs)
     order = sorted(range(len(specs)), key=lambda i: -_cost(specs[i]))  # big ones first: better packing
+    if ray is not None:
+        from fissure.app import ray_tasks
+
+        threads = runtime[1] or 1
+        with ray_tasks.connected(ray, workers * threads) as connection:
+            calls = [(specs[i], runtime) for i in order]
+            for done, (k, result) in enumerate(ray_tasks.completed(connection, _ray_run, calls, threads), 1):
+                results[order[k]] = result
+                if progress:
+                    progress(done, result["summary"])
+        return results
     if workers <= 1:
         for done, i in enumerate(order, 1):
             results[i] = run_one(specs[i])

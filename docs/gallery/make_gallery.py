@@ -37,20 +37,10 @@ def render(name: str) -> Path:
 
 
 def contact_sheet(pngs: list[Path], columns: int = 4) -> Path:
-    import cv2
-    import numpy as np
+    from fissure.render.contact_sheet import contact_sheet as sheet
 
-    tiles = []
-    for png in pngs:
-        img = cv2.resize(cv2.imread(str(png)), TILE, interpolation=cv2.INTER_AREA)
-        cv2.putText(img, png.stem, (12, 34), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (20, 20, 20), 3, cv2.LINE_AA)
-        cv2.putText(img, png.stem, (12, 34), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (250, 250, 250), 2, cv2.LINE_AA)
-        tiles.append(img)
-    blank = np.full_like(tiles[0], 255)
-    tiles += [blank] * (-len(tiles) % columns)
-    rows = [np.hstack(tiles[i:i + columns]) for i in range(0, len(tiles), columns)]
     target = HERE / "contact_sheet.png"
-    cv2.imwrite(str(target), np.vstack(rows))
+    sheet(pngs, [p.stem for p in pngs], target, tile=TILE, columns=columns)
     return target
 
 
