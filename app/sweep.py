@@ -165,13 +165,19 @@ def run_sweep(spec: SweepSpec, variants: list[Variant], out: Path, *, workers: i
     workers = workers or cpu_cores()
     threads = max(1, cpu_cores() // workers)
     runner = _ray_runner(ray, workers) if ray is not None else _local_runner(workers)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     rows = []
-    for variant, result in runner(spec, variants, threads, out):
-        rows.append(_row(spec, variant, result, out, threads))
-        if progress is not None:
-            progress(len(rows), len(variants), rows[-1])
+    try:
+        for variant, result in runner(spec, variants, threads, out):
+            rows.append(_row(spec, variant, result, out, threads))
+            if progress is not None:
+                progress(len(rows), len(variants), rows[-1])
+    except UserError:  # (a Ray cluster that cannot be reached: nothing ran, nothing is left)
+        if created and not rows:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     rows.sort(key=lambda r: r["variant"])
     _write_table(rows, out, time.perf_counter() - start, ray)
     _write_sheet(rows, variants, out, frame)
