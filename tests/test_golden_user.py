@@ -10,6 +10,7 @@ import pytest
 import fissure
 from fissure.app.cli.main import main
 
+pytestmark = pytest.mark.xdist_group("test_golden_user")  # its module fixtures are built in one worker
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 

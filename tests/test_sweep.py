@@ -11,6 +11,7 @@ from fissure.app import sweep
 from fissure.app.cli.main import main
 from fissure.app.errors import UserError
 
+pytestmark = pytest.mark.xdist_group("test_sweep")  # its module fixtures are built in one worker
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 STRENGTHS = "materials.bar.strength=4e4,6e4"
