@@ -23,60 +23,30 @@ def taichi_runtime():
     return init_taichi(arch="cpu", threads=threads, precision="f64")
 
 
-GOLDEN_RUNS_AT_ONCE = 3  # a golden run is mostly its process's start, one thread's work: they overlap well
-
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_collection_modifyitems(items):
-    """Every test marked `golden(scene)` goes to one xdist worker (group "goldens"), whose
-    golden_run starts all their runs at once."""
-    for item in items:
-        if item.get_closest_marker("golden") is not None and item.get_closest_marker("xdist_group") is None:
-            item.add_marker(pytest.mark.xdist_group("goldens"))
-
-
 @pytest.fixture(scope="session")
-def golden_run(request, tmp_path_factory):
+def golden_run(tmp_path_factory):
     """`golden_run(scene)`: the run folder of exactly what makes the scene's goldens
-    (assets/golden/make_golden.golden_args). The tests that read one are marked `golden(scene)`
-    (the golden test and the scene's physics test read the same run); at the first call every
-    such scene of the session starts, GOLDEN_RUNS_AT_ONCE at a time, the one asked for first.
-    Readers must not change the folder."""
+    (assets/golden/make_golden.golden_args), run once per worker. The golden test and the scene's
+    physics test read the same run; both carry `xdist_group(f"golden_{scene}")` so that one
+    worker runs them. Readers must not change the folder."""
     import sys
 
-    from helpers import start_fissure
+    from helpers import run_fissure
 
     sys.path.insert(0, str(ROOT / "assets" / "golden"))
     from make_golden import golden_args
 
-    base = tmp_path_factory.mktemp("golden")
-    wanted = list(dict.fromkeys(m.args[0] for item in request.session.items for m in item.iter_markers("golden")))
-    running, done = {}, {}
-
-    def start_more():  # (one alone until a run is done: with an empty cache it compiles the kernels they share)
-        while wanted and len(running) < (GOLDEN_RUNS_AT_ONCE if done else 1):
-            scene = wanted.pop(0)
-            running[scene] = start_fissure(*golden_args(scene), "--out", base / scene)
+    runs = {}
 
     def run(scene: str) -> Path:
-        if scene not in done:
-            if scene not in running:
-                if scene in wanted:
-                    wanted.remove(scene)
-                running[scene] = start_fissure(*golden_args(scene), "--out", base / scene)
-            if done:
-                start_more()
-            proc = running.pop(scene)
-            _out, err = proc.communicate(timeout=900)
-            assert proc.returncode == 0, err
-            done[scene] = base / scene
-            start_more()
-        return done[scene]
+        if scene not in runs:
+            out = tmp_path_factory.mktemp("golden") / scene
+            done = run_fissure(*golden_args(scene), "--out", out)
+            assert done.returncode == 0, done.stderr
+            runs[scene] = out
+        return runs[scene]
 
-    yield run
-    for proc in running.values():  # (tests deselected after collection)
-        proc.kill()
-        proc.communicate()
+    return run
 
 
 @pytest.fixture(scope="session")

@@ -66,14 +66,6 @@ def differing_keys(expected: dict, got: dict) -> list:
     return [k for k in expected if got[k].shape != expected[k].shape or got[k].tobytes() != expected[k].tobytes()]
 
 
-def start_fissure(*args, cwd=None, env=None) -> subprocess.Popen:
-    """Start the CLI in a fresh process (text pipes); `communicate()` it for its output."""
-    full_env = dict(os.environ)
-    full_env.update(env or {})
-    return subprocess.Popen([sys.executable, "-m", "fissure.app", *map(str, args)], cwd=cwd or ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=full_env)
-
-
 def run_fissure(*args, cwd=None, timeout=600, env=None):
     """Run the CLI in a fresh process; returns CompletedProcess with text stdout/stderr."""
     full_env = dict(os.environ)

@@ -3,7 +3,7 @@ stopped, a rerun needs --force while the earlier run survives until the new one 
 time holds a folder."""
 import json
 
-from helpers import ROOT, start_fissure
+from helpers import ROOT, run_fissure
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 
@@ -30,6 +30,7 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
 
     straight, killed = tmp_path / "straight", tmp_path / "killed"
     f64 = ["--frames", "8", "--precision", "f64"]
+    assert main(["run", str(TINY), "--out", str(straight), "--quiet", *f64]) == 0
     proc = subprocess.Popen([sys.executable, "-m", "fissure.app", "run", str(TINY), "--out", str(killed), *f64,
                              "--quiet", "--checkpoint-every", "1"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 240
@@ -40,11 +41,9 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
     proc.communicate(timeout=60)
     assert (killed / "checkpoint.npz").is_file() and not (killed / "summary.json").exists()
 
-    resumed = start_fissure("run", TINY, "--out", killed, *f64, "--resume")
-    assert main(["run", str(TINY), "--out", str(straight), "--quiet", *f64]) == 0  # (meanwhile)
-    _out, err = resumed.communicate(timeout=600)
-    assert resumed.returncode == 0, err
-    assert "tiny: resuming at frame" in err
+    done = run_fissure("run", TINY, "--out", killed, *f64, "--resume")
+    assert done.returncode == 0, done.stderr
+    assert "tiny: resuming at frame" in done.stderr
     assert _same_files(straight, killed) == []
     summary = json.loads((killed / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["frames_written"] == 8 and summary["resumed_at_frames"][0] >= 4

@@ -5,7 +5,7 @@ import shutil
 
 import numpy as np
 import pytest
-from helpers import ROOT, interruptible, run_fissure, start_fissure
+from helpers import ROOT, interruptible, run_fissure
 
 pytestmark = pytest.mark.xdist_group("test_cli_run")  # its module fixtures are built in one worker
 
@@ -22,25 +22,14 @@ def tiny_runs(tmp_path_factory):
     """Two runs with the scene's seed, one with another seed, and the scene of two materials
     (fibres, plastic core; the slow tier runs it again with one thread)."""
     base = tmp_path_factory.mktemp("runs")
-    outs, runs = {}, {}
+    outs = {}
     for name, scene, extra in (("a", TINY, []), ("b", TINY, []), ("other", TINY, ["--seed", "11"]),
                                ("mat_a", TINY_MATERIALS, [])):
         outs[name] = base / name
-        # the first alone (with an empty cache it compiles the kernels), the others at once: a tiny
-        # run is mostly its process's start, which is one thread's work
-        runs[name] = start_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
-        if name == "a":
-            _check_tiny_run(runs[name])
-    for name, proc in runs.items():
-        if name != "a":
-            _check_tiny_run(proc)
+        done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout == "" and all(line.startswith(LOCKING_WARNING) for line in done.stderr.splitlines())
     return outs
-
-
-def _check_tiny_run(proc):
-    out, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
-    assert out == "" and all(line.startswith(LOCKING_WARNING) for line in err.splitlines())
 
 
 PROP = """

@@ -11,13 +11,15 @@ sys.path.insert(0, str(ROOT / "assets" / "golden"))
 from make_golden import ARGS, FRAMES, GOLDENS, golden_dir  # noqa: E402  (the test runs exactly what made the goldens)
 
 
-@pytest.fixture
-def slab_run(golden_run):
-    """The quick slab's golden run (ARGS: make_golden.golden_args("slab"))."""
-    return golden_run("slab")
+@pytest.fixture(scope="module")
+def slab_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("golden") / "slab"
+    done = run_fissure(*ARGS, "--out", out)
+    assert done.returncode == 0, done.stderr
+    return out
 
 
-@pytest.mark.golden("slab")
+@pytest.mark.xdist_group("golden_slab")  # slab_run is built in one worker
 def test_quick_slab_frames_match_the_goldens(slab_run, tmp_path):
     from fissure.render.compare import check_golden
 
@@ -28,10 +30,12 @@ def test_quick_slab_frames_match_the_goldens(slab_run, tmp_path):
         assert result.passed, result.reason
 
 
-# the steak's, loaf's, column's and tube's physics tests (tests/test_scenes_*.py) read the same runs
+# these scenes' physics tests (tests/test_scenes_*.py) read the same run (conftest golden_run)
+SHARED_RUNS = ("steak", "loaf", "column", "tube")
 
 
-@pytest.mark.parametrize("scene", [pytest.param(s, marks=pytest.mark.golden(s)) for s in GOLDENS if s != "slab"])
+@pytest.mark.parametrize("scene", [pytest.param(s, marks=pytest.mark.xdist_group(f"golden_{s}"))
+                                   if s in SHARED_RUNS else s for s in GOLDENS if s != "slab"])
 def test_scene_frames_match_the_goldens(scene, golden_run, tmp_path):
     from fissure.render.compare import check_golden
 
@@ -43,7 +47,7 @@ def test_scene_frames_match_the_goldens(scene, golden_run, tmp_path):
         assert result.passed, f"{scene} {name}: {result.reason}"
 
 
-@pytest.mark.golden("slab")
+@pytest.mark.xdist_group("golden_slab")
 def test_comparison_fails_when_a_material_parameter_changes(slab_run, tmp_path):
     from fissure.render.compare import compare_images
     from fissure.render.imageio import read_png

@@ -20,7 +20,7 @@ def _rigid_misfit(rest, now):
     return float(np.linalg.norm(a @ rot - b, axis=1).max() / np.linalg.norm(a, axis=1).max())
 
 
-@pytest.mark.golden("column")
+@pytest.mark.xdist_group("golden_column")
 def test_the_struck_porcelain_column_shatters_brittly(golden_run):
     """Intact at rest; the hammer ball reaches it at t = 0.0125 s, and by the next frame (t = 0.04 s)
     it has shattered (in this coarse preset, from its foot up, where the blow bends it most):

@@ -27,7 +27,7 @@ def _crack_faces(frame):
     return R[crack].mean(axis=1), n[crack] / (2 * area[crack, None]), area[crack], crack
 
 
-@pytest.mark.golden("steak")
+@pytest.mark.xdist_group("golden_steak")
 def test_the_steak_tears_along_its_grain_and_through_its_fat(golden_run):
     import cv2
 
@@ -65,7 +65,7 @@ def test_the_steak_tears_along_its_grain_and_through_its_fat(golden_run):
     assert in_fat > 2.0 * share, (in_fat, share)
 
 
-@pytest.mark.golden("loaf")
+@pytest.mark.xdist_group("golden_loaf")
 def test_the_loaf_comes_apart_in_two_halves_and_its_meat_core_tears_too(golden_run):
     from fissure.render.fragfile import read_fragments
 

@@ -38,7 +38,7 @@ def _crack_normal_in_tube_frame(frame, piece):
     return main * np.sign(main[0])
 
 
-@pytest.mark.golden("tube")
+@pytest.mark.xdist_group("golden_tube")
 def test_tube_twisted_until_it_tears_comes_apart_along_a_helix(golden_run):
     """The tube held at its left end and twisted at its right about its axis: the twist loads
     its wall in shear, whose largest tension is at 45 degrees to the axis, so the brittle wall
