@@ -28,6 +28,7 @@ class Body:
         self.x = ti.Vector.field(3, float, nc)  # positions
         self.x_prev = ti.Vector.field(3, float, nc)  # positions at the start of the step
         self.v = ti.Vector.field(3, float, nc)
+        self.a = ti.Vector.field(3, float, nc)  # accelerations (the Newmark integrator's; sim.terms.inertia)
         self.rest = ti.Vector.field(3, float, nc)  # rest positions (copied on split)
         self.mass = ti.field(float, nc)
         self.bc = ti.field(ti.i32, nc)  # FREE / FIXED / KINEMATIC / RIGID
@@ -59,6 +60,7 @@ class Body:
         self._set_nodes(self.x_prev, X)
         self._set_nodes(self.rest, X)
         self._set_nodes(self.v, np.zeros_like(X))
+        self._set_nodes(self.a, np.zeros_like(X))
         self._set_tets(self.Binv, np.linalg.inv(Dm))
         self._set_tets(self.rest_volume, vol)
         self.set_degradation(np.ones(len(T)))
@@ -110,13 +112,16 @@ class Body:
     def set_velocities(self, v: np.ndarray):
         self._set_nodes(self.v, v)
 
+    def set_accelerations(self, a: np.ndarray):
+        self._set_nodes(self.a, a)
+
     # what a node split copies from the parent node (sim.world): its rest position and constraint
     SPLIT_COPIES = ("rest", "bc", "bc_velocity", "bc_until", "bc_angular_velocity", "bc_pivot")
 
     def nodes_numpy(self, keys=None) -> dict:
         """The node arrays (all, or those named in `keys`), float64 but for bc."""
         n = self.n_nodes
-        fields = {"x": self.x, "v": self.v, "rest": self.rest, "mass": self.mass, "bc": self.bc,
+        fields = {"x": self.x, "v": self.v, "a": self.a, "rest": self.rest, "mass": self.mass, "bc": self.bc,
                   "bc_velocity": self.bc_velocity, "bc_until": self.bc_until,
                   "bc_angular_velocity": self.bc_angular_velocity, "bc_pivot": self.bc_pivot}
         out = {}
@@ -131,12 +136,13 @@ class Body:
         self._set_nodes(self.x, nodes["x"])
         self._set_nodes(self.x_prev, nodes["x"])
         self._set_nodes(self.v, nodes["v"])
+        self._set_nodes(self.a, nodes["a"] if "a" in nodes else np.zeros_like(nodes["v"]))
         self._set_nodes(self.rest, nodes["rest"])
         self.set_masses(nodes["mass"])
         self.set_bc(nodes["bc"], nodes["bc_velocity"], nodes["bc_until"], nodes["bc_angular_velocity"], nodes["bc_pivot"])
 
     # -- checkpoints (sim.world.checkpoint) ------------------------------------------------------------
-    NODE_STATE = ("x", "v", "rest", "mass", "bc", "bc_velocity", "bc_until", "bc_angular_velocity", "bc_pivot")
+    NODE_STATE = ("x", "v", "a", "rest", "mass", "bc", "bc_velocity", "bc_until", "bc_angular_velocity", "bc_pivot")
     TET_STATE = ("Binv", "rest_volume", "degradation", "fibre_degradation")
 
     def snapshot(self) -> dict:
@@ -149,6 +155,8 @@ class Body:
     def restore(self, state: dict) -> None:
         self.n_tets = len(state["tets"])
         self.set_topology(state["tets"], len(state["x"]))
+        if "a" not in state:  # (a checkpoint from before the Newmark integrator: backward Euler's)
+            state = {**state, "a": np.zeros_like(state["v"])}
         for name in self.NODE_STATE + self.TET_STATE:
             fill_leading(getattr(self, name), state[name], state[name].dtype)
 

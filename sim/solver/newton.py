@@ -70,6 +70,8 @@ class ImplicitEuler(SolverProbes):
         # a redo solved in parts keeps the whole step's x_n and x~ here for the rounds after it
         self.kept_x_prev = ti.Vector.field(3, float, body.node_capacity)
         self.kept_x_tilde = ti.Vector.field(3, float, body.node_capacity)
+        self.kept_v_start = ti.Vector.field(3, float, body.node_capacity)
+        self.kept_a_start = ti.Vector.field(3, float, body.node_capacity)
         self.step_index = 0  # of the step being solved (for messages)
         self.configure(settings, length_scale)
 
@@ -78,7 +80,7 @@ class ImplicitEuler(SolverProbes):
         are configured by their owner (sim.world.World)."""
         self.settings = settings
         self.length_scale = float(length_scale)
-        self.inertia.set_time_step(settings.dt, settings.gravity)
+        self.inertia.set_time_step(settings.dt, settings.gravity, settings.integrator)
         self.system.project[None] = 1
         self.inertia.majorise_friction[None] = 1
         self.total_cg_iters = 0
@@ -100,16 +102,20 @@ class ImplicitEuler(SolverProbes):
         """The term of that registry name the solver sums (None if it has none)."""
         return next((t for t in self.terms if t.name == name), None)
 
-    def step_start(self) -> tuple[np.ndarray, np.ndarray]:
-        """x_n and x~ of the step just solved (numpy): what a redistribution round solves for again
-        (redo)."""
+    def step_start(self) -> tuple[np.ndarray, ...]:
+        """x_n, x~, v_n and a_n of the step just solved (numpy): what a redistribution round solves
+        for again (redo)."""
         n = self.body.n_nodes
-        return leading(self.body.x_prev, n), leading(self.inertia.x_tilde, n)
+        return tuple(leading(f, n) for f in (self.body.x_prev, self.inertia.x_tilde, self.inertia.v_start,
+                                             self.inertia.a_start))
 
-    def set_step_start(self, x_prev: np.ndarray, x_tilde: np.ndarray) -> None:
-        """x_n and x~ for the next redo (after node splitting: the new nodes take their parents')."""
-        fill_leading(self.body.x_prev, x_prev, x_prev.dtype)
-        fill_leading(self.inertia.x_tilde, x_tilde, x_tilde.dtype)
+    def set_step_start(self, x_prev: np.ndarray, x_tilde: np.ndarray, v_start: np.ndarray,
+                       a_start: np.ndarray) -> None:
+        """x_n, x~, v_n and a_n for the next redo (after node splitting: the new nodes take their
+        parents')."""
+        for field, values in ((self.body.x_prev, x_prev), (self.inertia.x_tilde, x_tilde),
+                              (self.inertia.v_start, v_start), (self.inertia.a_start, a_start)):
+            fill_leading(field, values, values.dtype)
 
     COUNTERS = ("total_cg_iters", "total_newton_iters", "unconverged_steps", "substepped_steps")
 
@@ -142,28 +148,37 @@ class ImplicitEuler(SolverProbes):
 
     @ti.kernel
     def rewind_step(self, n: ti.i32):
-        """Back to the start of the step for solving it again in parts: keep x_n and x~, recover
-        v_n = (x~ - x_n) / dt - dt g of the free nodes (x~ = x_n + dt v_n + dt^2 g), x = x_n."""
+        """Back to the start of the step for solving it again in parts: keep x_n, x~, v_n and a_n,
+        x = x_n, and v = v_n for the free nodes: backward Euler recovers it from x~ = x_n + dt v_n +
+        dt^2 g (as it always has: the same bits), Newmark takes the step's own."""
         dt = self.inertia.dt[None]
         g = self.inertia.gravity[None]
         for i in range(n):
             self.kept_x_prev[i] = self.body.x_prev[i]
             self.kept_x_tilde[i] = self.inertia.x_tilde[i]
-            if self.body.bc[i] == FREE:
+            self.kept_v_start[i] = self.inertia.v_start[i]
+            self.kept_a_start[i] = self.inertia.a_start[i]
+            if self.body.bc[i] == FREE and self.inertia.newmark[None]:
+                self.body.v[i] = self.inertia.v_start[i]
+                self.body.a[i] = self.inertia.a_start[i]
+            elif self.body.bc[i] == FREE:
                 self.body.v[i] = (self.inertia.x_tilde[i] - self.body.x_prev[i]) / dt - dt * g
             self.body.x[i] = self.body.x_prev[i]
 
     @ti.kernel
     def keep_step_start(self, n: ti.i32):
-        """x_n and x~ of the whole step again (after rewind_step and the parts)."""
+        """x_n, x~, v_n and a_n of the whole step again (after rewind_step and the parts)."""
         for i in range(n):
             self.body.x_prev[i] = self.kept_x_prev[i]
             self.inertia.x_tilde[i] = self.kept_x_tilde[i]
+            self.inertia.v_start[i] = self.kept_v_start[i]
+            self.inertia.a_start[i] = self.kept_a_start[i]
 
     @ti.kernel
     def finish_step(self, n: ti.i32) -> float:
-        """v = (x - x_n)/dt, then the node terms' velocity hooks (friction); returns the max
-        speed (1e30 if any is not finite)."""
+        """v = (x - x_n)/dt (Newmark: its v_{n+1} and a_{n+1} for the free nodes, sim.terms.inertia),
+        then the node terms' velocity hooks (friction); returns the max speed (1e30 if any is not
+        finite)."""
         dt = self.inertia.dt[None]
         nb = (n + BLOCK - 1) // BLOCK
         for blk in range(nb):
@@ -171,6 +186,9 @@ class ImplicitEuler(SolverProbes):
             acc = 0.0
             for i in range(lo, hi):
                 v = (self.body.x[i] - self.body.x_prev[i]) / dt
+                if self.inertia.newmark[None] and self.body.bc[i] == FREE:
+                    v, a = self.inertia.end_state(i)
+                    self.body.a[i] = a
                 if self.system.is_dof(i):
                     v = self.system.finish_velocity(i, v)
                 self.body.v[i] = v

@@ -7,17 +7,23 @@ from fissure.sim.errors import SimInputError
 from fissure.sim.keys import Boolean, Choice, Integer, Real, key
 
 PRECONDITIONERS = ("two_level", "block_jacobi")
+INTEGRATORS = ("backward_euler", "newmark")
 FORCINGS = ("eisenstat_walker", "fixed")
 
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """[solver]: implicit backward Euler, Newton iterations each solved by matrix-free
+    """[solver]: an implicit step (backward Euler or Newmark), Newton iterations each solved by matrix-free
     preconditioned CG (sim.solver.newton). `dt` and `gravity` are the scene's ([scene]); the keys
     without a rule are not read from scene files."""
 
     dt: float = 5e-3
     gravity: tuple = (0.0, -9.81, 0.0)
+    integrator: str = key("backward_euler", Choice(INTEGRATORS), ("time_integrator", "scheme"),
+                          doc="`backward_euler`: damps every motion by itself, the more the larger dt (a "
+                              "cantilever rings down in a few periods); `newmark`: the average-acceleration "
+                              "(trapezoidal) rule, which keeps a vibration's energy, so that a body rings until "
+                              "[damping] or contact takes it (docs/physics.md#time-stepping)")
     # a hard step (an impact, a fresh crack) may need more than the usual 2-6
     newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"),
                                 doc="Newton iterations per solve at most; a step that has not converged by then is "
@@ -51,6 +57,8 @@ class SolverSettings:
     forcing_max: float = 1e-3  # relative residual of the first (loosest) Newton solve
 
     def __post_init__(self):
+        if self.integrator not in INTEGRATORS:
+            raise SimInputError(f"integrator = {self.integrator!r}: expected one of {INTEGRATORS}")
         if self.preconditioner not in PRECONDITIONERS:
             raise SimInputError(f"preconditioner = {self.preconditioner!r}: expected one of {PRECONDITIONERS}")
         if self.forcing not in FORCINGS:

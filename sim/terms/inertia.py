@@ -1,9 +1,15 @@
-"""The inertia node term of backward Euler's incremental potential:
+"""The inertia node term of the step's incremental potential, for either integrator:
 
-    E_inertia(x) = sum_i m_i / (2 dt^2) |x_i - x~_i|^2,   x~ = x_n + dt v_n + dt^2 g
+    backward Euler:  E_inertia(x) = sum_i m_i / (2 dt^2) |x_i - x~_i|^2,   x~ = x_n + dt v_n + dt^2 g
+    Newmark:         E_inertia(x) = sum_i m_i / (2 beta dt^2) |x_i - x~_i|^2,
+                     x~ = x_n + dt v_n + dt^2 ((1/2 - beta) a_n + beta g)
 
-A node term of the implicit solve (sim.terms.contract), and the integrator's own: the first term
-of every solve, it owns the step's dt, gravity and prediction."""
+With beta = 1/4 and gamma = 1/2 (the average-acceleration rule: Newmark 1959; its incremental
+potential as in Kane et al. 2000) the minimiser x_{n+1} has a_{n+1} = (x_{n+1} - x~) / (beta dt^2) + g
+= M^-1 f(x_{n+1}) + g, and v_{n+1} = v_n + dt ((1 - gamma) a_n + gamma a_{n+1}): unconditionally
+stable and, for a linear system, free of numerical damping. A node term of the implicit solve
+(sim.terms.contract), and the integrator's own: the first term of every solve, it owns the step's
+dt, gravity, prediction and the velocities at its end."""
 import taichi as ti
 
 from fissure.sim.model.body import FREE, KINEMATIC
@@ -11,6 +17,8 @@ from fissure.sim.rigid import rotation
 from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
+NEWMARK_BETA, NEWMARK_GAMMA = 0.25, 0.5
+INTEGRATORS = {"backward_euler": 0, "newmark": 1}
 
 
 @ti.data_oriented
@@ -20,15 +28,20 @@ class Inertia(Term):
     def __init__(self, body):
         self.body = body
         self.x_tilde = ti.Vector.field(3, float, body.node_capacity)
+        # v_n and a_n of the step (Newmark's end velocity reads them; a redo may rewrite v meanwhile)
+        self.v_start = ti.Vector.field(3, float, body.node_capacity)
+        self.a_start = ti.Vector.field(3, float, body.node_capacity)
         self.dt = ti.field(float, ())
         self.gravity = ti.Vector.field(3, float, ())
+        self.newmark = ti.field(ti.i32, ())  # 0: backward Euler, 1: Newmark (a runtime value: one kernel for both)
         # friction terms' Newton curvature: their majoriser (1) or exact Hessian (0; sim.terms.contact.ground)
         self.majorise_friction = ti.field(ti.i32, ())
         self.majorise_friction[None] = 1
 
-    def set_time_step(self, dt: float, gravity) -> None:
+    def set_time_step(self, dt: float, gravity, integrator: str = "backward_euler") -> None:
         self.dt[None] = dt
         self.gravity[None] = ti.Vector(list(gravity))
+        self.newmark[None] = INTEGRATORS[integrator]
 
     @ti.kernel
     def predict(self, n: ti.i32, time: float):
@@ -41,7 +54,14 @@ class Inertia(Term):
             if self.body.bc[i] == KINEMATIC and time >= self.body.bc_until[i]:
                 self.body.bc[i] = FREE
                 self.body.v[i] = self.held_velocity(i, time)
-            if self.body.bc[i] == FREE:
+                self.body.a[i] = g  # (Newmark's: its acceleration so far is the grip's, taken as none)
+            self.v_start[i] = self.body.v[i]
+            self.a_start[i] = self.body.a[i]
+            if self.body.bc[i] == FREE and self.newmark[None]:
+                # Newmark 1959, beta = 1/4: x~ = x_n + dt v_n + dt^2 ((1/2 - beta) a_n + beta g)
+                a_mix = (0.5 - NEWMARK_BETA) * self.body.a[i] + NEWMARK_BETA * g
+                self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * a_mix
+            elif self.body.bc[i] == FREE:
                 self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * g
             elif self.body.bc[i] == KINEMATIC:
                 self.x_tilde[i] = self.held_position(i, time, dt)
@@ -79,7 +99,18 @@ class Inertia(Term):
     @ti.func
     def weight(self, i):
         dt = self.dt[None]
-        return self.body.mass[i] / (dt * dt)
+        w = self.body.mass[i] / (dt * dt)
+        if self.newmark[None]:
+            w = self.body.mass[i] / (NEWMARK_BETA * dt * dt)
+        return w
+
+    @ti.func
+    def end_state(self, i):
+        """Newmark's (v_{n+1}, a_{n+1}) of free node i at its solved position (module docstring)."""
+        dt = self.dt[None]
+        a = (self.body.x[i] - self.x_tilde[i]) / (NEWMARK_BETA * dt * dt) + self.gravity[None]
+        v = self.v_start[i] + dt * ((1.0 - NEWMARK_GAMMA) * self.a_start[i] + NEWMARK_GAMMA * a)
+        return v, a
 
     @ti.func
     def energy(self, i):

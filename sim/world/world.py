@@ -79,6 +79,8 @@ class World:
         if initial_velocity is not None:
             v = np.where((kind == FREE)[:, None], initial_velocity, 0.0)
             self.body.set_velocities(v)
+        if settings.integrator == "newmark":  # a_0 of a body at rest shape: gravity's alone
+            self.body.set_accelerations(np.where((kind == FREE)[:, None], np.asarray(settings.gravity, float), 0.0))
         lengths = np.linalg.norm(mesh.X[self.graph.edges[:, 1]] - mesh.X[self.graph.edges[:, 0]], axis=1)
         self.mean_edge_length = float(lengths.mean())
         self.solver = self.device.solver
@@ -276,7 +278,7 @@ class World:
         if not last or not fs.redistribution_rounds:
             return new
         with clock.span("redistribution_rounds"):
-            start = self.solver.step_start()  # x_n and x~ of the step, which every round solves for again
+            start = self.solver.step_start()  # x_n, x~, v_n, a_n of the step, which every round solves for again
             for _ in range(fs.redistribution_rounds):
                 if not last:
                     break
@@ -362,7 +364,7 @@ class World:
         bc_cur = self.body.bc.to_numpy()[: self.body.n_nodes] if per_step else start.nodes["bc"]
         if np.array_equal(T_new, T_cur) and np.array_equal(nodes["bc"], bc_cur):
             return None
-        for key, a in self.body.nodes_numpy(("x", "v")).items():
+        for key, a in self.body.nodes_numpy(("x", "v", "a")).items():
             nodes[key] = topology.node_states_after_split(T_new, T_cur, np.concatenate([a[: start.n_nodes], a[parent]]), a, per_step)
         if n_new > self.body.node_capacity:
             raise RuntimeError("node capacity exceeded by splitting")  # cannot happen: <= 4 per tet

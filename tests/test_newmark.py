@@ -1,0 +1,157 @@
+"""The Newmark integrator ([solver] integrator = "newmark"; sim.terms.inertia): the exact parabola
+of a free fall, a free vibration that keeps its energy where backward Euler's dies away, and the
+state it carries through node splits, redistribution rounds and checkpoints."""
+import numpy as np
+import pytest
+from helpers import checkpoint_round_trip, differing_keys
+from simkit import NO_GROUND, fixed_end, pulled_end, world
+
+from fissure.sim.model.material import Material
+from fissure.sim.model.mesh import box_bcc
+from fissure.sim.solver import SolverSettings
+from fissure.sim.world import FractureSettings, World
+
+DT = 1e-3
+BAR = (0.4, 0.1, 0.1)
+
+
+def test_a_free_fall_lies_on_the_parabola_with_newmark_and_not_with_backward_euler():
+    """Newmark's average acceleration is exact for a constant one: x_n = x_0 + v_0 t + g t^2 / 2,
+    v_n = v_0 + g t, to round-off; backward Euler's x_n = x_0 + v_0 t + g dt^2 n (n + 1) / 2."""
+    g, v0, n = np.array([0.0, -9.81, 0.0]), np.array([0.5, 2.0, 0.0]), 40
+    for integrator in ("newmark", "backward_euler"):
+        with world(gravity=tuple(g), dt=DT, integrator=integrator) as w:
+            X = w.body.nodes_numpy(("x",))["x"]
+            w.body.set_velocities(np.tile(v0, (len(X), 1)))
+            for _ in range(n):
+                w.step()
+            nodes = w.body.nodes_numpy(("x", "v"))
+            t = n * DT
+            if integrator == "newmark":
+                assert np.allclose(nodes["x"], X + v0 * t + 0.5 * g * t**2, rtol=0, atol=1e-10)
+                assert np.allclose(nodes["v"], v0 + g * t, rtol=0, atol=1e-9)
+            else:
+                assert np.allclose(nodes["x"], X + v0 * t + g * DT**2 * n * (n + 1) / 2, rtol=0, atol=1e-10)
+
+
+def _vibration_energies(integrator: str, steps: int = 100) -> np.ndarray:
+    """Kinetic plus elastic energy, per step, of a free bar set ringing in its first axial mode
+    (v = v0 sin(pi x / L): no net momentum), no gravity."""
+    with world(BAR, dt=DT, integrator=integrator) as w:
+        X = w.body.nodes_numpy(("x",))["x"]
+        v = np.zeros_like(X)
+        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
+        w.body.set_velocities(v)
+        out = []
+        for _ in range(steps):
+            w.step()
+            e = w.measures()["energy"]
+            out.append(e["kinetic"] + e["elastic"])
+    return np.array(out)
+
+
+def test_a_free_vibration_keeps_its_energy_with_newmark_and_loses_it_with_backward_euler():
+    """The bar's first axial mode rings at c / 2L = 40 Hz (25 steps a period at dt = 1 ms), four
+    periods. The trapezoidal rule keeps a linear system's energy exactly: at this small strain the
+    energy stays within 0.5 % of its first value; backward Euler's damping ratio is about omega dt /
+    2 = 0.12 here, and it loses most of it."""
+    newmark = _vibration_energies("newmark")
+    euler = _vibration_energies("backward_euler")
+    assert np.abs(newmark / newmark[0] - 1).max() < 5e-3
+    assert euler[-1] < 0.2 * euler[0]
+
+
+def test_the_scene_key_chooses_the_integrator_and_refuses_others(load):
+    spec = load('[materials.m]\nE = 1e6\nnu = 0.3\ndensity = 1e3\nstrength = 1e4\n'
+                '[[objects]]\nmaterial = "m"\nsize = [0.2, 0.1, 0.1]\ncell_size = 0.05\n'
+                '[solver]\nintegrator = "newmark"\n')
+    assert spec.solver.integrator == "newmark"
+    from fissure.app.errors import UserError
+
+    with pytest.raises(UserError, match=r"solver.integrator = \"leapfrog\": "):
+        load('[materials.m]\nE = 1e6\nnu = 0.3\ndensity = 1e3\nstrength = 1e4\n'
+             '[[objects]]\nmaterial = "m"\nsize = [0.2, 0.1, 0.1]\ncell_size = 0.05\n'
+             '[solver]\nintegrator = "leapfrog"\n')
+
+
+def _tearing_bar():
+    """A bar hinged and pulled until it tears, with the redistribution rounds (node splits within
+    a step) and Newmark."""
+    mesh = box_bcc(BAR, (0.0, 0.0, 0.0), 0.05, 0.15, seed=2)
+    material = Material(E=1e6, nu=0.3, density=1e3, strength=4e4, weibull_shape=6.0)
+    constraints = [fixed_end(BAR), pulled_end(BAR, (0.5, 0.0, 0.0))]
+    settings = SolverSettings(dt=5e-3, gravity=(0.0, 0.0, 0.0), integrator="newmark")
+    return World(mesh, [material], constraints, settings, FractureSettings(enabled=True), seed=3,
+                 terms={"ground": NO_GROUND})
+
+
+def test_a_tear_with_newmark_resumes_from_a_checkpoint_bit_for_bit():
+    """The accelerations are part of the state: a world restored mid-tear steps on to the same
+    bytes as the one never stopped, through the splits after it."""
+    stored, expected, got = checkpoint_round_trip(_tearing_bar, 6, 10)
+    assert stored["body.a"].shape == stored["body.v"].shape and np.abs(stored["body.a"]).max() > 0
+    assert int(expected["broken_edges"]) > int(stored["broken_edges"])  # it breaks on after the checkpoint
+    assert int(expected["splits"]) > int(stored["splits"])
+    assert differing_keys(expected, got) == []
+
+
+@pytest.mark.slow
+def test_a_free_vibration_keeps_its_energy_over_a_hundred_periods():
+    """The same bar at dt = 5 ms (5 steps a period: backward Euler would keep nothing of it) for 100
+    periods: within 1 %."""
+    with world(BAR, dt=5e-3, integrator="newmark") as w:
+        X = w.body.nodes_numpy(("x",))["x"]
+        v = np.zeros_like(X)
+        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
+        w.body.set_velocities(v)
+        energies = []
+        for _ in range(500):
+            w.step()
+            e = w.measures()["energy"]
+            energies.append(e["kinetic"] + e["elastic"])
+    energies = np.array(energies)
+    assert np.abs(energies / energies[0] - 1).max() < 1e-2
+
+
+def _cantilever_tip(integrator: str, dt: float, steps: int) -> np.ndarray:
+    """The free end's mean vertical displacement, per step, of a bar clamped at -x and set
+    swinging in its first bending mode (v_y = v0 (x / L)^2 from the clamp), no gravity."""
+    with world(BAR, dt=dt, integrator=integrator, constraints=[fixed_end(BAR)]) as w:
+        X = w.body.nodes_numpy(("x",))["x"]
+        s = (X[:, 0] + BAR[0] / 2) / BAR[0]
+        v = np.zeros_like(X)
+        v[:, 1] = 0.05 * s**2
+        w.body.set_velocities(v)
+        tip = s > 1 - 1e-6
+        out = []
+        for _ in range(steps):
+            w.step()
+            out.append(w.body.nodes_numpy(("x",))["x"][tip, 1].mean())
+    return np.array(out)
+
+
+def _period_and_decay(y: np.ndarray, dt: float) -> tuple[float, float]:
+    """Period from the upward zero crossings (interpolated) and amplitude kept per cycle from the
+    successive maxima."""
+    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    times = (up + -y[up] / (y[up + 1] - y[up])) * dt
+    peaks = [y[a:b].max() for a, b in zip(up[:-1], up[1:])]
+    return float(np.diff(times).mean()), float(np.mean(np.array(peaks[1:]) / np.array(peaks[:-1])))
+
+
+@pytest.mark.slow
+def test_the_cantilevers_period_and_decay_match_newmarks_theory():
+    """For a mode of angular frequency w, Newmark's average acceleration keeps the amplitude and
+    lengthens the period to 2 pi dt / (2 arctan(w dt / 2)). w is found from Newmark's period at
+    dt = 1 ms; at 5 ms the period is within 2 % of the rule and the amplitude within 2 % a cycle.
+    Backward Euler's amplification 1 / (1 + i w dt) would keep (1 + (w dt)^2)^(-pi / arctan(w dt))
+    of the amplitude a cycle (0.71 here); this cantilever keeps less (0.55: measured 0.91, 0.79,
+    0.55 against 0.93, 0.84, 0.71 at 1, 2.5 and 5 ms), so only that bound is asserted."""
+    fine_period, _ = _period_and_decay(_cantilever_tip("newmark", 1e-3, 1200), 1e-3)
+    w = 2.0 / 1e-3 * np.tan(np.pi * 1e-3 / fine_period)  # (Newmark's elongation undone)
+    dt = 5e-3
+    nm_period, nm_keep = _period_and_decay(_cantilever_tip("newmark", dt, 260), dt)
+    _be_period, be_keep = _period_and_decay(_cantilever_tip("backward_euler", dt, 260), dt)
+    assert nm_period == pytest.approx(np.pi * dt / np.arctan(w * dt / 2), rel=0.02)
+    assert nm_keep > 0.98
+    assert be_keep < (1 + (w * dt) ** 2) ** (-np.pi / np.arctan(w * dt))
