@@ -155,3 +155,13 @@ def test_the_cantilevers_period_and_decay_match_newmarks_theory():
     assert nm_period == pytest.approx(np.pi * dt / np.arctan(w * dt / 2), rel=0.02)
     assert nm_keep > 0.98
     assert be_keep < (1 + (w * dt) ** 2) ** (-np.pi / np.arctan(w * dt))
+
+
+def test_check_warns_that_newmark_is_not_robust_through_fracture(capsys):
+    from fissure.app.build.inputs import NEWMARK_FRACTURE_WARNING
+    from fissure.app.cli.main import main
+
+    assert main(["check", "slab", "--set", "solver.integrator=newmark"]) == 0
+    assert f"fissure: warning: {NEWMARK_FRACTURE_WARNING}" in capsys.readouterr().err.splitlines()
+    assert main(["check", "slab"]) == 0
+    assert "newmark" not in capsys.readouterr().err

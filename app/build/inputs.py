@@ -59,7 +59,15 @@ def build_parts(spec) -> list[TetMesh]:
             raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
         _measure_thinnest(part, obj, f"objects[{i}] ({obj.name})", spec.presets)
         parts.append(part)
+    if parts and spec.solver.integrator == "newmark" and spec.fracture.enabled:
+        parts[0].warnings.append(NEWMARK_FRACTURE_WARNING)
     return parts
+
+
+# docs/physics.md#time-stepping: measured on the quick slab, whose tear blows up at its step 17
+NEWMARK_FRACTURE_WARNING = ('solver.integrator = "newmark" is not yet robust through fracture: nothing damps the '
+                            'energy a crack releases, and a tear such as the quick slab\'s can blow up '
+                            '(docs/physics.md#time-stepping); backward Euler, the default, is')
 
 
 def _measure_thinnest(part: TetMesh, obj, what: str, presets: dict) -> None:

@@ -23,7 +23,8 @@ class SolverSettings:
                           doc="`backward_euler`: damps every motion by itself, the more the larger dt (a "
                               "cantilever rings down in a few periods); `newmark`: the average-acceleration "
                               "(trapezoidal) rule, which keeps a vibration's energy, so that a body rings until "
-                              "[damping] or contact takes it (docs/physics.md#time-stepping)")
+                              "[damping] or contact takes it; not yet robust through fracture "
+                              "(docs/physics.md#time-stepping)")
     # a hard step (an impact, a fresh crack) may need more than the usual 2-6
     newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"),
                                 doc="Newton iterations per solve at most; a step that has not converged by then is "
