@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 
 from fissure.app.errors import UserError
+from fissure.app.quiet import native_stderr_captured
 
 
 def require():
@@ -27,7 +27,7 @@ def connected(address: str, num_cpus: int):
     if started_here:
         local = address == "local"
         try:
-            with _quiet_stderr():
+            with native_stderr_captured():  # (Ray's C++ core logs a retry a second meanwhile)
                 ray.init(address=None if local else address, num_cpus=num_cpus if local else None,
                          include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
         except (ConnectionError, RuntimeError, ValueError) as err:
@@ -37,24 +37,6 @@ def connected(address: str, num_cpus: int):
     finally:
         if started_here:
             ray.shutdown()
-
-
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Ray's C++ core logs a line a second to the process's stderr while a cluster cannot be
-    reached (about 20 s); the one line that says so is ours."""
-    import sys
-    import tempfile
-
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
 
 
 def completed(ray, function, calls: list[tuple], num_cpus: int):
