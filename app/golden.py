@@ -114,12 +114,13 @@ def check(folder, *, diff_dir=None, threads=None, quiet: bool = True) -> Report:
     the differences of failed frames go to `diff_dir` (default: a temporary folder, said in the
     reasons)."""
     from fissure.app import api
+    from fissure.app.scene.load import resolve_scene_path
     from fissure.render.compare import check_golden
 
     folder = Path(folder)
     recipe = read_recipe(folder)
     scene = _scene_path(recipe, folder)
-    found = _sha256(api.load(scene).spec.source)
+    found = _sha256(resolve_scene_path(scene))
     if found != recipe.scene_sha256:
         return Report(folder, [FrameCheck(k, False, f"{scene} has changed since the golden was made; "
                                                     f"`fissure golden make ... --force` makes it again")

@@ -42,6 +42,7 @@ class Variant:
     index: int
     seed: int | None  # None: the scene's own
     settings: tuple[str, ...] = ()  # KEY=VALUE texts
+    frames: int = 0  # its run's frames (plan: from the scene as validated)
 
     @property
     def name(self) -> str:
@@ -132,20 +133,17 @@ def plan(spec: SweepSpec, seeds: str | None, sets) -> tuple[SweepSpec, list[Vari
     axes = [[f"{key}={v}" for v in values] for key, values in parsed if len(values) > 1]
     variants = [Variant(i, seed, tuple(combo))
                 for i, (seed, combo) in enumerate(itertools.product(parse_seeds(seeds), itertools.product(*axes)))]
-    for v in variants:
-        api.load(spec.scene, preset=spec.preset, frames=spec.frames, res=spec.res, seed=v.seed,
-                 set=[*spec.settings, *v.settings])
+    variants = [replace(v, frames=api.load(spec.scene, preset=spec.preset, frames=spec.frames, res=spec.res,
+                                           seed=v.seed, set=[*spec.settings, *v.settings]).frames)
+                for v in variants]
     return spec, variants
 
 
 def check_frame(spec: SweepSpec, variants: list[Variant], frame: int | None) -> None:
     """The contact sheet's frame must be one every variant writes (--frame K)."""
-    from fissure.app import api
-
     if frame is None:
         return
-    frames = min(api.load(spec.scene, preset=spec.preset, frames=spec.frames, seed=v.seed,
-                          set=[*spec.settings, *v.settings]).frames for v in variants)
+    frames = min(v.frames for v in variants)
     if not 0 <= frame < frames:
         raise UserError(f"--frame {frame}: the runs have frames 0..{frames - 1}")
 
@@ -295,12 +293,8 @@ def _write_sheet(rows: list[dict], variants: list[Variant], out: Path, frame: in
         if pick.is_file():
             shown.append(pick)
             labels.append(variant.label())
-    if shown:
-        from fissure.render.imageio import read_png
-
-        h, w = read_png(shown[0]).shape[:2]
-        scale = max(1.0, SHEET_TILE_WIDTH / w)  # small frames are enlarged, so that labels can be read
-        contact_sheet(shown, labels, out / SHEET, tile=(round(w * scale), round(h * scale)), columns=min(4, len(shown)))
+    if shown:  # (small frames are enlarged, so that the labels can be read)
+        contact_sheet(shown, labels, out / SHEET, min_width=SHEET_TILE_WIDTH, columns=min(4, len(shown)))
 
 
 def setting_texts(given) -> list[str]:

@@ -10,13 +10,19 @@ from fissure.render.imageio import read_png, write_png
 INK, HALO = (250, 250, 250), (20, 20, 20)
 
 
-def contact_sheet(pngs, labels, target, tile: tuple[int, int] | None = None, columns: int = 4) -> None:
+def contact_sheet(pngs, labels, target, tile: tuple[int, int] | None = None, columns: int = 4,
+                  min_width: int = 0) -> None:
     """Write the frames `pngs` labelled `labels` as rows of `columns` tiles of size `tile` (width,
-    height; default the first frame's) into `target`; missing places are white."""
+    height; default the first frame's, enlarged to `min_width` if narrower) into `target`; missing
+    places are white."""
     images = [read_png(p) for p in pngs]
     if not images:
         raise ValueError("contact_sheet: no frames")
-    width, height = tile or (images[0].shape[1], images[0].shape[0])
+    if tile is None:
+        h, w = images[0].shape[:2]
+        scale = max(1.0, min_width / w)
+        tile = (round(w * scale), round(h * scale))
+    width, height = tile
     scale = max(height / 480.0, 0.4)  # the label's size follows the tile's
     tiles = []
     for rgb, label in zip(images, labels):
