@@ -38,6 +38,10 @@ def test_the_distribution_puts_nothing_at_top_level_but_fissure():
     done = subprocess.run([sys.executable, "-c", code], cwd="/", capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+    # modules imported by name when used (an export format, a term) must be named under fissure too
+    for path in (p for top in ("app", "sim", "render") for p in (ROOT / top).rglob("*.py")):
+        for name in re.findall(r"""import_module\(f?["']([\w.{}]+)""", path.read_text()):
+            assert name.startswith("fissure."), f"{path.relative_to(ROOT)}: import_module({name!r})"
 
 
 def test_sim_and_render_keep_to_their_layers():

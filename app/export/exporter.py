@@ -35,7 +35,7 @@ def format_module(fmt: str):
         except ImportError:
             raise UserError("--format usd needs the USD library (pxr), which is not installed: "
                             "pip install 'fissure[usd]' (usd-core)") from None
-    return importlib.import_module(f"app.export.{fmt}")
+    return importlib.import_module(f"fissure.app.export.{fmt}")
 
 
 def export_run(run_dir, fmt: str, frames: str | None = None, out=None, force: bool = False,
