@@ -1,5 +1,6 @@
 """One Taichi init per test process (CPU, f64 for the validation tests), kernel cache in a stable
-folder. CLI tests run `fissure` as a subprocess, so they get their own init. The suite runs in
+folder. CLI tests run `fissure` in the worker's CLI host (tests/cli_host.py: one f32 process that
+runs command lines one after another) or, where a fresh process matters, as a subprocess. The suite runs in
 pytest-xdist workers, one per core (pyproject.toml), each test file in one worker so that a
 module's fixtures are built once; each worker's kernels get its share of the cores, at least two."""
 import os

@@ -66,18 +66,79 @@ def differing_keys(expected: dict, got: dict) -> list:
     return [k for k in expected if got[k].shape != expected[k].shape or got[k].tobytes() != expected[k].tobytes()]
 
 
-def run_fissure(*args, cwd=None, timeout=600, env=None):
-    """Run the CLI in a fresh process; returns CompletedProcess with text stdout/stderr."""
-    full_env = dict(os.environ)
-    full_env.update(env or {})
-    return subprocess.run(
-        [sys.executable, "-m", "fissure.app", *map(str, args)],
-        cwd=cwd or ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=full_env,
-    )
+# a command that needs its own process: other Taichi settings than the host's first run
+FRESH_FLAGS = ("--threads", "--arch", "--precision", "--version")
+
+
+def run_fissure(*args, cwd=None, timeout=600, env=None, fresh=False):
+    """Run the CLI as `python -m fissure.app ARGS` would; returns CompletedProcess with text
+    stdout/stderr. By default in this worker's long-lived CLI host (tests/cli_host.py), which
+    skips a fresh process's start; in a fresh process with `fresh=True`, with `env`, or for the
+    flags that set up Taichi."""
+    args = [str(a) for a in args]
+    if fresh or env is not None or any(a.split("=")[0] in FRESH_FLAGS for a in args):
+        full_env = dict(os.environ)
+        full_env.update(env or {})
+        return subprocess.run([sys.executable, "-m", "fissure.app", *args], cwd=cwd or ROOT, capture_output=True,
+                              text=True, timeout=timeout, env=full_env)
+    return _host().run(args, str(cwd or ROOT), timeout)
+
+
+class _CliHost:
+    """The client of tests/cli_host.py (started on first use, restarted if it dies or times out)."""
+
+    def __init__(self):
+        import atexit
+        import tempfile
+
+        read, write = os.pipe()
+        self.log = tempfile.TemporaryFile()
+        self.proc = subprocess.Popen([sys.executable, str(ROOT / "tests" / "cli_host.py"), str(write)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self.log,
+                                     pass_fds=(write,), cwd=ROOT, text=True)
+        os.close(write)
+        self.replies = os.fdopen(read, "r", encoding="utf-8")
+        atexit.register(self.close)
+
+    def run(self, args: list, cwd: str, timeout: float) -> subprocess.CompletedProcess:
+        import json
+        import select
+
+        self.proc.stdin.write(json.dumps({"args": args, "cwd": cwd}) + "\n")
+        self.proc.stdin.flush()
+        ready, _, _ = select.select([self.replies], [], [], timeout)
+        line = self.replies.readline() if ready else ""
+        if not line:
+            self.close()
+            if ready:
+                self.log.seek(0)
+                raise RuntimeError(f"the CLI host died running {args}: {self.log.read().decode()[-2000:]}")
+            raise subprocess.TimeoutExpired(["fissure", *args], timeout)
+        reply = json.loads(line)
+        return subprocess.CompletedProcess(["fissure", *args], reply["returncode"], reply["stdout"], reply["stderr"])
+
+    def close(self) -> None:
+        """End of input: the host exits as a process does (Taichi writes its kernel cache then)."""
+        global _the_host
+        if _the_host is self:
+            _the_host = None
+        if self.proc.poll() is None:
+            self.proc.stdin.close()
+            try:
+                self.proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+_the_host = None
+
+
+def _host() -> _CliHost:
+    global _the_host
+    if _the_host is None or _the_host.proc.poll() is not None:
+        _the_host = _CliHost()
+    return _the_host
 
 
 def crack_measures(tri, fibre, keep=None, plane=(0, 2), pull=(1.0, 0.0)):

@@ -19,14 +19,16 @@ SUMMARY_KEYS = {"scene", "seed", "arch", "n_vertices", "n_tets", "n_edges", "fra
 
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
-    """Two runs with the scene's seed, one with another seed, and the scene of two materials
-    (fibres, plastic core; the slow tier runs it again with one thread)."""
+    """Two runs with the scene's seed (the second in a fresh process, the first in the worker's
+    CLI host after other runs: the same bytes from another process and from reused device
+    buffers), one with another seed, and the scene of two materials (fibres, plastic core; the
+    slow tier runs it again with one thread)."""
     base = tmp_path_factory.mktemp("runs")
     outs = {}
     for name, scene, extra in (("a", TINY, []), ("b", TINY, []), ("other", TINY, ["--seed", "11"]),
                                ("mat_a", TINY_MATERIALS, [])):
         outs[name] = base / name
-        done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra)
+        done = run_fissure("run", scene, "--out", outs[name], "--quiet", *extra, fresh=name == "b")
         assert done.returncode == 0, done.stderr
         assert done.stdout == "" and all(line.startswith(LOCKING_WARNING) for line in done.stderr.splitlines())
     return outs
