@@ -3,7 +3,7 @@ stopped, a rerun needs --force while the earlier run survives until the new one 
 time holds a folder."""
 import json
 
-from helpers import ROOT, run_fissure
+from helpers import ROOT
 
 TINY = ROOT / "tests" / "data" / "tiny.toml"
 
@@ -19,8 +19,10 @@ def _same_files(a, b, folders=(("frames", ".png"), ("fragments", ".ply"))):
                           and (a / f / n).read_bytes() == (b / f / n).read_bytes()))
 
 
-def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
-    """(the uninterrupted run in this process, in its pooled buffers: the same bytes as well)"""
+def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path, capsys):
+    """(the uninterrupted run and the resumed one in this process, in its pooled buffers: a
+    checkpoint restores into buffers that held another run, and the bytes are those of a run
+    never stopped)"""
     import signal
     import subprocess
     import sys
@@ -41,9 +43,8 @@ def test_a_killed_run_resumed_gives_the_same_bytes(tmp_path):
     proc.communicate(timeout=60)
     assert (killed / "checkpoint.npz").is_file() and not (killed / "summary.json").exists()
 
-    done = run_fissure("run", TINY, "--out", killed, *f64, "--resume")
-    assert done.returncode == 0, done.stderr
-    assert "tiny: resuming at frame" in done.stderr
+    assert main(["run", str(TINY), "--out", str(killed), *f64, "--resume"]) == 0  # (in the straight run's buffers)
+    assert "tiny: resuming at frame" in capsys.readouterr().err
     assert _same_files(straight, killed) == []
     summary = json.loads((killed / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["frames_written"] == 8 and summary["resumed_at_frames"][0] >= 4
