@@ -67,7 +67,7 @@ def collider_frame(colliders, time: float, frame: int, clamps=(), props=()) -> F
     points, faces, ids, offset = [], [], [], 0
     shapes = [(p @ c.rotation_matrix().T + c.center_at(time), f) for c in (*colliders, *props)
               for p, f in [local_mesh(c)]]
-    shapes += [(p, np.arange(len(p)).reshape(-1, 3)) for p in clamp_parts(list(clamps), time)]
+    shapes += clamp_parts(list(clamps), time)
     for j, (p, f) in enumerate(shapes):
         points.append(p)
         faces.append(np.asarray(f) + offset)

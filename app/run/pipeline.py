@@ -67,7 +67,7 @@ def _run_scene(spec, out: Path, runtime, quiet: bool, force: bool, resume: bool,
     started = time.perf_counter() - timings["wall_s"]
     look_settings = look.render_settings(spec, inputs.mesh)
     embedded = render_surface.embedded_surface(spec, inputs.mesh)
-    clamps = clamp_boxes(inputs.constraints, inputs.mesh) if spec.render.clamps else []
+    clamps = clamp_boxes(inputs.constraints, inputs.mesh, spec.render.clamp_style) if spec.render.clamps else []
     field_records = look.field_records(spec, inputs.mesh)
     fields = look.fields_of(field_records)  # what render.json's records give a re-render, too
     try:

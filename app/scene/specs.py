@@ -72,7 +72,12 @@ class RenderSpec:
             doc="draw each constraint's held end as a clamp in the colliders' colour (a box round the held "
                 "nodes that stands out of the object where they reach its outside, moved as the constraint "
                 "moves them, gone once released); `false` for constraints that hold a large part of a solid "
-                "(a hand's grip)")
+                "(a hand's grip) and `clamp_style` does not draw a hand")
+    clamp_style: str = key("box", Choice(("box", "hand")), ("grip_style",),
+            doc="how `clamps` draws a held end: `box`, the clamp's box; `hand`, a hand gripping the held part's "
+                "free end from above (palm on top, fingers over the end, the forearm rising; a real hand's size, "
+                "smaller on a narrower part), where the held part reaches the object's outside at one end; drawn "
+                "only, the constraint holds its nodes as ever")
     subdivisions: int = key(3, Integer(ge=1, le=8), ("surface_subdivisions", "subdivide"),
             doc="with `surface = \"embedded\"`: each surface triangle of the tets is drawn as this many "
                 "squared triangles (1: the tets' faces as they are)")
