@@ -74,12 +74,12 @@ def test_the_scene_key_chooses_the_integrator_and_refuses_others(load):
              '[solver]\nintegrator = "leapfrog"\n')
 
 
-def _tearing_bar():
+def _tearing_bar(speed: float = 0.5):
     """A bar hinged and pulled until it tears, with the redistribution rounds (node splits within
     a step) and Newmark."""
     mesh = box_bcc(BAR, (0.0, 0.0, 0.0), 0.05, 0.15, seed=2)
     material = Material(E=1e6, nu=0.3, density=1e3, strength=4e4, weibull_shape=6.0)
-    constraints = [fixed_end(BAR), pulled_end(BAR, (0.5, 0.0, 0.0))]
+    constraints = [fixed_end(BAR), pulled_end(BAR, (speed, 0.0, 0.0))]
     settings = SolverSettings(dt=5e-3, gravity=(0.0, 0.0, 0.0), integrator="newmark")
     return World(mesh, [material], constraints, settings, FractureSettings(enabled=True), seed=3,
                  terms={"ground": NO_GROUND})
@@ -157,11 +157,89 @@ def test_the_cantilevers_period_and_decay_match_newmarks_theory():
     assert be_keep < (1 + (w * dt) ** 2) ** (-np.pi / np.arctan(w * dt))
 
 
-def test_check_warns_that_newmark_is_not_robust_through_fracture(capsys):
+def test_check_warns_that_newmark_below_gamma_0_7_is_not_robust_through_fracture(capsys):
     from fissure.app.build.inputs import NEWMARK_FRACTURE_WARNING
     from fissure.app.cli.main import main
 
     assert main(["check", "slab", "--set", "solver.integrator=newmark"]) == 0
     assert f"fissure: warning: {NEWMARK_FRACTURE_WARNING}" in capsys.readouterr().err.splitlines()
+    assert main(["check", "slab", "--set", "solver.integrator=newmark", "--set", "solver.newmark_gamma=0.7"]) == 0
+    assert "newmark" not in capsys.readouterr().err
     assert main(["check", "slab"]) == 0
     assert "newmark" not in capsys.readouterr().err
+
+
+def newmark_amplification(omega_dt: float, gamma: float) -> tuple[float, float]:
+    """|lambda| and arg(lambda) per step of Newmark's amplification matrix for x'' = -w^2 x with
+    beta = (gamma + 1/2)^2 / 4 (Hughes 2000, sec. 9.1), on the state (x, dt v)."""
+    beta = (gamma + 0.5) ** 2 / 4
+    d = 1 + beta * omega_dt**2
+    x_row = np.array([1 - (0.5 - beta) * omega_dt**2, 1.0]) / d
+    v_row = np.array([-(1 - gamma) * omega_dt**2, 1.0]) - gamma * omega_dt**2 * x_row
+    lam = np.linalg.eigvals(np.array([x_row, v_row]))
+    return float(np.abs(lam).max()), float(np.abs(np.angle(lam)).max())
+
+
+def _ringing(gamma: float, dt: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kinetic and total energy per step of the free bar ringing in its first axial mode."""
+    with world(BAR, dt=dt, integrator="newmark", newmark_gamma=gamma) as w:
+        X = w.body.nodes_numpy(("x",))["x"]
+        v = np.zeros_like(X)
+        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
+        w.body.set_velocities(v)
+        kinetic, total = [], []
+        for _ in range(steps):
+            w.step()
+            e = w.measures()["energy"]
+            kinetic.append(e["kinetic"])
+            total.append(e["kinetic"] + e["elastic"])
+    return np.array(kinetic), np.array(total)
+
+
+def test_newmark_with_gamma_above_a_half_damps_the_bar_as_its_amplification_says():
+    """gamma = 0.7: per step the mode's energy is multiplied by |lambda|^2 and its phase turns by
+    arg(lambda). The bar's frequency is read from the phase (the kinetic energy peaks every half
+    period) at dt = 1 ms; the amplification then predicts the energy's decay at 1 ms and at 5 ms
+    (where it is 18 times faster per step) within 5 %."""
+    kinetic, total = _ringing(0.7, 1e-3, 100)
+    peaks = np.flatnonzero((kinetic[1:-1] > kinetic[:-2]) & (kinetic[1:-1] >= kinetic[2:])) + 1
+    left, mid, right = kinetic[peaks - 1], kinetic[peaks], kinetic[peaks + 1]
+    at = peaks + 0.5 * (left - right) / (left - 2 * mid + right)  # (parabola through the three)
+    phase_per_step = np.pi / np.diff(at).mean()
+    grid = np.linspace(0.05, 0.6, 2000)
+    omega_dt = float(np.interp(phase_per_step, [newmark_amplification(o, 0.7)[1] for o in grid], grid))
+    omega = omega_dt / 1e-3
+    for dt, energy in ((1e-3, total), (5e-3, _ringing(0.7, 5e-3, 40)[1])):
+        measured = np.log(energy[-1] / energy[0]) / (len(energy) - 1)
+        rho, _ = newmark_amplification(omega * dt, 0.7)
+        assert measured == pytest.approx(2 * np.log(rho), rel=0.05)
+    assert 36 < omega / (2 * np.pi) < 42  # the first axial mode, c / 2L = 40 Hz
+
+
+def _backward_euler_share(w, n: int) -> float:
+    """Of the first n nodes (free ones), the share whose carried acceleration after one more step
+    is backward Euler's (v_{n+1} - v_n) / dt (Newmark's is the mean of a_n and a_{n+1} for that)."""
+    before = w.body.nodes_numpy(("v", "bc"))
+    w.step()
+    after = w.body.nodes_numpy(("v", "a"))
+    free = before["bc"][:n] == 0
+    euler = (after["v"][:n] - before["v"][:n]) / w.settings.dt
+    close = np.all(np.isclose(after["a"][:n], euler, rtol=1e-6, atol=1e-6), axis=1)
+    return float(close[free].mean())
+
+
+def test_newmark_takes_the_step_after_breaks_by_backward_euler():
+    """A step whose edges broke leaves its released energy to one backward Euler step (the
+    next), whose carried acceleration is then backward Euler's; the steps before are Newmark's."""
+    w = _tearing_bar(speed=0.05)
+    try:
+        quiet = None
+        while w.broken_edges == 0:
+            broken, n = w.broken_edges, w.body.n_nodes
+            share = _backward_euler_share(w, n)
+            if w.broken_edges == broken and w.step_index > 4:
+                quiet = share
+        assert quiet is not None and quiet < 0.05
+        assert _backward_euler_share(w, w.body.n_nodes) > 0.95
+    finally:
+        w.close()

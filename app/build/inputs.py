@@ -59,15 +59,18 @@ def build_parts(spec) -> list[TetMesh]:
             raise UserError(f"objects[{i}] ({obj.name}): {err}") from None
         _measure_thinnest(part, obj, f"objects[{i}] ({obj.name})", spec.presets)
         parts.append(part)
-    if parts and spec.solver.integrator == "newmark" and spec.fracture.enabled:
+    if (parts and spec.solver.integrator == "newmark" and spec.fracture.enabled
+            and spec.solver.newmark_gamma < NEWMARK_FRACTURE_GAMMA):
         parts[0].warnings.append(NEWMARK_FRACTURE_WARNING)
     return parts
 
 
-# docs/physics.md#time-stepping: measured on the quick slab, whose tear blows up at its step 17
-NEWMARK_FRACTURE_WARNING = ('solver.integrator = "newmark" is not yet robust through fracture: nothing damps the '
-                            'energy a crack releases, and a tear such as the quick slab\'s can blow up '
-                            '(docs/physics.md#time-stepping); backward Euler, the default, is')
+# docs/physics.md#time-stepping: every built-in quick preset runs through its fracture at 0.7; at
+# 0.5 the quick slab, the steak and the column blow up
+NEWMARK_FRACTURE_GAMMA = 0.7
+NEWMARK_FRACTURE_WARNING = ('solver.integrator = "newmark" with newmark_gamma below 0.7 is not robust through '
+                            'fracture: a tear such as the quick slab\'s can blow up; newmark_gamma = 0.7 damps the '
+                            'highest frequencies enough (docs/physics.md#time-stepping)')
 
 
 def _measure_thinnest(part: TetMesh, obj, what: str, presets: dict) -> None:

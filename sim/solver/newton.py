@@ -80,12 +80,13 @@ class ImplicitEuler(SolverProbes):
         are configured by their owner (sim.world.World)."""
         self.settings = settings
         self.length_scale = float(length_scale)
-        self.inertia.set_time_step(settings.dt, settings.gravity, settings.integrator)
+        self.inertia.set_time_step(settings.dt, settings.gravity, settings.integrator, settings.newmark_gamma)
         self.system.project[None] = 1
         self.inertia.majorise_friction[None] = 1
         self.total_cg_iters = 0
         self.total_newton_iters = 0
         self.unconverged_steps = 0  # steps whose Newton solve missed its tolerance
+        self.backward_euler_next = 0  # Newmark: the next step by backward Euler (dissipate_next_step)
         self.last_step_converged = True
         self.last_step_substepped = False
         self.last_advance = (0.0, settings.dt)  # (start time, dt) of the last solve's step part
@@ -119,9 +120,17 @@ class ImplicitEuler(SolverProbes):
 
     COUNTERS = ("total_cg_iters", "total_newton_iters", "unconverged_steps", "substepped_steps")
 
+    def dissipate_next_step(self) -> None:
+        """Newmark takes the step after new breaks by backward Euler (docs/physics.md#time-stepping):
+        the trapezoidal rule would keep all the energy the broken edges release, and a tear rings
+        up until it blows up; one backward Euler step damps the released waves' high frequencies.
+        Nothing for backward Euler."""
+        self.backward_euler_next = int(self.inertia.integrator == "newmark")
+
     def snapshot(self) -> dict:
         """Counters, the coarse space's policy and the node terms' lagged data (sim.world.checkpoint)."""
         out = {name: getattr(self, name) for name in self.COUNTERS}
+        out["backward_euler_next"] = self.backward_euler_next
         for prefix, part in self._stateful_parts():
             out.update(nested(prefix, part.snapshot()))
         return out
@@ -129,6 +138,7 @@ class ImplicitEuler(SolverProbes):
     def restore(self, state: dict) -> None:
         for name in self.COUNTERS:
             setattr(self, name, int(state[name]))
+        self.backward_euler_next = int(state.get("backward_euler_next", 0))  # (not in older checkpoints)
         for prefix, part in self._stateful_parts():
             part.restore(subset(state, prefix))
 
@@ -189,6 +199,8 @@ class ImplicitEuler(SolverProbes):
                 if self.inertia.newmark[None] and self.body.bc[i] == FREE:
                     v, a = self.inertia.end_state(i)
                     self.body.a[i] = a
+                elif self.inertia.carry_acceleration[None] and self.body.bc[i] == FREE:
+                    self.body.a[i] = (v - self.inertia.v_start[i]) / dt
                 if self.system.is_dof(i):
                     v = self.system.finish_velocity(i, v)
                 self.body.v[i] = v
@@ -246,10 +258,15 @@ class ImplicitEuler(SolverProbes):
         s = self.settings
         self.step_index = step_index
         parts = max([term.substeps(self.body.n_nodes, time, s.dt) for term in self.terms], default=1)
+        if self.backward_euler_next:
+            self.inertia.newmark[None] = 0
         stats = self._advance(time, s.dt / parts, step_index, depth=0)
         for k in range(1, parts):
             stats.add(self._advance(time + k * s.dt / parts, s.dt / parts, step_index, depth=0))
         self.inertia.dt[None] = s.dt
+        if self.backward_euler_next:
+            self.inertia.resume_integrator()
+            self.backward_euler_next = 0
         self.total_cg_iters += stats.cg_iters
         self.total_newton_iters += stats.newton_iters
         self.unconverged_steps += int(not stats.converged)
@@ -310,6 +327,8 @@ class ImplicitEuler(SolverProbes):
         self.step_index = step_index
         time, dt = self.last_advance
         self.inertia.dt[None] = dt
+        if self.inertia.integrator == "newmark":
+            self.inertia.as_backward_euler(self.body.n_nodes)
         if self.coarse.stale(time + dt):
             with clock.phase("coarse_setup"):
                 self.coarse.rebuild()
@@ -323,6 +342,7 @@ class ImplicitEuler(SolverProbes):
         self.last_step_converged = stats.converged
         self._finish(step_index, time + dt)
         self.inertia.dt[None] = s.dt
+        self.inertia.resume_integrator()
         self.total_cg_iters += stats.cg_iters
         self.total_newton_iters += stats.newton_iters
         return stats

@@ -23,8 +23,12 @@ class SolverSettings:
                           doc="`backward_euler`: damps every motion by itself, the more the larger dt (a "
                               "cantilever rings down in a few periods); `newmark`: the average-acceleration "
                               "(trapezoidal) rule, which keeps a vibration's energy, so that a body rings until "
-                              "[damping] or contact takes it; not yet robust through fracture "
+                              "[damping] or contact takes it; through fracture take it with newmark_gamma = 0.7 "
                               "(docs/physics.md#time-stepping)")
+    newmark_gamma: float = key(0.5, Real(ge=0.5, le=1.0), ("gamma",),
+                               doc="Newmark's gamma (beta = (gamma + 1/2)^2 / 4): 0.5 keeps a vibration's energy; "
+                                   "above it the scheme damps the highest frequencies most, the lowest least; 0.7 "
+                                   "takes every built-in scene through its fracture (docs/physics.md#time-stepping)")
     # a hard step (an impact, a fresh crack) may need more than the usual 2-6
     newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"),
                                 doc="Newton iterations per solve at most; a step that has not converged by then is "

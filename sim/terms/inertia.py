@@ -7,7 +7,10 @@
 With beta = 1/4 and gamma = 1/2 (the average-acceleration rule: Newmark 1959; its incremental
 potential as in Kane et al. 2000) the minimiser x_{n+1} has a_{n+1} = (x_{n+1} - x~) / (beta dt^2) + g
 = M^-1 f(x_{n+1}) + g, and v_{n+1} = v_n + dt ((1 - gamma) a_n + gamma a_{n+1}): unconditionally
-stable and, for a linear system, free of numerical damping. A node term of the implicit solve
+stable and, for a linear system, free of numerical damping; gamma > 1/2 with beta = (gamma + 1/2)^2 / 4
+damps the high frequencies most (newmark_beta). The redistribution rounds of a step whose edges
+broke, and the step after it, are taken by backward Euler (as_backward_euler; sim.solver.newton's
+dissipate_next_step). A node term of the implicit solve
 (sim.terms.contract), and the integrator's own: the first term of every solve, it owns the step's
 dt, gravity, prediction and the velocities at its end."""
 import taichi as ti
@@ -17,8 +20,14 @@ from fissure.sim.rigid import rotation
 from fissure.sim.terms.contract import Term
 
 vec3 = ti.math.vec3
-NEWMARK_BETA, NEWMARK_GAMMA = 0.25, 0.5
+NEWMARK_GAMMA = 0.5  # the average-acceleration rule's (beta = 1/4)
 INTEGRATORS = {"backward_euler": 0, "newmark": 1}
+
+
+def newmark_beta(gamma: float) -> float:
+    """beta = (gamma + 1/2)^2 / 4: unconditionally stable for every gamma >= 1/2, and for gamma > 1/2
+    the most damping of the highest frequencies (Hughes 2000, sec. 9.1); 1/4 at gamma = 1/2."""
+    return 0.25 * (gamma + 0.5) ** 2
 
 
 @ti.data_oriented
@@ -34,14 +43,40 @@ class Inertia(Term):
         self.dt = ti.field(float, ())
         self.gravity = ti.Vector.field(3, float, ())
         self.newmark = ti.field(ti.i32, ())  # 0: backward Euler, 1: Newmark (a runtime value: one kernel for both)
+        # 1 for Newmark, also in a step it takes by backward Euler (one whose edges broke: the step's
+        # a_{n+1} is then (v_{n+1} - v_n) / dt, backward Euler's own)
+        self.carry_acceleration = ti.field(ti.i32, ())
+        self.beta = ti.field(float, ())
+        self.gamma = ti.field(float, ())
         # friction terms' Newton curvature: their majoriser (1) or exact Hessian (0; sim.terms.contact.ground)
         self.majorise_friction = ti.field(ti.i32, ())
         self.majorise_friction[None] = 1
+        self.integrator = "backward_euler"
 
-    def set_time_step(self, dt: float, gravity, integrator: str = "backward_euler") -> None:
+    def set_time_step(self, dt: float, gravity, integrator: str = "backward_euler",
+                      gamma: float = NEWMARK_GAMMA) -> None:
         self.dt[None] = dt
+        self.gamma[None] = gamma
+        self.beta[None] = newmark_beta(gamma)
         self.gravity[None] = ti.Vector(list(gravity))
-        self.newmark[None] = INTEGRATORS[integrator]
+        self.newmark[None] = self.carry_acceleration[None] = INTEGRATORS[integrator]
+        self.integrator = integrator
+
+    @ti.kernel
+    def as_backward_euler(self, n: ti.i32):
+        """The step again by backward Euler: its x~ = x_n + dt v_n + dt^2 g from the step's own x_n and
+        v_n. Newmark solves a step whose edges broke this way (docs/physics.md#time-stepping): the
+        trapezoidal rule keeps all the energy a crack releases, and a tear then rings up until it
+        blows up; backward Euler damps the released waves' high frequencies in that step."""
+        dt = self.dt[None]
+        g = self.gravity[None]
+        self.newmark[None] = 0
+        for i in range(n):
+            if self.body.bc[i] == FREE:
+                self.x_tilde[i] = self.body.x_prev[i] + dt * self.v_start[i] + dt * dt * g
+
+    def resume_integrator(self) -> None:
+        self.newmark[None] = self.carry_acceleration[None]
 
     @ti.kernel
     def predict(self, n: ti.i32, time: float):
@@ -59,7 +94,7 @@ class Inertia(Term):
             self.a_start[i] = self.body.a[i]
             if self.body.bc[i] == FREE and self.newmark[None]:
                 # Newmark 1959, beta = 1/4: x~ = x_n + dt v_n + dt^2 ((1/2 - beta) a_n + beta g)
-                a_mix = (0.5 - NEWMARK_BETA) * self.body.a[i] + NEWMARK_BETA * g
+                a_mix = (0.5 - self.beta[None]) * self.body.a[i] + self.beta[None] * g
                 self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * a_mix
             elif self.body.bc[i] == FREE:
                 self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * g
@@ -101,15 +136,15 @@ class Inertia(Term):
         dt = self.dt[None]
         w = self.body.mass[i] / (dt * dt)
         if self.newmark[None]:
-            w = self.body.mass[i] / (NEWMARK_BETA * dt * dt)
+            w = self.body.mass[i] / (self.beta[None] * dt * dt)
         return w
 
     @ti.func
     def end_state(self, i):
         """Newmark's (v_{n+1}, a_{n+1}) of free node i at its solved position (module docstring)."""
         dt = self.dt[None]
-        a = (self.body.x[i] - self.x_tilde[i]) / (NEWMARK_BETA * dt * dt) + self.gravity[None]
-        v = self.v_start[i] + dt * ((1.0 - NEWMARK_GAMMA) * self.a_start[i] + NEWMARK_GAMMA * a)
+        a = (self.body.x[i] - self.x_tilde[i]) / (self.beta[None] * dt * dt) + self.gravity[None]
+        v = self.v_start[i] + dt * ((1.0 - self.gamma[None]) * self.a_start[i] + self.gamma[None] * a)
         return v, a
 
     @ti.func

@@ -193,6 +193,8 @@ class World:
         if fs.enabled:
             new = self._break_and_redistribute(fs)
             self.broken_edges += new
+            if new:
+                self.solver.dissipate_next_step()
             with clock.phase("fracture"):
                 failed = self.fracture.mark_failures(self.body.n_tets, fs.fail_below, fs.fail_stretch)
             if new or failed:
