@@ -19,6 +19,9 @@ def single_runs(tmp_path_factory):
         r = run_fissure("ldem", "tension", "--size", "50", "--seed", "1", "--out", d, "--quiet",
                         "--precision", precision)
         out[precision] = (r, d)
+    d = tmp_path_factory.mktemp("t50_post_peak")
+    out["post_peak"] = (run_fissure("ldem", "tension", "--size", "50", "--seed", "1", "--out", d, "--quiet",
+                                    "--post-peak", "1.2"), d)
     return out
 
 
@@ -51,6 +54,19 @@ def test_f32_and_f64_runs_agree(single_runs):
         assert a[key] == pytest.approx(b[key], rel=2e-3), key
 
 
+def test_post_peak_stops_the_run_at_that_multiple_of_the_peak_strain(single_runs):
+    """--post-peak 1.2 stops the plate at 1.2 eps_u, before the load drop the default waits for;
+    the curve up to there is the same run's."""
+    r, d = single_runs["post_peak"]
+    assert r.returncode == 0, r.stderr
+    cut = json.loads((d / "summary.json").read_text())
+    full = json.loads((single_runs["f32"][1] / "summary.json").read_text())
+    assert cut["stop_reason"] == "strain 1.2 x strain at peak" and full["stop_reason"].startswith("load under")
+    assert cut["steps"] < full["steps"]
+    assert cut["post_peak_factor"] == 1.2 and full["post_peak_factor"] is None
+    assert cut["sigma_u_MPa"] == full["sigma_u_MPa"] and cut["eps_u"] == full["eps_u"]
+
+
 def test_sweep_writes_table_exponents_and_seeds(tmp_path):
     r = run_fissure("ldem", "sweep", "tension", "--sizes", "50", "75", "--fields", "2", "--seed", "1",
                     "--out", tmp_path, "--quiet")
@@ -78,6 +94,8 @@ def test_sweep_writes_table_exponents_and_seeds(tmp_path):
     ("ldem", "sweep", "compression", "--fields", "0"),
     ("ldem", "tension", "--size", "50", "--seed", "-1"),
     ("ldem", "sweep", "torsion"),
+    ("ldem", "bending", "--size", "small", "--post-peak", "1"),
+    ("ldem", "bending", "--size", "small", "--post-peak", "tail"),
 ])
 def test_bad_arguments_exit_2_with_one_line(args, tmp_path):
     out = tmp_path / "out"

@@ -40,6 +40,20 @@ def _nonneg(text):
     return value
 
 
+def _post_peak(text):
+    if text == "drop":
+        return None
+    if text == "default":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 'drop', 'default' or a factor > 1") from None
+    if not (value > 1 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 'drop', 'default' or a factor > 1")
+    return value
+
+
 def _seed(text):
     try:
         value = int(text)
@@ -70,6 +84,9 @@ def _common(p) -> None:
     p.add_argument("--field-method", choices=("auto", "independent", "fft", "spectral", "poles"), default="auto",
                    help="random-field generator (auto: independent below the module size, else fft; poles: "
                         "Weibull values on a grid spaced Lc, interpolated trilinearly, Lc >= 1.5 mm)")
+    p.add_argument("--post-peak", type=_post_peak, default="default", metavar="F|drop|default",
+                   help="stop after the peak at F times its strain, or 'drop': only once the load is under 2%% of "
+                        "the peak, which gives eps_c / phi_c (default: bending 3, compression 4, tension drop)")
     p.add_argument("--arch", choices=("cpu", "gpu", "auto"), default="cpu")
     p.add_argument("--threads", type=_positive(int), default=None, help="CPU threads (default: all)")
     p.add_argument("--precision", choices=("f32", "f64"), default="f32")
@@ -130,7 +147,8 @@ def _spec(args, test: str, size: str, seed: int):
                             f"{POLES_MIN_LC:g} of the {MODULE_MM:g} mm module ({POLES_MIN_LC * MODULE_MM:g} mm)")
     return SpecimenSpec(test=test, size=size, lc_mm=args.lc, seed=seed, platens=args.bc,
                         boundary_area=args.boundary_area, mass_rule=args.mass_rule, field_method=args.field_method,
-                        strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety, top_x=args.top_x)
+                        strain_rate=args.rate, damping=args.damping, dt_safety=args.dt_safety, top_x=args.top_x,
+                        post_peak=args.post_peak)
 
 
 RESULT_FILES = ("summary.json", "sweep.json")  # what an earlier `fissure ldem` left in a folder

@@ -43,6 +43,9 @@ class SpecimenSpec:
     dt_safety: float | None = None
     dt: float | None = None
     top_x: str = "free"
+    # stop after the peak at this multiple of its strain, or None: only at the load drop (drop_fraction);
+    # POST_PEAK_DEFAULT: the test's own (bending 3, compression 4, tension at the drop)
+    post_peak: float | None | str = "default"
 
 
 def _settings(spec: SpecimenSpec):
@@ -55,11 +58,13 @@ def _settings(spec: SpecimenSpec):
         kw["dt_safety"] = spec.dt_safety
     if spec.dt is not None:
         kw["dt"] = spec.dt
-    if spec.test == "compression":
-        kw["post_peak_factor"] = 4.0  # a crushed cube may keep a residual load; stop at 4 eps_u
-    if spec.test == "bending":
-        kw["post_peak_factor"] = 3.0  # the exponents need the peak only; the tail is long and costly
+    kw["post_peak_factor"] = POST_PEAK_DEFAULT.get(spec.test) if spec.post_peak == "default" else spec.post_peak
     return RunSettings(**kw)
+
+
+# a crushed cube may keep a residual load: 4 eps_u; a beam's exponents need the peak only, and its
+# tail to the drop is long and costly: 3 phi_u; a tension plate runs to the drop
+POST_PEAK_DEFAULT = {"compression": 4.0, "bending": 3.0}
 
 
 def build_rig(spec: SpecimenSpec):
@@ -99,7 +104,7 @@ def run_one(spec: SpecimenSpec, progress=None, keep_state: bool = False) -> dict
                              "W_ext_peak", "W_damp_peak", "load_peak_N", "balance_error")},
         stop_reason=rec.stop_reason, strain_rate=rig.strain_rate, t_ramp=rig.t_ramp,
         damping=settings.damping, dt_safety=settings.dt_safety, boundary_area=spec.boundary_area,
-        mass_rule=spec.mass_rule, field_method=spec.field_method,
+        mass_rule=spec.mass_rule, field_method=spec.field_method, post_peak_factor=settings.post_peak_factor,
         top_x=spec.top_x if rig.test == "tension" else None,
         precision="f64" if ti.lang.impl.get_runtime().default_fp == ti.f64 else "f32",
         arch=rt.arch if rt else None, threads=rt.threads if rt else None,
