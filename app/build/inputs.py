@@ -166,6 +166,13 @@ def build_inputs(spec) -> SimInputs:
         if not inside.any():
             raise UserError(f"{spec.source.name}: constraints[{i}] ({c.name}): region {list(c.region_min)} .. "
                             f"{list(c.region_max)} contains no mesh node")
+    if spec.terms.get("loads"):
+        from fissure.sim.terms.load_spec import nodal_forces
+
+        try:
+            nodal_forces(mesh.X, mesh.T, spec.terms["loads"])
+        except SimInputError as err:
+            raise UserError(f"{spec.source.name}: {err}") from None
     materials = [m.physics() for m in spec.materials.values()]
     return SimInputs(mesh, materials, list(spec.constraints), spec.solver, spec.fracture, v0, dict(spec.terms))
 

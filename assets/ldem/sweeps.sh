@@ -14,12 +14,14 @@ declare -A ARGS=(
   [tension_lc20]="tension --lc 20"
   [tension_lc40]="tension --lc 40"
   [bending_lc1.5]="bending --lc 1.5"
+  [bending_lc1.5_tail]="bending --lc 1.5 --sizes small medium --post-peak drop"
   [compression_constrained]="compression --bc constrained --lc 1.5"
   [compression_free]="compression --bc free --lc 1.5"
 )
 # the same sweeps with the LDEM group's pole-grid field (`--field-method poles`, docs/ldem.md)
 for name in "${!ARGS[@]}"; do ARGS[${name}_poles]="${ARGS[$name]} --field-method poles"; done
-ORDER=(tension_lc1.5 tension_lc10 tension_lc20 tension_lc40 bending_lc1.5 compression_constrained compression_free)
+ORDER=(tension_lc1.5 tension_lc10 tension_lc20 tension_lc40 bending_lc1.5 bending_lc1.5_tail compression_constrained
+       compression_free)
 ORDER+=("${ORDER[@]/%/_poles}")
 mkdir -p "$OUT"
 for name in "${@:-${ORDER[@]}}"; do

@@ -19,6 +19,7 @@ from typing import Callable
 from fissure.sim.keys import Boolean, KeyProblem, Real, key
 from fissure.sim.terms.contact.collider_spec import Collider
 from fissure.sim.terms.contract import NODE, STENCIL, TET
+from fissure.sim.terms.load_spec import Load
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,6 +133,9 @@ TERMS = (
     TermEntry("pieces", STENCIL, "fissure.sim.terms.contact.pieces:PieceContact",
               "penalty contact and lagged friction between pieces, node against triangle", table="contact",
               settings=PieceContactSettings, needed=lambda s: s.pieces),
+    TermEntry("loads", NODE, "fissure.sim.terms.loads:Loads",
+              "-f_i . x_i: external dead loads (tractions on boundary faces, point forces)", table="loads",
+              settings=Load, many=True, needed=bool),
 )
 BY_NAME = {entry.name: entry for entry in TERMS}
 

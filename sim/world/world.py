@@ -219,6 +219,8 @@ class World:
         gravity = self.settings.gravity
         energy = self._energies(nodes)
         work = float(self.constraint_work.sum())
+        if "loads" in self.terms:
+            work += self.terms["loads"].work(nodes["x"], nodes["rest"])
         mechanical = sum(energy.values()) - sum(self.rest_energy.values())
         energy.update({"work": work, "dissipated": work - mechanical})
         return {"constraints": measures.constraint_loads(self.constraints, self.time, nodes, forces, gravity,
@@ -231,6 +233,9 @@ class World:
         nodes = self.body.nodes_numpy(("x", "v", "rest", "mass", "bc"))
         forces = np.zeros((n, 3))
         self.solver.system.tet_forces(n, m, forces)
+        if "loads" in self.terms:  # a load on a held node is the constraint's to hold too
+            applied = self.terms["loads"].host_force
+            forces[: len(applied)] -= applied
         return nodes, forces
 
     def _energies(self, nodes: dict) -> dict:
