@@ -35,9 +35,23 @@ def build_mesh(spec) -> tuple[TetMesh, np.ndarray]:
     """All objects of the scene as one mesh (material id = the material's position in the file),
     plus each node's initial velocity."""
     parts = build_parts(spec)
-    velocities = [np.tile(np.asarray(obj.initial_velocity, dtype=np.float64), (part.n_vertices, 1))
+    densities = np.array([m.density for m in spec.materials.values()], dtype=np.float64)
+    velocities = [initial_velocities(part, obj.initial_velocity, obj.initial_angular_velocity, densities)
                   for obj, part in zip(spec.objects, parts)]
     return merge(parts), np.concatenate(velocities)
+
+
+def initial_velocities(part: TetMesh, velocity, angular_velocity, densities: np.ndarray) -> np.ndarray:
+    """[n, 3] v = v0 + w x (X - c) at the part's nodes, c its centre of mass at rest (its tets'
+    centroids weighted by density times volume: the lumped masses' centre too)."""
+    X = part.X
+    v = np.tile(np.asarray(velocity, dtype=np.float64), (len(X), 1))
+    w = np.asarray(angular_velocity, dtype=np.float64)
+    if not w.any():
+        return v
+    mass = densities[part.tet_material] * part.volumes()
+    centre = (X[part.T].mean(axis=1) * mass[:, None]).sum(axis=0) / mass.sum()
+    return v + np.cross(w, X - centre)
 
 
 def build_parts(spec) -> list[TetMesh]:

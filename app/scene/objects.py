@@ -253,6 +253,9 @@ class ObjectSpec:
             doc="uniform scale of a surface or a mesh (applied before `center`)")
     initial_velocity: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("velocity", "v0"),
             doc="velocity of every node at t = 0 (m/s)")
+    initial_angular_velocity: Vec3 = key((0.0, 0.0, 0.0), VEC3, ("angular_velocity", "omega0", "spin"),
+            doc="the object also turns at t = 0 at this rate (rad/s) about the axis along it through its centre "
+                "of mass: a node at rest position X starts at `initial_velocity + w x (X - c)`")
     fibre: FibreSpec | None = None  # the [objects.fibre] table
     regions: tuple[RegionSpec, ...] = ()  # the [[objects.regions]] tables
     impurity: tuple[ImpuritySpec, ...] = ()  # the [[objects.impurity]] tables
