@@ -3,6 +3,8 @@ velocities it sets and the rigid turn that follows."""
 import numpy as np
 import pytest
 
+BAR = (0.4, 0.1, 0.1)
+
 SCENE = """[scene]
 gravity = [0, 0, 0]
 dt = 0.005
@@ -74,3 +76,43 @@ def test_a_spin_without_motion_leaves_the_velocities_as_they_were(load):
 
     spec = load(SCENE.replace("initial_angular_velocity = [0, 0, 3.0]\n", ""))
     assert np.all(build_inputs(spec).initial_velocity == [0.2, 0.0, 0.0])
+
+
+def test_a_path_moves_its_region_through_its_keyframes_and_reports_them():
+    """[[constraints]] path: the held nodes are exactly at X + d(t) after every step, d linear
+    between keyframes (zero before the first, held after the last); the constraint reports d(t)
+    as its displacement."""
+    from simkit import end_region, fixed_end, world
+
+    lo, hi = end_region(BAR, +1)
+    path = ((0.02, 0.004, 0.0, 0.0), (0.05, 0.004, -0.006, 0.003))
+    from fissure.sim.model.constraints import Constraint
+
+    grip = Constraint("kinematic", lo, hi, path=path, name="grip")
+    dt = 5e-3
+    with world(BAR, dt=dt, constraints=[fixed_end(BAR), grip], newton_tol=1e-6, cg_tol=1e-6) as w:
+        X = w.body.nodes_numpy(("x",))["x"]
+        held = X[:, 0] > BAR[0] / 2 - 1e-6
+        for k in range(1, 15):
+            w.step()
+            d = grip.displacement_at(k * dt)
+            assert w.body.nodes_numpy(("x",))["x"][held] == pytest.approx(X[held] + d, abs=1e-12)
+            assert w.measures()["constraints"][1].displacement == pytest.approx(d, abs=1e-15)
+    assert grip.displacement_at(0.01) == pytest.approx([0.002, 0, 0])
+    assert grip.displacement_at(0.035) == pytest.approx([0.004, -0.003, 0.0015])
+    assert grip.displacement_at(1.0) == pytest.approx([0.004, -0.006, 0.003])
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("path = [[0.1, 0.01, 0, 0]]\nvelocity = [0.1, 0, 0]\n", "constraints[0].velocity = [0.1, 0, 0]: give a path"),
+    ("path = [[0, 0.01, 0, 0]]\n", "constraints[0].path"),
+    ("path = [[0.2, 0.01, 0, 0], [0.1, 0, 0, 0]]\n", "times must be >= 0 and increase"),
+])
+def test_a_bad_path_is_one_line_naming_it(load, extra, message):
+    from fissure.app.errors import UserError
+
+    text = ('[materials.m]\nE = 1e6\nnu = 0.3\ndensity = 1e3\nstrength = 1e4\n'
+            '[[objects]]\nmaterial = "m"\nsize = [0.2, 0.1, 0.1]\ncell_size = 0.05\n'
+            '[[constraints]]\ntype = "kinematic"\nregion_min = [0.09, -1, -1]\nregion_max = [1, 1, 1]\n' + extra)
+    with pytest.raises(UserError, match=message.replace("[", r"\[").replace("]", r"\]").replace(".", r"\.")):
+        load(text)

@@ -199,7 +199,9 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
             lines.append(meshes[i])
     for c in spec.constraints:
         until = "never released" if c.until == float("inf") else f"released at {f(c.until)} s"
-        motion = "" if c.type == "fixed" else f", velocity {_vec(c.velocity)} m/s{_turn_text(c)}, {until}"
+        path = f", path {' '.join(_vec(k) for k in c.path)}" if c.path else ""
+        motion = ("" if c.type == "fixed" else f"{path}, {until}" if c.path
+                  else f", velocity {_vec(c.velocity)} m/s{_turn_text(c)}, {until}")
         lines.append(f"constraint   {c.name}: {c.type}, region {_vec(c.region_min)} .. {_vec(c.region_max)}{motion}")
     for c in spec.colliders:
         motion = (f"keyframes {' '.join(_vec(k) for k in c.keyframes)}" if c.keyframes

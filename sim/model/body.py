@@ -106,6 +106,10 @@ class Body:
         self._set_nodes(self.bc_angular_velocity, still if angular_velocity is None else angular_velocity)
         self._set_nodes(self.bc_pivot, still if pivot is None else pivot)
 
+    def set_held_velocities(self, velocity: np.ndarray):
+        """The kinematic nodes' prescribed velocities (a path's, step by step: sim.world)."""
+        self._set_nodes(self.bc_velocity, velocity)
+
     def set_positions(self, x: np.ndarray):
         self._set_nodes(self.x, x)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fissure.sim.keys import Choice, KeyProblem, Real, Text, Vector, format_value, key
+from fissure.sim.keys import Choice, Keyframes, KeyProblem, Real, Text, Vector, format_value, key
 
 # a node's boundary condition (sim.model.body.Body.bc); RIGID: a chip of debris (sim.fracture.chips)
 FREE, FIXED, KINEMATIC, RIGID = 0, 1, 2, 3
@@ -44,18 +44,45 @@ class Constraint:
     pivot: tuple | None = key(None, _VEC3, ("axis_point", "origin", "center", "centre"),
                               doc="kinematic only: a point (m) on the rotation's axis at t = 0",
                               default_text="the centre of the region")
+    path: tuple = key((), Keyframes(), ("keyframes", "displacements"),
+                      doc="kinematic only, instead of `velocity` and `angular_velocity`: the region's displacement "
+                          "[t, dx, dy, dz] (s, m) at given times, linear in between (a displacement of zero at t = 0 "
+                          "is implied before the first), held at the last after it", default_text="none",
+                      range_text="t >= 0, increasing; [0, 0, 0] at t = 0")
     name: str = key("", Text(nonempty=True), doc="name in messages", default_text='`"constraint<i>"`',
                     range_text="non-empty, unique")
 
     def check_keys(self, given) -> None:
-        """The region is not empty; a fixed constraint takes none of the motion's keys."""
+        """The region is not empty; a fixed constraint takes none of the motion's keys; a path
+        replaces the velocities and starts from where the region is."""
         if not all(a < b for a, b in zip(self.region_min, self.region_max)):
             raise KeyProblem("region_max", f"must be > {{table}}.region_min = {format_value(self.region_min)} in every "
                              "component", self.region_max)
         if self.type == "fixed":
-            for name in ("velocity", "until", "angular_velocity", "pivot"):
+            for name in ("velocity", "until", "angular_velocity", "pivot", "path"):
                 if name in given:
                     raise KeyProblem(name, 'only for type = "kinematic" (this constraint is "fixed")', given[name])
+        if self.path:
+            for name in ("velocity", "angular_velocity", "pivot"):
+                if name in given:
+                    raise KeyProblem(name, "give a path or a velocity, not both", given[name])
+            if self.path[0][0] == 0 and any(self.path[0][1:]):
+                raise KeyProblem("path", "must start from [0, 0, 0] at t = 0 (the region's rest position)",
+                                 self.path)
+
+    def displacement_at(self, time: float) -> np.ndarray:
+        """The prescribed translation at `time` (not past `until`): velocity t, or the path's."""
+        t = min(time, self.until)
+        if not self.path:
+            return t * np.asarray(self.velocity, dtype=np.float64)
+        k = np.asarray(self.path, dtype=np.float64)
+        if k[0, 0] > 0:
+            k = np.vstack([np.zeros(4), k])
+        return np.array([np.interp(t, k[:, 0], k[:, j]) for j in (1, 2, 3)])
+
+    def velocity_over(self, time: float, dt: float) -> np.ndarray:
+        """The constant velocity that moves the region along its path from `time` to `time + dt`."""
+        return (self.displacement_at(time + dt) - self.displacement_at(time)) / dt
 
     def pivot_point(self) -> np.ndarray:
         if self.pivot is not None:
@@ -76,6 +103,8 @@ class Constraint:
             k = w / theta
             K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
             R += np.sin(theta) * K + (1.0 - np.cos(theta)) * (K @ K)
+        if self.path:
+            return X + self.displacement_at(time)
         pivot = self.pivot_point()
         return pivot + time * np.asarray(self.velocity, dtype=np.float64) + (X - pivot) @ R.T
 

@@ -78,7 +78,8 @@ def constraint_loads(constraints: list[Constraint], time: float, nodes: dict, te
         held = min(time, c.until) if c.type == "kinematic" else 0.0
         loads.append(ConstraintLoad(
             c.name or f"constraint{k}", int(mine.sum()), R.sum(axis=0), np.cross(x - centre, R).sum(axis=0), centre,
-            held * np.asarray(c.velocity, dtype=np.float64), held * np.asarray(c.angular_velocity, dtype=np.float64),
+            c.displacement_at(held) if c.type == "kinematic" else np.zeros(3),
+            held * np.asarray(c.angular_velocity, dtype=np.float64),
             0.0 if work is None else float(work[k])))
     return loads
 

@@ -179,6 +179,8 @@ class World:
         self._step_start = None
         if self.constraints and self._constraint_power is None:
             self._constraint_power = self._powers()
+        if any(c.path for c in self.constraints):
+            self._follow_paths()
         stats = self.solver.step(self.time, self.step_index)
         self._check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
@@ -248,6 +250,18 @@ class World:
         if not moving:
             return np.zeros(len(self.constraints))
         return measures.constraint_powers(self.constraints, self.time, *self._held_state(), self.settings.gravity)
+
+    def _follow_paths(self) -> None:
+        """The nodes a path holds move over this step at the velocity that takes them from its
+        displacement now to its displacement at the step's end (sim.model.constraints); once
+        their time is up they keep the last (and leave with it)."""
+        nodes = self.body.nodes_numpy(("rest", "bc", "bc_velocity"))
+        owner = measures.constraint_of_nodes(nodes["rest"], nodes["bc"], self.constraints)
+        velocity = nodes["bc_velocity"]
+        for k, c in enumerate(self.constraints):
+            if c.path and self.time < c.until:
+                velocity[owner == k] = c.velocity_over(self.time, self.settings.dt)
+        self.body.set_held_velocities(velocity)
 
     def _carry_limp_nodes(self) -> None:
         """The free nodes only limp tets hold move with the nodes of their tets that something
