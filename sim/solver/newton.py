@@ -42,6 +42,7 @@ from fissure.sim.state import nested, subset
 EW_GAMMA = 0.9
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
 # terms) when |g| no longer halves while already within 10 cg_tol |g_0|
+QS_TETHER = 1e-6  # a quasi-static step's tether, per E h (make_quasi_static)
 STALL, STALL_FLOOR = 0.25, 100.0
 # once |g| has stalled, the gradient is at the level Newton can resolve (round-off, or the few
 # nodes a crack's fresh faces leave loosely held): the rest of the solve asks CG for this fraction
@@ -81,6 +82,8 @@ class ImplicitEuler(SolverProbes):
         self.settings = settings
         self.length_scale = float(length_scale)
         self.inertia.set_time_step(settings.dt, settings.gravity, settings.integrator, settings.newmark_gamma)
+        self.inertia.set_quasi_static(0.0)
+        self.static_force_scale = 0.0  # N: E h^2 in quasi-static steps (make_quasi_static), else 0
         self.system.project[None] = 1
         self.inertia.majorise_friction[None] = 1
         self.total_cg_iters = 0
@@ -119,6 +122,26 @@ class ImplicitEuler(SolverProbes):
             fill_leading(field, values, values.dtype)
 
     COUNTERS = ("total_cg_iters", "total_newton_iters", "unconverged_steps", "substepped_steps")
+
+    def make_quasi_static(self, youngs_modulus: float) -> None:
+        """Solve every step to static equilibrium (SolverSettings.quasi_static): inertia off, each
+        free node tied to where its step started by a spring of QS_TETHER E h (N/m), a millionth of a
+        node's elastic stiffness: it holds a free body's rigid motion, and it pulls on nothing once the
+        step has found its equilibrium, so the answer does not depend on dt or on the spring."""
+        h = self.length_scale
+        self.static_force_scale = youngs_modulus * h * h
+        self.inertia.set_quasi_static(QS_TETHER * youngs_modulus * h)
+
+    def static_residual(self) -> float:
+        """The largest force left at a free node (N): the gradient of everything but the tether,
+        at the current positions (an assembly and a read-back: quasi-static steps only)."""
+        n, m = self.body.n_nodes, self.body.n_tets
+        self.system.assemble(n, m)
+        free = self.body.bc.to_numpy()[:n] == FREE
+        g = self.system.grad.to_numpy()[:n]
+        pull = self.inertia.tether[None] * (self.body.x.to_numpy()[:n] - self.inertia.x_tilde.to_numpy()[:n])
+        residual = np.linalg.norm((g - pull)[free], axis=1)
+        return float(residual.max()) if residual.size else 0.0
 
     def dissipate_next_step(self) -> None:
         """Newmark takes the step after new breaks by backward Euler (docs/physics.md#time-stepping):
@@ -196,6 +219,8 @@ class ImplicitEuler(SolverProbes):
             acc = 0.0
             for i in range(lo, hi):
                 v = (self.body.x[i] - self.body.x_prev[i]) / dt
+                if self.inertia.quasi_static[None] and self.body.bc[i] == FREE:
+                    v = ti.Vector.zero(float, 3)  # (a static state has no motion to carry on)
                 if self.inertia.newmark[None] and self.body.bc[i] == FREE:
                     v, a = self.inertia.end_state(i)
                     self.body.a[i] = a
@@ -315,7 +340,11 @@ class ImplicitEuler(SolverProbes):
         search got stuck (no step along the Newton direction lowered the energy)."""
         self.begin_step(time)
         self.last_advance = (time, self.inertia.dt[None])
-        return self._newton()
+        stats, stuck = self._newton()
+        if self.static_force_scale and stats.converged and stats.finite:
+            # a small step is no proof of equilibrium: what is left at the nodes must be small
+            stats.converged = self.static_residual() <= self.settings.static_tol * self.static_force_scale
+        return stats, stuck
 
     def redo(self, step_index: int) -> StepStats:
         """Solve the step just taken (its last part) again, from where it ended and for the same

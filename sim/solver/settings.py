@@ -29,6 +29,14 @@ class SolverSettings:
                                doc="Newmark's gamma (beta = (gamma + 1/2)^2 / 4): 0.5 keeps a vibration's energy; "
                                    "above it the scheme damps the highest frequencies most, the lowest least; 0.7 "
                                    "takes every built-in scene through its fracture (docs/physics.md#time-stepping)")
+    quasi_static: bool = key(False, Boolean(), ("static",),
+                             doc="solve every step to static equilibrium under the loads, gravity and the grips' "
+                                 "positions at its end (inertia off; the answer does not depend on dt); a step whose "
+                                 "largest residual force is above `static_tol` times the stiffness scale E h^2 counts as "
+                                 "unconverged (docs/physics.md#quasi-static-steps)")
+    static_tol: float = key(1e-6, Real(gt=0, lt=1), ("residual_tol",),
+                            doc="quasi-static steps: the largest nodal residual force accepted, as a fraction of E h^2 "
+                                "(E the stiffest Young's modulus, h the mean edge length)")
     # a hard step (an impact, a fresh crack) may need more than the usual 2-6
     newton_max_iters: int = key(16, Integer(ge=1), ("newton_iters", "max_newton_iters"),
                                 doc="Newton iterations per solve at most; a step that has not converged by then is "

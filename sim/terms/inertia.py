@@ -52,6 +52,10 @@ class Inertia(Term):
         self.majorise_friction = ti.field(ti.i32, ())
         self.majorise_friction[None] = 1
         self.integrator = "backward_euler"
+        # quasi-static steps (SolverSettings.quasi_static): inertia off; each free node tethered to
+        # where the step started by a spring of this stiffness (N/m), and its weight a load of its own
+        self.quasi_static = ti.field(ti.i32, ())
+        self.tether = ti.field(float, ())
 
     def set_time_step(self, dt: float, gravity, integrator: str = "backward_euler",
                       gamma: float = NEWMARK_GAMMA) -> None:
@@ -75,6 +79,14 @@ class Inertia(Term):
             if self.body.bc[i] == FREE:
                 self.x_tilde[i] = self.body.x_prev[i] + dt * self.v_start[i] + dt * dt * g
 
+    def set_quasi_static(self, tether: float) -> None:
+        """Solve every step to static equilibrium (tether > 0: its spring's stiffness, N/m) or
+        dynamically (0)."""
+        self.quasi_static[None] = int(tether > 0)
+        self.tether[None] = tether
+        if tether > 0:
+            self.newmark[None] = self.carry_acceleration[None] = 0
+
     def resume_integrator(self) -> None:
         self.newmark[None] = self.carry_acceleration[None]
 
@@ -92,7 +104,9 @@ class Inertia(Term):
                 self.body.a[i] = g  # (Newmark's: its acceleration so far is the grip's, taken as none)
             self.v_start[i] = self.body.v[i]
             self.a_start[i] = self.body.a[i]
-            if self.body.bc[i] == FREE and self.newmark[None]:
+            if self.body.bc[i] == FREE and self.quasi_static[None]:
+                self.x_tilde[i] = self.body.x[i]  # (the tether's anchor; gravity is a load: weight())
+            elif self.body.bc[i] == FREE and self.newmark[None]:
                 # Newmark 1959, beta = 1/4: x~ = x_n + dt v_n + dt^2 ((1/2 - beta) a_n + beta g)
                 a_mix = (0.5 - self.beta[None]) * self.body.a[i] + self.beta[None] * g
                 self.x_tilde[i] = self.body.x[i] + dt * self.body.v[i] + dt * dt * a_mix
@@ -135,9 +149,20 @@ class Inertia(Term):
     def weight(self, i):
         dt = self.dt[None]
         w = self.body.mass[i] / (dt * dt)
-        if self.newmark[None]:
+        if self.quasi_static[None]:
+            w = self.tether[None]
+        elif self.newmark[None]:
             w = self.body.mass[i] / (self.beta[None] * dt * dt)
         return w
+
+    @ti.func
+    def static_load(self, i):
+        """The node's weight m g where a quasi-static step carries it (zero otherwise: the
+        prediction x~ does)."""
+        f = ti.Vector.zero(float, 3)
+        if self.quasi_static[None]:
+            f = self.body.mass[i] * self.gravity[None]
+        return f
 
     @ti.func
     def end_state(self, i):
@@ -150,11 +175,11 @@ class Inertia(Term):
     @ti.func
     def energy(self, i):
         d = self.body.x[i] - self.x_tilde[i]
-        return 0.5 * self.weight(i) * d.dot(d)
+        return 0.5 * self.weight(i) * d.dot(d) - self.static_load(i).dot(d)
 
     @ti.func
     def gradient(self, i):
-        return self.weight(i) * (self.body.x[i] - self.x_tilde[i])
+        return self.weight(i) * (self.body.x[i] - self.x_tilde[i]) - self.static_load(i)
 
     @ti.func
     def block(self, i):

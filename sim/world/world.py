@@ -87,6 +87,8 @@ class World:
         self.solver.configure(settings, self.mean_edge_length)
         self.terms = self.device.terms
         scale = RunScale(self.mean_edge_length, max(m.E for m in materials))
+        if settings.quasi_static:
+            self.solver.make_quasi_static(scale.youngs_modulus)
         for name, term in self.terms.items():
             term.configure(self.term_settings[name], scale)
         self.fracture = self.device.fracture
