@@ -113,7 +113,7 @@ class PlasticFlow:
             gamma = ti.min(ti.max(self.flow_rate[t] * excess / sigma_vm, 0.0), 1.0)
             U, S, V = fem.svd3(F)
             scale = J ** (-1.0 / 3.0)
-            e0 = self.law.energy(t, F)
+            e0 = self.law.stored_energy(t, F)
             for _ in range(HALVINGS + 1):
                 if not flowed and gamma > 0:
                     inv_step = mat3(0.0)
@@ -122,7 +122,7 @@ class PlasticFlow:
                     trial = Binv @ (V @ inv_step @ V.transpose())
                     # det F_p = 1: det(trial) must stay det(rest Binv)
                     trial *= (self.rest_Binv[t].determinant() / trial.determinant()) ** (1.0 / 3.0)
-                    if self.law.energy(t, self.tet_F(t, trial)) <= e0:
+                    if self.law.stored_energy(t, self.tet_F(t, trial)) <= e0:
                         self.body.Binv[t] = trial
                         self.alpha[t] += dt * sigma_vm
                         flowed = True

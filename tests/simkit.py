@@ -76,6 +76,7 @@ def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05
     body.upload_mesh(mesh.X, mesh.T, arrays["density"])
     law.load(arrays)
     inertia, built = build_terms(body, ("ground",))
+    law.bind_time_step(inertia.dt)
     built["ground"].configure(ground, RunScale(length_scale, material.E))
     terms = [built["ground"]] + [cls(body, inertia) for cls in extra_node_terms]
     return ImplicitEuler(body, law, inertia, terms, (), settings, length_scale=length_scale), body

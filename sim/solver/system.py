@@ -233,20 +233,20 @@ class IncrementalPotential:
 
     @ti.kernel
     def elastic_energy(self, m: ti.i32) -> float:
-        """sum_t f_t V_t Psi_t(F_t) (diagnostics and energy tests)."""
+        """sum_t f_t V_t Psi_t(F_t), stored energy only (diagnostics and energy tests)."""
         nbt = (m + BLOCK - 1) // BLOCK
         for blk in range(nbt):
             lo, hi = block_bounds(blk, m)
             acc = 0.0
             for t in range(lo, hi):
-                acc += self.law.energy(t, self.tet_F(t))
+                acc += self.law.stored_energy(t, self.tet_F(t))
             self.partial[blk] = acc
         return serial_sum(self.partial, nbt)
 
     @ti.func
     def energy_density(self, t):
         """f_t Psi_t(F_t) in J/m^3 (1e30 when not finite)."""
-        d = self.law.energy(t, self.tet_F(t)) / self.body.rest_volume[t]
+        d = self.law.stored_energy(t, self.tet_F(t)) / self.body.rest_volume[t]
         if not (d < 1e30):
             d = 1e30
         return d

@@ -79,6 +79,18 @@ class FibreKeys:
                                      "with fibres needs a `fibre` table on every object made of it")
 
 
+@dataclass(frozen=True, kw_only=True)
+class ViscousKeys:
+    """The viscous term's material keys (sim.terms.elastic.viscous)."""
+
+    rayleigh_beta: float = key(0.0, Real(ge=0), ("stiffness_damping", "beta_damping", "viscosity_time"),
+                               doc="stiffness-proportional (Rayleigh) damping time beta (s): a viscous stress "
+                                   "`beta C : dE/dt` beside the elastic one (Kelvin-Voigt), which damps a vibration "
+                                   "of angular frequency w by the ratio beta w / 2 and leaves rigid motion alone; "
+                                   "not in the stress that breaks edges or yields "
+                                   "([physics](physics.md#time-stepping)); 0 = none (the term is not compiled in)")
+
+
 def _always(_settings) -> bool:
     return True
 
@@ -130,6 +142,12 @@ TERMS = (
               used_by=lambda m: m.fibre_stiffness > 0,
               parameters=lambda m: {"fibre_k": m.fibre_stiffness * m.lame[0]},
               wave_modulus=lambda p: p["fibre_k"]),
+    TermEntry("viscous", TET, "fissure.sim.terms.elastic.viscous:Viscous",
+              "stiffness-proportional (Rayleigh) damping, a Kelvin-Voigt viscous stress", material_keys=ViscousKeys,
+              used_by=lambda m: m.rayleigh_beta > 0,
+              parameters=lambda m: dict(zip(("visc_mu", "visc_lam"), (m.rayleigh_beta * m.lame[0],
+                                                                      m.rayleigh_beta * m.lame[1]))),
+              wave_modulus=lambda p: 0.0 * p["visc_mu"]),
     TermEntry("pieces", STENCIL, "fissure.sim.terms.contact.pieces:PieceContact",
               "penalty contact and lagged friction between pieces, node against triangle", table="contact",
               settings=PieceContactSettings, needed=lambda s: s.pieces),

@@ -69,6 +69,7 @@ def lease(owner, n_tets: int, n_edges: int, law_terms, terms=()) -> DeviceBundle
     law = TetLaw(body, law_terms)
     fracture = EdgeFracture(body, law, k)
     inertia, built = build_terms(body, terms)
+    law.bind_time_step(inertia.dt)
     node = [t for name, t in built.items() if registry.entry(name).kind == registry.NODE]
     stencil = [t for name, t in built.items() if registry.entry(name).kind == registry.STENCIL]
     bundle = DeviceBundle(body, law, built, ImplicitEuler(body, law, inertia, node, stencil), fracture,

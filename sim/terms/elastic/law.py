@@ -48,6 +48,13 @@ class TetLaw:
         for term in self.terms:
             term.load(per_tet)
 
+    def bind_time_step(self, dt) -> None:
+        """Terms of the step's rate (a dissipative term: its `dt`) read the inertia's dt field,
+        sub-steps' included; before any kernel that uses them compiles."""
+        for term in self.terms:
+            if hasattr(term, "dt"):
+                term.dt = dt
+
     @ti.func
     def energy(self, t, F):
         """sum_k w_k Psi_k(F): the tet's share of the incremental potential."""
@@ -60,11 +67,24 @@ class TetLaw:
 
     @ti.func
     def pk1(self, t, F):
-        """The undamaged first Piola-Kirchhoff stress (what loads the tet's edges)."""
-        P = self.terms[0].pk1(t, F)
-        for k in ti.static(range(1, len(self.terms))):
-            P += self.terms[k].pk1(t, F)
+        """The undamaged first Piola-Kirchhoff stress of the stored-energy terms (what loads the
+        tet's edges and what yields; a dissipative term's viscous stress is not in it)."""
+        P = ti.Matrix.zero(float, 3, 3)
+        for k in ti.static(range(len(self.terms))):
+            if ti.static(not getattr(self.terms[k], "dissipative", False)):
+                P += self.terms[k].pk1(t, F)
         return P
+
+    @ti.func
+    def stored_energy(self, t, F):
+        """sum_k w_k Psi_k(F) over the terms that store energy (energy() less a dissipative
+        term's share of the step's potential): what the measures call elastic."""
+        e = 0.0
+        for k in ti.static(range(len(self.terms))):
+            if ti.static(not getattr(self.terms[k], "dissipative", False)):
+                wk = self.terms[k].weight(t)
+                e += wk * self.terms[k].energy(t, _where_weighted(wk, F))
+        return e
 
     @ti.func
     def gradient(self, t, F):
