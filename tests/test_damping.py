@@ -99,3 +99,45 @@ def test_the_scene_key_reads_and_refuses_like_every_key(tmp_path):
     path.write_text(base + "\n[damping]\nalpha = 1\n")
     with pytest.raises(UserError, match=r"damping.alpha = 1: unknown key \(did you mean 'mass'\?\)"):
         load_scene(str(path))
+
+
+def test_a_materials_rayleigh_alpha_damps_its_nodes_as_the_scenes_rate_would():
+    """rayleigh_alpha = 4 on the material and no [damping]: the same velocities as [damping] mass
+    = 4 (to round-off); a box of two materials, one undamped, gives each node the mass-weighted
+    mean of its tets' rates."""
+    from dataclasses import replace
+
+    alpha, v0 = 4.0, np.array([1.0, -0.5, 0.25])
+    mesh = box_bcc((0.2, 0.1, 0.1), (0.0, 0.5, 0.0), 0.05, 0.15, seed=0)
+    settings = SolverSettings(dt=DT, gravity=(0.0, 0.0, 0.0), cg_tol=1e-10, newton_tol=1e-10, cg_max_iters=2000)
+    own = World(mesh, [replace(JELLY, rayleigh_alpha=alpha)], [], settings, FractureSettings(enabled=False),
+                initial_velocity=np.tile(v0, (mesh.n_vertices, 1)), terms={"ground": GroundSettings(enabled=False)})
+    try:
+        for _ in range(10):
+            own.step()
+        v_own = own.body.nodes_numpy()["v"]
+    finally:
+        own.close()
+    scene = _box_world(alpha, v0=v0)
+    try:
+        for _ in range(10):
+            scene.step()
+        assert np.allclose(v_own, scene.body.nodes_numpy()["v"], rtol=1e-12, atol=1e-14)
+    finally:
+        scene.close()
+    half = mesh.X[mesh.T].mean(axis=1)[:, 0] > 0
+    mesh.tet_material = half.astype(np.int32)
+    two = World(mesh, [replace(JELLY, rayleigh_alpha=alpha), JELLY], [], settings, FractureSettings(enabled=False),
+                terms={"ground": GroundSettings(enabled=False)})
+    try:
+        rate = two.terms["mass_damping"].node_rate.to_numpy()[: mesh.n_vertices]
+    finally:
+        two.close()
+    tet_mass = JELLY.density * mesh.volumes()
+    damped = np.zeros(mesh.n_vertices)
+    total = np.zeros(mesh.n_vertices)
+    for k in range(4):
+        np.add.at(damped, mesh.T[:, k], tet_mass * (~half))
+        np.add.at(total, mesh.T[:, k], tet_mass)
+    assert rate == pytest.approx(alpha * damped / total, rel=1e-12)
+    assert rate.min() == 0.0 and rate.max() == pytest.approx(alpha) and ((rate > 0) & (rate < alpha)).any()

@@ -28,6 +28,10 @@ class Material(*registry.material_keys()):
     strength: float = key(rule=_POSITIVE, aliases=("tensile_strength", "sigma_c", "sigma_max"),
                           doc="mean tensile strength of an edge (Pa): an edge breaks when the largest normal traction "
                               "on the tet faces it bounds exceeds its strength ([physics](physics.md))")
+    rayleigh_alpha: float = key(0.0, Real(ge=0), ("mass_damping", "alpha_damping"),
+                                doc="mass-proportional (Rayleigh) damping rate alpha (1/s) of this material: a force "
+                                    "-alpha m v on its nodes, as `[damping] mass` (which adds to it) but for this "
+                                    "material only; a node between materials takes their mass-weighted mean")
     weibull_shape: float = key(8.0, _POSITIVE, ("weibull_modulus", "weibull_m", "m"),
                                doc="Weibull modulus of the per-edge strength factor (mean 1); larger = more uniform")
     strength_correlation_length: float = key(0.0, Real(ge=0), ("correlation_length", "lc"),
