@@ -423,6 +423,9 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
     assert 0 < cells["damage"].max() <= 1 and cells["degradation"].min() >= 0 and cells["degradation"].max() <= 1
     assert (cells["damage"] > 0).sum() >= 1 and (cells["plastic_flow"] >= 0).all()
     assert tets.point_data["velocity"].shape == tets.points.shape
+    stress = cells["stress"].reshape(-1, 3, 3)
+    assert np.allclose(stress, stress.transpose(0, 2, 1), rtol=1e-4, atol=1e-3 * np.abs(stress).max())  # (Cauchy)
+    assert np.abs(stress).max() > 0 and (cells["von_mises"] >= 0).all()
 
 
 def test_a_run_with_a_collider_writes_and_draws_it(tiny_runs, tmp_path):

@@ -40,7 +40,7 @@ def test_a_traction_puts_its_resultant_on_the_faces_it_covers_a_third_to_each_co
 def test_a_free_bar_pulled_by_opposite_tractions_is_in_uniform_uniaxial_stress():
     """The patch test: equal and opposite tractions T on the ends of a free bar of jittered tets
     give every tet the same strain, eps_xx = T / E and eps_yy = eps_zz = -nu T / E (small strain:
-    T / E = 1e-4), whatever the tets' shapes."""
+    T / E = 1e-4), and the same stress, sigma_xx = T, whatever the tets' shapes."""
     T = 100.0
     mesh = box_bcc(BAR, (0.0, 0.0, 0.0), 0.05, 0.25, seed=4)
     w = _static_world(mesh, [], [_traction(+1, (T, 0.0, 0.0)), _traction(-1, (-T, 0.0, 0.0))])
@@ -49,8 +49,12 @@ def test_a_free_bar_pulled_by_opposite_tractions_is_in_uniform_uniaxial_stress()
             w.step()
         x = w.body.nodes_numpy(("x",))["x"]
         tets = w.body.tets_numpy()
+        stress = w.tet_state().stress
     finally:
         w.close()
+    uniaxial = np.zeros((3, 3))
+    uniaxial[0, 0] = T
+    assert np.abs(stress - uniaxial).max() < 0.02 * T  # (every tet carries the traction, Cauchy)
     X = mesh.X
     Dm = np.stack([X[tets[:, k]] - X[tets[:, 0]] for k in (1, 2, 3)], axis=2)
     Ds = np.stack([x[tets[:, k]] - x[tets[:, 0]] for k in (1, 2, 3)], axis=2)

@@ -156,6 +156,17 @@ class IncrementalPotential:
             for c in ti.static(range(3)):
                 out[i, c] = g[c]
 
+    @ti.kernel
+    def tet_stresses(self, m: ti.i32, out: ti.types.ndarray()):
+        """out[t] = the Cauchy stress each tet carries (Pa): sum_k w_k P_k / V_t, degraded, as sigma =
+        P F^T / J (exports and tests)."""
+        for t in range(m):
+            F = self.tet_F(t)
+            sigma = fem.cauchy_stress(F, self.law.weighted_pk1(t, F) / self.body.rest_volume[t])
+            for r in ti.static(range(3)):
+                for c in ti.static(range(3)):
+                    out[t, r, c] = sigma[r, c]
+
     @ti.func
     def product_slots(self, vecs: ti.template(), m):
         """slot_vec[4t + a] = (H_t v)_a, the per-tet products before gathering."""

@@ -44,3 +44,4 @@ class TetState:
     plastic_flow: np.ndarray  # [m] accumulated dt * von Mises stress of its flowing steps, Pa s (0: never flowed)
     fibre: np.ndarray  # [m, 3] unit fibre direction (0 where the material has none)
     chip: np.ndarray  # [m] bool: a loose failed tet moving as a rigid chip
+    stress: np.ndarray  # [m, 3, 3] Cauchy stress the tet carries (Pa; degraded, viscous stress included)

@@ -433,7 +433,13 @@ class World:
             time=self.time, positions=nodes["x"], velocities=nodes["v"], tets=self.body.tets_numpy(),
             fragment=topology.fragments(self.graph, self.face_separated), material=self.mesh.tet_material,
             damage=broken.mean(axis=1), degradation=self.body.degradation_numpy(), plastic_flow=flow,
-            fibre=np.asarray(fibre, dtype=np.float64), chip=self.is_chip.copy())
+            fibre=np.asarray(fibre, dtype=np.float64), chip=self.is_chip.copy(), stress=self.tet_stresses())
+
+    def tet_stresses(self) -> np.ndarray:
+        """[m, 3, 3] each tet's Cauchy stress now (Pa)."""
+        out = np.zeros((self.body.n_tets, 3, 3))
+        self.solver.system.tet_stresses(self.body.n_tets, out)
+        return out
 
     def frame_state(self) -> FrameState:
         nodes = self.body.nodes_numpy()

@@ -87,14 +87,21 @@ class TetLaw:
         return e
 
     @ti.func
-    def gradient(self, t, F):
-        """Weighted gradient w_k P_k b_a of each vertex a, summed over the terms; nothing stored
-        (what assemble returns first, for forces read between solves)."""
-        b = fem.shape_gradients(self.body.Binv[t])
+    def weighted_pk1(self, t, F):
+        """sum_k w_k P_k: the stress the tet pushes its nodes with, times its rest volume (its
+        degradation and any viscous stress in it)."""
         P = ti.Matrix.zero(float, 3, 3)
         for k in ti.static(range(len(self.terms))):
             wk = self.terms[k].weight(t)
             P += wk * self.terms[k].pk1(t, _where_weighted(wk, F))
+        return P
+
+    @ti.func
+    def gradient(self, t, F):
+        """Weighted gradient w_k P_k b_a of each vertex a, summed over the terms; nothing stored
+        (what assemble returns first, for forces read between solves)."""
+        b = fem.shape_gradients(self.body.Binv[t])
+        P = self.weighted_pk1(t, F)
         return P @ b[0], P @ b[1], P @ b[2], P @ b[3]
 
     @ti.func
