@@ -80,3 +80,43 @@ def bare_solver(mesh, material, settings, extra_node_terms=(), length_scale=0.05
     built["ground"].configure(ground, RunScale(length_scale, material.E))
     terms = [built["ground"]] + [cls(body, inertia) for cls in extra_node_terms]
     return ImplicitEuler(body, law, inertia, terms, (), settings, length_scale=length_scale), body
+
+
+def ringing_bar(steps: int, size=(0.4, 0.1, 0.1), **settings) -> tuple[np.ndarray, np.ndarray]:
+    """Kinetic and kinetic-plus-elastic energy per step of a free bar set ringing in its first
+    axial mode (v = 0.05 sin(pi x / L) m/s along it: no net momentum), no gravity; `settings`
+    as world()'s (material, dt, integrator, ...)."""
+    with world(size, **settings) as w:
+        X = w.body.nodes_numpy(("x",))["x"]
+        v = np.zeros_like(X)
+        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / size[0])
+        w.body.set_velocities(v)
+        kinetic, total = [], []
+        for _ in range(steps):
+            w.step()
+            e = w.measures()["energy"]
+            kinetic.append(e["kinetic"])
+            total.append(e["kinetic"] + e["elastic"])
+    return np.array(kinetic), np.array(total)
+
+
+def potential_derivatives(w, seed: int, h: float = 1e-6):
+    """The step's potential about a state 5 % of an edge off the rest shape (free nodes moved at
+    random), along a random direction d of the free nodes, with the exact Hessian: (g . d, its
+    central difference, H d, the gradient's central difference, the state). The body is left at
+    that state."""
+    s = w.solver
+    s.begin_step(0.0)
+    rng = np.random.default_rng(seed)
+    free = w.body.nodes_numpy()["bc"] == 0
+    x = w.body.nodes_numpy()["x"] + np.where(free[:, None], 0.05 * w.mean_edge_length * rng.normal(size=(w.n_nodes, 3)), 0)
+    d = np.where(free[:, None], rng.normal(size=(w.n_nodes, 3)), 0.0)
+    s.exact_hessian()
+
+    def energy_grad(y):
+        w.body.set_positions(y)
+        return s.energy(), s.gradient()
+
+    (e_p, g_p), (e_m, g_m) = energy_grad(x + h * d), energy_grad(x - h * d)
+    _, g = energy_grad(x)
+    return np.sum(g * d), (e_p - e_m) / (2 * h), s.hessian_product(d), (g_p - g_m) / (2 * h), x

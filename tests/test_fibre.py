@@ -207,29 +207,13 @@ def _fibre_material(**kw):
 
 
 def test_fibre_world_gradient_and_hessian_product_by_finite_differences():
-    from simkit import fixed_end, world
+    from simkit import fixed_end, potential_derivatives, world
 
     size = (0.4, 0.1, 0.1)
     with world(size, material=_fibre_material(), constraints=[fixed_end(size)], fibre=(1.0, 1.0, 0.0)) as w:
-        s = w.solver
-        s.begin_step(0.0)
-        rng = np.random.default_rng(7)
-        free = w.body.nodes_numpy()["bc"] == 0
-        x = w.body.nodes_numpy()["x"] + np.where(free[:, None], 0.05 * w.mean_edge_length * rng.normal(size=(w.n_nodes, 3)), 0)
-        d = np.where(free[:, None], rng.normal(size=(w.n_nodes, 3)), 0.0)
-        s.exact_hessian()
-        h = 1e-6
-
-        def energy_grad(y):
-            w.body.set_positions(y)
-            return s.energy(), s.gradient()
-
-        (e_p, g_p), (e_m, g_m) = energy_grad(x + h * d), energy_grad(x - h * d)
-        _, g = energy_grad(x)
-        fibre_part = s.elastic_energy()
-        assert np.sum(g * d) == pytest.approx((e_p - e_m) / (2 * h), rel=1e-6)
-        Hd = s.hessian_product(d)
-        fd = (g_p - g_m) / (2 * h)
+        slope, fd_slope, Hd, fd, x = potential_derivatives(w, seed=7)
+        fibre_part = w.solver.elastic_energy()
+        assert slope == pytest.approx(fd_slope, rel=1e-6)
         assert np.abs(Hd - fd).max() < 1e-6 * np.abs(fd).max()
     with world(size, material=_fibre_material(fibre_stiffness=0.0), constraints=[fixed_end(size)]) as iso:
         iso.solver.begin_step(0.0)

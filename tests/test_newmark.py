@@ -4,7 +4,7 @@ state it carries through node splits, redistribution rounds and checkpoints."""
 import numpy as np
 import pytest
 from helpers import checkpoint_round_trip, differing_keys
-from simkit import NO_GROUND, fixed_end, pulled_end, world
+from simkit import NO_GROUND, fixed_end, pulled_end, ringing_bar, world
 
 from fissure.sim.model.material import Material
 from fissure.sim.model.mesh import box_bcc
@@ -35,19 +35,8 @@ def test_a_free_fall_lies_on_the_parabola_with_newmark_and_not_with_backward_eul
 
 
 def _vibration_energies(integrator: str, steps: int = 100) -> np.ndarray:
-    """Kinetic plus elastic energy, per step, of a free bar set ringing in its first axial mode
-    (v = v0 sin(pi x / L): no net momentum), no gravity."""
-    with world(BAR, dt=DT, integrator=integrator) as w:
-        X = w.body.nodes_numpy(("x",))["x"]
-        v = np.zeros_like(X)
-        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
-        w.body.set_velocities(v)
-        out = []
-        for _ in range(steps):
-            w.step()
-            e = w.measures()["energy"]
-            out.append(e["kinetic"] + e["elastic"])
-    return np.array(out)
+    """Kinetic plus elastic energy, per step, of the free bar ringing in its first axial mode."""
+    return ringing_bar(steps, BAR, dt=DT, integrator=integrator)[1]
 
 
 def test_a_free_vibration_keeps_its_energy_with_newmark_and_loses_it_with_backward_euler():
@@ -99,17 +88,7 @@ def test_a_tear_with_newmark_resumes_from_a_checkpoint_bit_for_bit():
 def test_a_free_vibration_keeps_its_energy_over_a_hundred_periods():
     """The same bar at dt = 5 ms (5 steps a period: backward Euler would keep nothing of it) for 100
     periods: within 1 %."""
-    with world(BAR, dt=5e-3, integrator="newmark") as w:
-        X = w.body.nodes_numpy(("x",))["x"]
-        v = np.zeros_like(X)
-        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
-        w.body.set_velocities(v)
-        energies = []
-        for _ in range(500):
-            w.step()
-            e = w.measures()["energy"]
-            energies.append(e["kinetic"] + e["elastic"])
-    energies = np.array(energies)
+    energies = ringing_bar(500, BAR, dt=5e-3, integrator="newmark")[1]
     assert np.abs(energies / energies[0] - 1).max() < 1e-2
 
 
@@ -181,19 +160,7 @@ def newmark_amplification(omega_dt: float, gamma: float) -> tuple[float, float]:
 
 
 def _ringing(gamma: float, dt: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """Kinetic and total energy per step of the free bar ringing in its first axial mode."""
-    with world(BAR, dt=dt, integrator="newmark", newmark_gamma=gamma) as w:
-        X = w.body.nodes_numpy(("x",))["x"]
-        v = np.zeros_like(X)
-        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
-        w.body.set_velocities(v)
-        kinetic, total = [], []
-        for _ in range(steps):
-            w.step()
-            e = w.measures()["energy"]
-            kinetic.append(e["kinetic"])
-            total.append(e["kinetic"] + e["elastic"])
-    return np.array(kinetic), np.array(total)
+    return ringing_bar(steps, BAR, dt=dt, integrator="newmark", newmark_gamma=gamma)
 
 
 def test_newmark_with_gamma_above_a_half_damps_the_bar_as_its_amplification_says():

@@ -3,7 +3,7 @@ Hessian by finite differences, the damping ratio beta w / 2 of a ringing bar, ri
 alone, and none of it in the stored elastic energy."""
 import numpy as np
 import pytest
-from simkit import RUBBER, fixed_end, world
+from simkit import RUBBER, fixed_end, potential_derivatives, ringing_bar, world
 
 from fissure.sim.model.material import Material
 
@@ -19,25 +19,10 @@ def test_the_viscous_potential_has_the_gradient_and_hessian_it_says():
     """At a perturbed state a step away from x_n: the gradient against central differences of the
     step's potential, the exact Hessian's product against differences of the gradient."""
     with world(BAR, material=_damped(2e-3), constraints=[fixed_end(BAR)], dt=5e-3) as w:
-        s = w.solver
-        s.begin_step(0.0)  # x_n = the rest shape
-        rng = np.random.default_rng(3)
-        free = w.body.nodes_numpy()["bc"] == 0
-        x = w.body.nodes_numpy()["x"] + np.where(free[:, None], 0.05 * w.mean_edge_length * rng.normal(size=(w.n_nodes, 3)), 0)
-        d = np.where(free[:, None], rng.normal(size=(w.n_nodes, 3)), 0.0)
-        s.exact_hessian()
-        h = 1e-6
-
-        def energy_grad(y):
-            w.body.set_positions(y)
-            return s.energy(), s.gradient()
-
-        (e_p, g_p), (e_m, g_m) = energy_grad(x + h * d), energy_grad(x - h * d)
-        _, g = energy_grad(x)
-        assert np.sum(g * d) == pytest.approx((e_p - e_m) / (2 * h), rel=1e-6)
-        fd = (g_p - g_m) / (2 * h)
-        assert np.abs(s.hessian_product(d) - fd).max() < 1e-6 * np.abs(fd).max()
-        stored = s.elastic_energy()
+        slope, fd_slope, Hd, fd, x = potential_derivatives(w, seed=3)  # (x_n: the rest shape)
+        assert slope == pytest.approx(fd_slope, rel=1e-6)
+        assert np.abs(Hd - fd).max() < 1e-6 * np.abs(fd).max()
+        stored = w.solver.elastic_energy()
     with world(BAR, constraints=[fixed_end(BAR)], dt=5e-3) as plain:
         plain.solver.begin_step(0.0)
         plain.body.set_positions(x)
@@ -46,17 +31,7 @@ def test_the_viscous_potential_has_the_gradient_and_hessian_it_says():
 
 def _ringing_energy(beta: float, dt: float, steps: int) -> np.ndarray:
     """Kinetic plus stored energy per step of the free bar in its first axial mode, Newmark."""
-    with world(BAR, material=_damped(beta), dt=dt, integrator="newmark") as w:
-        X = w.body.nodes_numpy(("x",))["x"]
-        v = np.zeros_like(X)
-        v[:, 0] = 0.05 * np.sin(np.pi * X[:, 0] / BAR[0])
-        w.body.set_velocities(v)
-        out = []
-        for _ in range(steps):
-            w.step()
-            e = w.measures()["energy"]
-            out.append(e["kinetic"] + e["elastic"])
-    return np.array(out)
+    return ringing_bar(steps, BAR, material=_damped(beta), dt=dt, integrator="newmark")[1]
 
 
 def test_a_ringing_bar_is_damped_by_the_ratio_beta_w_over_2():
