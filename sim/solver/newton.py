@@ -40,9 +40,9 @@ from fissure.sim.solver.system import IncrementalPotential
 from fissure.sim.state import nested, subset
 
 EW_GAMMA = 0.9
+QS_TETHER = 1e-6  # a quasi-static step's tether, per E h (make_quasi_static)
 # Newton has stalled at round-off (f32 gradients of a large mesh bottom out near 1e-7 of their
 # terms) when |g| no longer halves while already within 10 cg_tol |g_0|
-QS_TETHER = 1e-6  # a quasi-static step's tether, per E h (make_quasi_static)
 STALL, STALL_FLOOR = 0.25, 100.0
 # once |g| has stalled, the gradient is at the level Newton can resolve (round-off, or the few
 # nodes a crack's fresh faces leave loosely held): the rest of the solve asks CG for this fraction

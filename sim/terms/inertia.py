@@ -84,8 +84,9 @@ class Inertia(Term):
         dynamically (0)."""
         self.quasi_static[None] = int(tether > 0)
         self.tether[None] = tether
-        if tether > 0:
+        if tether > 0:  # (no Newmark state: a static step carries no motion)
             self.newmark[None] = self.carry_acceleration[None] = 0
+            self.integrator = "backward_euler"
 
     def resume_integrator(self) -> None:
         self.newmark[None] = self.carry_acceleration[None]
