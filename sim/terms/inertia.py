@@ -106,7 +106,7 @@ class Inertia(Term):
             self.v_start[i] = self.body.v[i]
             self.a_start[i] = self.body.a[i]
             if self.body.bc[i] == FREE and self.quasi_static[None]:
-                self.x_tilde[i] = self.body.x[i]  # (the tether's anchor; gravity is a load: weight())
+                self.x_tilde[i] = self.body.x[i]  # (the tether's anchor; gravity is a load: static_load)
             elif self.body.bc[i] == FREE and self.newmark[None]:
                 # Newmark 1959, beta = 1/4: x~ = x_n + dt v_n + dt^2 ((1/2 - beta) a_n + beta g)
                 a_mix = (0.5 - self.beta[None]) * self.body.a[i] + self.beta[None] * g
