@@ -106,6 +106,11 @@ class Body:
         self._set_nodes(self.bc_angular_velocity, still if angular_velocity is None else angular_velocity)
         self._set_nodes(self.bc_pivot, still if pivot is None else pivot)
 
+    def set_kinds(self, kind: np.ndarray):
+        """The nodes' boundary-condition kinds alone (FREE, FIXED, ...): a redistribution round holds
+        the nodes it does not solve for (sim.world)."""
+        self._set_node_scalars(self.bc, kind, np.int32)
+
     def set_held_velocities(self, velocity: np.ndarray):
         """The kinematic nodes' prescribed velocities (a path's, step by step: sim.world)."""
         self._set_nodes(self.bc_velocity, velocity)

@@ -346,12 +346,13 @@ class ImplicitEuler(SolverProbes):
             stats.converged = self.static_residual() <= self.settings.static_tol * self.static_force_scale
         return stats, stuck
 
-    def redo(self, step_index: int) -> StepStats:
+    def redo(self, step_index: int, in_parts: bool = True) -> StepStats:
         """Solve the step just taken (its last part) again, from where it ended and for the same
         x~ (the same x_n, v_n and forces), after fracture weakened tets: the load a step's
         breaks shed reaches the neighbours within that step, as the stress waves that carry it
         cross a body in a small fraction of dt (sim.world's redistribution rounds). A re-solve that
-        does not converge solves the step again from its start in parts (_solve_in_parts)."""
+        does not converge solves the step again from its start in parts (_solve_in_parts), unless
+        `in_parts` is false (a round over part of the body, which its caller solves again whole)."""
         s = self.settings
         self.step_index = step_index
         time, dt = self.last_advance
@@ -362,7 +363,7 @@ class ImplicitEuler(SolverProbes):
             with clock.phase("coarse_setup"):
                 self.coarse.rebuild()
         stats, _stuck = self._newton(refresh=True)  # stuck: no lower energy along Newton's direction, keep x
-        if not stats.converged and stats.finite:
+        if not stats.converged and stats.finite and in_parts:
             parts = self._solve_in_parts(time, dt, step_index)
             stats.add(parts)
             stats.converged = parts.converged

@@ -14,7 +14,7 @@ from fissure.sim.errors import BlowUp, SimInputError
 from fissure.sim.fracture import limp, topology
 from fissure.sim.fracture.chips import loose_chips
 from fissure.sim.fracture.settings import FractureSettings
-from fissure.sim.model.body import FREE, Body, lumped_masses
+from fissure.sim.model.body import FIXED, FREE, Body, lumped_masses
 from fissure.sim.model.constraints import Constraint, constrained_nodes, tet_anchor
 from fissure.sim.model.graph import EdgeGraph
 from fissure.sim.model.impurity import tet_stiffness
@@ -295,12 +295,14 @@ class World:
 
     def _break_and_redistribute(self, fs: FractureSettings) -> int:
         """Break the overloaded edges; while some broke, solve the step again with their tets
-        weakened and break again, up to `redistribution_rounds` times. The load the broken edges
+        weakened and break again, up to `redistribution_rounds` times (with round_rings, each near
+        its new breaks only). The load the broken edges
         shed reaches their neighbours within the step (stress waves cross the body in a small
         fraction of dt), so a crack runs on from its first break in the step that started it
         instead of waiting for the next step's load, by which time edges everywhere have passed
         their strength: without the rounds a slowly pulled bar's damage spreads along its length
         when the load per step is comparable to the strengths' scatter. Returns the new breaks."""
+        before = self.fracture.broken_mask() if fs.round_rings else None
         with clock.phase("fracture"):
             new = last = self.fracture.update(fs.max_break_fraction)
         if not last or not fs.redistribution_rounds:
@@ -317,13 +319,48 @@ class World:
                         start = carried
                     self.solver.set_step_start(*carried)
                 step = self.step_index - 1
-                self.solver.redo(step)
+                if fs.round_rings:
+                    broken = self.fracture.broken_mask()
+                    self._redo_near(step, broken & ~before, fs.round_rings)
+                    before = broken  # (a solve breaks nothing)
+                else:
+                    self.solver.redo(step)
                 self._check_energy(step, self.time)
                 with clock.phase("fracture"):
                     last = self.fracture.update(fs.max_break_fraction)
                 new += last
                 self.redistribution_solves += 1
         return new
+
+    def _redo_near(self, step: int, broken: np.ndarray, rings: int) -> None:
+        """A redistribution round over the free nodes within `rings` rings of tets around the
+        `broken` edges (FractureSettings.round_rings): the others are held where they are (their
+        velocities, and Newmark's accelerations, kept as the step's solve left them). A round that
+        does not converge so is solved again over the whole body."""
+        tets = self.body.tets_numpy()
+        near = np.zeros(self.body.n_nodes, dtype=bool)
+        near[tets[np.isin(self.mesh.T, self.graph.edges[broken])]] = True  # (split nodes by their tet slots)
+        for _ in range(rings):
+            near[tets[near[tets].any(axis=1)]] = True
+        kind = self.body.bc.to_numpy()[: self.body.n_nodes]
+        held = (kind == FREE) & ~near
+        if not held.any():
+            self.solver.redo(step)
+            return
+        kept = self.body.nodes_numpy(("v", "a"))
+        self.body.set_kinds(np.where(held, FIXED, kind).astype(np.int32))
+        self.solver.topology_changed()
+        try:
+            stats = self.solver.redo(step, in_parts=False)
+        finally:
+            self.body.set_kinds(kind)
+            self.solver.topology_changed()
+        if not stats.converged and stats.finite:
+            self.solver.redo(step)
+            return
+        now = self.body.nodes_numpy(("v", "a"))
+        self.body.set_velocities(np.where(held[:, None], kept["v"], now["v"]))
+        self.body.set_accelerations(np.where(held[:, None], kept["a"], now["a"]))
 
     def _check_energy(self, step: int, time: float) -> None:
         """Stop with where and when if a tet's elastic energy density passes the limit."""
