@@ -28,14 +28,14 @@ def _axial_force(w) -> float:
     return float((sxx * np.linalg.det(Ds) / 6).sum() / np.ptp(x[:, 0]))
 
 
-def _pull(rounds: int, max_steps: int = 30, rings: int = 0):
+def _pull(rounds: int, max_steps: int = 30, reach: float = 0.0):
     """Pull the bar until some edge breaks and then three steps on; returns the force per step,
     the step of the first break, the midpoints of the edges it broke first (rounds = 0: those of
     the first break test alone), the final tet fragments and the separated faces' mid x."""
     cons = [fixed_end(SIZE), pulled_end(SIZE, (PULL, 0.0, 0.0))]
     with world(SIZE, cell=CELL, material=BAR, constraints=cons, fracture=True, cg_tol=1e-5, newton_tol=1e-4,
                cg_max_iters=1000) as w:
-        w.fracture_settings = dataclasses.replace(w.fracture_settings, redistribution_rounds=rounds, round_rings=rings)
+        w.fracture_settings = dataclasses.replace(w.fracture_settings, redistribution_rounds=rounds, round_reach=reach)
         mid = 0.5 * (w.mesh.X[w.graph.edges[:, 0]] + w.mesh.X[w.graph.edges[:, 1]])
         strength = w.fracture.strength.to_numpy()[: w.graph.n_edges].astype(np.float64)
         strength[np.abs(mid[:, 0]) > SIZE[0] / 2 - TAB] *= 3.0
@@ -70,12 +70,12 @@ def test_a_pulled_bar_snaps_at_its_first_break_and_the_load_falls_at_once():
 
 
 def test_rounds_solved_near_their_breaks_snap_the_bar_by_the_next_step():
-    """round_rings = 6: each round solves the nodes within six rings of tets of its new breaks
+    """round_reach = 0.15 m (6 rings of tets): each round solves the nodes within it of its new breaks
     only, the rest of the bar held: it still snaps in two where its first break was, but the far
     field relaxes a step later, so the load has fallen by the step after the first break (and
     only partly in that step)."""
     f0, step0, first, _frag0, _crack0, m = _pull(rounds=0)
-    f1, step1, _first1, frag1, crack1, _m = _pull(rounds=60, rings=6)
+    f1, step1, _first1, frag1, crack1, _m = _pull(rounds=60, reach=0.15)
     peak = f1[:step1].max()
     assert step1 == step0 and f1[step1] < 0.5 * peak and f1[step1 + 1] < 0.02 * peak
     sizes = np.sort(np.bincount(frag1))[::-1]

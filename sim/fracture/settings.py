@@ -42,16 +42,15 @@ class FractureSettings:
                                          "next step's load. The slab uses 16 (it tears in two at the hinge's edge at "
                                          "every resolution: docs/benchmarks.md); 0 breaks once per step",
                                      range_text="0-1000")
-    round_rings: int = key(0, Integer(ge=0, le=1000), ("local_rounds", "rings"),
-                           doc="with redistribution rounds: a round solves again only the nodes within this many "
-                               "rings of tets around the edges the last pass broke, the rest held where the step's "
-                               "solve left them (0: the whole body). The load broken edges shed is felt near them "
-                               "first, and a round's solve is then a small one; a round that does not converge so is "
-                               "solved again whole. The far field relaxes in the next step: a pulled bar's load then "
-                               "falls over the step of its first break and the next instead of at once. The dry log "
-                               "uses 6: at 69k tets it splits as with whole-body rounds, in less than half the time "
-                               "(docs/benchmarks.md)",
-                           range_text="0-1000")
+    round_reach: float = key(0.0, Real(ge=0), ("local_rounds", "round_radius"),
+                             doc="m, with redistribution rounds: a round solves again only the nodes within about this "
+                                 "distance of the edges the last pass broke (as rings of tets, one per mean edge "
+                                 "length), the rest held where the step's solve left them (0: the whole body). The load "
+                                 "broken edges shed is felt near them first, and a round's solve is then a smaller one; "
+                                 "a round that does not converge so is solved again whole. The far field relaxes in "
+                                 "the next step: a pulled bar's load then falls over the step of its first break and "
+                                 "the next instead of at once. The dry log uses 0.12: it splits "
+                                 "as with whole-body rounds, in less time (docs/benchmarks.md)")
     nonlocal_length: float = key(0.0, Real(ge=0), ("nonlocal", "averaging_length", "characteristic_length"),
                                  doc="m: each intact edge's load (its largest relative face traction) is averaged over "
                                      "about this length of the intact edges around it before the break test "

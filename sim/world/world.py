@@ -295,14 +295,15 @@ class World:
 
     def _break_and_redistribute(self, fs: FractureSettings) -> int:
         """Break the overloaded edges; while some broke, solve the step again with their tets
-        weakened and break again, up to `redistribution_rounds` times (with round_rings, each near
+        weakened and break again, up to `redistribution_rounds` times (with round_reach, each near
         its new breaks only). The load the broken edges
         shed reaches their neighbours within the step (stress waves cross the body in a small
         fraction of dt), so a crack runs on from its first break in the step that started it
         instead of waiting for the next step's load, by which time edges everywhere have passed
         their strength: without the rounds a slowly pulled bar's damage spreads along its length
         when the load per step is comparable to the strengths' scatter. Returns the new breaks."""
-        before = self.fracture.broken_mask() if fs.round_rings else None
+        rings = int(np.ceil(fs.round_reach / self.mean_edge_length)) if fs.round_reach > 0 else 0
+        before = self.fracture.broken_mask() if rings else None
         with clock.phase("fracture"):
             new = last = self.fracture.update(fs.max_break_fraction)
         if not last or not fs.redistribution_rounds:
@@ -319,9 +320,9 @@ class World:
                         start = carried
                     self.solver.set_step_start(*carried)
                 step = self.step_index - 1
-                if fs.round_rings:
+                if rings:
                     broken = self.fracture.broken_mask()
-                    self._redo_near(step, broken & ~before, fs.round_rings)
+                    self._redo_near(step, broken & ~before, rings)
                     before = broken  # (a solve breaks nothing)
                 else:
                     self.solver.redo(step)
@@ -334,7 +335,7 @@ class World:
 
     def _redo_near(self, step: int, broken: np.ndarray, rings: int) -> None:
         """A redistribution round over the free nodes within `rings` rings of tets around the
-        `broken` edges (FractureSettings.round_rings): the others are held where they are (their
+        `broken` edges (FractureSettings.round_reach): the others are held where they are (their
         velocities, and Newmark's accelerations, kept as the step's solve left them). A round that
         does not converge so is solved again over the whole body."""
         tets = self.body.tets_numpy()
