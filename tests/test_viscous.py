@@ -44,6 +44,7 @@ def test_a_ringing_bar_is_damped_by_the_ratio_beta_w_over_2():
     assert rate == pytest.approx(2 * 0.05 * w_mode, rel=0.1)
 
 
+@pytest.mark.slow
 def test_a_spinning_body_is_not_damped():
     """A free box turning rigidly keeps its kinetic energy with a large beta as without it."""
     def spin(beta):
