@@ -10,6 +10,8 @@ from fissure.sim.terms.load_spec import Load, nodal_forces, outer_faces
 from fissure.sim.terms.registry import GroundSettings
 from fissure.sim.world import FractureSettings, World
 
+pytestmark = pytest.mark.xdist_group("test_loads")  # one worker compiles the solver with the loads term
+
 BAR = (0.4, 0.1, 0.1)
 STATIC = dict(dt=1.0, gravity=(0.0, 0.0, 0.0), cg_tol=1e-10, newton_tol=1e-10, cg_max_iters=4000)
 

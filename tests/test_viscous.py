@@ -7,6 +7,8 @@ from simkit import RUBBER, fixed_end, potential_derivatives, ringing_bar, world
 
 from fissure.sim.model.material import Material
 
+pytestmark = pytest.mark.xdist_group("test_viscous")  # one worker compiles its law's kernels
+
 BAR = (0.4, 0.1, 0.1)
 
 
