@@ -6,7 +6,8 @@ from simkit import RUBBER, end_region, fixed_end
 
 from fissure.sim.model.mesh import box_bcc
 from fissure.sim.solver import SolverSettings
-from fissure.sim.terms.load_spec import Load, nodal_forces, outer_faces
+from fissure.sim.model.mesh import outer_faces
+from fissure.sim.terms.load_spec import Load, nodal_forces
 from fissure.sim.terms.registry import GroundSettings
 from fissure.sim.world import FractureSettings, World
 
@@ -35,7 +36,7 @@ def test_a_traction_puts_its_resultant_on_the_faces_it_covers_a_third_to_each_co
     assert f.sum(axis=0) == pytest.approx([250.0 * end_area, -40.0 * end_area, 0.0], rel=1e-12, abs=1e-12)
     loaded = np.flatnonzero(np.abs(f).sum(axis=1) > 0)
     assert np.all(mesh.X[loaded, 0] > BAR[0] / 2 - 1e-6)
-    faces = outer_faces(mesh.T, len(mesh.X))
+    faces = outer_faces(mesh.T)
     assert len(faces) > 0 and np.all(np.isin(loaded, faces))
 
 

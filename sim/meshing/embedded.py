@@ -28,6 +28,8 @@ from typing import Callable
 
 import numpy as np
 
+from fissure.sim.model.mesh import outer_faces
+
 FLAT = 1e-4  # of the object's cell: below it an object's faces already lie on its shape
 MAX_MOVE = 0.5  # of the face's longest edge: a point the shape would move farther stays on the face
 __all__ = ["EmbeddedSurface", "EmbeddedFrame", "SolidSurface", "barycentric_grid"]
@@ -93,7 +95,7 @@ class EmbeddedSurface:
         self.node_solid = np.zeros(self.n_rest, dtype=np.int64)
         for s, solid in enumerate(solids):
             self.node_solid[solid.first_node:solid.stop_node] = s
-        faces = _outer_faces(np.asarray(T, dtype=np.int64))
+        faces = outer_faces(np.asarray(T, dtype=np.int64))
         self.n = np.ones(len(solids), dtype=np.int64)
         self.material_at = [s.material_at for s in solids]
         self._bound = None  # (nodes, weights, frame) of the last topology (frame)
@@ -308,13 +310,6 @@ class EmbeddedSurface:
                               faces=inverse[faces].astype(np.int32), face_crack=crack[source].astype(np.uint8),
                               face_material=triangle_material[source].astype(np.uint16), face_source=source)
         return nodes[first], weights[first], frame
-
-
-def _outer_faces(T: np.ndarray) -> np.ndarray:
-    """The rest mesh's boundary faces (node ids, any order)."""
-    faces = np.concatenate([T[:, [1, 2, 3]], T[:, [0, 2, 3]], T[:, [0, 1, 3]], T[:, [0, 1, 2]]])
-    _, first, count = np.unique(np.sort(faces, axis=1), axis=0, return_index=True, return_counts=True)
-    return faces[first[count == 1]]
 
 
 def _weights(rest: np.ndarray, rest_tet: np.ndarray) -> np.ndarray:

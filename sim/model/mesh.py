@@ -315,3 +315,10 @@ def face_connected_pieces(T: np.ndarray) -> int:
 
     a, b = _shared_faces(T)
     return len(np.unique(component_labels(len(T), a[:, 0] // 4, b[:, 0] // 4)))
+
+
+def outer_faces(T: np.ndarray) -> np.ndarray:
+    """[K, 3] node ids of the faces that only one tet of T has (the boundary), in no set order."""
+    faces = np.concatenate([T[:, [1, 2, 3]], T[:, [0, 2, 3]], T[:, [0, 1, 3]], T[:, [0, 1, 2]]])
+    _, first, count = np.unique(np.sort(faces, axis=1), axis=0, return_index=True, return_counts=True)
+    return faces[first[count == 1]]

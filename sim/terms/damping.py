@@ -41,6 +41,11 @@ class MassDamping(Term):
         self.tet_rate = np.asarray(tet_rate, dtype=np.float64)
         self.tet_mass = np.asarray(tet_mass, dtype=np.float64)
 
+    @property
+    def wants_topology(self) -> bool:
+        """Only materials' rates are found again after splits (sim.world reads the tets back for it)."""
+        return self.tet_rate is not None
+
     def topology_changed(self, topology) -> None:
         if self.tet_rate is None:
             return

@@ -10,6 +10,7 @@ import numpy as np
 
 from fissure.sim.errors import SimInputError
 from fissure.sim.keys import Choice, KeyProblem, Real, Text, Vector, format_value, key
+from fissure.sim.model.mesh import outer_faces
 
 TYPES = ("traction", "point")
 MAX_LOADS = 16
@@ -61,20 +62,13 @@ class Load:
                              "component", self.region_max)
 
 
-def outer_faces(T: np.ndarray, n_nodes: int) -> np.ndarray:
-    """[K, 3] vertex ids of the faces that only one tet has (the boundary), unoriented."""
-    faces = np.sort(T[:, [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]]].reshape(-1, 3).astype(np.int64), axis=1)
-    unique, counts = np.unique(faces, axis=0, return_counts=True)
-    return unique[counts == 1]
-
-
 def nodal_forces(X: np.ndarray, T: np.ndarray, loads) -> np.ndarray:
     """[n, 3] the loads' forces on the nodes of a mesh at rest: a traction's on a face is its
     traction times the face's area, a third to each corner (the consistent load of a linear
     triangle under a uniform traction); a point load's goes to one node. Raises SimInputError
     naming a traction whose region holds no boundary face."""
     forces = np.zeros((len(X), 3))
-    faces = outer_faces(T, len(X)) if any(load.type == "traction" for load in loads) else None
+    faces = outer_faces(np.asarray(T, dtype=np.int64)) if any(load.type == "traction" for load in loads) else None
     for i, load in enumerate(loads):
         name = load.name or f"load{i}"
         if load.type == "point":

@@ -452,7 +452,8 @@ class World:
         """Tell the terms the topology after node splitting (contact between pieces looks for
         pairs on its surface); the limp nodes are found again."""
         self._followers = None
-        listening = [t for t in self.terms.values() if type(t).topology_changed is not Term.topology_changed]
+        listening = [t for t in self.terms.values()
+                     if type(t).topology_changed is not Term.topology_changed and getattr(t, "wants_topology", True)]
         if not listening:  # (the tets' read-back is for them: most scenes have none)
             return
         now = Topology(self.graph, self.body.tets_numpy(), self.mesh.T, self.face_separated, self.body.n_nodes)
