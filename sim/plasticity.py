@@ -5,9 +5,17 @@ F = F_e F_p with det F_p = 1. The body keeps the elastic rest shape Dm^-1 F_p^-1
 Binv), so every energy term sees F_e = Ds Dm^-1 F_p^-1 without knowing about plasticity, and
 F_p = (Dm Binv)^-1 is never stored. After a converged step, for a tet with F_e = U Sigma V^T:
 
-    sigma_vm = sqrt(3/2) |dev sigma|,   gamma = clamp(flow_rate (sigma_vm - yield - K alpha) / sigma_vm, 0, 1)
+    sigma_vm = sqrt(3/2) |dev sigma|,   excess = sigma_vm - yield - K alpha - H eps_p
+    gamma = clamp(flow_rate excess / sigma_vm * 3 mu / (3 mu + H), 0, 1)
     F_p <- V Sigma^^gamma V^T F_p,      Sigma^ = Sigma / det(Sigma)^(1/3)        (suppl. eq. 20-21)
-    alpha += dt sigma_vm
+    alpha += dt sigma_vm,               eps_p += gamma sqrt(2/3) |log Sigma^|
+
+K (`hardening`) is the supplement's: it hardens by time spent flowing. H (`hardening_modulus`, Pa)
+is linear isotropic strain hardening, rate-independent: eps_p is the accumulated equivalent
+(von Mises) plastic strain, which in a tension test is the axial plastic strain. The factor
+3 mu / (3 mu + H) is the radial return's consistency (Simo & Hughes 1998, Computational
+Inelasticity, box 3.1): the flow that brings sigma_vm down to the yield stress it raises, so a bar
+in tension follows sigma = yield + H eps_p (with H = 0 the factor is exactly 1).
 
 Three choices the supplement leaves open or gets wrong, and why:
 - The stress norm is von Mises' (J2) of the Cauchy stress. The flow is volume preserving, so it
@@ -53,6 +61,9 @@ class PlasticFlow:
         self.flow_rate = ti.field(float, m)
         self.hardening = ti.field(float, m)  # K, 1/s
         self.alpha = ti.field(float, m)  # accumulated dt sigma_vm of the flowing steps, Pa s
+        self.hardening_modulus = ti.field(float, m)  # H, Pa
+        self.return_share = ti.field(float, m)  # 3 mu / (3 mu + H)
+        self.plastic_strain = ti.field(float, m)  # eps_p, accumulated equivalent plastic strain
         self.partial = ti.field(ti.i32, max(1, (m + 255) // 256))
         self.active = False
 
@@ -61,17 +72,26 @@ class PlasticFlow:
         fill_leading(self.yield_stress, per_tet["yield_stress"])
         fill_leading(self.flow_rate, per_tet["flow_rate"])
         fill_leading(self.hardening, per_tet["hardening"])
+        modulus = per_tet["hardening_modulus"]
+        fill_leading(self.hardening_modulus, modulus)
+        three_mu = 3.0 * per_tet["mu"]
+        fill_leading(self.return_share, np.where(modulus > 0, three_mu / (three_mu + modulus), 1.0))
         fill_leading(self.alpha, np.zeros(len(per_tet["yield_stress"])))
+        fill_leading(self.plastic_strain, np.zeros(len(per_tet["yield_stress"])))
         self.active = bool(np.isfinite(per_tet["yield_stress"]).any())
         if self.active:
             self._remember_rest(len(per_tet["yield_stress"]))
 
     def snapshot(self) -> dict:
         """The accumulated flow (sim.world.checkpoint); the flowed rest shape is the body's Binv."""
-        return {"alpha": leading(self.alpha, self.body.n_tets)}
+        return {"alpha": leading(self.alpha, self.body.n_tets),
+                "plastic_strain": leading(self.plastic_strain, self.body.n_tets)}
 
     def restore(self, state: dict) -> None:
         fill_leading(self.alpha, state["alpha"], state["alpha"].dtype)
+        # (a checkpoint from before strain hardening has none: nothing had hardened by strain)
+        strain = state.get("plastic_strain", np.zeros_like(state["alpha"]))
+        fill_leading(self.plastic_strain, strain, strain.dtype)
 
     @ti.kernel
     def _remember_rest(self, m: ti.i32):
@@ -109,8 +129,9 @@ class PlasticFlow:
         J = F.determinant()
         sigma_vm = von_mises(fem.cauchy_stress(F, self.law.pk1(t, F)))
         excess = sigma_vm - self.yield_stress[t] - self.hardening[t] * self.alpha[t]
+        excess -= self.hardening_modulus[t] * self.plastic_strain[t]
         if J > 0 and excess > 0:
-            gamma = ti.min(ti.max(self.flow_rate[t] * excess / sigma_vm, 0.0), 1.0)
+            gamma = ti.min(ti.max(self.flow_rate[t] * excess / sigma_vm * self.return_share[t], 0.0), 1.0)
             U, S, V = fem.svd3(F)
             scale = J ** (-1.0 / 3.0)
             e0 = self.law.stored_energy(t, F)
@@ -125,6 +146,10 @@ class PlasticFlow:
                     if self.law.stored_energy(t, self.tet_F(t, trial)) <= e0:
                         self.body.Binv[t] = trial
                         self.alpha[t] += dt * sigma_vm
+                        log_stretch = vec3(0.0)
+                        for k in ti.static(range(3)):
+                            log_stretch[k] = ti.log(scale * S[k, k])
+                        self.plastic_strain[t] += gamma * ti.sqrt(2.0 / 3.0) * log_stretch.norm()
                         flowed = True
                     gamma *= 0.5
         return flowed

@@ -422,6 +422,7 @@ def test_a_run_folder_exports_what_its_fragment_files_hold(tiny_runs, tmp_path):
     assert set(np.unique(cells["material"])) == {0, 1} and cells["fibre"].shape == (summary["n_tets"], 3)
     assert 0 < cells["damage"].max() <= 1 and cells["degradation"].min() >= 0 and cells["degradation"].max() <= 1
     assert (cells["damage"] > 0).sum() >= 1 and (cells["plastic_flow"] >= 0).all()
+    assert (cells["plastic_strain"] >= 0).all()
     assert tets.point_data["velocity"].shape == tets.points.shape
     stress = cells["stress"].reshape(-1, 3, 3)
     assert np.allclose(stress, stress.transpose(0, 2, 1), rtol=1e-4, atol=1e-3 * np.abs(stress).max())  # (Cauchy)

@@ -1,9 +1,12 @@
 """Plastic flow (Mandal et al. 2022 suppl. Sec. 5, sim.plasticity): none below yield, a permanent
-set after yield (none when elastic), det F_p = 1, hardening raises the stress for further flow,
+set after yield (none when elastic), det F_p = 1, hardening raises the stress for further flow
+(by time, the paper's, or by plastic strain: yield + H eps_p whatever the rate),
 the flow never adds energy, and fracture still works on plastic tets."""
 import numpy as np
+import pytest
 from simkit import world
 
+from fissure.app.run.tet_file import von_mises
 from fissure.sim.model.body import FIXED, FREE, KINEMATIC
 from fissure.sim.model.material import Material
 
@@ -91,6 +94,63 @@ def test_hardening_raises_the_stress_needed_for_further_flow():
         w.plastic.flow(m, 5e-3)
         _stretch(w, 0.0505)
         assert w.plastic.flow(m, 5e-3) == m
+
+
+def test_strain_hardening_flows_to_yield_plus_modulus_times_plastic_strain():
+    """Held at 5 % stretch and let flow until it stops, every tet ends on its hardened yield
+    surface, sigma_vm = yield + H eps_p, with eps_p the von Mises norm of log F_p (a proportional
+    path: one flow direction); the same stretch without H flows further, back to the yield stress.
+    (flow_rate 1/2 approaches the surface from above: a full first-order return may overshoot it.)"""
+    H = 2e5
+    strains = {}
+    for modulus in (H, 0.0):
+        with world(material=_metal(hardening_modulus=modulus, flow_rate=0.5)) as w:
+            m = w.body.n_tets
+            _stretch(w, 0.05)
+            for _ in range(40):
+                w.plastic.flow(m, 5e-3)
+            eps_p = w.plastic.plastic_strain.to_numpy()[:m]
+            sigma = von_mises(w.tet_stresses())
+            assert np.allclose(sigma, YIELD + modulus * eps_p, rtol=2e-3)
+            log_fp = np.log(np.linalg.svd(w.plastic.plastic_deformation(m), compute_uv=False))
+            assert np.allclose(eps_p, np.sqrt(2.0 / 3.0) * np.linalg.norm(log_fp, axis=1), rtol=1e-3)
+            strains[modulus] = eps_p.mean()
+    assert 0.5 * strains[0.0] < strains[H] < 0.95 * strains[0.0]
+
+
+PULL_H = 1e5  # E / 10
+
+
+def _sets(material) -> dict:
+    """{steps: (pulled strain, permanent set)} of _pull_and_release over 40 and 80 steps."""
+    L = 0.4
+    out = {}
+    for steps in (40, 80):
+        pulled, kept, _, _ = _pull_and_release(material, steps_pull=steps)
+        out[steps] = (pulled / L, kept / L)
+    return out
+
+
+def test_strain_hardening_is_rate_independent_and_sets_the_tension_rule():
+    """A bar pulled past yield and let go keeps eps_p = (eps - yield / E) / (1 + H / E) of its
+    strain eps (linear hardening in tension), whether pulled over 40 steps or 80."""
+    sets = _sets(_metal(density=10.0, hardening_modulus=PULL_H))
+    for eps, kept in sets.values():
+        rule = (eps - YIELD / E) / (1.0 + PULL_H / E)
+        assert abs(kept - rule) < 0.05 * rule, (kept, rule)  # (the held end is not uniaxial: -3 %)
+    assert abs(sets[40][1] - sets[80][1]) < 0.005 * sets[40][1]
+
+
+@pytest.mark.slow
+def test_strain_hardening_scales_the_set_and_time_hardening_depends_on_the_speed():
+    """Relative to the same bar without hardening, H keeps 1 / (1 + H / E) of the set at both
+    speeds (the held end's departure from uniaxial cancels); the paper's K does not: the slower
+    pull flows over more steps and hardens more."""
+    plain, hard = _sets(_metal(density=10.0)), _sets(_metal(density=10.0, hardening_modulus=PULL_H))
+    for steps in (40, 80):
+        assert abs(hard[steps][1] / plain[steps][1] - 1.0 / (1.0 + PULL_H / E)) < 0.02
+    timed = _sets(_metal(density=10.0, hardening=20.0))
+    assert timed[80][1] < 0.7 * timed[40][1]
 
 
 def test_plastic_flow_never_raises_the_stored_energy():

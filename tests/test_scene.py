@@ -204,6 +204,8 @@ BAD = [
      "slab.toml: materials.slab.hardening = -1: must be >= 0"),
     (("strength = 2e6", "strength = 2e6\nhardening = 3"),
      "slab.toml: materials.slab.hardening = 3: only for plastic materials (give a finite yield_stress)"),
+    (("strength = 2e6", "strength = 2e6\nhardening_modulus = 1e8"),
+     "slab.toml: materials.slab.hardening_modulus = 1e8: only for plastic materials (give a finite yield_stress)"),
 ]
 FIBROUS = [(("strength = 2e6", "strength = 2e6\nfibre_stiffness = 2"),
             ("size = [1.0, 0.125, 0.5]", f"size = [1.0, 0.125, 0.5]\nfibre = {table}"), message)

@@ -180,7 +180,9 @@ def summary_lines(spec, meshes: list[str] | None = None) -> list[str]:
         if m.strength_across is not None:
             fibre += f", strength across the fibres {f(m.strength_across)} Pa (exponent {f(m.strength_exponent)})"
         if m.plastic:
-            fibre += f", plastic above {f(m.yield_stress)} Pa (flow rate {f(m.flow_rate)}, hardening {f(m.hardening)} 1/s)"
+            strain = f", hardening modulus {f(m.hardening_modulus)} Pa" if m.hardening_modulus > 0 else ""
+            fibre += (f", plastic above {f(m.yield_stress)} Pa (flow rate {f(m.flow_rate)}, hardening "
+                      f"{f(m.hardening)} 1/s{strain})")
         lines.append(f"material     {m.name}: {m.terms[0]}{fibre}, E = {f(m.E)} Pa, nu = {f(m.nu)}, density = {f(m.density)} "
                      f"kg/m^3, strength = {f(m.strength)} Pa (Weibull shape {f(m.weibull_shape)})")
         if m.look is not None and m.look.kind != "plain":

@@ -1,6 +1,6 @@
 """The tets of a frame -> DIR/tets/NNNN.vtu (with `fissure run --export vtu`): the tet mesh at that
 instant with point data `velocity` and cell data `fragment`, `material`, `damage` (the share of the
-tet's six edges that are broken), `degradation`, `plastic_flow`, `fibre`, `chip`, `stress` (the
+tet's six edges that are broken), `degradation`, `plastic_flow`, `plastic_strain` (the accumulated equivalent plastic strain), `fibre`, `chip`, `stress` (the
 Cauchy stress it carries, 9 components, Pa) and `von_mises`, for ParaView
 (the VTU export lists them beside the surface, app.export.vtu)."""
 from __future__ import annotations
@@ -28,7 +28,8 @@ def write_tets(path, state: "TetState") -> None:
 
     cells = {"fragment": state.fragment.astype(np.int32), "material": state.material.astype(np.int32),
              "damage": state.damage.astype(np.float32), "degradation": state.degradation.astype(np.float32),
-             "plastic_flow": state.plastic_flow.astype(np.float32), "fibre": state.fibre.astype(np.float32),
+             "plastic_flow": state.plastic_flow.astype(np.float32),
+             "plastic_strain": state.plastic_strain.astype(np.float32), "fibre": state.fibre.astype(np.float32),
              "chip": state.chip.astype(np.int32), "stress": state.stress.reshape(-1, 9).astype(np.float32),
              "von_mises": von_mises(state.stress).astype(np.float32)}
     mesh = meshio.Mesh(state.positions.astype(np.float32), [("tetra", state.tets.astype(np.int64))],

@@ -118,7 +118,7 @@ def _materials(r: Reader, raw: dict) -> dict[str, MaterialSpec]:
             r.only_for(table, ("strength_exponent",), path, "materials with strength_across (this one's strength "
                        "does not depend on direction)")
         if not spec.plastic:
-            r.only_for(table, ("flow_rate", "hardening"), path, "plastic materials (give a finite yield_stress)")
+            r.only_for(table, ("flow_rate", "hardening", "hardening_modulus"), path, "plastic materials (give a finite yield_stress)")
         out[name] = spec
     return out
 

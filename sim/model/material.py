@@ -57,10 +57,17 @@ class Material(*registry.material_keys()):
                            doc="plastic materials only: the share of the stress above yield returned per step "
                                "(Mandal et al. 2022 suppl. eq. 21's nu); 1 returns to the yield surface every step, "
                                "smaller values spread the flow over several steps (rate-dependent)")
-    hardening: float = key(0.0, Real(ge=0), ("hardening_modulus", "work_hardening", "K"),
+    hardening: float = key(0.0, Real(ge=0), ("time_hardening", "K"),
                            doc="plastic materials only: K of Mandal et al. 2022 suppl. eq. 21 (1/s); the yield stress "
                                "grows by K times the accumulated `dt * sigma_vm` of the steps in which a tet flowed, "
-                               "so a hardening metal needs ever more stress to flow and eventually breaks")
+                               "so a hardening metal needs ever more stress to flow and eventually breaks. It hardens "
+                               "by time spent flowing, not by strain: the same stretch done slower hardens more "
+                               "(`hardening_modulus` is the rate-independent choice)")
+    hardening_modulus: float = key(0.0, Real(ge=0), ("plastic_modulus", "strain_hardening", "work_hardening", "H"),
+                                   doc="plastic materials only: linear strain hardening (Pa): the yield stress grows "
+                                       "by this modulus times the accumulated equivalent plastic strain, whatever the "
+                                       "rate, so in a tension test the stress above yield rises by it per unit "
+                                       "plastic strain ([materials](materials.md#plasticity)); adds to `hardening`")
     debris: float = key(0.0, Real(ge=0, le=1), ("chips", "chipping", "crumbs"),
                         doc="the share of would-be crumbs (pieces of at most 12 tets, about one cell of the "
                             "lattice) that come loose as debris. The mesh does not resolve such a piece (it comes "
@@ -120,7 +127,7 @@ def law_terms(materials: list[Material]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(name for m in materials for name in m.terms))
 
 
-_PLASTIC = ("yield_stress", "flow_rate", "hardening")
+_PLASTIC = ("yield_stress", "flow_rate", "hardening", "hardening_modulus")
 
 
 def per_tet(materials: list[Material], tet_material: np.ndarray, tet_fibre: np.ndarray | None = None) -> dict:
@@ -128,7 +135,7 @@ def per_tet(materials: list[Material], tet_material: np.ndarray, tet_fibre: np.n
     every tet term's moduli (sim.terms.registry: mu, lam of the neo-Hookean term, fibre_k =
     fibre_stiffness mu of the fibre term; zero where a material lacks the term), density,
     strength, the unit fibre directions (zero where there are none), yield_stress, flow_rate,
-    hardening."""
+    hardening, hardening_modulus."""
     tet_material = np.asarray(tet_material)
     out = {}
     for e in registry.of_kind(registry.TET):

@@ -42,6 +42,7 @@ class TetState:
     damage: np.ndarray  # [m] the share of the tet's six edges that are broken
     degradation: np.ndarray  # [m] the stiffness factor f_e in [0, 1] (1: intact)
     plastic_flow: np.ndarray  # [m] accumulated dt * von Mises stress of its flowing steps, Pa s (0: never flowed)
+    plastic_strain: np.ndarray  # [m] accumulated equivalent (von Mises) plastic strain (0: never flowed)
     fibre: np.ndarray  # [m, 3] unit fibre direction (0 where the material has none)
     chip: np.ndarray  # [m] bool: a loose failed tet moving as a rigid chip
     stress: np.ndarray  # [m, 3, 3] Cauchy stress the tet carries (Pa; degraded, viscous stress included)

@@ -466,13 +466,16 @@ class World:
         nodes = self.body.nodes_numpy(("x", "v"))
         m = self.body.n_tets
         broken = self.fracture.broken_mask()[self.graph.tet_edges]
-        flow = self.plastic.alpha.to_numpy()[:m].astype(np.float64) if self.plastic.active else np.zeros(m)
+        active = self.plastic.active
+        flow = self.plastic.alpha.to_numpy()[:m].astype(np.float64) if active else np.zeros(m)
+        strain = self.plastic.plastic_strain.to_numpy()[:m].astype(np.float64) if active else np.zeros(m)
         fibre = self.mesh.tet_fibre if self.mesh.tet_fibre is not None else np.zeros((m, 3))
         return TetState(
             time=self.time, positions=nodes["x"], velocities=nodes["v"], tets=self.body.tets_numpy(),
             fragment=topology.fragments(self.graph, self.face_separated), material=self.mesh.tet_material,
             damage=broken.mean(axis=1), degradation=self.body.degradation_numpy(), plastic_flow=flow,
-            fibre=np.asarray(fibre, dtype=np.float64), chip=self.is_chip.copy(), stress=self.tet_stresses())
+            plastic_strain=strain, fibre=np.asarray(fibre, dtype=np.float64), chip=self.is_chip.copy(),
+            stress=self.tet_stresses())
 
     def tet_stresses(self) -> np.ndarray:
         """[m, 3, 3] each tet's Cauchy stress now (Pa)."""
