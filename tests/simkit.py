@@ -15,16 +15,17 @@ NO_GROUND = GroundSettings(enabled=False)
 
 @contextlib.contextmanager
 def world(size=(0.4, 0.1, 0.1), cell=0.05, material=RUBBER, constraints=(), seed=0, jitter=0.15,
-          fracture=False, fibre=None, ground=NO_GROUND, **settings):
+          fracture=False, fibre=None, ground=NO_GROUND, load_rule="faces", **settings):
     """A box world (with a uniform fibre direction if given, no ground unless `ground` says);
-    closed afterwards so the next test reuses its device buffers."""
+    closed afterwards so the next test reuses its device buffers. `settings` are the solver's."""
     mesh = box_bcc(size, (0.0, 0.0, 0.0), cell, jitter, seed=seed)
     if fibre is not None:
         mesh.tet_fibre = np.tile(np.asarray(fibre, dtype=np.float64) / np.linalg.norm(fibre), (mesh.n_tets, 1))
     defaults = dict(gravity=(0.0, 0.0, 0.0), cg_tol=1e-8, newton_tol=1e-8, cg_max_iters=2000)
     defaults.update(settings)
-    w = World(mesh, [material], list(constraints), SolverSettings(**defaults), FractureSettings(enabled=fracture),
-              seed=seed, terms={"ground": ground})
+    fracture_settings = FractureSettings(enabled=fracture, load_rule=load_rule)
+    w = World(mesh, [material], list(constraints), SolverSettings(**defaults), fracture_settings, seed=seed,
+              terms={"ground": ground})
     try:
         yield w
     finally:

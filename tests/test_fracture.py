@@ -310,3 +310,43 @@ def test_nonlocal_loads_keep_a_uniform_load_spread_a_peak_and_skip_broken_edges(
     assert f.smoothing_passes == 0  # coarser than the length: the edge's own load
     f.set_nonlocal_length(0.0, 0.02)
     assert f.smoothing_passes == 0
+
+
+PULLS = {"x": (1, 0, 0), "y": (0, 1, 0), "xy": (1, 1, 0), "xyz": (1, 1, 1), "a": (0.3, 0.8, 0.2), "b": (0.9, 0.1, 0.4)}
+
+
+def _first_break_stress(w, direction) -> float:
+    """The uniaxial stress along `direction` at which the body's first edge inside it (more than a
+    cell from its faces, where a crack across it must pass) breaks, over the edges' (uniform)
+    strength: every node at a small affine uniaxial stretch, the stress read from the tets."""
+    d = np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+    eps = 1e-4
+    F = np.eye(3) + eps * np.outer(d, d) - 0.3 * eps * (np.eye(3) - np.outer(d, d))
+    w.body.set_positions(w.mesh.X @ F.T)
+    w.fracture.compute_stress(w.body.n_tets, w.fracture.n_edges)
+    mid = _midpoints(w)
+    inside = (np.abs(mid) < np.abs(w.mesh.X).max(axis=0) - 1.2 * w.mean_edge_length).all(axis=1)
+    load = w.fracture.edge_stress()[: w.fracture.n_edges][inside].max()
+    pull = np.einsum("i,mij,j->m", d, w.tet_stresses(), d).mean()
+    return pull / load
+
+
+def test_the_principal_load_rule_breaks_a_lattice_at_its_strength_whichever_way_it_is_pulled():
+    """`faces` loads an edge by the normal traction on its tets' faces, and inside a lattice no
+    face lies across a pull along its axes or its body diagonal: the first break comes at 2 and
+    1.5 times the strength there. `principal` scales a tet's tractions so that its best face
+    carries its largest principal stress: the first break at the strength in every direction, on
+    an unjittered and a jittered lattice."""
+    uniform = Material(E=1e6, nu=0.3, density=1e3, strength=1e4, weibull_shape=1e3)
+    for jitter in (0.0, 0.15):
+        ratios = {}
+        for rule in ("faces", "principal"):
+            with world((0.3, 0.3, 0.3), cell=0.05, material=uniform, jitter=jitter, fracture=True,
+                       load_rule=rule) as w:
+                ratios[rule] = {name: _first_break_stress(w, d) for name, d in PULLS.items()}
+        assert all(abs(r - 1.0) < 0.01 for r in ratios["principal"].values()), ratios
+        assert all(r >= 1.0 - 1e-6 for r in ratios["faces"].values()), ratios
+        if jitter == 0.0:
+            assert abs(ratios["faces"]["x"] - 2.0) < 0.01 and abs(ratios["faces"]["xyz"] - 1.5) < 0.01, ratios
+        else:
+            assert ratios["faces"]["x"] > 1.05, ratios

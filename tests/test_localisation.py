@@ -4,6 +4,7 @@ crack starts, once the damage a step's breaks shed is redistributed within that 
 import dataclasses
 
 import numpy as np
+import pytest
 from simkit import fixed_end, pulled_end, snh_cauchy, world
 
 from fissure.sim.model.material import Material
@@ -28,13 +29,13 @@ def _axial_force(w) -> float:
     return float((sxx * np.linalg.det(Ds) / 6).sum() / np.ptp(x[:, 0]))
 
 
-def _pull(rounds: int, max_steps: int = 30, reach: float = 0.0):
+def _pull(rounds: int, max_steps: int = 30, reach: float = 0.0, **world_kw):
     """Pull the bar until some edge breaks and then three steps on; returns the force per step,
     the step of the first break, the midpoints of the edges it broke first (rounds = 0: those of
     the first break test alone), the final tet fragments and the separated faces' mid x."""
     cons = [fixed_end(SIZE), pulled_end(SIZE, (PULL, 0.0, 0.0))]
     with world(SIZE, cell=CELL, material=BAR, constraints=cons, fracture=True, cg_tol=1e-5, newton_tol=1e-4,
-               cg_max_iters=1000) as w:
+               cg_max_iters=1000, **world_kw) as w:
         w.fracture_settings = dataclasses.replace(w.fracture_settings, redistribution_rounds=rounds, round_reach=reach)
         mid = 0.5 * (w.mesh.X[w.graph.edges[:, 0]] + w.mesh.X[w.graph.edges[:, 1]])
         strength = w.fracture.strength.to_numpy()[: w.graph.n_edges].astype(np.float64)
@@ -96,3 +97,19 @@ def test_solving_a_converged_step_again_with_nothing_changed_leaves_it_where_it_
         w.solver.redo(2)
         assert np.abs(w.body.nodes_numpy()["x"] - x).max() < 1e-6 * w.mean_edge_length
         assert np.abs(w.body.nodes_numpy()["v"] - v).max() < 1e-6
+
+
+@pytest.mark.slow
+def test_the_principal_load_rule_fails_a_bar_at_its_strength_on_any_lattice():
+    """The bar's largest mean stress before it snaps, over its strength: with `faces` it depends on
+    the lattice (unjittered, no crack path across the bar opens before 1.78 times the strength;
+    jittered, 1.1), with `principal` it is the same on both and below the strength (its weakest
+    edges, Weibull 50, are 0.85 of the mean; a step adds 0.1 of the strength)."""
+    area = SIZE[1] * SIZE[2]
+    peaks = {}
+    for rule in ("faces", "principal"):
+        for jitter in (0.0, 0.15):
+            forces, first_step, *_ = _pull(rounds=60, load_rule=rule, jitter=jitter)
+            peaks[rule, jitter] = forces[:first_step].max() / area / BAR.strength
+    assert abs(peaks["principal", 0.0] - peaks["principal", 0.15]) < 0.02, peaks
+    assert 0.7 < peaks["principal", 0.0] < 1.0 and peaks["faces", 0.0] > 1.5, peaks

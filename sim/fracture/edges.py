@@ -10,6 +10,12 @@
   stress n_k^T sigma n_k would break the edges along the pull, which bound faces parallel to the
   pull: those faces then separate, a crack along the pull; and a material weak across its
   fibres would split across them.)
+- With the `principal` load rule, a tet's relative tractions are scaled by sigma_1 / max_f t_f
+  (sigma_1 its largest principal stress, capped at PRINCIPAL_CAP times, only where both are
+  positive): its faces are the only planes it can open on, and none lies exactly across an
+  arbitrary pull, so the faces' rule alone breaks a lattice pulled along a body diagonal at 1.5
+  times its strength; scaled, its best-aligned face carries the stress a plane across the pull
+  would, and the same faces break as before, at the strength.
 - The edge normal stress sigma_k = n_k^T sigma n_k (n_k the current unit direction of edge k)
   is what degradation weighs edges by (below).
 - Degradation (Mandal et al. 2022 suppl. eq. 18): f_e = sum_intact |sigma_k| / sum_all |sigma_k| over the tet's six
@@ -46,6 +52,9 @@ TET_SOUND, TET_FAILED, TET_HARDENED = 0, 1, 2
 # the two local faces (opposite vertex f) that contain local edge e: those opposite its other vertices
 EDGE_FACES = tuple(tuple(v for v in range(4) if v not in pair) for pair in LOCAL_EDGES.tolist())
 FACE_VERTICES = tuple(tuple(int(v) for v in face) for face in OUTWARD_FACES)
+# the largest scaling of the principal load rule: the best of a sound tet's four face normals lies
+# within 54.7 degrees (a regular tet's) of any direction, cos^2 = 1/3
+PRINCIPAL_CAP = 3.0
 
 
 @ti.data_oriented
@@ -73,6 +82,7 @@ class EdgeFracture:
         self.tet_intact = ti.field(ti.i32, m)
         self.smoothed = ti.field(float, k)
         self.smoothing_passes = 0  # set_nonlocal_length
+        self.principal_rule = ti.field(ti.i32, ())  # the load rule: 0 faces, 1 principal (set_load_rule)
 
     def load(self, graph: EdgeGraph, strength: np.ndarray, slot_fibre: np.ndarray | None = None,
              face_scale: np.ndarray | None = None) -> None:
@@ -107,11 +117,17 @@ class EdgeFracture:
             _lo, _mid, hi = fem.sym3_eigenvalues(F.transpose() @ F)
             self.tet_stretch[t] = ti.sqrt(ti.max(hi, 0.0))
             traction = ti.Vector([0.0, 0.0, 0.0, 0.0])
+            most = -1e30
             for f in ti.static(range(4)):
                 a, b, c = FACE_VERTICES[f]
                 n = (x[T[b]] - x[T[a]]).cross(x[T[c]] - x[T[a]])
                 n = n / ti.max(n.norm(), 1e-30)
-                traction[f] = n.dot(sigma @ n) / self.face_scale[4 * t + f]
+                normal = n.dot(sigma @ n)
+                most = ti.max(most, normal)
+                traction[f] = normal / self.face_scale[4 * t + f]
+            if self.principal_rule[None] != 0 and most > 0:
+                _lo, _mid, sigma_1 = fem.sym3_eigenvalues(sigma)
+                traction *= ti.min(ti.max(sigma_1 / most, 1.0), PRINCIPAL_CAP)
             for e in ti.static(range(6)):
                 d = x[T[LOCAL_EDGES[e][1]]] - x[T[LOCAL_EDGES[e][0]]]
                 nrm = d / ti.max(d.norm(), 1e-20)
@@ -127,6 +143,10 @@ class EdgeFracture:
             for j in range(self.edge_offsets[k], self.edge_offsets[k + 1]):
                 s = ti.max(s, self.slot_load[self.edge_slots[j]])
             self.stress[k] = s
+
+    def set_load_rule(self, rule: str) -> None:
+        """`faces` or `principal` (FractureSettings.load_rule)."""
+        self.principal_rule[None] = int(rule == "principal")
 
     def set_nonlocal_length(self, length: float, edge_length: float) -> None:
         """Average each edge's load over about `length` of the intact edges around it before the

@@ -4,12 +4,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fissure.sim.keys import Boolean, Integer, Real, key
+from fissure.sim.keys import Boolean, Choice, Integer, Real, key
+
+LOAD_RULES = ("faces", "principal")
 
 
 @dataclass(frozen=True)
 class FractureSettings:
     enabled: bool = key(True, Boolean(), doc="whether edges may break")
+    load_rule: str = key("faces", Choice(LOAD_RULES), ("edge_load", "traction_rule"),
+                         doc="what loads an edge: `faces`, the largest normal traction on the tet faces it bounds "
+                             "(each over its relative strength), so a tet breaks when one of its faces is pulled "
+                             "apart; no face lies exactly across an arbitrary pull, so a body breaks first at 1 to "
+                             "1.5 times its `strength` by how its lattice lies to the pull. `principal` scales each "
+                             "tet's face tractions so that its most loaded face carries the tet's largest principal "
+                             "stress (at most 3 times its own traction): the same faces break, and in tension a body "
+                             "breaks first at its `strength` in any direction ([physics](physics.md#fracture)). The "
+                             "built-in scenes' strengths were set with `faces`")
     max_break_fraction: float = key(1.0, Real(gt=0, le=1),
                                     doc="at most this fraction of the still-intact overloaded edges breaks per step, "
                                         "most overloaded first")

@@ -100,6 +100,7 @@ class World:
         strength = edge_strengths(mesh, self.graph, materials, seed, fracture.random_graph)
         self.fracture.load(self.graph, strength, slot_fibre_alignment(mesh), face_strength_scale(mesh, materials))
         self.fracture.set_nonlocal_length(fracture.nonlocal_length, self.mean_edge_length)
+        self.fracture.set_load_rule(fracture.load_rule)
         self.chips = self.device.chips
         self.chips.reset()
         self.is_chip = np.zeros(mesh.n_tets, dtype=bool)
