@@ -110,6 +110,7 @@ def test_sliding_nodes_feel_mu_times_their_normal_force(ground_solver):
     slip[:, 0], slip[:, 2] = 0.01, -0.02  # 0.022 m: 4,000 eps
     body.set_positions(x0)
     body.set_velocities(np.zeros_like(x0))
+    solver.term("ground").step_force.fill(0.0)  # a first contact: no force carried from a step before
     solver.finish_step(body.n_nodes)  # the normal forces of x0
     solver.begin_step(0.0)
     body.set_positions(x0 + slip)
@@ -146,3 +147,31 @@ def test_a_box_sliding_on_the_ground_stops_after_v2_over_2_mu_g(cell):
     assert slid == pytest.approx(V0**2 / (2 * MU * G), rel=0.05)
     assert stopped == pytest.approx(V0 / (MU * G), rel=0.05)
     assert abs(vx) < 1e-3 and np.abs(nodes["x"][:, 2] - mesh.X[:, 2]).max() < 1e-4  # at rest, straight
+
+
+def _resting_depth(size, cell, resting, steps=40) -> float:
+    """How deep the lowest node of an elastic box set down on the ground is after `steps` steps
+    (m; negative: above it)."""
+    mesh = box_bcc(size, (0.0, size[1] / 2, 0.0), cell, 0.0, seed=0)
+    soft = Material(E=1e6, nu=0.3, density=1e3, strength=1e9)
+    settings = SolverSettings(dt=5e-3, gravity=(0.0, -G, 0.0), cg_tol=1e-6, newton_tol=1e-6)
+    w = World(mesh, [soft], [], settings, FractureSettings(enabled=False),
+              terms={"ground": GroundSettings(resting=resting)})
+    try:
+        for _ in range(steps):
+            w.step()
+        return float(-w.body.nodes_numpy()["x"][:, 1].min())
+    finally:
+        w.close()
+
+
+@pytest.mark.parametrize("size, cell", [((0.2, 0.2, 0.2), 0.05), ((0.2, 0.8, 0.2), 0.05),
+                                        pytest.param((0.2, 0.2, 0.2), 0.025, marks=pytest.mark.slow)])
+def test_the_ground_multiplier_holds_a_body_at_the_surface_whatever_its_height_or_mesh(size, cell):
+    """With the contact force carried from step to step (resting = "multiplier") a box set on the
+    ground rests within a micrometre of it after 0.2 s; the penalty alone lets its lowest nodes
+    sink by the weight they carry over the penalty stiffness: 49 um for a 0.2 m cube at 0.05 m
+    cells, 79 um at 0.025 m, 194 um under a box four times taller (docs/physics.md)."""
+    assert abs(_resting_depth(size, cell, "multiplier")) < 1e-6
+    if size[1] > 0.5:
+        assert _resting_depth(size, cell, "penalty") > 1e-4

@@ -16,10 +16,12 @@ import importlib
 from dataclasses import dataclass
 from typing import Callable
 
-from fissure.sim.keys import Boolean, KeyProblem, Real, key
+from fissure.sim.keys import Boolean, Choice, KeyProblem, Real, key
 from fissure.sim.terms.contact.collider_spec import Collider
 from fissure.sim.terms.contract import NODE, STENCIL, TET
 from fissure.sim.terms.load_spec import Load
+
+GROUND_RESTING = ("multiplier", "penalty")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -29,6 +31,12 @@ class GroundSettings:
     enabled: bool = key(True, Boolean(), doc="whether there is a ground plane")
     height: float = key(0.0, Real(), ("y", "level"), doc="y of the ground plane (m)")
     stiffness: float = key(1.0, Real(gt=0), ("penalty",), doc="dimensionless scale of the contact penalty")
+    resting: str = key("multiplier", Choice(GROUND_RESTING), ("rest", "normal_force"),
+                       doc="how a node resting on the ground is held up: `multiplier` carries each node's contact "
+                           "force from step to step (an augmented Lagrangian), so a body at rest sinks into the "
+                           "ground by a vanishing depth whatever its weight, height or mesh; `penalty` is the "
+                           "penalty alone, which lets a node sink by the weight it carries over its penalty "
+                           "stiffness (more for taller stacks and finer meshes: [physics](physics.md#contact))")
     friction: float = key(0.5, Real(ge=0), ("mu",),
                           doc="Coulomb friction coefficient, inside the implicit solve (a friction potential, "
                               "sim.terms.contact.penalty): kinetic above 1 mm/s of slip, static below it (a node "
