@@ -99,7 +99,7 @@ def test_two_tets_split_along_their_shared_face():
         cut = np.zeros(w.graph.n_edges, bool)
         cut[w.graph.face_edges[shared]] = True
         w.fracture.set_broken(cut)
-        w._separate_faces()
+        w.separate_faces()
         nodes = w.body.nodes_numpy()
         assert w.n_nodes == 8
         state = w.frame_state()
@@ -121,7 +121,7 @@ def test_splitting_keeps_mass_momentum_and_every_tet():
         before = w.body.nodes_numpy()
         p0 = before["mass"] @ before["v"]
         w.fracture.set_broken(rng.random(w.graph.n_edges) < 0.45)
-        w._separate_faces()
+        w.separate_faces()
         after = w.body.nodes_numpy()
         T = w.body.tets_numpy()
         assert w.face_separated.sum() > 50 and w.n_nodes > len(w.mesh.X)
@@ -154,7 +154,7 @@ def test_surface_has_outer_faces_and_both_sides_of_every_crack():
         layer = np.abs(X[:, 0]) < 0.03
         cut = layer[w.graph.edges[:, 0]] | layer[w.graph.edges[:, 1]]
         w.fracture.set_broken(cut)
-        w._separate_faces()
+        w.separate_faces()
         state = w.frame_state()
         sizes = np.sort(np.bincount(state.tet_fragment))[::-1]
         assert state.n_fragments >= 2 and sizes[1] > 0.25 * w.mesh.n_tets  # two big halves (+ debris)
@@ -179,7 +179,7 @@ def _fail_an_inner_tet(w) -> int:
     w.body.set_degradation(f)
     assert not topology.separated_faces(w.graph, w.fracture.broken_mask()).any()
     assert w.fracture.mark_failures(m, 0.05, 1.5) == 1
-    w._separate_faces()
+    w.separate_faces()
     return t
 
 

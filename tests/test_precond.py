@@ -159,7 +159,7 @@ def test_aggregates_follow_node_splitting():
         broken = np.zeros(w.graph.n_edges, dtype=np.int32)
         broken[np.unique(w.graph.face_edges[faces])] = 1
         w.fracture.state.from_numpy(np.pad(broken, (0, w.fracture.edge_capacity - len(broken))))
-        w._separate_faces()
+        w.separate_faces()
         assert w.n_nodes > n0
         w.step()
         lay = w.solver.pre.layout

@@ -14,7 +14,7 @@ from fissure.sim.errors import BlowUp, SimInputError
 from fissure.sim.fracture import limp, topology
 from fissure.sim.fracture.chips import loose_chips
 from fissure.sim.fracture.settings import FractureSettings
-from fissure.sim.model.body import FIXED, FREE, Body, lumped_masses
+from fissure.sim.model.body import FREE, Body, lumped_masses
 from fissure.sim.model.constraints import Constraint, constrained_nodes, tet_anchor
 from fissure.sim.model.graph import EdgeGraph
 from fissure.sim.model.impurity import tet_stiffness
@@ -26,7 +26,7 @@ from fissure.sim.solver import SolverSettings
 from fissure.sim.state import nested, subset
 from fissure.sim.terms import registry
 from fissure.sim.terms.contract import RunScale, Term, Topology
-from fissure.sim.world import measures, pool
+from fissure.sim.world import measures, pool, rounds
 from fissure.sim.world.frame import FrameState, TetState
 
 # a tet holding an elastic energy density above this many times the stiffest P-wave modulus
@@ -42,7 +42,7 @@ __all__ = ["BLOW_UP_ENERGY_DENSITY", "Constraint", "FractureSettings", "FrameSta
 
 @dataclass(frozen=True)
 class _SplitStart:
-    """The topology a separation is decided from and split (World._separate_faces)."""
+    """The topology a separation is decided from and split (World.separate_faces)."""
 
     tets: np.ndarray
     n_nodes: int
@@ -113,7 +113,7 @@ class World:
         self.time = 0.0
         self.step_index = 0
         self.broken_edges = 0
-        self.redistribution_solves = 0  # steps solved again after their breaks (World._break_and_redistribute)
+        self.redistribution_solves = 0  # steps solved again after their breaks (sim.world.rounds)
         self.splits = 0
         self.separated_at = None  # (step, time) after which the largest piece has < 95 % of the tets
         self._followers = None  # sim.fracture.limp.LimpFollowers of the current tets (None: find again)
@@ -190,7 +190,7 @@ class World:
         if any(c.path for c in self.constraints):
             self._follow_paths()
         stats = self.solver.step(self.time, self.step_index)
-        self._check_energy(self.step_index, self.time + self.settings.dt)
+        self.check_energy(self.step_index, self.time + self.settings.dt)
         st = self.settings
         if self.plastic.active:
             with clock.phase("plasticity"):
@@ -201,14 +201,14 @@ class World:
         self.step_index += 1
         fs = self.fracture_settings
         if fs.enabled:
-            new = self._break_and_redistribute(fs)
+            new = rounds.break_and_redistribute(self, fs)
             self.broken_edges += new
             if new:
                 self.solver.dissipate_next_step()
             with clock.phase("fracture"):
                 failed = self.fracture.mark_failures(self.body.n_tets, fs.fail_below, fs.fail_stretch)
             if new or failed:
-                self._separate_faces()
+                self.separate_faces()
             if failed:
                 with clock.phase("chips"):
                     self.fracture.harden_debris(self.body.n_tets)
@@ -294,77 +294,7 @@ class World:
             term.meet_chips(self.chips)
         self.chips.step(self.settings.dt, self.settings.gravity, self.ground)
 
-    def _break_and_redistribute(self, fs: FractureSettings) -> int:
-        """Break the overloaded edges; while some broke, solve the step again with their tets
-        weakened and break again, up to `redistribution_rounds` times (with round_reach, each near
-        its new breaks only). The load the broken edges
-        shed reaches their neighbours within the step (stress waves cross the body in a small
-        fraction of dt), so a crack runs on from its first break in the step that started it
-        instead of waiting for the next step's load, by which time edges everywhere have passed
-        their strength: without the rounds a slowly pulled bar's damage spreads along its length
-        when the load per step is comparable to the strengths' scatter. Returns the new breaks."""
-        rings = int(np.ceil(fs.round_reach / self.mean_edge_length)) if fs.round_reach > 0 else 0
-        before = self.fracture.broken_mask() if rings else None
-        with clock.phase("fracture"):
-            new = last = self.fracture.update(fs.max_break_fraction)
-        if not last or not fs.redistribution_rounds:
-            return new
-        with clock.span("redistribution_rounds"):
-            start = self.solver.step_start()  # x_n, x~, v_n, a_n of the step, which every round solves for again
-            for _ in range(fs.redistribution_rounds):
-                if not last:
-                    break
-                parent = self._separate_faces()  # the crack opens between rounds, as a crack
-                if parent is not None:  # the split reset x_prev to x; the new nodes take their parents' x_n, x~
-                    carried = tuple(np.concatenate([a, a[parent]]) for a in start)
-                    if not fs.separation_per_step:  # parents are nodes of the last topology, not the step's start
-                        start = carried
-                    self.solver.set_step_start(*carried)
-                step = self.step_index - 1
-                if rings:
-                    broken = self.fracture.broken_mask()
-                    self._redo_near(step, broken & ~before, rings)
-                    before = broken  # (a solve breaks nothing)
-                else:
-                    self.solver.redo(step)
-                self._check_energy(step, self.time)
-                with clock.phase("fracture"):
-                    last = self.fracture.update(fs.max_break_fraction)
-                new += last
-                self.redistribution_solves += 1
-        return new
-
-    def _redo_near(self, step: int, broken: np.ndarray, rings: int) -> None:
-        """A redistribution round over the free nodes within `rings` rings of tets around the
-        `broken` edges (FractureSettings.round_reach): the others are held where they are (their
-        velocities, and Newmark's accelerations, kept as the step's solve left them). A round that
-        does not converge so is solved again over the whole body."""
-        tets = self.body.tets_numpy()
-        near = np.zeros(self.body.n_nodes, dtype=bool)
-        near[tets[np.isin(self.mesh.T, self.graph.edges[broken])]] = True  # (split nodes by their tet slots)
-        for _ in range(rings):
-            near[tets[near[tets].any(axis=1)]] = True
-        kind = self.body.bc.to_numpy()[: self.body.n_nodes]
-        held = (kind == FREE) & ~near
-        if not held.any():
-            self.solver.redo(step)
-            return
-        kept = self.body.nodes_numpy(("v", "a"))
-        self.body.set_kinds(np.where(held, FIXED, kind).astype(np.int32))
-        self.solver.topology_changed()
-        try:
-            stats = self.solver.redo(step, in_parts=False)
-        finally:
-            self.body.set_kinds(kind)
-            self.solver.topology_changed()
-        if not stats.converged and stats.finite:
-            self.solver.redo(step)
-            return
-        now = self.body.nodes_numpy(("v", "a"))
-        self.body.set_velocities(np.where(held[:, None], kept["v"], now["v"]))
-        self.body.set_accelerations(np.where(held[:, None], kept["a"], now["a"]))
-
-    def _check_energy(self, step: int, time: float) -> None:
+    def check_energy(self, step: int, time: float) -> None:
         """Stop with where and when if a tet's elastic energy density passes the limit."""
         if not self.solver.peak_energy_density() > self.energy_density_limit:
             return
@@ -383,7 +313,7 @@ class World:
         self.fracture.compute_stress(self.body.n_tets, self.fracture.n_edges)
         self.fracture.degrade(self.body.n_tets)
         self.broken_edges += int(self.fracture.broken_mask().sum()) - before
-        self._separate_faces()
+        self.separate_faces()
 
     def _make_chips_rigid(self):
         """Hardened loose tets (sim.fracture.edges.harden_debris) become rigid chips (sim.fracture.chips)."""
@@ -395,7 +325,7 @@ class World:
             self.is_chip[new] = True
             self.solver.topology_changed()
 
-    def _separate_faces(self) -> np.ndarray | None:
+    def separate_faces(self) -> np.ndarray | None:
         """Separate the faces whose edges broke, splitting nodes; returns the parent of each new
         node (new nodes are numbered after the old ones), or None when the topology did not
         change. Each call decides from the separation so far (faces never re-glue), or, with
