@@ -11,6 +11,7 @@ from fissure.sim.model.material import Material
 from fissure.sim.model.mesh import box_bcc
 from fissure.sim.solver import SolverSettings
 from fissure.sim.terms.contact import penalty as contact
+from fissure.sim.terms.contact.ground import carries_force
 from fissure.sim.terms.contact.penalty import FRICTION_SLIP_VELOCITY, GROUND_PENALTY
 from fissure.sim.terms.registry import GroundSettings
 from fissure.sim.world import FractureSettings, World
@@ -199,3 +200,9 @@ def test_a_box_landing_at_a_slant_feels_friction_in_the_step_it_lands():
             w.close()
     assert abs(slowed["penalty"]) < 1e-9
     assert 0.3 * MU < slowed["multiplier"] <= MU * (1 + 1e-6), slowed
+
+
+def test_auto_resting_carries_the_ground_force_with_backward_euler_only():
+    assert carries_force("auto", "backward_euler") and not carries_force("auto", "newmark")
+    assert carries_force("multiplier", "newmark") and not carries_force("penalty", "backward_euler")
+    assert GroundSettings().resting == "auto"

@@ -21,7 +21,7 @@ from fissure.sim.terms.contact.collider_spec import Collider
 from fissure.sim.terms.contract import NODE, STENCIL, TET
 from fissure.sim.terms.load_spec import Load
 
-GROUND_RESTING = ("multiplier", "penalty")
+GROUND_RESTING = ("auto", "multiplier", "penalty")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -31,12 +31,14 @@ class GroundSettings:
     enabled: bool = key(True, Boolean(), doc="whether there is a ground plane")
     height: float = key(0.0, Real(), ("y", "level"), doc="y of the ground plane (m)")
     stiffness: float = key(1.0, Real(gt=0), ("penalty",), doc="dimensionless scale of the contact penalty")
-    resting: str = key("multiplier", Choice(GROUND_RESTING), ("rest", "normal_force"),
+    resting: str = key("auto", Choice(GROUND_RESTING), ("rest", "normal_force"),
                        doc="how a node resting on the ground is held up: `multiplier` carries each node's contact "
                            "force from step to step (an augmented Lagrangian), so a body at rest sinks into the "
                            "ground by a vanishing depth whatever its weight, height or mesh; `penalty` is the "
                            "penalty alone, which lets a node sink by the weight it carries over its penalty "
-                           "stiffness (more for taller stacks and finer meshes: [physics](physics.md#contact))")
+                           "stiffness (more for taller stacks and finer meshes); `auto` is `multiplier` with "
+                           "backward Euler and `penalty` with Newmark, whose bounces the carried force spoils "
+                           "([physics](physics.md#contact))")
     friction: float = key(0.5, Real(ge=0), ("mu",),
                           doc="Coulomb friction coefficient, inside the implicit solve (a friction potential, "
                               "sim.terms.contact.penalty): kinetic above 1 mm/s of slip, static below it (a node "

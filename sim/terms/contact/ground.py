@@ -7,9 +7,9 @@ whole body through the solve, not node by node after it. Kinematic colliders
 Normal: per node the penalty stiffness is k_i = stiffness * GROUND_PENALTY * m_i / dt^2. With the
 penalty alone (`resting = "penalty"`) a node carrying the weight W_i sinks W_i / k_i: g dt^2 / 100
 (0.25 um at dt = 5 ms) for its own weight, more for a node under a tall body (the weight grows
-with the height above it, its mass falls with the cell). With `resting = "multiplier"` (the
-default) the step's normal force lambda_i is carried into the next step, an augmented Lagrangian
-over the steps (Nocedal & Wright 2006, Numerical Optimization, sec. 17.4; Simo & Laursen 1992 for
+with the height above it, its mass falls with the cell). With `resting = "multiplier"` (`auto`
+with backward Euler) the step's normal force lambda_i is carried into the next step, an augmented
+Lagrangian over the steps (Nocedal & Wright 2006, Numerical Optimization, sec. 17.4; Simo & Laursen 1992 for
 contact): with gap g = y - height,
 
     E_i = (max(0, lambda_i - k_i g)^2 - lambda_i^2) / (2 k_i),   lambda_i <- max(0, lambda_i - k_i g)
@@ -34,6 +34,14 @@ vec3 = ti.math.vec3
 UP = vec3(0.0, 1.0, 0.0)
 
 
+def carries_force(resting: str, integrator: str) -> bool:
+    """Whether the ground carries each node's force from step to step (GroundSettings.resting):
+    `auto` does with backward Euler, not with Newmark (with the carried force a box dropped on the
+    ground at dt = 5 ms leaves it at about half its speed, against 0.9 with the penalty alone:
+    docs/physics.md#contact)."""
+    return resting == "multiplier" or (resting == "auto" and integrator != "newmark")
+
+
 @ti.data_oriented
 class Ground(Term):
     """E = k/2 d^2 per node with penetration d = max(height - y, 0), plus the friction potential."""
@@ -42,6 +50,7 @@ class Ground(Term):
 
     def __init__(self, body, inertia):
         self.body = body
+        self.inertia = inertia
         self.dt = inertia.dt
         self.majorise = inertia.majorise_friction
         self.enabled = ti.field(ti.i32, ())
@@ -58,7 +67,7 @@ class Ground(Term):
         self.height[None] = settings.height
         self.stiffness[None] = settings.stiffness
         self.friction[None] = settings.friction
-        self.carried[None] = int(settings.resting == "multiplier")
+        self.carried[None] = int(carries_force(settings.resting, self.inertia.integrator))
         self.normal_force.fill(0.0)
         self.step_force.fill(0.0)
 
