@@ -19,6 +19,10 @@ class Camera:
     up: tuple = (0.0, 1.0, 0.0)
     fov_deg: float = 40.0
     near: float = 1e-3
+    # keyframed displacements [t, dx, dy, dz] (s, m) of the eye and of the point looked at, linear
+    # in between, zero before a first keyframe after t = 0, held after the last (camera_at)
+    path: tuple = ()
+    target_path: tuple = ()
 
     def __post_init__(self):
         forward = np.subtract(self.target, self.position)
@@ -30,6 +34,27 @@ class Camera:
             raise ValueError(f"Camera: fov_deg = {self.fov_deg}, expected in (0, 180)")
         if not self.near > 0:
             raise ValueError(f"Camera: near = {self.near}, expected > 0")
+        for name in ("path", "target_path"):
+            keys = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1, 4) if getattr(self, name) else None
+            if keys is not None and (keys[0, 0] < 0 or np.any(np.diff(keys[:, 0]) <= 0)):
+                raise ValueError(f"Camera: {name} times must be >= 0 and increase")
+
+    def at(self, time: float) -> "Camera":
+        """The camera at `time`: its eye and target moved along their paths (itself without paths)."""
+        if not self.path and not self.target_path:
+            return self
+        eye = np.add(self.position, _displacement(self.path, time))
+        target = np.add(self.target, _displacement(self.target_path, time))
+        return Camera(tuple(eye.tolist()), tuple(target.tolist()), self.up, self.fov_deg, self.near)
+
+
+def _displacement(path, time: float) -> np.ndarray:
+    if not path:
+        return np.zeros(3)
+    keys = np.asarray(path, dtype=np.float64).reshape(-1, 4)
+    if keys[0, 0] > 0:
+        keys = np.vstack([np.zeros(4), keys])
+    return np.array([np.interp(time, keys[:, 0], keys[:, j]) for j in (1, 2, 3)])
 
 
 @dataclass(frozen=True)

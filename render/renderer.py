@@ -293,10 +293,11 @@ def render_frame(frame: FragmentFrame, camera: Camera, light: Light, style: Styl
                  fields: dict | None = None) -> np.ndarray:
     """uint8 [H, W, 3] sRGB image of every fragment in `frame` (device buffers shared per process);
     `albedo` (linear RGB per face) replaces the look's colours; `colliders` are drawn too, in the
-    style's collider colour."""
+    style's collider colour. A camera on a path is taken where it is at the frame's time."""
     global _shared
     if _shared is None:
         _shared = Renderer()
+    camera = camera.at(frame.time)
     tail = 0
     if colliders is not None and len(colliders.faces):
         own = albedo

@@ -187,6 +187,24 @@ def test_render_rerenders_the_same_frames_and_takes_a_new_size(tiny_runs, tmp_pa
     assert {p.name: p.read_bytes() for p in (run_dir / "frames").iterdir()} == before  # not a mixed set
 
 
+def test_render_takes_each_frame_where_the_recorded_camera_path_has_the_camera(tiny_runs, tmp_path):
+    """A camera path in render.json (as `[camera] path` records it): frame 0 (t = 0, before the
+    path moves) is drawn as before, the later frames from the moved eye; the record reads back."""
+    from fissure.app.run.render_settings import load
+
+    run_dir = tmp_path / "copy"
+    shutil.copytree(tiny_runs["a"], run_dir)
+    record = json.loads((run_dir / "render.json").read_text())
+    record["camera"]["path"] = [[0.0, 0.0, 0.0, 0.0], [1e-3, 0.0, 0.5, 0.5]]
+    (run_dir / "render.json").write_text(json.dumps(record))
+    assert load(run_dir)[0].path == ((0.0, 0.0, 0.0, 0.0), (1e-3, 0.0, 0.5, 0.5))
+    done = run_fissure("render", run_dir, "--quiet")
+    assert done.returncode == 0, done.stderr
+    same = {name: (run_dir / "frames" / name).read_bytes() == (tiny_runs["a"] / "frames" / name).read_bytes()
+            for name in ("0000.png", "0002.png")}
+    assert same == {"0000.png": True, "0002.png": False}
+
+
 def _video_frames(path):
     """(frames read back, width, height, fps) of an MP4."""
     import cv2

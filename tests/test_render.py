@@ -173,3 +173,24 @@ def test_new_sizes_do_not_recompile_kernels(pieces):
         count = len(kernel._primal.compiled_kernels)
         # shade has two instances at most: with and without the look code (render.shade)
         assert count == before[kernel.__name__] <= (2 if kernel is shade.shade else 1), kernel.__name__
+
+
+def test_a_camera_on_a_path_takes_each_frame_where_it_is_at_the_frame_time():
+    """Eye and target displacements [t, dx, dy, dz], linear between keyframes, zero before the
+    first (here at t = 0.5), held after the last: a frame at t = 1.5 is the picture of the static
+    camera moved halfway, and one at t = 9 of the camera at the last keyframe."""
+    moving = Camera(position=(0.0, 0.0, 3.0), target=(0.0, 0.0, 0.0),
+                    path=((0.5, 0.0, 0.0, 0.0), (2.5, 0.0, 1.0, 3.0)), target_path=((2.5, 0.0, 0.5, 0.0),))
+    assert moving.at(0.25).position == (0.0, 0.0, 3.0) and moving.at(0.25).target == (0.0, 0.05, 0.0)
+    assert moving.at(1.5).position == (0.0, 0.5, 4.5) and moving.at(9.0).position == (0.0, 1.0, 6.0)
+    assert moving.at(9.0).target == (0.0, 0.5, 0.0) and not moving.at(1.5).path
+    res = (96, 72)
+    scene = box((0.0, 0.0, 0.0), (0.6, 0.4, 0.5))
+    for t in (1.5, 9.0):
+        framed = replace(scene, time=t)
+        assert np.array_equal(render_frame(framed, moving, HEADLIGHT, FLAT, res),
+                              render_frame(framed, moving.at(t), HEADLIGHT, FLAT, res))
+    assert not np.array_equal(render_frame(replace(scene, time=1.5), moving, HEADLIGHT, FLAT, res),
+                              render_frame(replace(scene, time=9.0), moving, HEADLIGHT, FLAT, res))
+    with pytest.raises(ValueError, match="path times"):
+        Camera(position=(0, 0, 3), target=(0, 0, 0), path=((1.0, 0, 0, 0), (0.5, 0, 0, 1)))

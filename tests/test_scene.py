@@ -4,6 +4,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 from scenekit import BASE, edit
 
@@ -85,7 +86,11 @@ BAD = [
     (("[camera]", "[contact]\npieces = true\nacross_cracks = 1\n[camera]"),
      "slab.toml: contact.across_cracks = 1: expected true or false"),
     (("[camera]", "[camera]\nzoom = 2"),
-     "slab.toml: camera.zoom = 2: unknown key (allowed: position, target, up, fov)"),
+     "slab.toml: camera.zoom = 2: unknown key (allowed: position, target, up, fov, path, target_path)"),
+    (("[camera]", "[camera]\npath = [[0.5, 0, 0.1], [1.0, 0, 0.2, 0.3]]"),
+     "slab.toml: camera.path[0] = [0.5, 0, 0.1]: expected [t, x, y, z] (expected a list of 4 numbers)"),
+    (("[camera]", "[camera]\ntarget_path = [[1.0, 0, 0, 0], [0.5, 0, 0, 1]]"),
+     "slab.toml: camera.target_path[1] = [0.5, 0, 0, 1]: times must be >= 0 and increase"),
     (("[scene]", "frames = 3\n[scene]"), "slab.toml: frames = 3: unknown key (did you mean 'scene.frames'?)"),
     (("[materials.slab]", "[materail.slab]"), "slab.toml: materail: unknown table (did you mean 'materials'?)"),
     # missing
@@ -357,3 +362,15 @@ def test_parse_res():
 def test_numbers_print_as_written():
     assert [format_number(x) for x in (1e8, 0.5, 5e-3, 2e6, 25.0, 1e-5, -1, 0.0625)] == [
         "1e8", "0.5", "0.005", "2e6", "25.0", "1e-5", "-1", "0.0625"]
+
+
+def test_the_steak_camera_pulls_back_only_after_the_quick_preset_frames():
+    """Its eye holds still through the quick preset's 0.28 s, then backs away along its view to
+    twice its distance from the target by the full preset's last frame (1.92 s)."""
+    from fissure.app.run.render_settings import render_settings
+
+    camera = render_settings(load_scene("steak"))[0]
+    assert camera.at(0.28) == camera.at(0.0) and camera.at(0.0).position == camera.position
+    start, end = (np.subtract(c.position, c.target) for c in (camera.at(0.0), camera.at(1.92)))
+    assert np.isclose(np.linalg.norm(end), 2.0 * np.linalg.norm(start), rtol=0.05)
+    assert np.allclose(np.cross(start, end), 0.0, atol=1e-3)  # along its view

@@ -31,8 +31,9 @@ def render_settings(spec, mesh=None) -> tuple[Camera, Light, Style, tuple[int, i
     defaults (a wood's axis origin, a bread's bounds: the material's rest bounding box); without
     it they come from the generated objects' boxes."""
     first = next(iter(spec.materials.values()))
-    cam = Camera(position=tuple(spec.camera.position), target=tuple(spec.camera.target), up=tuple(spec.camera.up),
-                 fov_deg=spec.camera.fov)
+    c = spec.camera
+    cam = Camera(position=tuple(c.position), target=tuple(c.target), up=tuple(c.up), fov_deg=c.fov,
+                 path=tuple(map(tuple, c.path)), target_path=tuple(map(tuple, c.target_path)))
     light = Light(direction=tuple(spec.light.direction), intensity=spec.light.intensity, ambient=spec.light.ambient)
     r = spec.render
     looks = material_looks(spec, mesh)
@@ -214,8 +215,13 @@ def load_all(run_dir: Path):
         raise UserError(f"{path}: no such file (is {run_dir} the output folder of `fissure run`?)")
     try:
         data = json.loads(path.read_text())
-        tup = lambda d: {k: tuple(v) if isinstance(v, list) and k != "looks" else v for k, v in d.items()}  # noqa: E731
+        tup = lambda d: {k: _tuples(v) if isinstance(v, list) and k != "looks" else v for k, v in d.items()}  # noqa: E731
         return (Camera(**tup(data["camera"])), Light(**tup(data["light"])), Style(**tup(data["style"])),
                 tuple(data["res"]), dict(data.get("fields", {})))
     except (ValueError, KeyError, TypeError, AttributeError) as err:
         raise UserError(f"{path}: not a fissure render record ({err})") from None
+
+
+def _tuples(value: list) -> tuple:
+    """A JSON list as a tuple, its lists too (a camera path's keyframes)."""
+    return tuple(_tuples(v) if isinstance(v, list) else v for v in value)

@@ -18,7 +18,8 @@ from fissure.app.scene.objects import (
 )
 from fissure.app.scene.values import CELL_SIZE, FRAMES, POSITIVE, RES, RGB, SEED, SHADOW_MAP, SUPERSAMPLE, VEC3, Vec3
 from fissure.sim.fracture.settings import FractureSettings
-from fissure.sim.keys import Boolean, Choice, FolderName, Integer, Invalid, Real, Text, Vector, format_value, key, suggest
+from fissure.sim.keys import (Boolean, Choice, FolderName, Integer, Invalid, Keyframes, Real, Text, Vector, format_value,
+                               key, suggest)
 from fissure.sim.solver.settings import SolverSettings
 from fissure.sim.terms import registry
 from fissure.sim.terms.registry import GroundSettings, PieceContactSettings
@@ -36,6 +37,13 @@ class CameraSpec:
             range_text="nonzero, not parallel to `target - position`")
     fov: float = key(40.0, Real(gt=1, lt=179), ("fovy", "field_of_view"),
             doc="vertical field of view (degrees)")
+    path: tuple = key((), Keyframes(), ("eye_path", "dolly"),
+            doc="the eye's displacement [t, dx, dy, dz] (s, m) at given times, linear in between (zero "
+                "before a first keyframe after t = 0), held after the last: a camera that pulls back or "
+                "tracks as the pieces fly; each frame is taken where the camera is at its time",
+            default_text="none", range_text="t >= 0, increasing")
+    target_path: tuple = key((), Keyframes(), ("look_at_path",),
+            doc="the same for the point looked at", default_text="none", range_text="t >= 0, increasing")
 
 
 @dataclass(frozen=True, kw_only=True)
