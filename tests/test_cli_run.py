@@ -270,7 +270,8 @@ def test_render_into_another_folder_with_another_camera_leaves_the_run_as_it_was
     assert done.returncode == 0, done.stderr
     assert {p.name: p.read_bytes() for p in (other / "frames").iterdir()} == before
     for item, problem in (("fov=500", "must be in (1, 179)"), ("zoom=2", "expected KEY=VALUE with KEY one of position, target, up, fov"),
-                          ("eye=1,2", "expected a list of 3 numbers")):
+                          ("eye=1,2", "expected a list of 3 numbers"),
+                          ("path=0,1,2,3", "path is a list of keyframes: set it in the scene's [camera] table")):
         done = run_fissure("render", run_dir, "--out", other, "--force", "--quiet", "--camera", item)
         assert done.returncode == 2 and done.stderr.startswith(f"fissure: error: --camera {item}: "), done.stderr
         assert problem in done.stderr and done.stderr.count("\n") == 1, done.stderr

@@ -12,6 +12,7 @@ from fissure.sim.keys import Invalid, file_keys
 
 # render.camera.Camera's name for a CameraSpec key where they differ
 _CAMERA_FIELD = {"fov": "fov_deg"}
+_SCENE_ONLY = ("path", "target_path")  # keyframe lists, not one x,y,z
 
 
 def _key_names() -> dict[str, str]:
@@ -31,8 +32,11 @@ def changed_camera(camera: Camera, items: list[str]) -> Camera:
         name, sep, text = item.partition("=")
         key = names.get(name.strip())
         if not sep or key is None:
-            raise UserError(f"--camera {item}: expected KEY=VALUE with KEY one of {', '.join(rules)} "
+            raise UserError(f"--camera {item}: expected KEY=VALUE with KEY one of "
+                            f"{', '.join(k for k in rules if k not in _SCENE_ONLY)} "
                             "(e.g. position=1,0.5,2 target=0,0.3,0 fov=35)")
+        if key in _SCENE_ONLY:
+            raise UserError(f"--camera {item}: {key} is a list of keyframes: set it in the scene's [camera] table")
         parts = [p.strip() for p in text.split(",")]
         try:
             value = [float(p) for p in parts] if len(parts) > 1 else float(parts[0])
