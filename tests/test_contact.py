@@ -178,30 +178,6 @@ def test_the_ground_multiplier_holds_a_body_at_the_surface_whatever_its_height_o
         assert _resting_depth(size, cell, "penalty") > 1e-4
 
 
-def test_a_box_landing_at_a_slant_feels_friction_in_the_step_it_lands():
-    """The step a node lands in has no normal force from a step before. The multiplier starts it
-    with the force that stops the node's own fall (acting only within lambda / k of the ground), so
-    friction slows the box in its landing step already; the penalty alone gives that step none."""
-    slowed = {}
-    for resting in ("penalty", "multiplier"):
-        mesh = box_bcc((0.2, 0.2, 0.2), (0.0, 0.104, 0.0), 0.05, 0.0, seed=0)
-        soft = Material(E=1e6, nu=0.3, density=1e3, strength=1e9)
-        settings = SolverSettings(dt=5e-3, gravity=(0.0, -G, 0.0), cg_tol=1e-6, newton_tol=1e-6)
-        w = World(mesh, [soft], [], settings, FractureSettings(enabled=False),
-                  initial_velocity=np.tile([1.0, -1.0, 0.0], (mesh.n_vertices, 1)),
-                  terms={"ground": GroundSettings(resting=resting, friction=MU)})
-        try:
-            mass = w.body.nodes_numpy()["mass"]
-            w.step()  # it lands in its first step (its lowest nodes 4 mm up, falling 5 mm a step)
-            v = w.body.nodes_numpy()["v"]
-            push = (mass * v[:, 1]).sum() + mass.sum() * (1.0 + G * 5e-3)  # the ground's impulse
-            slowed[resting] = (mass.sum() * 1.0 - (mass * v[:, 0]).sum()) / push
-        finally:
-            w.close()
-    assert abs(slowed["penalty"]) < 1e-9
-    assert 0.3 * MU < slowed["multiplier"] <= MU * (1 + 1e-6), slowed
-
-
 def test_auto_resting_carries_the_ground_force_with_backward_euler_only():
     assert carries_force("auto", "backward_euler") and not carries_force("auto", "newmark")
     assert carries_force("multiplier", "newmark") and not carries_force("penalty", "backward_euler")

@@ -77,16 +77,8 @@ class Ground(Term):
 
     @ti.kernel
     def _keep_step_force(self, n: ti.i32):
-        """lambda_i of the step: the last step's, or for a node that had none and whose prediction
-        x~ (body.x at this point; x_n is x_prev) passes below the ground, the force that would stop
-        its fall within the step, m (x_n - x~)_y / dt^2: it acts only within lambda_i / k_i of the
-        surface, so on a node that does land, and it gives the landing step its friction."""
-        dt = self.dt[None]
         for i in range(n):
-            lam = self.normal_force[i]
-            if lam == 0 and self.enabled[None] != 0 and self.body.x[i][1] < self.height[None]:
-                lam = ti.max(self.body.mass[i] * (self.body.x_prev[i][1] - self.body.x[i][1]) / (dt * dt), 0.0)
-            self.step_force[i] = lam
+            self.step_force[i] = self.normal_force[i]
 
     def snapshot(self) -> dict:
         """Friction's lagged normal forces (sim.world.checkpoint)."""
