@@ -9,8 +9,8 @@ penalty alone (`resting = "penalty"`) a node carrying the weight W_i sinks W_i /
 (0.25 um at dt = 5 ms) for its own weight, more for a node under a tall body (the weight grows
 with the height above it, its mass falls with the cell). With `resting = "multiplier"` (`auto`
 with backward Euler) the step's normal force lambda_i is carried into the next step, an augmented
-Lagrangian over the steps (Nocedal & Wright 2006, Numerical Optimization, sec. 17.4; Simo & Laursen 1992 for
-contact): with gap g = y - height,
+Lagrangian over the steps (Nocedal & Wright 2006, Numerical Optimization, sec. 17.4; Simo &
+Laursen 1992 for contact): with gap g = y - height,
 
     E_i = (max(0, lambda_i - k_i g)^2 - lambda_i^2) / (2 k_i),   lambda_i <- max(0, lambda_i - k_i g)
 
@@ -44,7 +44,8 @@ def carries_force(resting: str, integrator: str) -> bool:
 
 @ti.data_oriented
 class Ground(Term):
-    """E = k/2 d^2 per node with penetration d = max(height - y, 0), plus the friction potential."""
+    """Per node E = k/2 d^2 with penetration d = max(height - y, 0), or with a carried force the
+    augmented Lagrangian's energy (module docstring), plus the friction potential."""
 
     name = "ground"
 
