@@ -14,7 +14,6 @@ import numpy as np
 import taichi as ti
 
 from fissure.sim.model.body import fill_leading
-
 from fissure.sim.terms.contract import Term
 
 

@@ -63,7 +63,8 @@ class World:
         self.settings = settings
         self.fracture_settings = fracture
         self.term_settings = registry.scene_terms(terms)
-        if any(m.rayleigh_alpha > 0 for m in materials) and "mass_damping" not in self.term_settings:
+        material_rates = any(m.rayleigh_alpha > 0 for m in materials)
+        if material_rates and "mass_damping" not in self.term_settings:
             self.term_settings["mass_damping"] = registry.DampingSettings()  # (the materials' rates alone)
         self.ground = self.term_settings["ground"]  # the rigid chips meet it too
         self.graph = EdgeGraph.from_tets(mesh.T, mesh.n_vertices)
@@ -93,7 +94,7 @@ class World:
             self.solver.make_quasi_static(scale.youngs_modulus)
         for name, term in self.terms.items():
             term.configure(self.term_settings[name], scale)
-        if "mass_damping" in self.terms and any(m.rayleigh_alpha > 0 for m in materials):
+        if material_rates:  # (the term is there: made above for the rates)
             rates = np.array([m.rayleigh_alpha for m in materials])[mesh.tet_material]
             self.terms["mass_damping"].set_material_rates(rates, self.tet_mass)
         self.fracture = self.device.fracture

@@ -60,6 +60,7 @@ class Ground(Term):
         self.friction = ti.field(float, ())
         self.normal_force = ti.field(float, body.node_capacity)  # lambda_i of the last step
         self.carried = ti.field(ti.i32, ())  # 1: the multiplier carries lambda_i into the step's energy
+        self.carries = False
         self.step_force = ti.field(float, body.node_capacity)  # lambda_i at the step's start (redos keep it)
 
     def configure(self, settings, scale) -> None:
@@ -68,12 +69,13 @@ class Ground(Term):
         self.height[None] = settings.height
         self.stiffness[None] = settings.stiffness
         self.friction[None] = settings.friction
-        self.carried[None] = int(carries_force(settings.resting, self.inertia.integrator))
+        self.carries = carries_force(settings.resting, self.inertia.integrator)  # (host copy: begin_step)
+        self.carried[None] = int(self.carries)
         self.normal_force.fill(0.0)
         self.step_force.fill(0.0)
 
     def begin_step(self, time: float, dt: float, n_nodes: int) -> None:
-        if self.carried[None]:
+        if self.carries:
             self._keep_step_force(n_nodes)
 
     @ti.kernel
